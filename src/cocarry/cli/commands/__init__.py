@@ -1,0 +1,1 @@
+"""One module per ``cocarry`` sub-command (see :mod:`cocarry.cli`)."""

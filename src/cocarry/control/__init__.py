@@ -1,0 +1,1 @@
+"""Admittance control, energy tank, safety limits and joint PD (see docs/architecture.md)."""

@@ -1,0 +1,1 @@
+"""The simulated human arm: ground-truth impedance and intention (see docs/architecture.md)."""

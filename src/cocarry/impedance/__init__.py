@@ -1,0 +1,1 @@
+"""Human impedance estimators (see docs/architecture.md)."""

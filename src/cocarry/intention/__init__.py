@@ -1,0 +1,1 @@
+"""Motion-intention predictors (see docs/architecture.md)."""

@@ -1,0 +1,1 @@
+"""The full co-carrying loop, scenarios and metrics (see docs/architecture.md)."""
