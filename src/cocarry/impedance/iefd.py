@@ -93,6 +93,7 @@ class IEFDFit:
     stiffness: float
     model: str = "3"
     params5: dict | None = None        # M, b1, k1, b2, k2 of the five-parameter model
+    # (for model '5', mass/damping/stiffness are the arm's M, b2, k2; the grip is in params5)
     n_bins: int = 0                    # bins that carried weight
     coherence: float = 0.0             # weighted mean coherence of those bins
     freqs: np.ndarray = field(default=None, repr=False)
@@ -185,7 +186,7 @@ def _fit5(fit3: IEFDFit, om, z, w) -> IEFDFit:
         if best is None or r.cost < best.cost:
             best = r
     M, b1, k1, b2, k2 = np.exp(best.x)
-    return IEFDFit(M, b2, k1 * k2 / (k1 + k2), model="5",
+    return IEFDFit(M, b2, k2, model="5",
                    params5={"M": M, "b1": b1, "k1": k1, "b2": b2, "k2": k2},
                    n_bins=fit3.n_bins, coherence=fit3.coherence, freqs=fit3.freqs,
                    response=fit3.response, coh=fit3.coh)
@@ -222,7 +223,7 @@ def _fit_thesis(x, f, fs, model, x0) -> IEFDFit:
         return IEFDFit(p[0], p[1], p[2], model="3", n_bins=int(ok.sum()),
                        coherence=float(np.mean(w)), freqs=freqs, response=H, coh=W)
     M, b1, k1, b2, k2 = p
-    return IEFDFit(M, b2, k1 * k2 / (k1 + k2), model="5",
+    return IEFDFit(M, b2, k2, model="5",
                    params5={"M": M, "b1": b1, "k1": k1, "b2": b2, "k2": k2},
                    n_bins=int(ok.sum()), coherence=float(np.mean(w)), freqs=freqs, response=H,
                    coh=W)

@@ -94,9 +94,10 @@ class OnlineRLS:
         self._prior_theta = prior[::-1].copy()          # internal order K, D, M
         self._prior_std = prior_std[::-1].copy()
         self.min_excitation = positive(min_excitation, "min_excitation", allow_zero=True)
-        # column scaling: θ' = θ / s, φ' = φ s with s = [1/w0², 1/w0, 1] (w0 = band centre)
+        # column scaling: θ' = θ / s, φ' = φ s with s = [w0², w0, 1] (w0 = band centre), so
+        # that for motion at w0 the three regressors (x w0², ẋ w0, ẍ) are of one size
         w0 = 2 * np.pi * np.sqrt(lo * hi)
-        self._scale = np.array([1 / w0**2, 1 / w0, 1.0])
+        self._scale = np.array([w0**2, w0, 1.0])
         taus = [self.tau] * 3 + ([self.tau_fast] * 3 if self.tau_fast else [])
         self._lam = np.exp(-self.dt / np.array(taus))      # rows: slow x,y,z [, fast x,y,z]
         self._rows = len(taus)
@@ -166,10 +167,15 @@ class OnlineRLS:
         err = y - np.einsum("ai,ai->a", phi, self.theta)
         gain = Pphi / denom[:, None]
         newP = (P - gain[:, :, None] * Pphi[:, None, :]) / lam[:, None, None]
-        # bound the covariance (anti-windup) at ten times the prior variance, per parameter
+        newP = 0.5 * (newP + newP.transpose(0, 2, 1))
+        # bound the covariance (anti-windup) at ten times the prior variance, per parameter;
+        # a diagonal that rounding made non-positive is reset to a tiny positive value
         d = np.einsum("aii->ai", newP)
-        shrink = np.sqrt(np.minimum(1.0, self._pmax / np.maximum(d, 1e-300)))
+        d = np.where(d > 0, d, 1e-12 * self._pmax)
+        shrink = np.sqrt(np.minimum(1.0, self._pmax / d))
         newP *= shrink[:, :, None] * shrink[:, None, :]
+        idx = np.arange(3)
+        newP[:, idx, idx] = np.minimum(d, self._pmax)
         a = active
         self.theta[a] += gain[a] * err[a, None]
         self.P[a] = newP[a]
@@ -179,7 +185,7 @@ class OnlineRLS:
             self._detect()
 
     def _std(self) -> np.ndarray:
-        var = np.einsum("aii->ai", self.P) * self._scale**2
+        var = np.maximum(np.einsum("aii->ai", self.P), 0.0) * self._scale**2
         s2 = self._s2 / np.maximum(self._wsum, 1e-12)
         # weighted-LS covariance ≈ σ² P / (1 + λ), × κ for the band-passed noise's correlation
         # time; the prior's variance bounds it while no data has arrived
