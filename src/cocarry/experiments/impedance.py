@@ -3,7 +3,7 @@
 1. Table 3.6 — IEFD on the thesis' minimum-jerk trajectories mjt1–4 with ``F = 1 kg · a``, in the
    thesis' version (``cost='thesis'``) and ours, with the eq. 3.34 validation error.
 2. Table 3.7 — the same on the thesis' physical recordings (when ``../shared`` is present).
-3. The grid the thesis could not make: ≥ 20 simulated humans (Sobol sample, log-uniform over
+3. The grid the thesis could not make: ≥ 20 simulated humans (Latin hypercube, log-uniform over
    M 0.5–2.5 kg, D 5–60 N·s/m, K 100–1500 N/m), each leading an admittance robot through a
    minimum-jerk reach with the default probe from motion onset and the UR10e's measured sensor
    noise plus drift. Every method's estimate against the truth, a step change in stiffness
@@ -40,14 +40,14 @@ def add_arguments(parser):
 
 
 def grid(n: int, seed: int = 0) -> np.ndarray:
-    """``(n, 3)`` humans (M, D, K), Sobol points log-uniform over the supported ranges."""
+    """``(n, 3)`` humans (M, D, K): a Latin hypercube, log-uniform over the supported ranges."""
     from scipy.stats import qmc
 
     from ..human import RANGES
 
     lo = np.log([RANGES[k][0] for k in ("mass", "damping", "stiffness")])
     hi = np.log([RANGES[k][1] for k in ("mass", "damping", "stiffness")])
-    u = qmc.Sobol(3, seed=seed).random(n)
+    u = qmc.LatinHypercube(3, seed=seed).random(n)
     return np.exp(lo + u * (hi - lo))
 
 
@@ -88,7 +88,7 @@ def run_grid(n: int) -> dict:
                          "M": on.final.mass.tolist(),
                          "K_std": on.final.stiffness_std.tolist()}
         for m in ("iefd", "iefd5"):
-            fin = estimate(tr, m).final
+            fin = estimate(tr, m, track=False).final
             row[m] = {"K": fin.stiffness.tolist(), "D": fin.damping.tolist(),
                       "M": fin.mass.tolist()}
         b = estimate(tr, "bayes").final
@@ -143,7 +143,7 @@ def run_sweep() -> list[dict]:
                     tr = simulate(M, D, K, 50 + h, probe_kw={"band": band, "amplitude": amp,
                                                             "kind": kind})
                     for m in errs:
-                        fin = estimate(tr, m).final
+                        fin = estimate(tr, m, **({"track": False} if m == "iefd" else {})).final
                         errs[m].append((_rel(fin.stiffness, K), _rel(fin.damping, D),
                                         _rel(fin.mass, M)))
                 out.append({"band": list(band), "amplitude": amp, "kind": kind,
@@ -171,7 +171,9 @@ def run_thesis(shared: Path, rate: float) -> dict:
 def _thesis_case(tr, iefd, validate):
     out = {}
     for cost in ("thesis", "relative"):
-        fits = iefd(tr, cost=cost)
+        # ours on the thesis' data: every bin (there is no probe), F applied to the mass
+        kw = {} if cost == "thesis" else {"f_min": 0.0, "sign": "applied"}
+        fits = iefd(tr, cost=cost, **kw)
         out[cost] = [None if f is None else
                      {"M": float(f.mass), "D": float(f.damping), "K": float(f.stiffness),
                       "n_bins": f.n_bins} for f in fits]

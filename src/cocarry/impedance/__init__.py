@@ -81,8 +81,9 @@ def estimate(traj, method: str, **settings) -> ImpedanceTrack:
     """Run ``method`` over a trajectory (position + force, uniformly sampled).
 
     ``variable-damping`` calibrates ``(ẋẍ)max/min`` on the data unless ``p_max``/``p_min`` are
-    given. For ``iefd``/``iefd5`` the track is the windowed estimate (``window``, ``hop``) and the
-    final estimate the whole-record fit (other ``settings`` go to :func:`iefd`).
+    given. For ``iefd``/``iefd5`` the track is the windowed estimate (``window``, ``hop``;
+    ``track=False`` skips it) and the final estimate the whole-record fit (other ``settings`` go
+    to :func:`iefd`).
     """
     from .base import check_xf
 
@@ -95,9 +96,10 @@ def estimate(traj, method: str, **settings) -> ImpedanceTrack:
     if method in ("iefd", "iefd5"):
         model = "3" if method == "iefd" else "5"
         win = {k: settings.pop(k) for k in ("window", "hop") if k in settings}
+        want_track = settings.pop("track", True)
         fits = iefd(traj, model=model, **settings)
         final = fits_to_estimate(fits)
-        if traj.duration >= 1.5 * win.get("window", 4.0):
+        if want_track and traj.duration >= 1.5 * win.get("window", 4.0):
             track = IEFDWindowed(dt=dt, model=model, **win, **{
                 k: v for k, v in settings.items() if k != "min_motion"}).run(traj)
         else:

@@ -111,8 +111,16 @@ def _nan_fit(model, freqs=None, resp=None, coh=None):
 
 def fit_axis(x, f, fs: float, *, model: str = "3", cost: str = "relative", f_min: float = 2.5,
              f_max: float = 40.0, min_coherence: float = 0.3, segments: int = 4,
-             x0=None) -> IEFDFit:
-    """Fit one axis: position ``x`` [m] and human force ``f`` [N] (1-D, same length)."""
+             sign: str = "human", x0=None) -> IEFDFit:
+    """Fit one axis: position ``x`` [m] and force ``f`` [N] (1-D, same length).
+
+    ``sign='human'``: ``f`` is the force the human applies to the object, so the arm's
+    impedance is ``Z = −F/X``; ``sign='applied'``: ``f`` is applied *to* the moving mass (the
+    thesis' synthetic ``F = m a``), ``Z = F/X``. ``f_min = 0`` uses every bin (after a linear
+    detrend instead of the high-pass) — for the thesis' data, which has no probe.
+    """
+    if sign not in ("human", "applied"):
+        raise CocarryError(f"sign: expected 'human' or 'applied', got {sign!r}")
     if model not in ("3", "5"):
         raise CocarryError(f"model: expected '3' or '5', got {model!r}")
     if cost not in ("relative", "thesis"):
@@ -122,13 +130,17 @@ def fit_axis(x, f, fs: float, *, model: str = "3", cost: str = "relative", f_min
     # The same zero-phase high-pass on input and output leaves Z = −F/X unchanged but removes
     # the voluntary motion and the offsets, whose leakage through the Hamming side lobes
     # (−43 dB of a 0.3 m reach ≈ 2 mm) would otherwise swamp a millimetre probe.
-    sos = signal.butter(4, 0.8 * f_min, "highpass", fs=fs, output="sos")
-    xb = signal.sosfiltfilt(sos, np.asarray(x, float))
-    fb = signal.sosfiltfilt(sos, np.asarray(f, float))
-    freqs, Z = tfestimate(xb, -fb, fs, segments)
+    if f_min > 0:
+        sos = signal.butter(4, 0.8 * f_min, "highpass", fs=fs, output="sos")
+        xb = signal.sosfiltfilt(sos, np.asarray(x, float))
+        fb = signal.sosfiltfilt(sos, np.asarray(f, float))
+    else:
+        xb = signal.detrend(np.asarray(x, float))
+        fb = signal.detrend(np.asarray(f, float))
+    freqs, Z = tfestimate(xb, -fb if sign == "human" else fb, fs, segments)
     _, coh = mscohere(xb, fb, fs, segments)
-    sel = (freqs >= f_min) & (freqs <= min(f_max, 0.45 * fs)) & (coh >= min_coherence) \
-        & np.isfinite(Z)
+    sel = (freqs >= f_min) & (freqs > 0) & (freqs <= min(f_max, 0.45 * fs)) \
+        & (coh >= min_coherence) & np.isfinite(Z)
     if sel.sum() < 3:
         return _nan_fit(model, freqs, Z, coh)
     w = np.clip(coh[sel], 0, 0.9999)
@@ -204,7 +216,9 @@ def _fit_thesis(x, f, fs, model, x0) -> IEFDFit:
         p0 = np.array([1.0, 1.0, 1.0] if x0 is None else x0, float)
 
         def cost(p):
-            return float(np.sum(w * np.abs(h - 1.0 / (p[0] * s**2 + p[1] * s + p[2])) ** 2))
+            with np.errstate(all="ignore"):
+                v = float(np.sum(w * np.abs(h - 1.0 / (p[0] * s**2 + p[1] * s + p[2])) ** 2))
+            return v if np.isfinite(v) else 1e30
 
         bounds = [(0, None)] * 3
     else:

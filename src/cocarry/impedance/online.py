@@ -47,6 +47,10 @@ class OnlineRLS:
     tau_fast: memory of the change-detecting bank [s] (default 0.3 s); ``None`` disables it.
     threshold, confirm: change detection — normalised distance between the banks [σ] and how
         long it must persist [s] (defaults 3.0 and 0.05 s).
+    residual_ratio, residual_tau: second change test — the slow bank's mean squared prediction
+        error over the last ``residual_tau`` s (default 0.2 s) exceeds ``residual_ratio``
+        (default 2.5) times its long-run value. More sensitive than the parameter test when the
+        stiffness is small compared with the inertial force of the probe.
     prior: ``(M, D, K)`` starting estimate (default mid-range 1.5 kg, 30 N·s/m, 600 N/m).
     prior_std: its standard deviation (default 2 kg, 40 N·s/m, 800 N/m): RLS starts from it.
     min_excitation: band-passed position RMS [m] below which no update is made (default 0.1 mm).
@@ -56,7 +60,8 @@ class OnlineRLS:
 
     def __init__(self, dt: float = DEFAULT_DT, band=(3.0, 40.0), highpass_order: int = 4,
                  lowpass_order: int = 2, tau: float = 2.5, tau_fast: float | None = 0.3,
-                 threshold: float = 3.0, confirm: float = 0.05, prior=(1.5, 30.0, 600.0),
+                 threshold: float = 3.0, confirm: float = 0.05, residual_ratio: float = 2.5,
+                 residual_tau: float = 0.2, prior=(1.5, 30.0, 600.0),
                  prior_std=(2.0, 40.0, 800.0), min_excitation: float = 1e-4):
         self.dt = check_dt(dt)
         nyq = 0.5 / self.dt
@@ -79,6 +84,9 @@ class OnlineRLS:
             raise CocarryError("tau_fast: must be shorter than tau")
         self.threshold = positive(threshold, "threshold")
         self.confirm = positive(confirm, "confirm", allow_zero=True)
+        self.residual_ratio = positive(residual_ratio, "residual_ratio")
+        self.residual_tau = positive(residual_tau, "residual_tau")
+        self._lr = float(np.exp(-self.dt / self.residual_tau))
         for name, v in (("highpass_order", highpass_order), ("lowpass_order", lowpass_order)):
             if int(v) != v or not 1 <= v <= 8:
                 raise CocarryError(f"{name}: must be an integer 1..8, got {v}")
@@ -125,6 +133,10 @@ class OnlineRLS:
         self._wsum = np.zeros(r)         # EWMA weight accumulated (bias correction of _s2)
         self._exc = np.zeros(3)          # EWMA of (B x)², fast memory
         self._over = np.zeros(3, int)    # consecutive samples the banks disagree
+        self._e2s = np.zeros(3)          # slow bank's squared a-priori error, short EWMA
+        self._ws = np.zeros(3)
+        self._e2l = np.zeros(3)          # ... long EWMA
+        self._wl = np.zeros(3)
         self.changes = 0                 # detected parameter changes (all axes)
         self._first = True
 
@@ -182,6 +194,13 @@ class OnlineRLS:
         self._s2[a] = lam[a] * self._s2[a] + (1 - lam[a]) * err[a] ** 2 * lam[a] / denom[a]
         self._wsum[a] = lam[a] * self._wsum[a] + (1 - lam[a])
         if self._rows == 6:
+            e2 = err[:3] ** 2
+            a3 = a[:3]
+            lr, ll = self._lr, lam[0]
+            self._e2s[a3] = lr * self._e2s[a3] + (1 - lr) * e2[a3]
+            self._ws[a3] = lr * self._ws[a3] + (1 - lr)
+            self._e2l[a3] = ll * self._e2l[a3] + (1 - ll) * e2[a3]
+            self._wl[a3] = ll * self._wl[a3] + (1 - ll)
             self._detect()
 
     def _std(self) -> np.ndarray:
@@ -200,6 +219,10 @@ class OnlineRLS:
         bad = z.max(axis=1) > self.threshold
         # the fast bank is trusted only once its own window has filled
         bad &= self._wsum[3:] > 0.9
+        # residual test, once the long-run residual has about a second of data
+        ratio = (self._e2s / np.maximum(self._ws, 1e-12)) / np.maximum(
+            self._e2l / np.maximum(self._wl, 1e-12), 1e-30)
+        bad |= (ratio > self.residual_ratio) & (self._wl > 1 - np.exp(-1.0 / self.tau))
         self._over = np.where(bad, self._over + 1, 0)
         for a in np.flatnonzero(self._over >= self._confirm_n):
             # restart the slow bank: fast estimate as its mean, the prior's covariance, so that
@@ -208,6 +231,7 @@ class OnlineRLS:
             self.P[a] = self._P0
             self._s2[a] = self._s2[a + 3]
             self._wsum[a] = self._wsum[a + 3]
+            self._e2l[a], self._wl[a] = self._e2s[a], self._ws[a]
             self._over[a] = 0
             self.changes += 1
 
