@@ -19,10 +19,12 @@ Two fits:
     its parameters, so the bounded fit is an exact bounded linear least-squares problem
     (``scipy.optimize.lsq_linear``), refined once with model-based weights. The five-parameter
     model (eq. 3.29) is fitted with bounded nonlinear least squares (``least_squares``) from the
-    three-parameter solution. It uses four Welch segments instead of MATLAB's eight: with eight,
-    the main lobe of the short Hamming window mixes neighbouring probe tones and the bins just
-    outside the probe band carry the edge tone's impedance at the wrong frequency, biasing
-    mass and stiffness low (measured in ``docs/impedance.md``).
+    three-parameter solution. The transfer function uses one Hamming window over the whole
+    record (``segments=1``) instead of MATLAB's eight segments: with eight, the main lobe of the
+    short window mixes neighbouring probe tones and the bins just outside the probe band carry
+    the edge tone's impedance at the wrong frequency, biasing mass and stiffness low (measured in
+    ``docs/impedance.md``); the coherence weights still use eight segments, where two unrelated
+    signals almost never look coherent.
 
 No band needs to be given: the coherence weights select the bins where the robot's motion (a
 probe) excites the arm, wherever that is between ``f_min`` and ``f_max``.
@@ -41,7 +43,7 @@ from ..errors import CocarryError
 from .base import ImpedanceEstimate, ImpedanceTrack, check_dt, check_xf, check_xf_step
 
 __all__ = ["IEFDFit", "IEFDWindowed", "iefd", "mscohere", "spectral_args", "tfestimate",
-           "validate"]
+           "time_domain_fit", "validate"]
 
 BOUNDS3 = {"mass": (0.0, 20.0), "damping": (0.0, 500.0), "stiffness": (0.0, 20000.0)}
 """Bounds of the three-parameter fit (kg, N·s/m, N/m)."""
@@ -110,7 +112,7 @@ def _nan_fit(model, freqs=None, resp=None, coh=None):
 
 
 def fit_axis(x, f, fs: float, *, model: str = "3", cost: str = "relative", f_min: float = 2.5,
-             f_max: float = 40.0, min_coherence: float = 0.3, segments: int = 4,
+             f_max: float = 40.0, min_coherence: float = 0.5, segments: int = 1,
              sign: str = "human", x0=None) -> IEFDFit:
     """Fit one axis: position ``x`` [m] and force ``f`` [N] (1-D, same length).
 
@@ -138,7 +140,10 @@ def fit_axis(x, f, fs: float, *, model: str = "3", cost: str = "relative", f_min
         xb = signal.detrend(np.asarray(x, float))
         fb = signal.detrend(np.asarray(f, float))
     freqs, Z = tfestimate(xb, -fb if sign == "human" else fb, fs, segments)
-    _, coh = mscohere(xb, fb, fs, segments)
+    # coherence from MATLAB's eight segments: with only four averages the coherence of two
+    # unrelated signals often exceeds 0.5, with eight it almost never does
+    f8, c8 = mscohere(xb, fb, fs, 8)
+    coh = np.interp(freqs, f8, c8)
     sel = (freqs >= f_min) & (freqs > 0) & (freqs <= min(f_max, 0.45 * fs)) \
         & (coh >= min_coherence) & np.isfinite(Z)
     if sel.sum() < 3:
@@ -241,6 +246,29 @@ def _fit_thesis(x, f, fs, model, x0) -> IEFDFit:
                    params5={"M": M, "b1": b1, "k1": k1, "b2": b2, "k2": k2},
                    n_bins=int(ok.sum()), coherence=float(np.mean(w)), freqs=freqs, response=H,
                    coh=W)
+
+
+def time_domain_fit(traj, sign: str = "human") -> np.ndarray:
+    """Least-squares ``M, D, K`` per axis in the time domain, ``(3, 3)`` (rows x, y, z).
+
+    Regresses the force on ``[ẍ, ẋ, x]`` (central differences, all samples, offsets removed)
+    with the sign convention of :func:`fit_axis`. It assumes the intention is at rest, so it is
+    only meaningful on data like the thesis' synthetic ``F = m a``; the experiment uses it to
+    show what that data contains (mass only).
+    """
+    if sign not in ("human", "applied"):
+        raise CocarryError(f"sign: expected 'human' or 'applied', got {sign!r}")
+    t, x, f, dt = check_xf(traj)
+    v = np.gradient(x, dt, axis=0, edge_order=2)
+    a = np.gradient(v, dt, axis=0, edge_order=2)
+    out = np.full((3, 3), np.nan)
+    for j in range(3):
+        if np.ptp(x[:, j]) < 1e-9:
+            continue
+        A = np.column_stack([a[:, j], v[:, j], x[:, j] - x[:, j].mean(), np.ones(len(t))])
+        y = f[:, j] if sign == "applied" else -f[:, j]
+        out[j] = np.linalg.lstsq(A, y, rcond=None)[0][:3]
+    return out
 
 
 def iefd(traj, model: str = "3", cost: str = "relative", min_motion: float = 1e-4,
