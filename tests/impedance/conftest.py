@@ -10,7 +10,7 @@ from cocarry.impedance import Probe
 from cocarry.trajectories import SensorNoise
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _sim(M, D, K, noise, duration=6.0, band=(3.0, 10.0), amplitude=0.004, kind="multisine",
          stiffen=None, seed=0):
     from cocarry.human import ParameterChange

@@ -144,15 +144,18 @@ def fit_axis(x, f, fs: float, *, model: str = "3", cost: str = "relative", f_min
     # unrelated signals often exceeds 0.5, with eight it almost never does
     f8, c8 = mscohere(xb, fb, fs, 8)
     coh = np.interp(freqs, f8, c8)
-    sel = (freqs >= f_min) & (freqs > 0) & (freqs <= min(f_max, 0.45 * fs)) \
-        & (coh >= min_coherence) & np.isfinite(Z)
+    _, pxx = signal.welch(xb, fs=fs, **spectral_args(len(xb), segments))
+    band = (freqs >= f_min) & (freqs > 0) & (freqs <= min(f_max, 0.45 * fs))
+    # bins more than 30 dB below the strongest excited bin only carry leakage: their Z is a
+    # ratio of two tiny numbers, which a relative cost would let dominate
+    strong = pxx >= 1e-3 * (pxx[band].max() if band.any() else np.inf)
+    sel = band & strong & (coh >= min_coherence) & np.isfinite(Z)
     if sel.sum() < 3:
         return _nan_fit(model, freqs, Z, coh)
     w = np.clip(coh[sel], 0, 0.9999)
     # inverse variance of the H1 estimate, γ²/(1−γ²), times the input power: a bin that only
-    # sees a probe tone through the window's main lobe carries that tone's Z at the wrong
-    # frequency (leakage bias, worst just outside the probe band), and has little power
-    _, pxx = signal.welch(xb, fs=fs, **spectral_args(len(xb), segments))
+    # sees a probe tone through the window's side lobes carries that tone's Z at the wrong
+    # frequency (leakage bias) and has little power
     w = w / (1 - w) * pxx[sel] / pxx[sel].max()
     om = 2 * np.pi * freqs[sel]
     z = Z[sel]

@@ -109,9 +109,11 @@ class Probe:
             # per axis n_tones log-spaced tones; axis j is shifted by j bins so the axes never
             # share a frequency (uncorrelated over a period)
             want = np.geomspace(lo, hi, self.n_tones) if self.n_tones > 1 else np.array([lo])
+            base = np.round(want * self.period).astype(int)
             for j in range(3):
-                mine = np.unique(np.clip(np.round(want * self.period).astype(int) + j,
-                                         inband[0], inband[-1]))
+                mine = base + j
+                mine[mine > inband[-1]] -= 3        # stay in band, still distinct per axis
+                mine = np.unique(np.clip(mine, inband[0], inband[-1]))
                 spec[j, mine] = (np.exp(2j * np.pi * rng.random(mine.size))
                                  * (freqs[mine] / lo) ** -self.tilt)
         elif self.kind == "noise":

@@ -1,0 +1,67 @@
+"""Variable damping (eqs. 3.31-3.32, 3.35): exact at its defining points, bounded."""
+
+import numpy as np
+import pytest
+
+from cocarry.errors import CocarryError
+from cocarry.impedance import (
+    TABLE_3_8,
+    VariableDamping,
+    critically_damped_stiffness,
+    damping_law,
+    estimate,
+)
+from cocarry.trajectories import thesis_trajectory
+
+
+@pytest.mark.parametrize("b_c", [0.0, 7.5])
+def test_defining_points_are_exact(b_c):
+    p = dict(TABLE_3_8, b_c=b_c)
+    s, lb, ub = p["s"], p["b_lb"], p["b_ub"]
+    kw = dict(b_ub=ub, b_lb=lb, b_c=b_c, s=s, p_max=0.3, p_min=-0.2)
+    assert damping_law(0.0, **kw) == pytest.approx(b_c, abs=1e-12)
+    assert damping_law(0.3, **kw) == pytest.approx(s * lb + b_c, abs=1e-12)
+    assert damping_law(-0.2, **kw) == pytest.approx(s * ub + b_c, abs=1e-12)
+
+
+def test_bounded_for_any_input_and_monotone():
+    p = np.concatenate([-np.logspace(-12, 300, 400), [0.0], np.logspace(-12, 300, 400)])
+    b = damping_law(p, p_max=0.1, p_min=-0.1)
+    assert np.all(np.isfinite(b))
+    assert b.min() >= -20.0 and b.max() <= 60.0
+    assert b.min() == pytest.approx(-20.0) and b.max() == pytest.approx(60.0)
+    order = np.argsort(p)
+    assert np.all(np.diff(b[order]) <= 1e-12)   # more intent → less damping
+
+
+def test_critically_damped_stiffness_gives_zeta_one():
+    d, m = np.array([13.4164, 40.0]), np.array([3.0, 2.0])
+    k = critically_damped_stiffness(d, m)
+    np.testing.assert_allclose(d / (2 * np.sqrt(m * k)), 1.0)      # eq. 4.5
+    np.testing.assert_allclose(k[0], 15.0, rtol=1e-4)                  # thesis eq. 4.6
+    with pytest.raises(CocarryError):
+        critically_damped_stiffness(1.0, 0.0)
+
+
+def test_online_object_on_a_thesis_trajectory():
+    tr = thesis_trajectory("mjt4")
+    vd = VariableDamping()
+    assert np.all(vd.damping_lower_bound == -20.0)
+    track = vd.run(tr, calibrate=True)
+    b = track.damping
+    assert b.min() >= -20 and b.max() <= 60
+    # accelerating phases get lower damping than decelerating ones
+    intent = tr.velocity * tr.acceleration
+    moving = np.abs(intent) > 0.2 * np.abs(intent).max()
+    assert np.mean(b[moving & (intent > 0)]) < 0 < np.mean(b[moving & (intent < 0)])
+    np.testing.assert_allclose(track.stiffness, b**2 / 4.0)
+    assert track.info["damping_lower_bound"] == [-20.0] * 3
+    assert estimate(tr, "variable-damping").final.mass.tolist() == [1.0] * 3
+
+
+@pytest.mark.parametrize("kw", [{"b_lb": 5.0}, {"b_ub": -1.0}, {"s": 1.0}, {"s": 0.0},
+                                {"p_max": -0.1}, {"p_min": 0.1}, {"mass": 0.0},
+                                {"b_c": float("nan")}, {"dt": 0.5}])
+def test_impossible_parameters_are_rejected(kw):
+    with pytest.raises(CocarryError):
+        VariableDamping(**kw)
