@@ -101,6 +101,7 @@ class IEFDFit:
     freqs: np.ndarray = field(default=None, repr=False)
     response: np.ndarray = field(default=None, repr=False)   # Z (relative) or H (thesis)
     coh: np.ndarray = field(default=None, repr=False)
+    info: dict = field(default_factory=dict)   # optimiser diagnostics (thesis fit)
 
     @property
     def ok(self) -> bool:
@@ -241,14 +242,16 @@ def _fit_thesis(x, f, fs, model, x0) -> IEFDFit:
         bounds = [(1e-9, None)] * 5
     r = optimize.minimize(cost, p0, method="SLSQP", bounds=bounds)
     p = r.x
+    info = {"iterations": int(r.nit), "cost_start": cost(p0), "cost_end": float(r.fun),
+            "message": str(r.message)}
     if model == "3":
         return IEFDFit(p[0], p[1], p[2], model="3", n_bins=int(ok.sum()),
-                       coherence=float(np.mean(w)), freqs=freqs, response=H, coh=W)
+                       coherence=float(np.mean(w)), freqs=freqs, response=H, coh=W, info=info)
     M, b1, k1, b2, k2 = p
     return IEFDFit(M, b2, k2, model="5",
                    params5={"M": M, "b1": b1, "k1": k1, "b2": b2, "k2": k2},
                    n_bins=int(ok.sum()), coherence=float(np.mean(w)), freqs=freqs, response=H,
-                   coh=W)
+                   coh=W, info=info)
 
 
 def time_domain_fit(traj, sign: str = "human") -> np.ndarray:

@@ -10,8 +10,9 @@ perturbation probe (:mod:`cocarry.impedance.probing`), or a human tremor — the
 ``K, D, M`` by linear regression. The estimator does not need to know where the probe is: the
 default band (3–40 Hz) contains every probe between 3 and 20 Hz.
 
-Per axis the regression ``y = φᵀ θ`` with ``y = −B f``, ``φ = [B x, B ẋ, B ẍ]`` (central
-differences of ``B x``, the force delayed by one sample to line up) and ``θ = [K, D, M]`` is solved
+Per axis the regression ``y = φᵀ θ`` with ``y = −B f``, ``φ = [B x, B ẋ, B ẍ]`` (five-point
+central differences of ``B x``, the force delayed by two samples to line up) and
+``θ = [K, D, M]`` is solved
 by exponentially-weighted recursive least squares. Two banks run side by side: a *slow* one
 (memory ``tau`` = 2.5 s: low variance, reported) and a *fast* one (``tau_fast`` = 0.3 s). When the
 fast estimate leaves the slow one's confidence region (``threshold`` standard deviations for
@@ -51,6 +52,10 @@ class OnlineRLS:
         error over the last ``residual_tau`` s (default 0.2 s) exceeds ``residual_ratio``
         (default 2.5) times its long-run value. More sensitive than the parameter test when the
         stiffness is small compared with the inertial force of the probe.
+    restart, inflation: what a detected change does to the slow bank: ``'prior'`` (default)
+        restarts it from the fast estimate with the prior covariance; ``'inflate'`` adds
+        ``inflation`` × (θ_fast − θ_slow)(θ_fast − θ_slow)ᵀ to its covariance (keeps what it
+        knows in other directions, but follows a step more slowly).
     prior: ``(M, D, K)`` starting estimate (default mid-range 1.5 kg, 30 N·s/m, 600 N/m).
     prior_std: its standard deviation (default 2 kg, 40 N·s/m, 800 N/m): RLS starts from it.
     min_excitation: band-passed position RMS [m] below which no update is made (default 0.1 mm).
@@ -61,7 +66,8 @@ class OnlineRLS:
     def __init__(self, dt: float = DEFAULT_DT, band=(3.0, 40.0), highpass_order: int = 4,
                  lowpass_order: int = 2, tau: float = 2.5, tau_fast: float | None = 0.3,
                  threshold: float = 3.0, confirm: float = 0.05, residual_ratio: float = 2.5,
-                 residual_tau: float = 0.2, prior=(1.5, 30.0, 600.0),
+                 residual_tau: float = 0.2, restart: str = "prior", inflation: float = 4.0,
+                 prior=(1.5, 30.0, 600.0),
                  prior_std=(2.0, 40.0, 800.0), min_excitation: float = 1e-4):
         self.dt = check_dt(dt)
         nyq = 0.5 / self.dt
@@ -87,6 +93,10 @@ class OnlineRLS:
         self.residual_ratio = positive(residual_ratio, "residual_ratio")
         self.residual_tau = positive(residual_tau, "residual_tau")
         self._lr = float(np.exp(-self.dt / self.residual_tau))
+        if restart not in ("inflate", "prior"):
+            raise CocarryError(f"restart: expected 'inflate' or 'prior', got {restart!r}")
+        self.restart = restart
+        self.inflation = positive(inflation, "inflation")
         for name, v in (("highpass_order", highpass_order), ("lowpass_order", lowpass_order)):
             if int(v) != v or not 1 <= v <= 8:
                 raise CocarryError(f"{name}: must be an integer 1..8, got {v}")
@@ -120,8 +130,7 @@ class OnlineRLS:
     def reset(self) -> None:
         """Forget everything: back to the prior."""
         self._filt = CausalFilter(self._sos, 6)
-        self._h1 = np.zeros(6)          # band-passed [x, f] at k-1
-        self._h2 = np.zeros(6)          # ... at k-2
+        self._hist = np.zeros((5, 6))   # band-passed [x, f] at k, k-1, ..., k-4 (row 0 = k)
         self._n = 0
         r = self._rows
         self.theta = np.tile(self._prior_theta / self._scale, (r, 1))       # (rows, 3)
@@ -148,20 +157,25 @@ class OnlineRLS:
             self._offset = u.copy()
             self._first = False
         yb = self._filt(u - self._offset)
-        h1, h2 = self._h1, self._h2
+        h = self._hist
+        h[1:] = h[:-1]
+        h[0] = yb
         self._n += 1
-        if self._n >= 3:
+        if self._n >= 5:
+            # five-point central differences at k−2 (error O((ω dt)⁴): the three-point ones
+            # under-estimate the acceleration by (ω dt)²/12, which at 15-20 Hz for a 2.5 kg arm
+            # is a stiffness error of ~90 N/m); the force is delayed by two samples to match
             dt = self.dt
-            xb0, xb1, xb2 = yb[:3], h1[:3], h2[:3]
-            phi = np.stack([xb1, (xb0 - xb2) / (2 * dt), (xb0 - 2 * xb1 + xb2) / dt**2], axis=1)
-            phi *= self._scale                     # (3 axes, 3)
-            y = -h1[3:]
+            xm = h[:, :3]
+            xc = xm[2]
+            v = (-xm[0] + 8 * xm[1] - 8 * xm[3] + xm[4]) / (12 * dt)
+            a = (-xm[0] + 16 * xm[1] - 30 * xc + 16 * xm[3] - xm[4]) / (12 * dt**2)
+            phi = np.stack([xc, v, a], axis=1) * self._scale     # (3 axes, 3)
+            y = -h[2, 3:]
             if self._rows == 6:
                 phi = np.vstack([phi, phi])
                 y = np.concatenate([y, y])
-            self._update(phi, y, xb1)
-        self._h2 = h1
-        self._h1 = yb
+            self._update(phi, y, xc)
         return self.estimate()
 
     def _update(self, phi, y, xb) -> None:
@@ -225,10 +239,17 @@ class OnlineRLS:
         bad |= (ratio > self.residual_ratio) & (self._wl > 1 - np.exp(-1.0 / self.tau))
         self._over = np.where(bad, self._over + 1, 0)
         for a in np.flatnonzero(self._over >= self._confirm_n):
-            # restart the slow bank: fast estimate as its mean, the prior's covariance, so that
-            # it is re-learnt by least squares from the data since the change
-            self.theta[a] = self.theta[a + 3]
-            self.P[a] = self._P0
+            if self.restart == "prior":
+                # restart the slow bank: fast estimate as its mean, the prior's covariance, so
+                # that it is re-learnt by least squares from the data since the change
+                self.theta[a] = self.theta[a + 3]
+                self.P[a] = self._P0
+            else:
+                # inflate the slow bank's covariance along the change (θ_fast − θ_slow) only:
+                # what it knows in other directions is kept, which matters when the probe
+                # excites one frequency at a time (chirp) and the fast bank is ill-conditioned
+                d = self.theta[a + 3] - self.theta[a]
+                self.P[a] = self.P[a] + self.inflation * np.outer(d, d)
             self._s2[a] = self._s2[a + 3]
             self._wsum[a] = self._wsum[a + 3]
             self._e2l[a], self._wl[a] = self._e2s[a], self._ws[a]

@@ -27,6 +27,7 @@ seconds (raised cosine) from ``start``.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -174,8 +175,19 @@ class Probe:
         return p.T, v.T, a.T
 
     def offset(self, t: float) -> np.ndarray:
-        """Position offset ``(3,)`` [m] to add to the commanded position at time ``t``."""
-        return self.sample([t])[0][0]
+        """Position offset ``(3,)`` [m] to add to the commanded position at time ``t``
+        (scalar fast path for the 500 Hz loop)."""
+        t = float(t)
+        if t <= self.start:
+            return np.zeros(3)
+        u = ((t - self.start) * _FS) % self._n
+        i = int(u)
+        w = u - i
+        tab = self._table[0]
+        s = tab[:, i] * (1.0 - w) + tab[:, (i + 1) % self._n] * w
+        if self.fade > 0 and t < self.start + self.fade:
+            s = s * (0.5 - 0.5 * math.cos(math.pi * (t - self.start) / self.fade))
+        return s
 
     def sequence(self, n_samples: int, dt: float = 0.002, t0: float = 0.0) -> np.ndarray:
         """``(n_samples, 3)`` offsets at ``t0 + k·dt`` — for a controller to superimpose."""
