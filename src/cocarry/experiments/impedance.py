@@ -165,18 +165,33 @@ def run_thesis(shared: Path, rate: float) -> dict:
         if p.exists():
             res["physical"][f"physical_traj_{k}"] = _thesis_case(
                 read_thesis_recording(p, rate), iefd, validate)
+    # the thesis' fit on data that do contain the arm's impedance (simulated human, probe)
+    res["simulated"] = {"truth": {"M": 1.0, "D": 20.0, "K": 500.0},
+                        **_thesis_case_human(iefd)}
     return res
 
 
-def _thesis_case(tr, iefd, validate):
+def _thesis_case_human(iefd):
+    tr = simulate(1.0, 20.0, 500.0, 99)
     out = {}
+    for cost in ("thesis", "relative"):
+        fits = iefd(tr, cost=cost)
+        out[cost] = [{"M": float(f.mass), "D": float(f.damping), "K": float(f.stiffness),
+                      **f.info} for f in fits]
+    return out
+
+
+def _thesis_case(tr, iefd, validate):
+    from ..impedance.iefd import time_domain_fit
+
+    out = {"ls": time_domain_fit(tr, sign="applied").tolist()}
     for cost in ("thesis", "relative"):
         # ours on the thesis' data: every bin (there is no probe), F applied to the mass
         kw = {} if cost == "thesis" else {"f_min": 0.0, "sign": "applied"}
         fits = iefd(tr, cost=cost, **kw)
         out[cost] = [None if f is None else
                      {"M": float(f.mass), "D": float(f.damping), "K": float(f.stiffness),
-                      "n_bins": f.n_bins} for f in fits]
+                      "n_bins": f.n_bins, **f.info} for f in fits]
         fexp = validate(tr, fits, thesis=True)
         err = []
         for j in range(3):
@@ -215,18 +230,43 @@ def write_report(out: Path, results: dict, command: str) -> Path:
                 lines += [f"## {title}", "", "(thesis data not found)", ""]
                 continue
             lines += [f"## {title}", "",
-                      "| trajectory | axis | thesis M | thesis D | thesis K | eq.3.34 NRMSE | "
-                      "ours M | ours D | ours K |", "|---|---|---|---|---|---|---|---|---|"]
+                      "Thesis = Algorithm 2 as published (`cost='thesis'`: MATLAB-default "
+                      "spectra, eq. 3.30 absolute error, bounded SLSQP from (1, 1, 1)); it. = "
+                      "optimiser iterations, cost₀ = eq. 3.30 at the start guess; NRMSE = "
+                      "error of the eq. 3.34 validation relative to the force's std. IEFD-ours "
+                      "= our fit on every bin (no probe in these data). LS = time-domain least "
+                      "squares F ≈ M ẍ + D ẋ + K x: what the data contain.", "",
+                      "| trajectory | axis | thesis M | thesis D | thesis K | it. | cost₀ | "
+                      "eq.3.34 NRMSE | IEFD-ours M | D | K | LS M | LS D | LS K |",
+                      "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
             for name, case in th[key].items():
                 for j, ax in enumerate("xyz"):
                     a, b = case["thesis"][j], case["relative"][j]
                     val = case["thesis_validation_nrmse"][j]
                     if a is None:
-                        lines.append(f"| {name} | {ax} | NaN | NaN | NaN | – | NaN | NaN | NaN |")
+                        lines.append(f"| {name} | {ax} | NaN | NaN | NaN | – | – | – | NaN | "
+                                     "NaN | NaN | NaN | NaN | NaN |")
                         continue
+                    ls = case["ls"][j]
                     lines.append(f"| {name} | {ax} | {_fmt(a['M'])} | {_fmt(a['D'])} | "
-                                 f"{_fmt(a['K'])} | {_fmt(val, 2)} | {_fmt(b['M'])} | "
-                                 f"{_fmt(b['D'])} | {_fmt(b['K'])} |")
+                                 f"{_fmt(a['K'])} | {a['iterations']} | {a['cost_start']:.2g} | "
+                                 f"{_fmt(val, 2)} | {_fmt(b['M'])} | "
+                                 f"{_fmt(b['D'])} | {_fmt(b['K'])} | {ls[0]:.3g} | {ls[1]:.3g} | "
+                                 f"{ls[2]:.3g} |")
+            lines.append("")
+        sim = th.get("simulated")
+        if sim:
+            lines += ["## The thesis' fit on data that contain an impedance", "",
+                      "Simulated human M = 1 kg, D = 20 N·s/m, K = 500 N/m with the default "
+                      "probe and UR10e noise (the sign of its H is that of the force the human "
+                      "applies, so the thesis' positive-parameter model cannot even represent "
+                      "it; ours fits −F/X).", "",
+                      "| fit | axis | M | D | K | it. |", "|---|---|---|---|---|---|"]
+            for cost in ("thesis", "relative"):
+                for j, ax in enumerate("xyz"):
+                    f = sim[cost][j]
+                    lines.append(f"| {cost} | {ax} | {_fmt(f['M'])} | {_fmt(f['D'])} | "
+                                 f"{_fmt(f['K'])} | {f.get('iterations', '–')} |")
             lines.append("")
     rows = results["grid"]["rows"]
     lines += [f"## Estimate vs truth, {len(rows)} simulated humans",
