@@ -125,6 +125,8 @@ class OnlineRLS:
         ac /= ac[0]
         self._kappa = float(max(1.0, 1 + 2 * np.sum(ac[1:] ** 2)))
         self._confirm_n = max(1, int(round(self.confirm / self.dt)))
+        self._didx = np.arange(3)
+        self._wl_min = 1 - np.exp(-1.0 / self.tau)
         self.reset()
 
     def reset(self) -> None:
@@ -147,6 +149,7 @@ class OnlineRLS:
         self._e2l = np.zeros(3)          # ... long EWMA
         self._wl = np.zeros(3)
         self.changes = 0                 # detected parameter changes (all axes)
+        self._stdc = None                # std cache (invalidated by every update)
         self._first = True
 
     def step(self, x, f) -> ImpedanceEstimate:
@@ -200,31 +203,43 @@ class OnlineRLS:
         d = np.where(d > 0, d, 1e-12 * self._pmax)
         shrink = np.sqrt(np.minimum(1.0, self._pmax / d))
         newP *= shrink[:, :, None] * shrink[:, None, :]
-        idx = np.arange(3)
-        newP[:, idx, idx] = np.minimum(d, self._pmax)
-        a = active
-        self.theta[a] += gain[a] * err[a, None]
-        self.P[a] = newP[a]
-        self._s2[a] = lam[a] * self._s2[a] + (1 - lam[a]) * err[a] ** 2 * lam[a] / denom[a]
-        self._wsum[a] = lam[a] * self._wsum[a] + (1 - lam[a])
-        if self._rows == 6:
+        newP[:, self._didx, self._didx] = np.minimum(d, self._pmax)
+        self._stdc = None
+        if active.all():      # the usual case: no masking (same arithmetic, less overhead)
+            self.theta += gain * err[:, None]
+            self.P = newP
+            self._s2 = lam * self._s2 + (1 - lam) * err**2 * lam / denom
+            self._wsum = lam * self._wsum + (1 - lam)
+            a3 = slice(None)
             e2 = err[:3] ** 2
+        else:
+            a = active
+            lam_a = lam[a]
+            self.theta[a] += gain[a] * err[a, None]
+            self.P[a] = newP[a]
+            self._s2[a] = lam_a * self._s2[a] + (1 - lam_a) * err[a] ** 2 * lam_a / denom[a]
+            self._wsum[a] = lam_a * self._wsum[a] + (1 - lam_a)
             a3 = a[:3]
+            e2 = err[:3][a3] ** 2
+        if self._rows == 6:
             lr, ll = self._lr, lam[0]
-            self._e2s[a3] = lr * self._e2s[a3] + (1 - lr) * e2[a3]
+            self._e2s[a3] = lr * self._e2s[a3] + (1 - lr) * e2
             self._ws[a3] = lr * self._ws[a3] + (1 - lr)
-            self._e2l[a3] = ll * self._e2l[a3] + (1 - ll) * e2[a3]
+            self._e2l[a3] = ll * self._e2l[a3] + (1 - ll) * e2
             self._wl[a3] = ll * self._wl[a3] + (1 - ll)
             self._detect()
 
     def _std(self) -> np.ndarray:
+        if self._stdc is not None:
+            return self._stdc
         var = np.maximum(np.einsum("aii->ai", self.P), 0.0) * self._scale**2
         s2 = self._s2 / np.maximum(self._wsum, 1e-12)
         # weighted-LS covariance ≈ σ² P / (1 + λ), × κ for the band-passed noise's correlation
         # time; the prior's variance bounds it while no data has arrived
         std = np.sqrt(var * s2[:, None] * self._kappa / (1 + self._lam[:, None]))
         prior_std = np.sqrt(var)
-        return np.where(self._wsum[:, None] > 0.05, std, prior_std)
+        self._stdc = np.where(self._wsum[:, None] > 0.05, std, prior_std)
+        return self._stdc
 
     def _detect(self) -> None:
         th = self.theta * self._scale
@@ -236,7 +251,7 @@ class OnlineRLS:
         # residual test, once the long-run residual has about a second of data
         ratio = (self._e2s / np.maximum(self._ws, 1e-12)) / np.maximum(
             self._e2l / np.maximum(self._wl, 1e-12), 1e-30)
-        bad |= (ratio > self.residual_ratio) & (self._wl > 1 - np.exp(-1.0 / self.tau))
+        bad |= (ratio > self.residual_ratio) & (self._wl > self._wl_min)
         self._over = np.where(bad, self._over + 1, 0)
         for a in np.flatnonzero(self._over >= self._confirm_n):
             if self.restart == "prior":
@@ -255,6 +270,7 @@ class OnlineRLS:
             self._e2l[a], self._wl[a] = self._e2s[a], self._ws[a]
             self._over[a] = 0
             self.changes += 1
+            self._stdc = None
 
     def estimate(self) -> ImpedanceEstimate:
         """The current (slow-bank) estimate, clipped at zero, with its standard deviations."""
