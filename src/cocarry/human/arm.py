@@ -258,6 +258,7 @@ class HumanArm:
         self._M, self._D, self._K = p["mass"], p["damping"], p["stiffness"]
         self._diag = all(np.count_nonzero(m - np.diag(np.diag(m))) == 0 for m in p.values())
         self._m, self._d, self._k = np.diag(self._M), np.diag(self._D), np.diag(self._K)
+        self._pver = getattr(self, "_pver", 0) + 1      # parameter version (caches)
         # the parameters are constant on [lo, hi) unless a ramp is active
         i = int(np.searchsorted(self._breaks, t, side="right"))
         lo = self._breaks[i - 1] if i > 0 else -np.inf
@@ -271,6 +272,7 @@ class HumanArm:
         self._valid = (np.inf, -np.inf)
         self._y = None          # 5-parameter model: arm-mass position and velocity (3,) each
         self._prev = None       # previous inputs (x, v, x_h, v_h) for the trapezoidal rule
+        self._tz_key = None     # cache of the trapezoidal-rule matrix
         self._noise_buf = np.zeros((0, 3))
         self._noise_i = 0
         self._drift = np.zeros(3)
@@ -308,21 +310,24 @@ class HumanArm:
             t0, x0, v0, xh0, vh0 = self._prev
             h = t - t0
             if h > 0:
-                # trapezoidal rule on s = [y, ẏ]: s' = A s + B u, A = [[0, 1], [−kk/m, −bb/m]]
+                # trapezoidal rule on s = [y, ẏ]: s' = A s + B u, A = [[0, 1], [−kk/m, −bb/m]];
+                # solve (I − h/2 A) s1 = s0 + h/2 (A s0 + B u0) + h/2 B u1, 2×2 per axis. The
+                # matrix depends only on (h, parameters): cached between calls.
                 y, yd = self._y
-                kk, bb = k1 + k2, b1 + b2
+                key = (h, self._pver)
+                if self._tz_key != key:
+                    kk, bb = k1 + k2, b1 + b2
+                    a21, a22 = 0.5 * h * kk / m, 1.0 + 0.5 * h * bb / m
+                    det = a22 + 0.5 * h * a21
+                    self._tz = (kk, bb, a21, a22, det)
+                    self._tz_key = key
+                kk, bb, a21, a22, det = self._tz
                 u0 = k1 * x0 + b1 * v0 + k2 * xh0 + b2 * vh0
                 u1 = k1 * x + b1 * v + k2 * xh + b2 * vh
                 a0 = (u0 - kk * y - bb * yd) / m
-                # solve (I − h/2 A) s1 = s0 + h/2 (A s0 + B u0) + h/2 B u1, 2×2 per axis
                 r1 = y + 0.5 * h * yd
-                r2 = yd + 0.5 * h * a0 + 0.5 * h * u1 / m
-                a11, a12 = 1.0, -0.5 * h
-                a21, a22 = 0.5 * h * kk / m, 1.0 + 0.5 * h * bb / m
-                det = a11 * a22 - a12 * a21
-                y1 = (r1 * a22 - a12 * r2) / det
-                yd1 = (a11 * r2 - a21 * r1) / det
-                self._y = (y1, yd1)
+                r2 = yd + 0.5 * h * (a0 + u1 / m)
+                self._y = ((r1 * a22 + 0.5 * h * r2) / det, (r2 - a21 * r1) / det)
             self._prev = (t, x, v, xh, vh)
         y, yd = self._y
         return k1 * (y - x) + b1 * (yd - v)
