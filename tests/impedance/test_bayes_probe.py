@@ -81,3 +81,18 @@ def test_multisine_axes_are_uncorrelated_and_fade_in():
 def test_probe_rejects_bad_settings(kw):
     with pytest.raises(CocarryError):
         Probe(**kw)
+
+
+def test_bayes_degrades_gracefully_with_noise():
+    K = np.array([200.0, 600.0, 1200.0])
+    t = np.arange(5000) * 0.002
+    x = 0.02 * np.sin(2 * np.pi * 1.0 * t)[:, None] * np.ones(3)
+    rng = np.random.default_rng(1)
+    errs = []
+    for std in (0.0, 0.05, 0.2):
+        f = K * (0.05 - x) + std * rng.standard_normal(x.shape)
+        est = BayesStiffness(sigma=2000.0, cutoff=5.0)
+        for xk, fk in zip(x, f, strict=True):
+            e = est.step(xk, fk)
+        errs.append(np.max(np.abs(e.stiffness / K - 1)))
+    assert errs[0] < 0.01 and errs[1] < 0.02 and errs[2] < 0.03

@@ -114,3 +114,29 @@ def test_bad_input():
     assert not fit_axis(x, f, 500.0).ok
     with pytest.raises(CocarryError, match="sign"):
         fit_axis(x, f, 500.0, sign="up")
+
+
+def test_five_parameter_fit_on_a_rigid_grip_arm(sim, rel):
+    """On a three-parameter arm the five-parameter fit finds the arm (a stiff grip)."""
+    for noise, tol in ((False, 0.03), (True, 0.15)):
+        fits = iefd(sim(1.2, 25.0, 600.0, noise), model="5")
+        assert rel([f.mass for f in fits], 1.2) < tol
+        assert rel([f.damping for f in fits], 25) < tol
+        assert rel([f.stiffness for f in fits], 600) < tol
+
+
+def test_estimate_rejects_bad_trajectories():
+    from cocarry.impedance import estimate
+    from cocarry.trajectories import Trajectory
+
+    t = np.arange(200) * 0.002
+    t[100:] += 0.01                                   # a gap: not uniformly sampled
+    tr = Trajectory(t=t, position=np.zeros((200, 3)), force=np.zeros((200, 3)))
+    with pytest.raises(CocarryError, match="uniform"):
+        estimate(tr, "iefd")
+    short = Trajectory(t=np.arange(40) * 0.002, position=np.zeros((40, 3)),
+                       force=np.zeros((40, 3)))
+    with pytest.raises(CocarryError, match="too few"):
+        iefd(short)
+    with pytest.raises(CocarryError, match="non-finite"):
+        Trajectory(t=np.arange(3.0), position=[[0, 0, np.inf]] * 3)
