@@ -140,3 +140,20 @@ def test_estimate_rejects_bad_trajectories():
         iefd(short)
     with pytest.raises(CocarryError, match="non-finite"):
         Trajectory(t=np.arange(3.0), position=[[0, 0, np.inf]] * 3)
+
+
+def test_without_a_probe_iefd_sees_the_robot_not_the_arm():
+    """Closed loop, no probe: X follows F through the robot's admittance (negative mass)."""
+    from cocarry.human import HumanArm, simulate_interaction, task_intention
+    from cocarry.impedance import estimate
+    from cocarry.trajectories import SensorNoise
+
+    intent = task_intention([0, 0, 0], [0.3, -0.2, 0.15], 1.0, 2.0, 6.0)
+    arm = HumanArm(1.0, 20.0, 500.0, intention=intent, noise=SensorNoise(seed=0))
+    tr = simulate_interaction(arm, 6.0, probe=None, admittance_mass=8.0)
+    track = estimate(tr, "iefd", track=False)
+    assert np.isnan(track.final.stiffness).all()
+    assert all("negative mass" in w for w in track.info["warnings"])
+    online = estimate(tr, "online")
+    np.testing.assert_allclose(online.final.stiffness, 600.0)      # the prior, and a warning
+    assert all("no motion in the estimation band" in w for w in online.info["warnings"])

@@ -106,10 +106,40 @@ def estimate(traj, method: str, **settings) -> ImpedanceTrack:
             track = ImpedanceTrack.from_steps(method, t[-1:], [final])
         track.final = final
         track.info["fits"] = fits
+        warn = []
+        for ax, ft in zip("xyz", fits, strict=True):
+            if ft is None:
+                warn.append(f"axis {ax}: no motion, not fitted")
+            elif not ft.ok:
+                warn.append(f"axis {ax}: " + ft.info.get(
+                    "reason", "fewer than 3 coherent bins in the band — no excitation of the "
+                              "arm (probe) found"))
+            elif min(ft.mass, ft.damping, ft.stiffness) <= 1e-9:
+                warn.append(f"axis {ax}: a parameter is at its lower bound 0 — the data do not "
+                            "support the arm model there")
+        track.info["warnings"] = warn
         return track
     est = make_estimator(method, dt=dt, **settings)
     steps = [est.step(xk, fk) for xk, fk in zip(x, f, strict=True)]
     track = ImpedanceTrack.from_steps(method, t, steps)
     if method == "online":
         track.info["changes_detected"] = est.changes
+        raw, raw_std = est.raw()
+        track.info["warnings"] = _online_warnings(raw, raw_std, est.excited())
     return track
+
+
+def _online_warnings(raw, raw_std, excited) -> list[str]:
+    out = []
+    for j, ax in enumerate("xyz"):
+        if not excited[j]:
+            out.append(f"axis {ax}: no motion in the estimation band (3-40 Hz): the prior is "
+                       "reported — was a probe running?")
+            continue
+        for i, name in enumerate(("mass", "damping", "stiffness")):
+            if raw[j, i] < -3 * raw_std[j, i]:
+                out.append(f"axis {ax}: {name} estimate is negative ({raw[j, i]:.3g} ± "
+                           f"{raw_std[j, i]:.2g}), reported as 0: the force does not look like "
+                           "an arm reacting to the motion (no probe? motion caused by the "
+                           "force, e.g. a free-drive robot?)")
+    return out

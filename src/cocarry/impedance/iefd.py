@@ -168,6 +168,15 @@ def fit_axis(x, f, fs: float, *, model: str = "3", cost: str = "relative", f_min
     hi = [BOUNDS3[k][1] for k in ("mass", "damping", "stiffness")]
     scale = np.array([1.0 / np.median(om) ** 2, 1.0 / np.median(om), 1.0])
     mag = np.abs(z)
+    sw = np.sqrt(np.concatenate([w, w])) / np.concatenate([mag, mag])
+    free = np.linalg.lstsq((A * sw[:, None]) / scale, b * sw, rcond=None)[0] / scale
+    if free[0] < 0:
+        # −F/X with a negative mass: the force causes the motion (a robot's admittance, e.g.
+        # no probe in a closed loop), not an arm reacting to imposed motion
+        out = _nan_fit(model, freqs, Z, coh)
+        out.info["reason"] = (f"unconstrained fit has negative mass ({free[0]:.3g} kg): the "
+                              "motion follows the force (robot admittance), no arm excitation")
+        return out
     theta = None
     for _ in range(2):  # IRLS: relative to |Z_exp|, then to |Z_model|
         sw = np.sqrt(np.concatenate([w, w])) / np.concatenate([mag, mag])

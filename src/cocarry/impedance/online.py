@@ -272,6 +272,17 @@ class OnlineRLS:
             self.changes += 1
             self._stdc = None
 
+    def raw(self) -> tuple[np.ndarray, np.ndarray]:
+        """Unclipped slow-bank estimate and std, each ``(3 axes, [M, D, K])`` — a clearly
+        negative value means the force is not an arm's reaction to the motion (no probe, or the
+        motion is caused by the force, e.g. a free-drive robot)."""
+        th = self.theta[:3] * self._scale
+        return th[:, ::-1].copy(), self._std()[:3, ::-1].copy()
+
+    def excited(self) -> np.ndarray:
+        """Per axis: has there been motion in the estimation band (above ``min_excitation``)?"""
+        return self._wsum[:3] > 0.05
+
     def estimate(self) -> ImpedanceEstimate:
         """The current (slow-bank) estimate, clipped at zero, with its standard deviations."""
         th = np.maximum(self.theta[:3] * self._scale, 0.0)             # (3, [K, D, M])

@@ -45,8 +45,11 @@ def run(args) -> int:
     if "fits" in track.info:
         payload["coherence"] = {ax: (None if ft is None else ft.coherence)
                                 for ax, ft in zip("xyz", track.info["fits"], strict=True)}
+    payload["warnings"] = track.info.get("warnings", [])
     write_json(args.json, payload)
     print(f"{args.method}: wrote {args.json}")
+    for w in payload["warnings"]:
+        print(f"  warning: {w}")
     for ax, d in payload["axes"].items():
         vals = ", ".join(f"{k}={v:.4g}" for k, v in d.items() if v is not None
                          and not k.endswith("_std"))
