@@ -15,8 +15,9 @@ central differences of ``B x``, the force delayed by two samples to line up) and
 ``θ = [K, D, M]`` is solved
 by exponentially-weighted recursive least squares. Two banks run side by side: a *slow* one
 (memory ``tau`` = 2.5 s: low variance, reported) and a *fast* one (``tau_fast`` = 0.3 s). When the
-fast estimate leaves the slow one's confidence region (``threshold`` standard deviations for
-``confirm`` seconds) the parameters have changed — the human stiffened — and the slow bank is
+fast estimate leaves the slow one's confidence region (Mahalanobis distance above ``threshold``
+for ``confirm`` seconds) or the slow bank's recent prediction error jumps, the parameters have
+changed — the human stiffened — and the slow bank is
 restarted from the fast one, so a step change is followed in well under a second while the
 steady-state estimate averages over seconds. The covariance is bounded against wind-up when
 nothing excites the arm. Standard deviations come from the RLS covariance times the residual
@@ -46,8 +47,11 @@ class OnlineRLS:
     highpass_order, lowpass_order: Butterworth orders of the two band edges (default 4, 2).
     tau: memory of the reported (slow) bank [s] (default 2.5 s).
     tau_fast: memory of the change-detecting bank [s] (default 0.3 s); ``None`` disables it.
-    threshold, confirm: change detection — normalised distance between the banks [σ] and how
-        long it must persist [s] (defaults 3.0 and 0.05 s).
+    threshold, confirm, test: change detection — distance between the banks' estimates in
+        standard deviations and how long it must persist (defaults 3.5 σ and 0.05 s);
+        ``test='mahalanobis'`` (default) measures it on the whole (K, D, M) vector with the
+        banks' full covariances, ``'marginal'`` per parameter (blind to a change that hides in
+        the K–M correlation of a single-frequency window, e.g. for a soft, heavy arm).
     residual_ratio, residual_tau: second change test — the slow bank's mean squared prediction
         error over the last ``residual_tau`` s (default 0.2 s) exceeds ``residual_ratio``
         (default 2.5) times its long-run value. More sensitive than the parameter test when the
@@ -65,8 +69,9 @@ class OnlineRLS:
 
     def __init__(self, dt: float = DEFAULT_DT, band=(3.0, 40.0), highpass_order: int = 4,
                  lowpass_order: int = 2, tau: float = 2.5, tau_fast: float | None = 0.3,
-                 threshold: float = 3.0, confirm: float = 0.05, residual_ratio: float = 2.5,
+                 threshold: float = 3.5, confirm: float = 0.05, residual_ratio: float = 2.5,
                  residual_tau: float = 0.2, restart: str = "prior", inflation: float = 4.0,
+                 test: str = "mahalanobis",
                  prior=(1.5, 30.0, 600.0),
                  prior_std=(2.0, 40.0, 800.0), min_excitation: float = 1e-4):
         self.dt = check_dt(dt)
@@ -96,6 +101,9 @@ class OnlineRLS:
         if restart not in ("inflate", "prior"):
             raise CocarryError(f"restart: expected 'inflate' or 'prior', got {restart!r}")
         self.restart = restart
+        if test not in ("marginal", "mahalanobis"):
+            raise CocarryError(f"test: expected 'marginal' or 'mahalanobis', got {test!r}")
+        self.test = test
         self.inflation = positive(inflation, "inflation")
         for name, v in (("highpass_order", highpass_order), ("lowpass_order", lowpass_order)):
             if int(v) != v or not 1 <= v <= 8:
@@ -242,10 +250,22 @@ class OnlineRLS:
         return self._stdc
 
     def _detect(self) -> None:
-        th = self.theta * self._scale
-        std = self._std()
-        z = np.abs(th[3:] - th[:3]) / np.sqrt(std[3:] ** 2 + std[:3] ** 2 + 1e-30)
-        bad = z.max(axis=1) > self.threshold
+        if self.test == "mahalanobis":
+            # d² = Δθᵀ (C_fast + C_slow)⁻¹ Δθ in scaled coordinates, C = P σ² κ / (1 + λ): the
+            # whole vector, so a change hidden in the K–M correlation of one bank still counts
+            d = self.theta[3:] - self.theta[:3]
+            s2 = self._s2 / np.maximum(self._wsum, 1e-12) * self._kappa / (1 + self._lam)
+            C = self.P[3:] * s2[3:, None, None] + self.P[:3] * s2[:3, None, None]
+            try:
+                d2 = np.einsum("ai,ai->a", d, np.linalg.solve(C, d[:, :, None])[:, :, 0])
+            except np.linalg.LinAlgError:
+                d2 = np.zeros(3)
+            bad = d2 > self.threshold**2
+        else:
+            th = self.theta * self._scale
+            std = self._std()
+            z = np.abs(th[3:] - th[:3]) / np.sqrt(std[3:] ** 2 + std[:3] ** 2 + 1e-30)
+            bad = z.max(axis=1) > self.threshold
         # the fast bank is trusted only once its own window has filled
         bad &= self._wsum[3:] > 0.9
         # residual test, once the long-run residual has about a second of data
