@@ -1,0 +1,160 @@
+"""Admittance controller vs closed-form second-order responses (eqs. 4.1–4.5)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+from cocarry.control import AdmittanceController, critically_damped
+from cocarry.control._math import quat_conj, quat_mul, quat_to_rotvec
+from cocarry.errors import CocarryError
+
+DT = 0.002
+K_ON, K_OFF, N = 500, 1000, 2500        # force on at 1 s, off at 2 s, 5 s total
+
+
+def step_response(m, d, k, tau):
+    """Unit-force step response of m x'' + d x' + k x = 1 at times tau >= 0 (closed form)."""
+    tau = np.maximum(tau, 0.0)
+    wn = np.sqrt(k / m)
+    z = d / (2 * np.sqrt(m * k))
+    if abs(z - 1) < 1e-12:
+        return (1 - np.exp(-wn * tau) * (1 + wn * tau)) / k
+    if z < 1:
+        wd = wn * np.sqrt(1 - z * z)
+        return (1 - np.exp(-z * wn * tau) * (np.cos(wd * tau) + z * wn / wd * np.sin(wd * tau))) / k
+    r1, r2 = -wn * (z - np.sqrt(z * z - 1)), -wn * (z + np.sqrt(z * z - 1))
+    return (1 + (r2 * np.exp(r1 * tau) - r1 * np.exp(r2 * tau)) / (r1 - r2)) / k
+
+
+def pulse_analytic(m, d, k, amp):
+    t = (np.arange(N) + 1) * DT             # output of step k is the state at (k + 1) dt
+    return amp * (step_response(m, d, k, t - K_ON * DT) - step_response(m, d, k, t - K_OFF * DT))
+
+
+def run(ctrl, force_dir, torque_dir, p_d, q_d, famp, tamp):
+    ps, qs = np.empty((N, 3)), np.empty((N, 4))
+    for i in range(N):
+        on = K_ON <= i < K_OFF
+        ps[i], qs[i] = ctrl.step(force_dir * famp * on, torque_dir * tamp * on, p_d, q_d)
+    return ps, qs
+
+
+QD = np.array([np.cos(np.pi / 4), np.sin(np.pi / 4), 0, 0])    # eq. 4.6: roll pi/2
+PD = np.array([-0.25, 0.0, 0.25])
+
+
+@pytest.mark.parametrize("zeta", [1.0, 0.3])
+def test_translation_and_rotation_match_closed_form(zeta):
+    m, k, mo, ko = 3.0, 15.0, 1.5, 7.0
+    d = 2 * zeta * np.sqrt(m * k)
+    do = 2 * zeta * np.sqrt(mo * ko)
+    ctrl = AdmittanceController(mass=m, damping=d, stiffness=k, rot_mass=mo, rot_damping=do,
+                                rot_stiffness=ko, dt=DT)
+    fdir = np.array([1.0, -2.0, 0.5]) / np.linalg.norm([1.0, -2.0, 0.5])
+    tdir = np.array([0.3, 0.2, -1.0]) / np.linalg.norm([0.3, 0.2, -1.0])
+    # small torque: the quaternion stiffness 2 eta eps K_o = K_o sin(theta) is linear to 3e-5
+    ps, qs = run(ctrl, fdir, tdir, PD, QD, 10.0, 0.1)
+    x_an = pulse_analytic(m, d, k, 10.0)
+    x = (ps - PD) @ fdir
+    assert np.abs(x - x_an).max() <= 1e-3 * np.abs(x_an).max()
+    assert np.abs((ps - PD) - np.outer(x, fdir)).max() < 1e-12     # stays on the force axis
+    th_an = pulse_analytic(mo, do, ko, 0.1)
+    rv = np.array([quat_to_rotvec(quat_mul(q, quat_conj(QD))) for q in qs])   # base frame
+    th = rv @ tdir
+    assert np.abs(th - th_an).max() <= 1e-3 * np.abs(th_an).max()
+    np.testing.assert_allclose(np.linalg.norm(qs, axis=1), 1.0, atol=1e-12)
+
+
+def test_critically_damped_returns_without_overshoot():
+    m, d, k = critically_damped(mass=3.0, stiffness=15.0)
+    mo, do, ko = critically_damped(mass=1.5, stiffness=7.0)
+    ctrl = AdmittanceController(mass=m, damping=d, stiffness=k, rot_mass=mo, rot_damping=do,
+                                rot_stiffness=ko, dt=DT)
+    ps, qs = run(ctrl, np.array([1.0, 0, 0]), np.array([0, 0, 1.0]), PD, QD, 20.0, 3.0)
+    x = ps[K_OFF:, 0] - PD[0]
+    th = np.array([quat_to_rotvec(quat_mul(q, quat_conj(QD)))[2] for q in qs[K_OFF:]])
+    assert x.max() > 0.5 and th.max() > 0.2           # it did move
+    # after release: never crosses the desired pose; decays (e^-6.7 (1 + ...) ~ 1.2 % at 5 s)
+    assert x.min() >= -1e-9 and th.min() >= -1e-9
+    assert x[-1] < 2e-2 * x.max() and th[-1] < 2e-2 * th.max()
+    # monotone return once the peak is passed
+    ip = int(np.argmax(x))
+    assert np.all(np.diff(x[ip:]) <= 1e-12)
+
+
+def test_large_rotation_matches_quaternion_ode():
+    # thesis' nonlinear rotational law, integrated accurately by scipy for comparison
+    mo, do, ko = 1.5, 6.4807, 7.0
+    ctrl = AdmittanceController(mass=3, damping=13.4, stiffness=15, rot_mass=mo,
+                                rot_damping=do, rot_stiffness=ko, dt=DT)
+    tdir = np.array([1.0, 1.0, 0.0]) / np.sqrt(2)
+    _, qs = run(ctrl, np.zeros(3), tdir, PD, QD, 0.0, 8.0)
+
+    def rhs(t, y):
+        q, w = y[:4], y[4:]
+        eta, eps = q[0], q[1:]
+        S = np.array([[0, -eps[2], eps[1]], [eps[2], 0, -eps[0]], [-eps[1], eps[0], 0]])
+        E = eta * np.eye(3) - S
+        tau = 8.0 * tdir if 1.0 <= t < 2.0 else np.zeros(3)
+        wd = (tau - do * w - 2 * E @ (ko * eps)) / mo
+        qd = 0.5 * np.concatenate([[-eps @ w], eta * w + np.cross(w, eps)])
+        return np.concatenate([qd, wd])
+
+    t_eval = (np.arange(N) + 1) * DT
+    sol = solve_ivp(rhs, (0, t_eval[-1]), [1, 0, 0, 0, 0, 0, 0], t_eval=t_eval, rtol=1e-10,
+                    atol=1e-12, max_step=DT / 2)
+    rv_ref = np.array([quat_to_rotvec(q / np.linalg.norm(q)) for q in sol.y[:4].T])
+    rv = np.array([quat_to_rotvec(quat_mul(q, quat_conj(QD))) for q in qs])
+    assert np.linalg.norm(rv_ref, axis=1).max() > 0.5          # genuinely large angle
+    assert np.abs(rv - rv_ref).max() <= 1e-3 * np.abs(rv_ref).max()
+
+
+def test_parameters_replaceable_and_desired_pose_moving():
+    ctrl = AdmittanceController(mass=3, damping=13.4164, stiffness=15, rot_mass=1.5,
+                                rot_damping=6.4807, rot_stiffness=7, dt=DT)
+    ref = AdmittanceController(mass=3, damping=13.4164, stiffness=15, rot_mass=1.5,
+                               rot_damping=6.4807, rot_stiffness=7, dt=DT)
+    f = np.array([0.0, 6.0, 0.0])
+    for i in range(3000):
+        p_d = PD + np.array([0.1 * np.sin(i * DT), 0.0, 0.05 * i * DT])   # moves every cycle
+        p, _ = ctrl.step(f, np.zeros(3), p_d, QD)
+        p0, _ = ref.step(f, np.zeros(3), PD, QD)
+        # the offset dynamics do not depend on where the desired frame is
+        np.testing.assert_allclose(p - p_d, p0 - PD, atol=1e-12)
+    assert abs(ctrl.state().offset_position[1] - 6.0 / 15.0) < 1e-3
+    # new stiffness (and damping) every cycle for a second: settles at F / K_new
+    for i in range(1500):
+        ctrl.stiffness = np.diag([15.0, 30.0 + 0.0 * i, 15.0])
+        ctrl.damping = [13.4, 2 * np.sqrt(3 * 30.0), 13.4]
+        p, _ = ctrl.step(f, np.zeros(3), PD, QD)
+    assert abs((p - PD)[1] - 6.0 / 30.0) < 1e-3
+    np.testing.assert_allclose(ctrl.used_parameters["stiffness"][1, 1], 30.0)
+
+
+def test_critically_damped_helper_eq_4_6():
+    m, d, k = critically_damped(mass=3.0, stiffness=15.0)
+    assert d == pytest.approx(13.4164, abs=1e-4)
+    assert critically_damped(mass=1.5, stiffness=7.0)[1] == pytest.approx(6.4807, abs=1e-4)
+    m, d, k = critically_damped(damping=[13.4164, 20.0], stiffness=[15.0, 15.0])
+    np.testing.assert_allclose(d / (2 * np.sqrt(m * k)), 1.0)
+    with pytest.raises(CocarryError):
+        critically_damped(mass=3.0)
+    with pytest.raises(CocarryError):
+        critically_damped(mass=-1.0, stiffness=2.0)
+
+
+def test_bad_parameters_and_shapes_raise():
+    kw = dict(mass=3, damping=13, stiffness=15, rot_mass=1.5, rot_damping=6, rot_stiffness=7)
+    with pytest.raises(CocarryError, match="mass"):
+        AdmittanceController(**{**kw, "mass": 0})
+    with pytest.raises(CocarryError, match="symmetric"):
+        AdmittanceController(**{**kw, "stiffness": [[1, 2, 0], [0, 1, 0], [0, 0, 1]]})
+    with pytest.raises(CocarryError, match="stiffness"):
+        AdmittanceController(**{**kw, "stiffness": -1})
+    ctrl = AdmittanceController(**kw)
+    with pytest.raises(CocarryError, match="shape|expected"):
+        ctrl.step(np.zeros(2), np.zeros(3), PD, QD)
+    with pytest.raises(CocarryError, match="unknown"):
+        ctrl.set_parameters(spring=3)
