@@ -137,7 +137,7 @@ class RobotModel:
         self._set_q(q)
         mujoco.mj_crb(self.model, self.data)
         M = np.zeros((self.model.nv, self.model.nv))
-        mujoco.mj_fullM(self.model, M, self.data.qM)
+        mujoco.mj_fullM(self.model, self.data, M)
         return M[np.ix_(self.dadr, self.dadr)]
 
     def manipulability(self, q) -> float:
