@@ -90,11 +90,16 @@ def as_matrix3(value, name: str, *, positive_definite: bool = False,
     go negative; the energy tank deals with it).
     """
     arr = as_array(value, name)
-    if arr.ndim == 0:
-        arr = np.eye(3) * float(arr)
-    elif arr.shape == (3,):
-        arr = np.diag(arr)
-    elif arr.shape != (3, 3):
+    if arr.ndim <= 1 and arr.size in (1, 3) and (arr.ndim == 1 or arr.size == 1):
+        # scalar or diagonal: the eigenvalues are the entries (fast path, used every cycle)
+        d = np.broadcast_to(arr.reshape(-1), (3,))
+        lo = float(d.min())
+        if positive_definite and lo <= 0:
+            raise CocarryError(f"{name}: must be positive definite (diagonal {d})")
+        if not positive_definite and not allow_indefinite and lo < 0:
+            raise CocarryError(f"{name}: must be positive semi-definite (diagonal {d})")
+        return np.diag(d)
+    if arr.shape != (3, 3):
         raise CocarryError(f"{name}: expected a scalar, (3,) diagonal or (3, 3) matrix, "
                            f"got shape {arr.shape}")
     if not np.allclose(arr, arr.T, atol=1e-12 * max(1.0, float(np.abs(arr).max()))):

@@ -18,8 +18,10 @@ The rotational elastic torque is linearised about the start of the step with
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
+import mujoco
 import numpy as np
 
 from .._validation import positive
@@ -122,9 +124,12 @@ class AdmittanceController:
         self.max_force = positive(max_force, "max_force")
         self.max_torque = positive(max_torque, "max_torque")
         self._req: dict[str, np.ndarray] = {}
+        self._pending: set[str] = set()
+        self._tcache = None
         self.set_parameters(mass=mass, damping=damping, stiffness=stiffness, rot_mass=rot_mass,
                             rot_damping=rot_damping, rot_stiffness=rot_stiffness)
-        self._used = {k: v.copy() for k, v in self._req.items()}
+        self._used = dict(self._req)
+        self._pending.clear()
         self._eye = np.eye(3)
         self.reset()
 
@@ -140,6 +145,7 @@ class AdmittanceController:
                 raise CocarryError(f"set_parameters: unknown parameter {name!r}")
             self._req[name] = as_matrix3(value, name, positive_definite=name.endswith("mass"),
                                          allow_indefinite=name.endswith("damping"))
+            self._pending.add(name)
 
     def __getattr__(self, name):
         if name in _PARAMS:
@@ -224,20 +230,26 @@ class AdmittanceController:
             raise CocarryError(
                 f"step: expected force (3,), torque (3,), p_d (3,), q_d (4,); got {f.shape}, "
                 f"{tq.shape}, {pd.shape}, {qd.shape}")
+        # plain-float checks: ~10x cheaper than numpy calls on 3-vectors
+        fl, tl, pl, ql = f.tolist(), tq.tolist(), pd.tolist(), qd.tolist()
         fault = None
-        if not (np.isfinite(f).all() and np.isfinite(tq).all()):
-            fault = "non-finite wrench"
-        elif np.abs(f).max() > self.max_force or np.abs(tq).max() > self.max_torque:
-            fault = (f"wrench out of range (|f| <= {self.max_force:g} N, |tau| <= "
-                     f"{self.max_torque:g} N m)")
-        pd_ok = bool(np.isfinite(pd).all())
-        n = float(np.sqrt(qd @ qd)) if np.isfinite(qd).all() else 0.0
-        qd_ok = 0.5 < n < 1.5
+        fm, tm = self.max_force, self.max_torque
+        # NaN fails every comparison, inf fails the range: both end up in the first branch
+        if not all(-fm <= x <= fm for x in fl) or not all(-tm <= x <= tm for x in tl):
+            if all(map(math.isfinite, fl)) and all(map(math.isfinite, tl)):
+                fault = (f"wrench out of range (|f| <= {fm:g} N, |tau| <= {tm:g} N m)")
+            else:
+                fault = "non-finite wrench"
+        pd_ok = all(map(math.isfinite, pl))
+        n2 = ql[0] * ql[0] + ql[1] * ql[1] + ql[2] * ql[2] + ql[3] * ql[3]
+        qd_ok = 0.25 < n2 < 2.25                # False for NaN/inf too
         if fault is None and not pd_ok:
             fault = "non-finite desired position"
         if fault is None and not qd_ok:
             fault = "invalid desired quaternion"
-        return f, tq, pd, (qd / n if qd_ok else qd), fault, pd_ok, qd_ok
+        if qd_ok and n2 != 1.0:
+            qd = qd * (1.0 / math.sqrt(n2))
+        return f, tq, pd, qd, fault, pd_ok, qd_ok
 
     def _hold(self, fault, pd, qd, pd_ok, qd_ok):
         self.fault = self.last_fault = fault
@@ -276,12 +288,17 @@ class AdmittanceController:
         if self.q_c is None:
             self.q_c = quat_mul(self.q_cd, qd)
 
-        # parameters: requested -> rate limited -> (tank) used
-        req, used = self._req, self._used
-        if self.rate_limiter is not None:
-            par = {k: self.rate_limiter.limit(k, used[k], req[k], h) for k in _PARAMS}
+        # parameters: requested -> rate limited -> (tank) used. Only parameters that differ
+        # from the used ones ("pending") are touched, so constant parameters cost nothing.
+        used = self._used
+        pending = self._pending
+        if pending:
+            par = dict(used)
+            rl = self.rate_limiter
+            for k in pending:
+                par[k] = self._req[k] if rl is None else rl.limit(k, used[k], self._req[k], h)
         else:
-            par = req
+            par = used
         extra_f = None
         sd = 0.0
         if lim is not None:
@@ -289,54 +306,40 @@ class AdmittanceController:
             sd = lim.singular_damping_gain()
         f_ext = f if extra_f is None else f + extra_f
 
-        dp, dv, dw, q_cd = self.dp, self.dv, self.dw, self.q_cd
-        eta, eps = q_cd[0], q_cd[1:]
-        E = eta * self._eye
-        E[0, 1] += eps[2]
-        E[0, 2] -= eps[1]
-        E[1, 0] -= eps[2]
-        E[1, 2] += eps[0]
-        E[2, 0] += eps[1]
-        E[2, 1] -= eps[0]                        # E = eta I - S(eps)
-
-        def trial(M, D, K, Mo, Do, Ko):
-            if sd:
-                D = D + (sd * lim.singular_damping) * self._eye
-                Do = Do + (sd * lim.singular_rot_damping) * self._eye
-            A = (2.0 / h) * M + D + (0.5 * h) * K
-            v_mid = np.linalg.solve(A, f_ext - K @ dp + (2.0 / h) * (M @ dv))
-            tau_el = 2.0 * (E @ (Ko @ eps))
-            Ao = (2.0 / h) * Mo + Do + (0.5 * h) * (E @ Ko @ E)
-            w_mid = np.linalg.solve(Ao, tq - tau_el + (2.0 / h) * (Mo @ dw))
-            return v_mid, w_mid, D, Do
-
-        M, D, K = par["mass"], par["damping"], par["stiffness"]
-        Mo, Do, Ko = par["rot_mass"], par["rot_damping"], par["rot_stiffness"]
-        v_mid, w_mid, Dt, Dot = trial(M, D, K, Mo, Do, Ko)
+        v_mid, w_mid = self._trial(par, f_ext, tq, sd)
         tank = self.tank
+        fallback = False
         if tank is not None:
-            e_step = self._exchange(v_mid, w_mid, Dt, Dot, M, K, Mo, Ko)
-            fallback = not tank.can_pay(e_step)
-            if fallback:
-                M, K, Mo, Ko = used["mass"], used["stiffness"], used["rot_mass"], \
-                    used["rot_stiffness"]
-                D = passive_projection(D, tank.passive_damping)
-                Do = passive_projection(Do, tank.passive_rot_damping)
-                v_mid, w_mid, Dt, Dot = trial(M, D, K, Mo, Do, Ko)
-                e_step = self._exchange(v_mid, w_mid, Dt, Dot, M, K, Mo, Ko)
+            e_step = self._exchange(v_mid, w_mid, par, sd)
+            if not tank.can_pay(e_step):
+                fallback = True
+                par = dict(used)
+                par["damping"] = passive_projection(par["damping"] if "damping" not in pending
+                                                    else self._req["damping"],
+                                                    tank.passive_damping)
+                par["rot_damping"] = passive_projection(
+                    par["rot_damping"] if "rot_damping" not in pending
+                    else self._req["rot_damping"], tank.passive_rot_damping)
+                v_mid, w_mid = self._trial(par, f_ext, tq, sd)
+                e_step = self._exchange(v_mid, w_mid, par, sd)
             tank.update(e_step, fallback)
-        if par is req:
-            self._used = {"mass": M, "damping": D, "stiffness": K, "rot_mass": Mo,
-                          "rot_damping": Do, "rot_stiffness": Ko}
-        else:
-            used.update(mass=M, damping=D, stiffness=K, rot_mass=Mo, rot_damping=Do,
-                        rot_stiffness=Ko)
+        if par is not used:
+            self._used = par
+            req = self._req
+            for k in _PARAMS:
+                if k in pending or fallback:
+                    if par[k] is req[k] or np.array_equal(par[k], req[k]):
+                        par[k] = req[k]
+                        pending.discard(k)
+                    else:
+                        pending.add(k)
 
         # integrate (implicit midpoint; exponential map for the orientation offset)
+        dp, dv, dw, q_cd = self.dp, self.dv, self.dw, self.q_cd
         dp_new = dp + h * v_mid
         dv_new = 2.0 * v_mid - dv
         q_new = quat_mul(quat_exp_half(w_mid, h), q_cd)
-        q_new /= np.sqrt(q_new @ q_new)
+        q_new *= 1.0 / np.sqrt(q_new @ q_new)
         dw_new = 2.0 * w_mid - dw
 
         p_c = pd + dp_new
@@ -357,29 +360,65 @@ class AdmittanceController:
                 q_new = quat_mul(q_c, quat_conj(qd))
                 dw_new = w_c - w_d
         else:
-            v_c = (p_c - self.p_c) / h
-            w_c = quat_to_rotvec(quat_mul(q_c, quat_conj(self.q_c))) / h
-        self.dp, self.dv, self.q_cd, self.dw = dp_new, dv_new, q_new, dw_new
-        self.p_c, self.q_c, self.v_c, self.w_c = p_c, q_c, v_c, w_c
-        self._p_d_prev, self._q_d_prev = pd, qd
-        self.t += h
-        self.n_steps += 1
+            v_c = (p_c - self.p_c) * (1.0 / h)
+            w_c = quat_to_rotvec(quat_mul(q_c, quat_conj(self.q_c))) * (1.0 / h)
+        d = self.__dict__               # plain stores (bypass the parameter __setattr__)
+        d["dp"], d["dv"], d["q_cd"], d["dw"] = dp_new, dv_new, q_new, dw_new
+        d["p_c"], d["q_c"], d["v_c"], d["w_c"] = p_c, q_c, v_c, w_c
+        d["_p_d_prev"], d["_q_d_prev"] = pd, qd
+        d["t"] = self.t + h
+        d["n_steps"] = self.n_steps + 1
         return p_c.copy(), q_c.copy()
 
-    def _exchange(self, v_mid, w_mid, D, Do, M, K, Mo, Ko) -> float:
+    def _trial(self, par, f_ext, tq, sd):
+        """Midpoint velocities (v_mid, w_mid) of one step with parameters ``par``."""
+        h = self.dt
+        M, D, K = par["mass"], par["damping"], par["stiffness"]
+        c = self._tcache
+        if c is None or c[0] is not M or c[1] is not D or c[2] is not K or c[3] != sd:
+            A = (2.0 / h) * M + D + (0.5 * h) * K
+            if sd:
+                A = A + (sd * self.limits.singular_damping) * self._eye
+            L = np.ascontiguousarray(A)
+            chol = mujoco.mju_cholFactor(L, 0.0) == 3 and bool(np.all(np.diag(L) > 0))
+            c = self._tcache = (M, D, K, sd, (2.0 / h) * M, L if chol else A, chol)
+        rhs = f_ext - K @ self.dp + c[4] @ self.dv
+        if c[6]:
+            v_mid = np.empty(3)
+            mujoco.mju_cholSolve(v_mid, c[5], rhs)
+        else:
+            v_mid = np.linalg.solve(c[5], rhs)
+        # rotation: E = eta I - S(eps), elastic torque 2 E K_o eps, its rate ~ E K_o E w
+        Mo, Do, Ko = par["rot_mass"], par["rot_damping"], par["rot_stiffness"]
+        eta, e0, e1, e2 = self.q_cd.tolist()
+        E = np.array([[eta, e2, -e1], [-e2, eta, e0], [e1, -e0, eta]])
+        EK = E @ Ko
+        Ao = (2.0 / h) * Mo + Do + (0.5 * h) * (EK @ E)
+        if sd:
+            Ao += (sd * self.limits.singular_rot_damping) * self._eye
+        w_mid = np.linalg.solve(Ao, tq - 2.0 * (EK @ self.q_cd[1:]) + (2.0 / h) * (Mo @ self.dw))
+        return v_mid, w_mid
+
+    def _exchange(self, v_mid, w_mid, par, sd) -> float:
         """Energy the step gives to the tank (> 0) or takes from it (< 0) [J] (see tank.py)."""
         u = self._used
-        dp, dv, dw, eps = self.dp, self.dv, self.dw, self.q_cd[1:]
         h = self.dt
-        e = h * float(v_mid @ D @ v_mid + w_mid @ Do @ w_mid)
-        if M is not u["mass"]:
-            e -= 0.5 * float(dv @ (M - u["mass"]) @ dv)
-        if K is not u["stiffness"]:
-            e -= 0.5 * float(dp @ (K - u["stiffness"]) @ dp)
-        if Mo is not u["rot_mass"]:
-            e -= 0.5 * float(dw @ (Mo - u["rot_mass"]) @ dw)
-        if Ko is not u["rot_stiffness"]:
-            e -= 2.0 * float(eps @ (Ko - u["rot_stiffness"]) @ eps)
+        e = h * float(v_mid @ (par["damping"] @ v_mid) + w_mid @ (par["rot_damping"] @ w_mid))
+        if sd:
+            lim = self.limits
+            e += h * sd * float(lim.singular_damping * (v_mid @ v_mid)
+                                + lim.singular_rot_damping * (w_mid @ w_mid))
+        if par is u:
+            return e
+        if par["mass"] is not u["mass"]:
+            e -= 0.5 * float(self.dv @ (par["mass"] - u["mass"]) @ self.dv)
+        if par["stiffness"] is not u["stiffness"]:
+            e -= 0.5 * float(self.dp @ (par["stiffness"] - u["stiffness"]) @ self.dp)
+        if par["rot_mass"] is not u["rot_mass"]:
+            e -= 0.5 * float(self.dw @ (par["rot_mass"] - u["rot_mass"]) @ self.dw)
+        if par["rot_stiffness"] is not u["rot_stiffness"]:
+            eps = self.q_cd[1:]
+            e -= 2.0 * float(eps @ (par["rot_stiffness"] - u["rot_stiffness"]) @ eps)
         return e
 
     def _desired_velocity(self, pd, lim):

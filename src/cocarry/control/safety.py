@@ -17,6 +17,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -69,6 +70,9 @@ class SafetyLimits:
         if self.reach_start is not None and self.reach_start >= self.reach_max:
             raise CocarryError("reach_start: must be < reach_max")
         self.manipulability = np.inf       # set by the control stack every cycle
+        self._center = self.reach_center.tolist()
+        if self.workspace_min is not None:
+            self._wmin, self._wmax = self.workspace_min.tolist(), self.workspace_max.tolist()
         self.active: set[str] = set()      # limits that acted in the last cycle
 
     # -- virtual forces / damping (inputs to the admittance) ----------------------------------
@@ -85,12 +89,15 @@ class SafetyLimits:
         """Radial restoring force [N] at commanded position ``p``, or None when inactive."""
         if self.reach_start is None:
             return None
-        d = p - self.reach_center
-        r = float(np.sqrt(d @ d))
+        c = self._center
+        x, y, z = p.tolist()
+        dx, dy, dz = x - c[0], y - c[1], z - c[2]
+        r = math.sqrt(dx * dx + dy * dy + dz * dz)
         if r <= self.reach_start:
             return None
         self.active.add("reach")
-        return d * (-self.reach_stiffness(r) * (r - self.reach_start) / r)
+        g = -self.reach_stiffness(r) * (r - self.reach_start) / r
+        return np.array([dx * g, dy * g, dz * g])
 
     def singular_damping_gain(self) -> float:
         """Fraction in [0, 1] of the maximal singularity damping to add this cycle."""
@@ -103,63 +110,86 @@ class SafetyLimits:
 
     # -- limits on the command ----------------------------------------------------------------
     def limit_translation(self, p_new, p_prev, v_prev, dt):
-        """Clamp the command (acceleration, speed, workspace, reach). Returns (p, v, limited)."""
-        v = (p_new - p_prev) / dt
+        """Clamp the command (acceleration, speed, workspace, reach). Returns (p, v, limited).
+
+        Plain-float arithmetic: this runs every 2 ms and numpy's per-call overhead dominates
+        on 3-vectors.
+        """
+        inv = 1.0 / dt
+        px, py, pz = p_new.tolist()
+        ox, oy, oz = p_prev.tolist()
+        vx, vy, vz = (px - ox) * inv, (py - oy) * inv, (pz - oz) * inv
         limited = False
         if self.max_acceleration is not None:
-            dv = v - v_prev
-            n = float(np.sqrt(dv @ dv))
+            ux, uy, uz = v_prev.tolist()
+            dx, dy, dz = vx - ux, vy - uy, vz - uz
+            n = math.sqrt(dx * dx + dy * dy + dz * dz)
             amax = self.max_acceleration * dt
             if n > amax:
-                v = v_prev + dv * (amax / n)
+                g = amax / n
+                vx, vy, vz = ux + dx * g, uy + dy * g, uz + dz * g
                 limited = True
                 self.active.add("acceleration")
         if self.max_speed is not None:
-            n = float(np.sqrt(v @ v))
+            n = math.sqrt(vx * vx + vy * vy + vz * vz)
             if n > self.max_speed:
-                v = v * (self.max_speed / n)
+                g = self.max_speed / n
+                vx, vy, vz = vx * g, vy * g, vz * g
                 limited = True
                 self.active.add("speed")
-        p = p_prev + v * dt
+        if limited:
+            px, py, pz = ox + vx * dt, oy + vy * dt, oz + vz * dt
         if self.workspace_min is not None:
-            pc = np.minimum(np.maximum(p, self.workspace_min), self.workspace_max)
-            if not np.array_equal(pc, p):
+            lo, hi = self._wmin, self._wmax
+            cx = min(max(px, lo[0]), hi[0])
+            cy = min(max(py, lo[1]), hi[1])
+            cz = min(max(pz, lo[2]), hi[2])
+            if cx != px or cy != py or cz != pz:
                 self.active.add("workspace")
                 limited = True
-                p = pc
-                v = (p - p_prev) / dt
+                px, py, pz = cx, cy, cz
+                vx, vy, vz = (px - ox) * inv, (py - oy) * inv, (pz - oz) * inv
         if self.reach_start is not None:
-            d = p - self.reach_center
-            r = float(np.sqrt(d @ d))
+            c = self._center
+            dx, dy, dz = px - c[0], py - c[1], pz - c[2]
+            r = math.sqrt(dx * dx + dy * dy + dz * dz)
             if r > self.reach_max:
                 self.active.add("reach_clamp")
                 limited = True
-                p = self.reach_center + d * (self.reach_max / r)
-                v = (p - p_prev) / dt
-        return p, v, limited
+                g = self.reach_max / r
+                px, py, pz = c[0] + dx * g, c[1] + dy * g, c[2] + dz * g
+                vx, vy, vz = (px - ox) * inv, (py - oy) * inv, (pz - oz) * inv
+        if not limited:
+            return p_new, np.array([vx, vy, vz]), False
+        return np.array([px, py, pz]), np.array([vx, vy, vz]), True
 
     def limit_rotation(self, q_new, q_prev, w_prev, dt):
         """Clamp angular acceleration and speed of the commanded orientation."""
+        w = quat_to_rotvec(quat_mul(q_new, quat_conj(q_prev))) * (1.0 / dt)
         if self.max_angular_speed is None and self.max_angular_acceleration is None:
-            return q_new, quat_to_rotvec(quat_mul(q_new, quat_conj(q_prev))) / dt, False
-        w = quat_to_rotvec(quat_mul(q_new, quat_conj(q_prev))) / dt
+            return q_new, w, False
+        wx, wy, wz = w.tolist()
         limited = False
         if self.max_angular_acceleration is not None:
-            dw = w - w_prev
-            n = float(np.sqrt(dw @ dw))
+            ux, uy, uz = w_prev.tolist()
+            dx, dy, dz = wx - ux, wy - uy, wz - uz
+            n = math.sqrt(dx * dx + dy * dy + dz * dz)
             amax = self.max_angular_acceleration * dt
             if n > amax:
-                w = w_prev + dw * (amax / n)
+                g = amax / n
+                wx, wy, wz = ux + dx * g, uy + dy * g, uz + dz * g
                 limited = True
                 self.active.add("angular_acceleration")
         if self.max_angular_speed is not None:
-            n = float(np.sqrt(w @ w))
+            n = math.sqrt(wx * wx + wy * wy + wz * wz)
             if n > self.max_angular_speed:
-                w = w * (self.max_angular_speed / n)
+                g = self.max_angular_speed / n
+                wx, wy, wz = wx * g, wy * g, wz * g
                 limited = True
                 self.active.add("angular_speed")
         if not limited:
             return q_new, w, False
+        w = np.array([wx, wy, wz])
         q = quat_mul(quat_exp_half(w, dt), q_prev)
-        q /= np.sqrt(q @ q)
+        q *= 1.0 / math.sqrt(q @ q)
         return q, w, True

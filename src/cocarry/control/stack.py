@@ -65,6 +65,7 @@ class ControlStack:
         quat = mat_to_quat(R)
         self.admittance.reset(position=p, quat=quat, desired_position=p, desired_quat=quat)
         self.n_ik_fail = 0
+        self.manipulability = self.ik_robot.manipulability(q)
         return p, quat
 
     def step(self, force, torque, p_d, q_d, q, qd) -> np.ndarray:
@@ -72,7 +73,9 @@ class ControlStack:
         if self.q_ik is None:
             self.reset(q)
         adm = self.admittance
-        adm.limits.manipulability = self.ik_robot.manipulability(self.q_ik)
+        # manipulability of the current IK solution (computed by the IK at its seed, i.e. one
+        # cycle old; exact enough for a damping schedule and saves a Jacobian per cycle)
+        adm.limits.manipulability = self.manipulability
         p_c, q_c = adm.step(force, torque, p_d, q_d)
         res = self.ik.solve(p_c, quat_to_mat(q_c), self.q_ik, max_iterations=self.ik_iterations,
                             max_joint_step=self._step_max)
@@ -80,4 +83,5 @@ class ControlStack:
             self.n_ik_fail += 1
         self.ik_ok = res.success
         self.q_ik = res.q
+        self.manipulability = self.ik.last_manipulability
         return self.pd.torque(res.q, q, qd)

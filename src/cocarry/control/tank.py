@@ -114,4 +114,4 @@ class RateLimiter:
         if rate is None:
             return requested
         step = rate * dt
-        return current + np.clip(requested - current, -step, step)
+        return current + np.minimum(np.maximum(requested - current, -step), step)

@@ -54,7 +54,10 @@ class RobotModel:
         self._jacr = np.zeros((3, self.model.nv))
         self._jac = np.zeros((6, 6))
         self._rne = np.zeros(self.model.nv)
-        self._q_cached = np.full(6, np.nan)
+        self._q_key = b""
+        self._sxpos = self.data.site_xpos[self.site_id]          # views into MjData
+        self._sxmat = self.data.site_xmat[self.site_id]
+        self._nv6 = self._contiguous and self.model.nv == 6
         # the base is a fixed body: its world pose is constant
         mujoco.mj_kinematics(self.model, self.data)
         self._base_p = self.data.xpos[base].copy()
@@ -65,7 +68,8 @@ class RobotModel:
     # -- state --------------------------------------------------------------------------------
     def _set_q(self, q) -> None:
         """Set the joint angles and run forward kinematics (skipped when unchanged)."""
-        if np.array_equal(q, self._q_cached):
+        key = q.tobytes()
+        if key == self._q_key:
             return
         d = self.data
         if self._contiguous:
@@ -74,7 +78,7 @@ class RobotModel:
             d.qpos[self.qadr] = q
         mujoco.mj_kinematics(self.model, d)
         mujoco.mj_comPos(self.model, d)
-        self._q_cached[:] = q
+        self._q_key = key
 
     def _base_relative(self, pos, mat):
         """Convert a world-frame position/rotation to the robot base frame."""
@@ -104,8 +108,12 @@ class RobotModel:
         self._set_q(q)
         mujoco.mj_jacSite(self.model, self.data, self._jacp, self._jacr, self.site_id)
         J = self._jac
-        J[:3] = self._jacp[:, self.dadr]
-        J[3:] = self._jacr[:, self.dadr]
+        if self._nv6:
+            J[:3] = self._jacp
+            J[3:] = self._jacr
+        else:
+            J[:3] = self._jacp[:, self.dadr]
+            J[3:] = self._jacr[:, self.dadr]
         if not self._base_world:
             J[:3] = self._base_R.T @ J[:3]
             J[3:] = self._base_R.T @ J[3:]
@@ -117,7 +125,9 @@ class RobotModel:
         d = self.data
         d.qvel[:] = 0.0
         mujoco.mj_rne(self.model, d, 0, self._rne)
-        return self._rne[self.dadr].copy()
+        if self._nv6:
+            return self._rne.copy()
+        return self._rne[self.dadr]
 
     def bias_torque(self, q, qd) -> np.ndarray:
         """(6,) c(q, qd) + g(q): Coriolis, centrifugal and gravity torque [N m]."""
@@ -142,8 +152,15 @@ class RobotModel:
 
     def manipulability(self, q) -> float:
         """Yoshikawa's measure sqrt(det(J J^T)) of the site Jacobian (0 at a singularity)."""
-        J = self.jacobian(q)
-        return float(np.sqrt(max(np.linalg.det(J @ J.T), 0.0)))
+        return _manipulability(self.jacobian(q))
+
+
+def _manipulability(J) -> float:
+    """sqrt(det(J J^T)) via a Cholesky factor (MuJoCo C), 0 when rank deficient."""
+    L = J @ J.T
+    if mujoco.mju_cholFactor(L, 0.0) < L.shape[0]:
+        return 0.0
+    return float(np.prod(np.diagonal(L)))
 
 
 def pose_error(p_target, R_target, p, R) -> np.ndarray:
@@ -218,43 +235,77 @@ class IKSolver:
 
         ``max_joint_step`` bounds the *total* change from ``q_seed`` per joint (use
         ``qd_max * dt`` in a control loop). No input validation here (hot path); see
-        :func:`cocarry.robot.ur10e.inverse_kinematics` for the checked entry point.
+        :func:`cocarry.robot.ur10e.inverse_kinematics` for the checked entry point. The
+        manipulability at the seed is left in ``self.last_manipulability``.
         """
         robot = self.robot
         q = np.array(q_seed, dtype=float)
-        q0 = q.copy()
+        if max_joint_step is not None:
+            lo = np.maximum(robot.q_min, q - max_joint_step)
+            hi = np.minimum(robot.q_max, q + max_joint_step)
+        else:
+            lo, hi = robot.q_min, robot.q_max
+        qt = np.empty(4)
+        mujoco.mju_mat2Quat(qt, np.ascontiguousarray(rotation, dtype=float).reshape(9))
+        qcur, qinv, qerr = np.empty(4), np.empty(4), np.empty(4)
+        e = np.empty(6)
+        er = e[3:]
+        tp2, to2 = self.tol_position ** 2, self.tol_orientation ** 2
         lam = self.lambda_min
         it = 0
-        ep = eo = np.inf
+        w_seed = None
         while True:
-            p, R = robot.site_pose(q)
-            e = pose_error(position, rotation, p, R)
-            ep = float(np.sqrt(e[0] ** 2 + e[1] ** 2 + e[2] ** 2))
-            eo = float(np.sqrt(e[3] ** 2 + e[4] ** 2 + e[5] ** 2))
-            if (ep <= self.tol_position and eo <= self.tol_orientation) or it >= max_iterations:
+            robot._set_q(q)
+            if robot._base_world:
+                np.subtract(position, robot._sxpos, out=e[:3])
+                mujoco.mju_mat2Quat(qcur, robot._sxmat)
+            else:
+                pb, Rb = robot._base_relative(robot._sxpos, robot._sxmat.reshape(3, 3))
+                np.subtract(position, pb, out=e[:3])
+                mujoco.mju_mat2Quat(qcur, Rb.reshape(9))
+            mujoco.mju_negQuat(qinv, qcur)
+            mujoco.mju_mulQuat(qerr, qt, qinv)
+            if qerr[0] < 0:
+                qerr *= -1.0
+            mujoco.mju_quat2Vel(er, qerr, 1.0)
+            e0, e1, e2, e3, e4, e5 = e.tolist()
+            ep2 = e0 * e0 + e1 * e1 + e2 * e2
+            eo2 = e3 * e3 + e4 * e4 + e5 * e5
+            if (ep2 <= tp2 and eo2 <= to2) or it >= max_iterations:
                 break
             J = robot.jacobian(q)
             JJt = J @ J.T
             if self.damping == "error":
-                lam2 = 0.5 * (ep * ep + eo * eo) + self.lambda_min ** 2
+                lam2 = 0.5 * (ep2 + eo2) + self.lambda_min ** 2
                 lam = float(np.sqrt(lam2))
             else:
-                w = float(np.sqrt(max(np.linalg.det(JJt), 0.0)))
+                if w_seed is None or it == 0:
+                    w = _manipulability(J)
+                    if w_seed is None:
+                        w_seed = w
+                else:
+                    w = w_seed
                 if w < self.w_threshold:
                     lam = max(self.lambda_min, self.lambda_max * (1.0 - w / self.w_threshold))
                 else:
                     lam = self.lambda_min
                 lam2 = lam * lam
-            dq = J.T @ np.linalg.solve(JJt + lam2 * self._eye6, e)
-            big = np.max(np.abs(dq))
+            JJt.reshape(-1)[::7] += lam2            # + lambda^2 I
+            y = np.empty(6)
+            if mujoco.mju_cholFactor(JJt, 0.0) == 6:
+                mujoco.mju_cholSolve(y, JJt, e)
+            else:                                   # lam = 0 at an exact singularity
+                y = np.linalg.lstsq(J @ J.T + lam2 * self._eye6, e, rcond=None)[0]
+            dq = J.T @ y
+            big = float(np.abs(dq).max())
             if big > self.max_step:
                 dq *= self.max_step / big
             q += dq
-            np.clip(q, robot.q_min, robot.q_max, out=q)
-            if max_joint_step is not None:
-                np.clip(q, q0 - max_joint_step, q0 + max_joint_step, out=q)
+            np.minimum(np.maximum(q, lo, out=q), hi, out=q)
             it += 1
-        ok = ep <= self.tol_position and eo <= self.tol_orientation
+        self.last_manipulability = w_seed if w_seed is not None else robot.manipulability(q)
+        ep, eo = float(np.sqrt(ep2)), float(np.sqrt(eo2))
+        ok = ep2 <= tp2 and eo2 <= to2
         return IKResult(q, ok, it, ep, eo, lam)
 
 

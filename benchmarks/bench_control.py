@@ -1,0 +1,59 @@
+"""Time one full control cycle: admittance + energy tank + safety limits + IK + gravity + PD.
+
+Run: ``PYTHONPATH=src python benchmarks/bench_control.py [--cycles N]``
+
+The controller is driven by a realistic hand-guiding wrench (slowly varying force + UR10e sensor
+noise) and closed around the MuJoCo plant, so the IK warm start and limits behave as in use; only
+``ControlStack.step`` is timed (the plant step is not). Prints p50/p90/p99/max in microseconds.
+"""
+
+from __future__ import annotations
+
+import argparse
+import gc
+import time
+
+import numpy as np
+
+from cocarry.control import AdmittanceController, ControlStack, EnergyTank, RateLimiter
+from cocarry.robot import ur10e
+from cocarry.robot.plant import Plant
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--cycles", type=int, default=5000)
+    ap.add_argument("--seed", type=int, default=0)
+    args = ap.parse_args(argv)
+    adm = AdmittanceController(mass=3.0, damping=13.4164, stiffness=15.0, rot_mass=1.5,
+                               rot_damping=6.4807, rot_stiffness=7.0, dt=0.002,
+                               tank=EnergyTank(), rate_limiter=RateLimiter())
+    stack = ControlStack(adm)
+    plant = Plant()
+    q0 = ur10e.HOME + np.array([0.2, 0.3, -0.4, 0.1, 0.2, 0.0])
+    plant.reset(q0)
+    p_d, q_d = stack.reset(q0)
+    rng = np.random.default_rng(args.seed)
+    times = np.empty(args.cycles)
+    gc.disable()
+    for i in range(args.cycles):
+        t = i * 0.002
+        f = np.array([8 * np.sin(0.7 * t), 6 * np.sin(0.5 * t + 1), 4 * np.cos(0.3 * t)])
+        f += rng.normal(0, [0.35, 0.22, 0.20])
+        tq = np.array([0.0, 0.0, 0.3 * np.sin(0.4 * t)])
+        adm.damping = 13.4164 + 5 * np.sin(t)           # parameters change every cycle
+        q, qd = plant.q, plant.qd
+        t0 = time.perf_counter_ns()
+        tau = stack.step(f, tq, p_d, q_d, q, qd)
+        times[i] = (time.perf_counter_ns() - t0) * 1e-3
+        plant.step(tau)
+    gc.enable()
+    p50, p90, p99 = np.percentile(times, [50, 90, 99])
+    print(f"control cycle (admittance+tank+limits+IK+gravity+PD), {args.cycles} cycles: "
+          f"p50 {p50:.1f} us, p90 {p90:.1f} us, p99 {p99:.1f} us, max {times.max():.1f} us; "
+          f"IK failures {stack.n_ik_fail}, tank fallbacks {adm.tank.n_fallback}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
