@@ -4,7 +4,8 @@ Run: ``PYTHONPATH=src python benchmarks/bench_control.py [--cycles N]``
 
 The controller is driven by a realistic hand-guiding wrench (slowly varying force + UR10e sensor
 noise) and closed around the MuJoCo plant, so the IK warm start and limits behave as in use; only
-``ControlStack.step`` is timed (the plant step is not). Prints p50/p90/p99/max in microseconds.
+``ControlStack.step`` plus the per-cycle parameter update are timed (the plant is not).
+Prints p50/p90/p99/max in microseconds.
 """
 
 from __future__ import annotations
@@ -41,9 +42,9 @@ def main(argv=None) -> int:
         f = np.array([8 * np.sin(0.7 * t), 6 * np.sin(0.5 * t + 1), 4 * np.cos(0.3 * t)])
         f += rng.normal(0, [0.35, 0.22, 0.20])
         tq = np.array([0.0, 0.0, 0.3 * np.sin(0.4 * t)])
-        adm.damping = 13.4164 + 5 * np.sin(t)           # parameters change every cycle
         q, qd = plant.q, plant.qd
         t0 = time.perf_counter_ns()
+        adm.damping = 13.4164 + 5 * np.sin(t)           # parameters change every cycle
         tau = stack.step(f, tq, p_d, q_d, q, qd)
         times[i] = (time.perf_counter_ns() - t0) * 1e-3
         plant.step(tau)

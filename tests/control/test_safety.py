@@ -92,7 +92,7 @@ def test_workspace_box():
 
 def test_reachability_stiffening_fig_7_1():
     lim = SafetyLimits(max_speed=None, max_acceleration=None, workspace_min=None,
-                       workspace_max=None, reach_start=1.0, reach_max=1.2,
+                       workspace_max=None, reach_start=1.0, reach_max=1.2, inner_start=None,
                        reach_stiffness_min=0.0, reach_stiffness_max=3000.0)
     r = np.linspace(0.9, 1.2, 301)
     s = np.array([lim.reach_stiffness(x) for x in r])
@@ -110,6 +110,23 @@ def test_reachability_stiffening_fig_7_1():
     free, _ = _run(_ctrl(None, stiffness=0.0, damping=60.0), np.array([80.0, 0.0, 0.0]),
                    np.zeros(3), 4000, p_d=start)
     assert np.linalg.norm(free[-1] - c) > 1.5      # without it the frame leaves the reach
+
+
+def test_inner_cylinder_stiffening_keeps_the_tcp_off_the_base_axis():
+    lim = SafetyLimits(max_speed=None, max_acceleration=None, workspace_min=None,
+                       workspace_max=None, reach_start=None, inner_start=0.25, inner_min=0.12)
+    assert lim.inner_stiffness(0.3) == 0.0 and lim.inner_stiffness(0.12) == pytest.approx(3000)
+    start = np.array([0.4, 0.1, 0.5])
+    push = np.array([-60.0, -15.0, 0.0])                 # towards the base axis
+    ctrl = _ctrl(lim, stiffness=0.0, damping=60.0)
+    ps, _ = _run(ctrl, push, np.zeros(3), 3000, p_d=start)
+    rho = np.linalg.norm(ps[:, :2], axis=1)
+    assert rho.min() > 0.12 and "reach_inner" in ctrl.state().limits_active
+    r_end = rho[-1]
+    assert lim.inner_stiffness(r_end) * (0.25 - r_end) == pytest.approx(np.linalg.norm(push),
+                                                                           rel=2e-2)
+    free, _ = _run(_ctrl(None, stiffness=0.0, damping=60.0), push, np.zeros(3), 3000, p_d=start)
+    assert np.linalg.norm(free[:, :2], axis=1).min() < 0.05
 
 
 def test_singularity_damping_and_joint_speeds_through_wrist_singularity():

@@ -6,6 +6,8 @@ few; MuJoCo's ``mju_*`` functions are used where they exist.
 
 from __future__ import annotations
 
+import math
+
 import mujoco
 import numpy as np
 
@@ -58,6 +60,26 @@ def quat_to_rotvec(q: np.ndarray) -> np.ndarray:
     return v
 
 
+def solve3(A: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Solve a 3x3 system by Cramer's rule in plain floats (LAPACK's call overhead is ~10x the
+    arithmetic here). Falls back to least squares when ``A`` is (nearly) singular."""
+    a, b_, c, d, e, f, g, h, i = A.ravel().tolist()
+    x, y, z = b.tolist()
+    c0 = e * i - f * h
+    c1 = f * g - d * i
+    c2 = d * h - e * g
+    det = a * c0 + b_ * c1 + c * c2
+    scale = abs(a) + abs(e) + abs(i)
+    if abs(det) <= 1e-12 * scale * scale * scale:
+        return np.linalg.lstsq(A, b, rcond=None)[0]
+    inv = 1.0 / det
+    return np.array([
+        (c0 * x + (c * h - b_ * i) * y + (b_ * f - c * e) * z) * inv,
+        (c1 * x + (a * i - c * g) * y + (c * d - a * f) * z) * inv,
+        (c2 * x + (b_ * g - a * h) * y + (a * e - b_ * d) * z) * inv,
+    ])
+
+
 def skew(v: np.ndarray) -> np.ndarray:
     return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
 
@@ -89,6 +111,15 @@ def as_matrix3(value, name: str, *, positive_definite: bool = False,
     otherwise eigenvalues >= 0 are required unless ``allow_indefinite`` (variable damping may
     go negative; the energy tank deals with it).
     """
+    if type(value) is float or type(value) is int:          # fast path: isotropic
+        v = float(value)
+        if not math.isfinite(v) or (positive_definite and v <= 0) or \
+                (not positive_definite and not allow_indefinite and v < 0):
+            kind = "positive" if positive_definite else "finite and >= 0"
+            if allow_indefinite:
+                kind = "finite"
+            raise CocarryError(f"{name}: must be {kind}, got {value!r}")
+        return np.diag((v, v, v))
     arr = as_array(value, name)
     if arr.ndim <= 1 and arr.size in (1, 3) and (arr.ndim == 1 or arr.size == 1):
         # scalar or diagonal: the eigenvalues are the entries (fast path, used every cycle)

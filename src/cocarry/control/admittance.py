@@ -21,12 +21,11 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-import mujoco
 import numpy as np
 
 from .._validation import positive
 from ..errors import CocarryError
-from ._math import as_matrix3, quat_conj, quat_exp_half, quat_mul, quat_to_rotvec
+from ._math import as_matrix3, quat_conj, quat_exp_half, quat_mul, quat_to_rotvec, solve3
 from .safety import SafetyLimits
 from .tank import EnergyTank, RateLimiter, passive_projection
 
@@ -379,15 +378,8 @@ class AdmittanceController:
             A = (2.0 / h) * M + D + (0.5 * h) * K
             if sd:
                 A = A + (sd * self.limits.singular_damping) * self._eye
-            L = np.ascontiguousarray(A)
-            chol = mujoco.mju_cholFactor(L, 0.0) == 3 and bool(np.all(np.diag(L) > 0))
-            c = self._tcache = (M, D, K, sd, (2.0 / h) * M, L if chol else A, chol)
-        rhs = f_ext - K @ self.dp + c[4] @ self.dv
-        if c[6]:
-            v_mid = np.empty(3)
-            mujoco.mju_cholSolve(v_mid, c[5], rhs)
-        else:
-            v_mid = np.linalg.solve(c[5], rhs)
+            c = self._tcache = (M, D, K, sd, (2.0 / h) * M, A)
+        v_mid = solve3(c[5], f_ext - K @ self.dp + c[4] @ self.dv)
         # rotation: E = eta I - S(eps), elastic torque 2 E K_o eps, its rate ~ E K_o E w
         Mo, Do, Ko = par["rot_mass"], par["rot_damping"], par["rot_stiffness"]
         eta, e0, e1, e2 = self.q_cd.tolist()
@@ -396,7 +388,7 @@ class AdmittanceController:
         Ao = (2.0 / h) * Mo + Do + (0.5 * h) * (EK @ E)
         if sd:
             Ao += (sd * self.limits.singular_rot_damping) * self._eye
-        w_mid = np.linalg.solve(Ao, tq - 2.0 * (EK @ self.q_cd[1:]) + (2.0 / h) * (Mo @ self.dw))
+        w_mid = solve3(Ao, tq - 2.0 * (EK @ self.q_cd[1:]) + (2.0 / h) * (Mo @ self.dw))
         return v_mid, w_mid
 
     def _exchange(self, v_mid, w_mid, par, sd) -> float:

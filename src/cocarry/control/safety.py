@@ -9,6 +9,9 @@
   shoulder whose stiffness rises exponentially from ``reach_stiffness_min`` at ``reach_start`` to
   ``reach_stiffness_max`` at ``reach_max`` (hard radial clamp at ``reach_max``); it is the
   gradient of a potential, so it adds no energy;
+* the same stiffening **inside a cylinder around the base z axis** (``inner_start`` ->
+  ``inner_min``, the shoulder singularity where the wrist passes over the base), Fig. 7.1's
+  ``r_d,min`` side;
 * **singularity avoidance**: extra admittance damping that rises quadratically as the arm's
   manipulability ``w`` (set every cycle by the control stack) drops below ``w_threshold``, so the
   operator feels the arm become "heavy" near a singular pose and cannot push it fast into one;
@@ -44,6 +47,8 @@ class SafetyLimits:
     reach_stiffness_min: float = 0.0
     reach_stiffness_max: float = 3000.0
     reach_exponent: float = 5.0
+    inner_start: float | None = 0.25       # cylinder around the base z axis (shoulder
+    inner_min: float = 0.12                # singularity): stiffening from inner_start inwards
     w_threshold: float | None = 0.02
     singular_damping: float = 200.0         # extra N s/m at w = 0
     singular_rot_damping: float = 20.0      # extra N m s/rad at w = 0
@@ -69,6 +74,11 @@ class SafetyLimits:
         self.reach_center = as_vector(self.reach_center, "reach_center", 3)
         if self.reach_start is not None and self.reach_start >= self.reach_max:
             raise CocarryError("reach_start: must be < reach_max")
+        if self.inner_start is not None:
+            positive(self.inner_start, "inner_start")
+            positive(self.inner_min, "inner_min", allow_zero=True)
+            if self.inner_min >= self.inner_start:
+                raise CocarryError("inner_min: must be < inner_start")
         self.manipulability = np.inf       # set by the control stack every cycle
         self._center = self.reach_center.tolist()
         if self.workspace_min is not None:
@@ -76,28 +86,52 @@ class SafetyLimits:
         self.active: set[str] = set()      # limits that acted in the last cycle
 
     # -- virtual forces / damping (inputs to the admittance) ----------------------------------
+    def _stiffness_profile(self, x: float) -> float:
+        """Exponential rise from the minimum (x = 0) to the maximum stiffness (x = 1)."""
+        x = min(1.0, x)
+        b = self.reach_exponent
+        return self.reach_stiffness_min + (self.reach_stiffness_max - self.reach_stiffness_min) * (
+            math.expm1(b * x) / math.expm1(b))
+
     def reach_stiffness(self, r: float) -> float:
         """Fig. 7.1: stiffness [N/m] at distance ``r`` [m] from the reach centre."""
         if self.reach_start is None or r <= self.reach_start:
             return self.reach_stiffness_min
-        x = min(1.0, (r - self.reach_start) / (self.reach_max - self.reach_start))
-        b = self.reach_exponent
-        return self.reach_stiffness_min + (self.reach_stiffness_max - self.reach_stiffness_min) * (
-            np.expm1(b * x) / np.expm1(b))
+        return self._stiffness_profile((r - self.reach_start) / (self.reach_max - self.reach_start))
+
+    def inner_stiffness(self, rho: float) -> float:
+        """Stiffness [N/m] at distance ``rho`` [m] from the base z axis."""
+        if self.inner_start is None or rho >= self.inner_start:
+            return self.reach_stiffness_min
+        span = self.inner_start - self.inner_min
+        return self._stiffness_profile((self.inner_start - rho) / span)
 
     def reach_force(self, p: np.ndarray) -> np.ndarray | None:
-        """Radial restoring force [N] at commanded position ``p``, or None when inactive."""
-        if self.reach_start is None:
-            return None
-        c = self._center
+        """Restoring force [N] at commanded position ``p`` (outer reach sphere and inner
+        cylinder), or None when inactive. Both are gradients of potentials (conservative)."""
         x, y, z = p.tolist()
-        dx, dy, dz = x - c[0], y - c[1], z - c[2]
-        r = math.sqrt(dx * dx + dy * dy + dz * dz)
-        if r <= self.reach_start:
+        fx = fy = fz = 0.0
+        active = False
+        if self.reach_start is not None:
+            c = self._center
+            dx, dy, dz = x - c[0], y - c[1], z - c[2]
+            r = math.sqrt(dx * dx + dy * dy + dz * dz)
+            if r > self.reach_start:
+                self.active.add("reach")
+                g = -self.reach_stiffness(r) * (r - self.reach_start) / r
+                fx, fy, fz = dx * g, dy * g, dz * g
+                active = True
+        if self.inner_start is not None:
+            rho = math.sqrt(x * x + y * y)
+            if rho < self.inner_start:
+                self.active.add("reach_inner")
+                g = self.inner_stiffness(rho) * (self.inner_start - rho) / max(rho, 1e-9)
+                fx += x * g
+                fy += y * g
+                active = True
+        if not active:
             return None
-        self.active.add("reach")
-        g = -self.reach_stiffness(r) * (r - self.reach_start) / r
-        return np.array([dx * g, dy * g, dz * g])
+        return np.array([fx, fy, fz])
 
     def singular_damping_gain(self) -> float:
         """Fraction in [0, 1] of the maximal singularity damping to add this cycle."""
@@ -158,6 +192,17 @@ class SafetyLimits:
                 limited = True
                 g = self.reach_max / r
                 px, py, pz = c[0] + dx * g, c[1] + dy * g, c[2] + dz * g
+                vx, vy, vz = (px - ox) * inv, (py - oy) * inv, (pz - oz) * inv
+        if self.inner_start is not None:
+            rho = math.sqrt(px * px + py * py)
+            if rho < self.inner_min:
+                self.active.add("reach_inner_clamp")
+                limited = True
+                if rho < 1e-9:
+                    px, py = self.inner_min, 0.0
+                else:
+                    g = self.inner_min / rho
+                    px, py = px * g, py * g
                 vx, vy, vz = (px - ox) * inv, (py - oy) * inv, (pz - oz) * inv
         if not limited:
             return p_new, np.array([vx, vy, vz]), False

@@ -34,17 +34,21 @@ class ControlStack:
     pd: a :class:`JointPD` (default: thesis gains on ``model``)
     ik_iterations: DLS iterations per cycle (warm start from the previous solution)
     site: IK target site (default TCP)
+    max_joint_speed: (6,) joint speed limits [rad/s] bounding each cycle's IK step
+    ik_tolerance: per-cycle IK convergence tolerance [m] and [rad]
     """
 
     def __init__(self, admittance: AdmittanceController, model=None, pd: JointPD | None = None,
                  ik_iterations: int = 3, site: str = um.TCP_SITE,
-                 max_joint_speed=um.MAX_JOINT_SPEED):
+                 max_joint_speed=um.MAX_JOINT_SPEED, ik_tolerance: float = 1e-6):
         self.admittance = admittance
         if admittance.limits is None:
             admittance.limits = SafetyLimits()
         model = model if model is not None else um.load_model()
         self.ik_robot = RobotModel(model, site=site)
-        self.ik = IKSolver(self.ik_robot)
+        # 1 um / 1 urad per cycle is far below what the PD tracks; a tighter tolerance only
+        # costs a second Newton iteration
+        self.ik = IKSolver(self.ik_robot, tol_position=ik_tolerance, tol_orientation=ik_tolerance)
         self.pd = pd if pd is not None else JointPD(RobotModel(model))
         self.ik_iterations = int(ik_iterations)
         self.max_joint_speed = as_vector(max_joint_speed, "max_joint_speed", 6)
