@@ -36,11 +36,15 @@ class ControlStack:
     site: IK target site (default TCP)
     max_joint_speed: (6,) joint speed limits [rad/s] bounding each cycle's IK step
     ik_tolerance: per-cycle IK convergence tolerance [m] and [rad]
+    velocity_feedforward: use the IK joint velocity (finite difference) as the PD's desired
+        velocity, i.e. ``K_d (qd_ik - qd)`` instead of ``-K_d qd`` (less lag; default off as in
+        the thesis' Fig. 4.6)
     """
 
     def __init__(self, admittance: AdmittanceController, model=None, pd: JointPD | None = None,
                  ik_iterations: int = 3, site: str = um.TCP_SITE,
-                 max_joint_speed=um.MAX_JOINT_SPEED, ik_tolerance: float = 1e-6):
+                 max_joint_speed=um.MAX_JOINT_SPEED, ik_tolerance: float = 1e-6,
+                 velocity_feedforward: bool = False):
         self.admittance = admittance
         if admittance.limits is None:
             admittance.limits = SafetyLimits()
@@ -54,6 +58,7 @@ class ControlStack:
         self.max_joint_speed = as_vector(max_joint_speed, "max_joint_speed", 6)
         self._step_max = self.max_joint_speed * admittance.dt
         positive(self.ik_iterations, "ik_iterations")
+        self.velocity_feedforward = bool(velocity_feedforward)
         self.q_ik = None
         self.ik_ok = True
         self.n_ik_fail = 0
@@ -86,6 +91,8 @@ class ControlStack:
         if not res.success:
             self.n_ik_fail += 1
         self.ik_ok = res.success
+        qd_des = (res.q - self.q_ik) * (1.0 / self.admittance.dt) \
+            if self.velocity_feedforward else None
         self.q_ik = res.q
         self.manipulability = self.ik.last_manipulability
-        return self.pd.torque(res.q, q, qd)
+        return self.pd.torque(res.q, q, qd, qd_des)
