@@ -44,7 +44,8 @@ class SensorNoise:
       thermal drift;
     * ``bias`` a constant (N) — the offset of an un-zeroed sensor.
 
-    Defaults are the levels in :data:`MEASURED_UR10E_NOISE`; pass ``bias=(0, 0, 0)`` for a freshly zeroed sensor.
+    Defaults are the levels in :data:`MEASURED_UR10E_NOISE` with zero bias (a freshly zeroed
+    sensor); pass ``bias`` to simulate an un-zeroed one.
     """
 
     std: tuple[float, float, float] = (0.35, 0.22, 0.20)
