@@ -45,3 +45,7 @@ def thesis_trajectory(name: str, mass: float = 1.0, rate: float = 500.0) -> Traj
 
 
 __all__.append("thesis_trajectory")
+
+from .dataset import Dataset, generate_dataset, load_dataset  # noqa: E402
+
+__all__ += ["Dataset", "generate_dataset", "load_dataset"]

@@ -187,13 +187,17 @@ class MinimumJerkTrajectory:
         ``t`` may be a scalar or an array of any shape; the result has shape ``t.shape +
         (n_dims,)``. Times outside ``[times[0], times[-1]]`` are rejected.
         """
-        if order not in range(5):
-            raise CocarryError(f"order: must be 0..4, got {order}")
+        return self.evaluate_many(t, (order,))[0]
+
+    def evaluate_many(self, t, orders=(0, 1, 2, 3)) -> list[np.ndarray]:
+        """Several derivatives at once (one segment look-up); see :meth:`evaluate`."""
+        orders = tuple(orders)
+        if any(o not in range(5) for o in orders):
+            raise CocarryError(f"order: must be 0..4, got {orders}")
         tt = as_array(t, "t")
         flat = tt.reshape(-1)
         t0, tf = self.times[0], self.times[-1]
-        span = max(abs(t0), abs(tf), 1.0)
-        tol = 1e-9 * span
+        tol = 1e-9 * max(abs(t0), abs(tf), 1.0)
         if flat.size and (flat.min() < t0 - tol or flat.max() > tf + tol):
             raise CocarryError(
                 f"t: outside the trajectory's time span [{t0}, {tf}] "
@@ -202,8 +206,11 @@ class MinimumJerkTrajectory:
         seg = np.clip(np.searchsorted(self.times, flat, side="right") - 1, 0, self.n_segments - 1)
         h = np.diff(self.times)[seg]
         tau = np.clip((flat - self.times[seg]) / h, 0.0, 1.0)
-        out = _horner(self.coefficients[seg], tau, order) / (h**order)[:, None]
-        return out.reshape(tt.shape + (self.n_dims,))
+        coef = self.coefficients[seg]
+        return [
+            (_horner(coef, tau, order) / (h**order)[:, None]).reshape(tt.shape + (self.n_dims,))
+            for order in orders
+        ]
 
     def sample(self, rate: float = DEFAULT_RATE, t=None) -> SampledMotion:
         """Sample position, velocity, acceleration and jerk.
@@ -214,13 +221,8 @@ class MinimumJerkTrajectory:
             t = sample_times(self.times[0], self.times[-1], rate)
         else:
             t = as_array(t, "t", ndim=1)
-        return SampledMotion(
-            t=t,
-            position=self.evaluate(t, 0),
-            velocity=self.evaluate(t, 1),
-            acceleration=self.evaluate(t, 2),
-            jerk=self.evaluate(t, 3),
-        )
+        pos, vel, acc, jerk = self.evaluate_many(t, (0, 1, 2, 3))
+        return SampledMotion(t=t, position=pos, velocity=vel, acceleration=acc, jerk=jerk)
 
     def jerk_cost(self) -> float:
         """The cost ``½ ∫ ||x'''(t)||² dt`` over the whole trajectory (thesis eq. 3.3), exact."""
