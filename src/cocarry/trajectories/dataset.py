@@ -18,7 +18,7 @@ and :meth:`Dataset.arrays` all samples concatenated.
 from __future__ import annotations
 
 import json
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -26,7 +26,7 @@ import numpy as np
 from .. import DEFAULT_RATE
 from .._validation import positive
 from ..errors import CocarryError, DataFormatError
-from .minjerk import MinimumJerkTrajectory
+from .minjerk import MinimumJerkTrajectory, sample_times
 from .trajectory import Trajectory
 
 __all__ = ["Dataset", "generate_dataset", "load_dataset"]
@@ -45,12 +45,17 @@ class Dataset:
     params: dict
     waypoints: list[np.ndarray]
     times: list[np.ndarray]
+    progress: bool = field(default=False, repr=False, compare=False)
 
     def __post_init__(self):
         if len(self.waypoints) != len(self.times):
             raise CocarryError("waypoints and times: need one entry per trajectory")
-        self._trajs = [MinimumJerkTrajectory(w, t) for w, t in zip(self.waypoints, self.times,
-                                                                    strict=True)]
+        pairs = zip(self.waypoints, self.times, strict=True)
+        if self.progress:
+            from tqdm import tqdm
+
+            pairs = tqdm(pairs, total=len(self.times), desc="trajectories", unit="traj")
+        self._trajs = [MinimumJerkTrajectory(w, t) for w, t in pairs]
 
     def __len__(self) -> int:
         return len(self.waypoints)
@@ -65,7 +70,7 @@ class Dataset:
 
     def lengths(self) -> np.ndarray:
         """Number of samples of every trajectory."""
-        return np.array([int(round(t[-1] * self.rate)) + 1 for t in self.times])
+        return np.array([len(sample_times(t[0], t[-1], self.rate)) for t in self.times])
 
     @property
     def n_samples(self) -> int:
@@ -102,7 +107,7 @@ class Dataset:
 
             iterator = tqdm(iterator, desc="sampling", unit="traj")
         for k in iterator:
-            tk = np.arange(lengths[k]) / self.rate
+            tk = sample_times(self.times[k][0], self.times[k][-1], self.rate)
             s = slice(offsets[k], offsets[k + 1])
             out["position"][s], out["velocity"][s], out["acceleration"][s] = (
                 self._trajs[k].evaluate_many(tk, (0, 1, 2)))
@@ -183,14 +188,7 @@ def generate_dataset(
         "n_dims": int(n_dims), "boundary_velocity": 0.0, "boundary_acceleration": 0.0,
         "force": "mass * acceleration",
     }  # fmt: skip
-    if progress:
-        from tqdm import tqdm
-
-        with tqdm(total=1, desc="solving", unit="set") as bar:
-            ds = Dataset(params=params, waypoints=waypoints, times=times)
-            bar.update()
-        return ds
-    return Dataset(params=params, waypoints=waypoints, times=times)
+    return Dataset(params=params, waypoints=waypoints, times=times, progress=progress)
 
 
 def load_dataset(path: str | Path) -> Dataset:

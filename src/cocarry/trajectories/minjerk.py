@@ -53,15 +53,18 @@ class SampledMotion:
 def sample_times(t_start: float, t_end: float, rate: float = DEFAULT_RATE) -> np.ndarray:
     """Sample instants from ``t_start`` to ``t_end`` inclusive at ``rate`` Hz.
 
-    The number of samples is ``round((t_end - t_start) * rate) + 1``; the instants are
-    ``t_start + k / rate`` (computed by multiplication, not accumulation, so they are exact to
-    rounding).
+    The instants are ``t_start + k / rate`` (computed by multiplication, not accumulation, so they
+    are exact to rounding) for every ``k`` with ``k / rate <= t_end - t_start`` (to 1e-9 of a
+    sample): when the duration is a whole number of samples the last instant is ``t_end``.
     """
     rate = positive(rate, "rate")
     if not (np.isfinite(t_start) and np.isfinite(t_end)) or t_end < t_start:
         raise CocarryError(f"times: need finite t_start <= t_end, got {t_start}, {t_end}")
-    n = int(round((t_end - t_start) * rate)) + 1
-    return t_start + np.arange(n) / rate
+    n = int(np.floor((t_end - t_start) * rate + 1e-9)) + 1
+    t = t_start + np.arange(n) / rate
+    if n > 1 and abs(t[-1] - t_end) < 1e-9 * max(1.0, abs(t_end)):
+        t[-1] = t_end  # remove rounding noise so that the end sample is exactly the end time
+    return t
 
 
 def _derivative_row(tau: float, h: float, order: int) -> np.ndarray:
