@@ -341,6 +341,18 @@ def write_thesis_recording(traj: Trajectory, path: str | Path) -> Path:
     return p
 
 
+def detect_format(path: str | Path) -> str:
+    """``'thesis'`` if the file has the thesis recorder's header, else ``'project'``."""
+    p = Path(path)
+    if not p.exists():
+        raise FileNotFoundError(f"no such file: {p}")
+    if p.is_dir():
+        raise IsADirectoryError(f"expected a CSV file, got a directory: {p}")
+    with p.open() as fh:
+        first = fh.readline()
+    return "thesis" if first.replace(" ", "").startswith("pos_x,") else "project"
+
+
 def read_trajectory(path: str | Path, fmt: str = "auto", rate: float | None = None) -> Trajectory:
     """Read a trajectory file: ``fmt`` is ``'project'``, ``'thesis'`` or ``'auto'`` (by header).
 
@@ -349,12 +361,7 @@ def read_trajectory(path: str | Path, fmt: str = "auto", rate: float | None = No
     if fmt not in ("auto", "project", "thesis"):
         raise CocarryError(f"format: expected auto, project or thesis, got {fmt!r}")
     if fmt == "auto":
-        p = Path(path)
-        if not p.exists():
-            raise FileNotFoundError(f"no such file: {p}")
-        with p.open() as fh:
-            first = fh.readline()
-        fmt = "thesis" if first.replace(" ", "").startswith("pos_x,") else "project"
+        fmt = detect_format(path)
     if fmt == "thesis":
         if rate is None:
             raise CocarryError(

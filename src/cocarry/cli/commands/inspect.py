@@ -57,7 +57,10 @@ def inspect_trajectory(traj, rates=CANDIDATE_RATES) -> dict:
         except ValueError as exc:
             report["sensor_noise"] = {"error": str(exc)}
         v = np.gradient(traj.position, axis=0)
-        corr = lambda f: [float(np.corrcoef(f[:, i], v[:, i])[0, 1]) for i in range(3)]  # noqa: E731
+        def corr(f):  # None for an axis that does not move or has constant force
+            return [float(np.corrcoef(f[:, i], v[:, i])[0, 1])
+                    if np.std(f[:, i]) > 0 and np.std(v[:, i]) > 0 else None for i in range(3)]
+
         report["force_velocity_correlation"] = {"base": corr(traj.force)}
         if f_raw is not None:
             report["force_velocity_correlation"]["tcp"] = corr(f_raw)
@@ -68,10 +71,16 @@ def run(args) -> int:
     from ...trajectories import read_trajectory
     from .._common import write_json
 
-    fmt_rate = args.rate if args.rate is not None else 500.0
-    traj = read_trajectory(args.file, args.format,
-                           fmt_rate if args.format != "project" else args.rate)
-    rates = (args.rate,) if args.rate else CANDIDATE_RATES
+    from ...trajectories.trajectory import detect_format
+
+    fmt = detect_format(args.file) if args.format == "auto" else args.format
+    if fmt == "thesis":
+        # no timestamps: read at a nominal rate, then report every candidate (or the given one)
+        traj = read_trajectory(args.file, "thesis", args.rate or 500.0)
+        rates = (args.rate,) if args.rate else CANDIDATE_RATES
+    else:
+        traj = read_trajectory(args.file, "project", args.rate)
+        rates = (traj.rate,)
     rep = inspect_trajectory(traj, rates)
     print(f"{args.file}: {rep['n_samples']} samples, path {rep['path_length_m']:.3f} m, "
           f"median step while moving {rep['step_median_m'] * 1e3:.2f} mm/sample")
@@ -89,7 +98,7 @@ def run(args) -> int:
     if "force_velocity_correlation" in rep:
         for frame, c in rep["force_velocity_correlation"].items():
             print(f"  corr(force, velocity) per axis, {frame} frame: "
-                  + ", ".join(f"{x:+.2f}" for x in c))
+                  + ", ".join("n/a" if x is None else f"{x:+.2f}" for x in c))
     if args.json:
         write_json(args.json, rep)
     return 0
