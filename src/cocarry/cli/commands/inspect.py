@@ -69,9 +69,8 @@ def inspect_trajectory(traj, rates=CANDIDATE_RATES) -> dict:
 
 def run(args) -> int:
     from ...trajectories import read_trajectory
-    from .._common import write_json
-
     from ...trajectories.trajectory import detect_format
+    from .._common import write_json
 
     fmt = detect_format(args.file) if args.format == "auto" else args.format
     if fmt == "thesis":
