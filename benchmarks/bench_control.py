@@ -5,7 +5,8 @@ Run: ``PYTHONPATH=src python benchmarks/bench_control.py [--cycles N]``
 The controller is driven by a realistic hand-guiding wrench (slowly varying force + UR10e sensor
 noise) and closed around the MuJoCo plant, so the IK warm start and limits behave as in use; only
 ``ControlStack.step`` plus the per-cycle parameter update are timed (the plant is not).
-Prints p50/p90/p99/max in microseconds.
+Prints p50/p90/p99/max in microseconds, both wall-clock and thread CPU time: the machine is
+shared, so wall-clock tails include time the process was preempted; CPU time does not.
 """
 
 from __future__ import annotations
@@ -36,6 +37,7 @@ def main(argv=None) -> int:
     p_d, q_d = stack.reset(q0)
     rng = np.random.default_rng(args.seed)
     times = np.empty(args.cycles)
+    cpu = np.empty(args.cycles)
     gc.disable()
     for i in range(args.cycles):
         t = i * 0.002
@@ -43,16 +45,21 @@ def main(argv=None) -> int:
         f += rng.normal(0, [0.35, 0.22, 0.20])
         tq = np.array([0.0, 0.0, 0.3 * np.sin(0.4 * t)])
         q, qd = plant.q, plant.qd
+        c0 = time.thread_time_ns()
         t0 = time.perf_counter_ns()
         adm.damping = 13.4164 + 5 * np.sin(t)           # parameters change every cycle
         tau = stack.step(f, tq, p_d, q_d, q, qd)
         times[i] = (time.perf_counter_ns() - t0) * 1e-3
+        cpu[i] = (time.thread_time_ns() - c0) * 1e-3
         plant.step(tau)
     gc.enable()
-    p50, p90, p99 = np.percentile(times, [50, 90, 99])
-    print(f"control cycle (admittance+tank+limits+IK+gravity+PD), {args.cycles} cycles: "
-          f"p50 {p50:.1f} us, p90 {p90:.1f} us, p99 {p99:.1f} us, max {times.max():.1f} us; "
-          f"IK failures {stack.n_ik_fail}, tank fallbacks {adm.tank.n_fallback}")
+    print(f"control cycle (admittance+tank+limits+IK+gravity+PD), {args.cycles} cycles, "
+          f"IK iterations/cycle <= {stack.ik_iterations}, IK failures {stack.n_ik_fail}, "
+          f"tank fallbacks {adm.tank.n_fallback}")
+    for name, x in (("wall", times), ("cpu", cpu)):
+        p50, p90, p99 = np.percentile(x, [50, 90, 99])
+        print(f"  {name:4s}: p50 {p50:.1f} us, p90 {p90:.1f} us, p99 {p99:.1f} us, "
+              f"max {x.max():.1f} us")
     return 0
 
 

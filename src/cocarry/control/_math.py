@@ -111,7 +111,7 @@ def as_matrix3(value, name: str, *, positive_definite: bool = False,
     otherwise eigenvalues >= 0 are required unless ``allow_indefinite`` (variable damping may
     go negative; the energy tank deals with it).
     """
-    if type(value) is float or type(value) is int:          # fast path: isotropic
+    if isinstance(value, (float, int)):                      # fast path: isotropic
         v = float(value)
         if not math.isfinite(v) or (positive_definite and v <= 0) or \
                 (not positive_definite and not allow_indefinite and v < 0):
