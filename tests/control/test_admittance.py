@@ -158,3 +158,25 @@ def test_bad_parameters_and_shapes_raise():
         ctrl.step(np.zeros(2), np.zeros(3), PD, QD)
     with pytest.raises(CocarryError, match="unknown"):
         ctrl.set_parameters(spring=3)
+
+
+def test_full_matrices_equal_rotated_diagonal_case():
+    # general (non-diagonal, numpy) path vs diagonal (plain-float) path: rotating every parameter
+    # matrix and the wrench by R must rotate the offsets by R (frame equivariance)
+    from cocarry.control._math import euler_xyz_to_quat, quat_to_mat
+
+    R = quat_to_mat(euler_xyz_to_quat([0.3, -0.7, 1.1]))
+    diag = dict(mass=[3.0, 4.0, 2.0], damping=[13.0, 9.0, 20.0], stiffness=[15.0, 30.0, 8.0],
+                rot_mass=[1.5, 1.0, 2.0], rot_damping=[6.5, 3.0, 5.0],
+                rot_stiffness=[7.0, 4.0, 9.0])
+    full = {k: R @ np.diag(v) @ R.T for k, v in diag.items()}
+    a = AdmittanceController(**diag, dt=DT)
+    b = AdmittanceController(**full, dt=DT)
+    f, tq = np.array([5.0, -3.0, 2.0]), np.array([0.5, 1.0, -0.7])
+    for i in range(1500):
+        on = i < 600
+        a.step(f * on, tq * on, PD, QD)
+        b.step(R @ f * on, R @ tq * on, PD, QD)
+        np.testing.assert_allclose(b.dp, R @ a.dp, atol=1e-12)
+        np.testing.assert_allclose(b.q_cd[1:], R @ a.q_cd[1:], atol=1e-12)
+    assert np.abs(a.q_cd[1:]).max() > 1e-3

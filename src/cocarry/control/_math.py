@@ -60,6 +60,64 @@ def quat_to_rotvec(q: np.ndarray) -> np.ndarray:
     return v
 
 
+# --- plain-float versions (lists/tuples of floats) for the 500 Hz path -----------------------
+def qmul_f(a, b) -> list[float]:
+    """Hamilton product of two 4-float quaternions."""
+    aw, ax, ay, az = a
+    bw, bx, by, bz = b
+    return [aw * bw - ax * bx - ay * by - az * bz, aw * bx + ax * bw + ay * bz - az * by,
+            aw * by - ax * bz + ay * bw + az * bx, aw * bz + ax * by - ay * bx + az * bw]
+
+
+def qconj_f(q) -> list[float]:
+    return [q[0], -q[1], -q[2], -q[3]]
+
+
+def qexp_f(omega, dt: float) -> list[float]:
+    """Eq. 4.4 on floats: rotation by dt*|omega| about omega."""
+    rx, ry, rz = 0.5 * dt * omega[0], 0.5 * dt * omega[1], 0.5 * dt * omega[2]
+    n = math.sqrt(rx * rx + ry * ry + rz * rz)
+    if n < 1e-12:
+        return [1.0, rx, ry, rz]
+    s = math.sin(n) / n
+    return [math.cos(n), rx * s, ry * s, rz * s]
+
+
+def rotvec_f(q) -> list[float]:
+    """Rotation vector (angle in [0, pi]) of a 4-float unit quaternion."""
+    w, x, y, z = q
+    if w < 0:
+        w, x, y, z = -w, -x, -y, -z
+    s = math.sqrt(x * x + y * y + z * z)
+    if s < 1e-12:
+        return [2.0 * x, 2.0 * y, 2.0 * z]
+    g = 2.0 * math.atan2(s, w) / s
+    return [x * g, y * g, z * g]
+
+
+def solve3_f(a, b_, c, d, e, f, g, h, i, x, y, z):
+    """Cramer's rule on plain floats; None when (nearly) singular."""
+    c0 = e * i - f * h
+    c1 = f * g - d * i
+    c2 = d * h - e * g
+    det = a * c0 + b_ * c1 + c * c2
+    scale = abs(a) + abs(e) + abs(i)
+    if abs(det) <= 1e-12 * scale * scale * scale:
+        return None
+    inv = 1.0 / det
+    return [(c0 * x + (c * h - b_ * i) * y + (b_ * f - c * e) * z) * inv,
+            (c1 * x + (a * i - c * g) * y + (c * d - a * f) * z) * inv,
+            (c2 * x + (b_ * g - a * h) * y + (a * e - b_ * d) * z) * inv]
+
+
+def diag_or_none(M: np.ndarray):
+    """The diagonal of a 3x3 matrix as a float list if it is diagonal, else None."""
+    if M[0, 1] == 0.0 and M[0, 2] == 0.0 and M[1, 2] == 0.0 and M[1, 0] == 0.0 and \
+            M[2, 0] == 0.0 and M[2, 1] == 0.0:
+        return [float(M[0, 0]), float(M[1, 1]), float(M[2, 2])]
+    return None
+
+
 def solve3(A: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Solve a 3x3 system by Cramer's rule in plain floats (LAPACK's call overhead is ~10x the
     arithmetic here). Falls back to least squares when ``A`` is (nearly) singular."""

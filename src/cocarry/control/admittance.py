@@ -25,7 +25,18 @@ import numpy as np
 
 from .._validation import positive
 from ..errors import CocarryError
-from ._math import as_matrix3, quat_conj, quat_exp_half, quat_mul, quat_to_rotvec, solve3
+from ._math import (
+    as_matrix3,
+    diag_or_none,
+    qconj_f,
+    qexp_f,
+    qmul_f,
+    quat_conj,
+    quat_mul,
+    rotvec_f,
+    solve3,
+    solve3_f,
+)
 from .safety import SafetyLimits
 from .tank import EnergyTank, RateLimiter, passive_projection
 
@@ -124,7 +135,7 @@ class AdmittanceController:
         self.max_torque = positive(max_torque, "max_torque")
         self._req: dict[str, np.ndarray] = {}
         self._pending: set[str] = set()
-        self._tcache = None
+        self._dg: dict = {}
         self.set_parameters(mass=mass, damping=damping, stiffness=stiffness, rot_mass=rot_mass,
                             rot_damping=rot_damping, rot_stiffness=rot_stiffness)
         self._used = dict(self._req)
@@ -247,8 +258,10 @@ class AdmittanceController:
         if fault is None and not qd_ok:
             fault = "invalid desired quaternion"
         if qd_ok and n2 != 1.0:
-            qd = qd * (1.0 / math.sqrt(n2))
-        return f, tq, pd, qd, fault, pd_ok, qd_ok
+            g = 1.0 / math.sqrt(n2)
+            qd = qd * g
+            ql = [x * g for x in ql]
+        return f, tq, pd, qd, fault, pd_ok, qd_ok, fl, tl, pl, ql
 
     def _hold(self, fault, pd, qd, pd_ok, qd_ok):
         self.fault = self.last_fault = fault
@@ -274,18 +287,20 @@ class AdmittanceController:
 
         Returns the compliant pose ``(p_c (3,), q_c (4,))`` in the base frame.
         """
-        f, tq, pd, qd, fault, pd_ok, qd_ok = self._check_input(force, torque, p_d, q_d)
+        f, tq, pd, qd, fault, pd_ok, qd_ok, fl, tl, pl, ql = self._check_input(
+            force, torque, p_d, q_d)
         if fault is not None:
             return self._hold(fault, pd, qd, pd_ok, qd_ok)
-        self.fault = None
+        d = self.__dict__               # plain stores (bypass the parameter __setattr__)
+        d["fault"] = None
         h = self.dt
         lim = self.limits
         if lim is not None:
             lim.active.clear()
         if self.p_c is None:
-            self.p_c = pd + self.dp
+            d["p_c"] = pd + self.dp
         if self.q_c is None:
-            self.q_c = quat_mul(self.q_cd, qd)
+            d["q_c"] = quat_mul(self.q_cd, qd)
 
         # parameters: requested -> rate limited -> (tank) used. Only parameters that differ
         # from the used ones ("pending") are touched, so constant parameters cost nothing.
@@ -298,18 +313,21 @@ class AdmittanceController:
                 par[k] = self._req[k] if rl is None else rl.limit(k, used[k], self._req[k], h)
         else:
             par = used
-        extra_f = None
+        pc_prev = self.p_c.tolist()
+        f_ext = fl
         sd = 0.0
         if lim is not None:
-            extra_f = lim.reach_force(self.p_c)
+            ef = lim.reach_force(pc_prev)
+            if ef is not None:
+                f_ext = [fl[0] + ef[0], fl[1] + ef[1], fl[2] + ef[2]]
             sd = lim.singular_damping_gain()
-        f_ext = f if extra_f is None else f + extra_f
+        st = (self.dp.tolist(), self.dv.tolist(), self.q_cd.tolist(), self.dw.tolist())
 
-        v_mid, w_mid = self._trial(par, f_ext, tq, sd)
+        vm, wm = self._trial(par, f_ext, tl, sd, st)
         tank = self.tank
         fallback = False
         if tank is not None:
-            e_step = self._exchange(v_mid, w_mid, par, sd)
+            e_step = self._exchange(vm, wm, par, sd, st)
             if not tank.can_pay(e_step):
                 fallback = True
                 par = dict(used)
@@ -319,11 +337,11 @@ class AdmittanceController:
                 par["rot_damping"] = passive_projection(
                     par["rot_damping"] if "rot_damping" not in pending
                     else self._req["rot_damping"], tank.passive_rot_damping)
-                v_mid, w_mid = self._trial(par, f_ext, tq, sd)
-                e_step = self._exchange(v_mid, w_mid, par, sd)
+                vm, wm = self._trial(par, f_ext, tl, sd, st)
+                e_step = self._exchange(vm, wm, par, sd, st)
             tank.update(e_step, fallback)
         if par is not used:
-            self._used = par
+            d["_used"] = par
             req = self._req
             for k in _PARAMS:
                 if k in pending or fallback:
@@ -333,102 +351,161 @@ class AdmittanceController:
                     else:
                         pending.add(k)
 
-        # integrate (implicit midpoint; exponential map for the orientation offset)
-        dp, dv, dw, q_cd = self.dp, self.dv, self.dw, self.q_cd
-        dp_new = dp + h * v_mid
-        dv_new = 2.0 * v_mid - dv
-        q_new = quat_mul(quat_exp_half(w_mid, h), q_cd)
-        q_new *= 1.0 / np.sqrt(q_new @ q_new)
-        dw_new = 2.0 * w_mid - dw
+        # integrate (implicit midpoint; exponential map for the orientation offset), in plain
+        # floats: ~3x cheaper than numpy on 3-vectors
+        dp, dv, qcd, dw = st
+        dp_new = [dp[0] + h * vm[0], dp[1] + h * vm[1], dp[2] + h * vm[2]]
+        dv_new = [2.0 * vm[0] - dv[0], 2.0 * vm[1] - dv[1], 2.0 * vm[2] - dv[2]]
+        q_new = qmul_f(qexp_f(wm, h), qcd)
+        n = 1.0 / math.sqrt(q_new[0] ** 2 + q_new[1] ** 2 + q_new[2] ** 2 + q_new[3] ** 2)
+        q_new = [q_new[0] * n, q_new[1] * n, q_new[2] * n, q_new[3] * n]
+        dw_new = [2.0 * wm[0] - dw[0], 2.0 * wm[1] - dw[1], 2.0 * wm[2] - dw[2]]
 
-        p_c = pd + dp_new
-        q_c = quat_mul(q_new, qd)
-        if q_c @ self.q_c < 0:                    # keep the output hemisphere continuous
-            q_c = -q_c
+        p_c = [pl[0] + dp_new[0], pl[1] + dp_new[1], pl[2] + dp_new[2]]
+        q_c = qmul_f(q_new, ql)
+        q_prev = self.q_c.tolist()
+        if q_c[0] * q_prev[0] + q_c[1] * q_prev[1] + q_c[2] * q_prev[2] + q_c[3] * q_prev[3] < 0:
+            q_c = [-q_c[0], -q_c[1], -q_c[2], -q_c[3]]   # keep the output hemisphere continuous
         if lim is not None:
-            p_lim, v_c, lim_t = lim.limit_translation(p_c, self.p_c, self.v_c, h)
-            q_lim, w_c, lim_r = lim.limit_rotation(q_c, self.q_c, self.w_c, h)
+            p_lim, v_c, lim_t = lim.limit_translation(p_c, pc_prev, self.v_c.tolist(), h)
+            q_lim, w_c, lim_r = lim.limit_rotation(q_c, q_prev, self.w_c.tolist(), h)
             if lim_t:       # keep the offset state consistent with what was commanded
-                v_d = self._desired_velocity(pd, lim)
+                v_d = self._desired_velocity(pl, lim)
                 p_c = p_lim
-                dp_new = p_c - pd
-                dv_new = v_c - v_d
+                dp_new = [p_c[0] - pl[0], p_c[1] - pl[1], p_c[2] - pl[2]]
+                dv_new = [v_c[0] - v_d[0], v_c[1] - v_d[1], v_c[2] - v_d[2]]
             if lim_r:
-                w_d = self._desired_angular_velocity(qd, lim)
+                w_d = self._desired_angular_velocity(ql, lim)
                 q_c = q_lim
-                q_new = quat_mul(q_c, quat_conj(qd))
-                dw_new = w_c - w_d
+                q_new = qmul_f(q_c, qconj_f(ql))
+                dw_new = [w_c[0] - w_d[0], w_c[1] - w_d[1], w_c[2] - w_d[2]]
         else:
-            v_c = (p_c - self.p_c) * (1.0 / h)
-            w_c = quat_to_rotvec(quat_mul(q_c, quat_conj(self.q_c))) * (1.0 / h)
-        d = self.__dict__               # plain stores (bypass the parameter __setattr__)
-        d["dp"], d["dv"], d["q_cd"], d["dw"] = dp_new, dv_new, q_new, dw_new
-        d["p_c"], d["q_c"], d["v_c"], d["w_c"] = p_c, q_c, v_c, w_c
-        d["_p_d_prev"], d["_q_d_prev"] = pd, qd
+            inv = 1.0 / h
+            v_c = [(p_c[0] - pc_prev[0]) * inv, (p_c[1] - pc_prev[1]) * inv,
+                   (p_c[2] - pc_prev[2]) * inv]
+            w_c = [x * inv for x in rotvec_f(qmul_f(q_c, qconj_f(q_prev)))]
+        arr = np.array
+        d["dp"], d["dv"], d["q_cd"], d["dw"] = arr(dp_new), arr(dv_new), arr(q_new), arr(dw_new)
+        d["p_c"], d["q_c"], d["v_c"], d["w_c"] = arr(p_c), arr(q_c), arr(v_c), arr(w_c)
+        d["_p_d_prev"], d["_q_d_prev"] = pl, ql
         d["t"] = self.t + h
         d["n_steps"] = self.n_steps + 1
-        return p_c.copy(), q_c.copy()
+        return arr(p_c), arr(q_c)
 
-    def _trial(self, par, f_ext, tq, sd):
-        """Midpoint velocities (v_mid, w_mid) of one step with parameters ``par``."""
+    def _diag(self, name, M):
+        """Diagonal of a parameter matrix as floats (None if not diagonal), cached per object."""
+        c = self._dg.get(name)
+        if c is not None and c[0] is M:
+            return c[1]
+        dg = diag_or_none(M)
+        self._dg[name] = (M, dg)
+        return dg
+
+    def _trial(self, par, f_ext, tl, sd, st):
+        """Midpoint velocities (v_mid, w_mid) as float lists for one step with ``par``.
+
+        Diagonal parameter matrices (what the estimators produce) take a plain-float path;
+        general symmetric matrices use numpy. Both solve the same equations.
+        """
         h = self.dt
+        c2, hh = 2.0 / h, 0.5 * h
+        dp, dv, qcd, dw = st
+        lim = self.limits
+        sdt = sd * lim.singular_damping if sd else 0.0
+        sdr = sd * lim.singular_rot_damping if sd else 0.0
         M, D, K = par["mass"], par["damping"], par["stiffness"]
-        c = self._tcache
-        if c is None or c[0] is not M or c[1] is not D or c[2] is not K or c[3] != sd:
-            A = (2.0 / h) * M + D + (0.5 * h) * K
-            if sd:
-                A = A + (sd * self.limits.singular_damping) * self._eye
-            c = self._tcache = (M, D, K, sd, (2.0 / h) * M, A)
-        v_mid = solve3(c[5], f_ext - K @ self.dp + c[4] @ self.dv)
+        m, dd, k = self._diag("mass", M), self._diag("damping", D), self._diag("stiffness", K)
+        vm = None
+        if m is not None and dd is not None and k is not None:
+            a0 = c2 * m[0] + dd[0] + hh * k[0] + sdt
+            a1 = c2 * m[1] + dd[1] + hh * k[1] + sdt
+            a2 = c2 * m[2] + dd[2] + hh * k[2] + sdt
+            if a0 != 0.0 and a1 != 0.0 and a2 != 0.0:
+                vm = [(f_ext[0] - k[0] * dp[0] + c2 * m[0] * dv[0]) / a0,
+                      (f_ext[1] - k[1] * dp[1] + c2 * m[1] * dv[1]) / a1,
+                      (f_ext[2] - k[2] * dp[2] + c2 * m[2] * dv[2]) / a2]
+        if vm is None:
+            A = c2 * M + D + hh * K + sdt * self._eye
+            vm = solve3(A, np.array(f_ext) - K @ np.array(dp) + c2 * (M @ np.array(dv))).tolist()
         # rotation: E = eta I - S(eps), elastic torque 2 E K_o eps, its rate ~ E K_o E w
         Mo, Do, Ko = par["rot_mass"], par["rot_damping"], par["rot_stiffness"]
-        eta, e0, e1, e2 = self.q_cd.tolist()
-        E = np.array([[eta, e2, -e1], [-e2, eta, e0], [e1, -e0, eta]])
-        EK = E @ Ko
-        Ao = (2.0 / h) * Mo + Do + (0.5 * h) * (EK @ E)
-        if sd:
-            Ao += (sd * self.limits.singular_rot_damping) * self._eye
-        w_mid = solve3(Ao, tq - 2.0 * (EK @ self.q_cd[1:]) + (2.0 / h) * (Mo @ self.dw))
-        return v_mid, w_mid
+        mo, do, ko = self._diag("rot_mass", Mo), self._diag("rot_damping", Do), \
+            self._diag("rot_stiffness", Ko)
+        eta, e0, e1, e2 = qcd
+        wm = None
+        if mo is not None and do is not None and ko is not None:
+            E = ((eta, e2, -e1), (-e2, eta, e0), (e1, -e0, eta))
+            EK = [[E[i][0] * ko[0], E[i][1] * ko[1], E[i][2] * ko[2]] for i in range(3)]
+            A = [[hh * (EK[i][0] * E[0][j] + EK[i][1] * E[1][j] + EK[i][2] * E[2][j])
+                  for j in range(3)] for i in range(3)]
+            for i in range(3):
+                A[i][i] += c2 * mo[i] + do[i] + sdr
+            r = [tl[i] - 2.0 * (EK[i][0] * e0 + EK[i][1] * e1 + EK[i][2] * e2)
+                 + c2 * mo[i] * dw[i] for i in range(3)]
+            wm = solve3_f(*A[0], *A[1], *A[2], *r)
+        if wm is None:
+            E = np.array([[eta, e2, -e1], [-e2, eta, e0], [e1, -e0, eta]])
+            EK = E @ Ko
+            Ao = c2 * Mo + Do + hh * (EK @ E) + sdr * self._eye
+            wm = solve3(Ao, np.array(tl) - 2.0 * (EK @ np.array([e0, e1, e2]))
+                        + c2 * (Mo @ np.array(dw))).tolist()
+        return vm, wm
 
-    def _exchange(self, v_mid, w_mid, par, sd) -> float:
+    def _exchange(self, vm, wm, par, sd, st) -> float:
         """Energy the step gives to the tank (> 0) or takes from it (< 0) [J] (see tank.py)."""
         u = self._used
         h = self.dt
-        e = h * float(v_mid @ (par["damping"] @ v_mid) + w_mid @ (par["rot_damping"] @ w_mid))
+        dd, do = self._diag("damping", par["damping"]), self._diag("rot_damping",
+                                                                    par["rot_damping"])
+        if dd is not None:
+            e = dd[0] * vm[0] * vm[0] + dd[1] * vm[1] * vm[1] + dd[2] * vm[2] * vm[2]
+        else:
+            v = np.array(vm)
+            e = float(v @ par["damping"] @ v)
+        if do is not None:
+            e += do[0] * wm[0] * wm[0] + do[1] * wm[1] * wm[1] + do[2] * wm[2] * wm[2]
+        else:
+            w = np.array(wm)
+            e += float(w @ par["rot_damping"] @ w)
         if sd:
             lim = self.limits
-            e += h * sd * float(lim.singular_damping * (v_mid @ v_mid)
-                                + lim.singular_rot_damping * (w_mid @ w_mid))
+            e += sd * (lim.singular_damping * (vm[0] ** 2 + vm[1] ** 2 + vm[2] ** 2)
+                       + lim.singular_rot_damping * (wm[0] ** 2 + wm[1] ** 2 + wm[2] ** 2))
+        e *= h
         if par is u:
             return e
+        dp, dv, qcd, dw = st
         if par["mass"] is not u["mass"]:
-            e -= 0.5 * float(self.dv @ (par["mass"] - u["mass"]) @ self.dv)
+            x = np.array(dv)
+            e -= 0.5 * float(x @ (par["mass"] - u["mass"]) @ x)
         if par["stiffness"] is not u["stiffness"]:
-            e -= 0.5 * float(self.dp @ (par["stiffness"] - u["stiffness"]) @ self.dp)
+            x = np.array(dp)
+            e -= 0.5 * float(x @ (par["stiffness"] - u["stiffness"]) @ x)
         if par["rot_mass"] is not u["rot_mass"]:
-            e -= 0.5 * float(self.dw @ (par["rot_mass"] - u["rot_mass"]) @ self.dw)
+            x = np.array(dw)
+            e -= 0.5 * float(x @ (par["rot_mass"] - u["rot_mass"]) @ x)
         if par["rot_stiffness"] is not u["rot_stiffness"]:
-            eps = self.q_cd[1:]
-            e -= 2.0 * float(eps @ (par["rot_stiffness"] - u["rot_stiffness"]) @ eps)
+            x = np.array(qcd[1:])
+            e -= 2.0 * float(x @ (par["rot_stiffness"] - u["rot_stiffness"]) @ x)
         return e
 
-    def _desired_velocity(self, pd, lim):
+    def _desired_velocity(self, pl, lim):
         if self._p_d_prev is None:
-            return np.zeros(3)
-        v = (pd - self._p_d_prev) / self.dt
+            return [0.0, 0.0, 0.0]
+        o, inv = self._p_d_prev, 1.0 / self.dt
+        v = [(pl[0] - o[0]) * inv, (pl[1] - o[1]) * inv, (pl[2] - o[2]) * inv]
         if lim.max_speed is not None:
-            n = float(np.sqrt(v @ v))
+            n = math.sqrt(v[0] ** 2 + v[1] ** 2 + v[2] ** 2)
             if n > lim.max_speed:
-                v *= lim.max_speed / n
+                v = [x * (lim.max_speed / n) for x in v]
         return v
 
-    def _desired_angular_velocity(self, qd, lim):
+    def _desired_angular_velocity(self, ql, lim):
         if self._q_d_prev is None:
-            return np.zeros(3)
-        w = quat_to_rotvec(quat_mul(qd, quat_conj(self._q_d_prev))) / self.dt
+            return [0.0, 0.0, 0.0]
+        w = [x / self.dt for x in rotvec_f(qmul_f(ql, qconj_f(self._q_d_prev)))]
         if lim.max_angular_speed is not None:
-            n = float(np.sqrt(w @ w))
+            n = math.sqrt(w[0] ** 2 + w[1] ** 2 + w[2] ** 2)
             if n > lim.max_angular_speed:
-                w *= lim.max_angular_speed / n
+                w = [x * (lim.max_angular_speed / n) for x in w]
         return w

@@ -28,7 +28,7 @@ import numpy as np
 from .._validation import as_vector, positive
 from ..errors import CocarryError
 from ..robot import ur10e_model as um
-from ._math import quat_conj, quat_exp_half, quat_mul, quat_to_rotvec
+from ._math import qconj_f, qexp_f, qmul_f, rotvec_f
 
 
 @dataclass
@@ -106,10 +106,10 @@ class SafetyLimits:
         span = self.inner_start - self.inner_min
         return self._stiffness_profile((self.inner_start - rho) / span)
 
-    def reach_force(self, p: np.ndarray) -> np.ndarray | None:
-        """Restoring force [N] at commanded position ``p`` (outer reach sphere and inner
-        cylinder), or None when inactive. Both are gradients of potentials (conservative)."""
-        x, y, z = p.tolist()
+    def reach_force(self, p) -> list[float] | None:
+        """Restoring force [N] at commanded position ``p`` (3 floats) — outer reach sphere and
+        inner cylinder — or None when inactive. Both are gradients of potentials (conservative)."""
+        x, y, z = p
         fx = fy = fz = 0.0
         active = False
         if self.reach_start is not None:
@@ -131,7 +131,7 @@ class SafetyLimits:
                 active = True
         if not active:
             return None
-        return np.array([fx, fy, fz])
+        return [fx, fy, fz]
 
     def singular_damping_gain(self) -> float:
         """Fraction in [0, 1] of the maximal singularity damping to add this cycle."""
@@ -146,16 +146,16 @@ class SafetyLimits:
     def limit_translation(self, p_new, p_prev, v_prev, dt):
         """Clamp the command (acceleration, speed, workspace, reach). Returns (p, v, limited).
 
-        Plain-float arithmetic: this runs every 2 ms and numpy's per-call overhead dominates
-        on 3-vectors.
+        Positions/velocities are 3-float sequences: this runs every 2 ms and numpy's per-call
+        overhead dominates on 3-vectors.
         """
         inv = 1.0 / dt
-        px, py, pz = p_new.tolist()
-        ox, oy, oz = p_prev.tolist()
+        px, py, pz = p_new
+        ox, oy, oz = p_prev
         vx, vy, vz = (px - ox) * inv, (py - oy) * inv, (pz - oz) * inv
         limited = False
         if self.max_acceleration is not None:
-            ux, uy, uz = v_prev.tolist()
+            ux, uy, uz = v_prev
             dx, dy, dz = vx - ux, vy - uy, vz - uz
             n = math.sqrt(dx * dx + dy * dy + dz * dz)
             amax = self.max_acceleration * dt
@@ -204,19 +204,18 @@ class SafetyLimits:
                     g = self.inner_min / rho
                     px, py = px * g, py * g
                 vx, vy, vz = (px - ox) * inv, (py - oy) * inv, (pz - oz) * inv
-        if not limited:
-            return p_new, np.array([vx, vy, vz]), False
-        return np.array([px, py, pz]), np.array([vx, vy, vz]), True
+        return [px, py, pz], [vx, vy, vz], limited
 
     def limit_rotation(self, q_new, q_prev, w_prev, dt):
-        """Clamp angular acceleration and speed of the commanded orientation."""
-        w = quat_to_rotvec(quat_mul(q_new, quat_conj(q_prev))) * (1.0 / dt)
+        """Clamp angular acceleration and speed of the commanded orientation (4-float
+        quaternions, 3-float angular velocity). Returns (q, w, limited)."""
+        w = [x / dt for x in rotvec_f(qmul_f(q_new, qconj_f(q_prev)))]
         if self.max_angular_speed is None and self.max_angular_acceleration is None:
             return q_new, w, False
-        wx, wy, wz = w.tolist()
+        wx, wy, wz = w
         limited = False
         if self.max_angular_acceleration is not None:
-            ux, uy, uz = w_prev.tolist()
+            ux, uy, uz = w_prev
             dx, dy, dz = wx - ux, wy - uy, wz - uz
             n = math.sqrt(dx * dx + dy * dy + dz * dz)
             amax = self.max_angular_acceleration * dt
@@ -234,7 +233,7 @@ class SafetyLimits:
                 self.active.add("angular_speed")
         if not limited:
             return q_new, w, False
-        w = np.array([wx, wy, wz])
-        q = quat_mul(quat_exp_half(w, dt), q_prev)
-        q *= 1.0 / math.sqrt(q @ q)
-        return q, w, True
+        w = [wx, wy, wz]
+        q = qmul_f(qexp_f(w, dt), q_prev)
+        n = 1.0 / math.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
+        return [x * n for x in q], w, True
