@@ -14,7 +14,7 @@ import numpy as np
 from .._validation import as_vector, positive
 from ..robot import ur10e_model as um
 from ..robot.kinematics import IKSolver, RobotModel
-from ._math import mat_to_quat, quat_to_mat
+from ._math import mat_to_quat
 from .admittance import AdmittanceController
 from .pd import JointPD
 from .safety import SafetyLimits
@@ -86,8 +86,8 @@ class ControlStack:
         # cycle old; exact enough for a damping schedule and saves a Jacobian per cycle)
         adm.limits.manipulability = self.manipulability
         p_c, q_c = adm.step(force, torque, p_d, q_d)
-        res = self.ik.solve(p_c, quat_to_mat(q_c), self.q_ik, max_iterations=self.ik_iterations,
-                            max_joint_step=self._step_max)
+        res = self.ik.solve(p_c, None, self.q_ik, max_iterations=self.ik_iterations,
+                            max_joint_step=self._step_max, quat=q_c)
         if not res.success:
             self.n_ik_fail += 1
         self.ik_ok = res.success

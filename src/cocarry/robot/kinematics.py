@@ -230,8 +230,9 @@ class IKSolver:
         self._eye6 = np.eye(6)
 
     def solve(self, position, rotation, q_seed, max_iterations: int = 100,
-              max_joint_step: np.ndarray | float | None = None) -> IKResult:
-        """Iterate from ``q_seed`` towards the site pose (``position`` (3,), ``rotation`` (3, 3)).
+              max_joint_step: np.ndarray | float | None = None, *, quat=None) -> IKResult:
+        """Iterate from ``q_seed`` towards the site pose (``position`` (3,), ``rotation`` (3, 3)
+        or, with ``rotation=None``, the unit quaternion ``quat`` [w, x, y, z]).
 
         ``max_joint_step`` bounds the *total* change from ``q_seed`` per joint (use
         ``qd_max * dt`` in a control loop). No input validation here (hot path); see
@@ -245,8 +246,11 @@ class IKSolver:
             hi = np.minimum(robot.q_max, q + max_joint_step)
         else:
             lo, hi = robot.q_min, robot.q_max
-        qt = np.empty(4)
-        mujoco.mju_mat2Quat(qt, np.ascontiguousarray(rotation, dtype=float).reshape(9))
+        if rotation is None:
+            qt = np.asarray(quat, dtype=float)
+        else:
+            qt = np.empty(4)
+            mujoco.mju_mat2Quat(qt, np.ascontiguousarray(rotation, dtype=float).reshape(9))
         qcur, qinv, qerr = np.empty(4), np.empty(4), np.empty(4)
         e = np.empty(6)
         er = e[3:]
@@ -279,12 +283,11 @@ class IKSolver:
                 lam2 = 0.5 * (ep2 + eo2) + self.lambda_min ** 2
                 lam = float(np.sqrt(lam2))
             else:
-                if w_seed is None or it == 0:
-                    w = _manipulability(J)
-                    if w_seed is None:
-                        w_seed = w
-                else:
-                    w = w_seed
+                if w_seed is None:
+                    L = JJt.copy()                  # manipulability sqrt(det JJ^T) at the seed
+                    w_seed = float(np.prod(np.diagonal(L))) \
+                        if mujoco.mju_cholFactor(L, 0.0) == 6 else 0.0
+                w = w_seed
                 if w < self.w_threshold:
                     lam = max(self.lambda_min, self.lambda_max * (1.0 - w / self.w_threshold))
                 else:
@@ -297,7 +300,7 @@ class IKSolver:
             else:                                   # lam = 0 at an exact singularity
                 y = np.linalg.lstsq(J @ J.T + lam2 * self._eye6, e, rcond=None)[0]
             dq = J.T @ y
-            big = float(np.abs(dq).max())
+            big = max(map(abs, dq.tolist()))
             if big > self.max_step:
                 dq *= self.max_step / big
             q += dq
