@@ -35,6 +35,9 @@ def add_arguments(parser) -> None:
                         help="PD gains for Figs. 4.7-4.9 (thesis gains or JointPD.tuned)")
     parser.add_argument("--feedforward", action="store_true",
                         help="PD with IK joint-velocity feedforward (not in the thesis)")
+    parser.add_argument("--checks", action="store_true",
+                        help="also measure the issue's acceptance numbers (step-response error, "
+                        "energy tank, IK success, drift, singularity; ~30 s) into checks.md")
 
 
 def _no_limits():
@@ -115,6 +118,103 @@ def run_pd_test(force=5.0, duration=5.0, dt=0.002, gains="thesis", feedforward=F
         out["quat"][i] = mat_to_quat(R)
     out["t"] = t + dt
     return out
+
+
+def _step_response(m, d, k, tau):
+    """Unit-force step response of m x'' + d x' + k x = 1 (closed form), tau >= 0."""
+    tau = np.maximum(tau, 0.0)
+    wn, z = np.sqrt(k / m), d / (2 * np.sqrt(m * k))
+    if abs(z - 1) < 1e-12:
+        return (1 - np.exp(-wn * tau) * (1 + wn * tau)) / k
+    wd = wn * np.sqrt(1 - z * z)
+    return (1 - np.exp(-z * wn * tau) * (np.cos(wd * tau) + z * wn / wd * np.sin(wd * tau))) / k
+
+
+def acceptance_checks(seed: int = 0) -> list[str]:
+    """Measure the issue-5 acceptance numbers; returns Markdown table rows."""
+    from ..control import AdmittanceController, ControlStack, EnergyTank, JointPD
+    from ..control._math import mat_to_quat, quat_conj, quat_mul, quat_to_rotvec
+    from ..errors import CocarryError
+    from ..robot import ur10e
+    from ..robot import ur10e_model as um
+    from ..robot.kinematics import RobotModel
+    from ..robot.plant import Plant
+
+    rows = []
+    dt, n_on, n_off, n = 0.002, 500, 1000, 2500
+    t = (np.arange(n) + 1) * dt
+    q_d = np.array([np.cos(np.pi / 4), np.sin(np.pi / 4), 0, 0])
+    for zeta in (1.0, 0.3):
+        m, k, mo, ko = 3.0, 15.0, 1.5, 7.0
+        d, do = 2 * zeta * np.sqrt(m * k), 2 * zeta * np.sqrt(mo * ko)
+        c = AdmittanceController(mass=m, damping=d, stiffness=k, rot_mass=mo, rot_damping=do,
+                                 rot_stiffness=ko, dt=dt)
+        fdir = np.array([1.0, -2.0, 0.5]) / np.linalg.norm([1.0, -2.0, 0.5])
+        x, th = np.empty(n), np.empty(n)
+        for i in range(n):
+            on = n_on <= i < n_off
+            p, q = c.step(10.0 * fdir * on, 0.1 * fdir * on, P_D, q_d)
+            x[i] = (p - P_D) @ fdir
+            th[i] = quat_to_rotvec(quat_mul(q, quat_conj(q_d))) @ fdir
+        xa = 10.0 * (_step_response(m, d, k, t - n_on * dt)
+                     - _step_response(m, d, k, t - n_off * dt))
+        ta = 0.1 * (_step_response(mo, do, ko, t - n_on * dt)
+                    - _step_response(mo, do, ko, t - n_off * dt))
+        rows.append(f"| step response vs closed form, zeta={zeta:g}: max rel. error translation / "
+                    f"rotation | {np.abs(x - xa).max() / np.abs(xa).max():.1e} / "
+                    f"{np.abs(th - ta).max() / np.abs(ta).max():.1e} |")
+        if zeta == 1.0:
+            rows.append(f"| critically damped: min offset after release (< 0 = overshoot) "
+                        f"[m] / [rad] | {x[n_off:].min():.1e} / {th[n_off:].min():.1e} |")
+    for label, tank in (("without tank", None), ("with tank", EnergyTank())):
+        c = AdmittanceController(**EQ46, dt=dt, tank=tank)
+        c.damping = -20.0
+        xs = []
+        for i in range(5000):
+            p, _ = c.step(np.array([10.0, 0, -5.0]) * (i < 50), np.zeros(3), P_D, q_d)
+            xs.append(np.linalg.norm(p - P_D))
+        extra = "" if tank is None else f", fallback cycles {tank.n_fallback}"
+        rows.append(f"| damping -20 N s/m, 0.1 s push, {label}: max / final offset [m] | "
+                    f"{max(xs):.3g} / {xs[-1]:.3g}{extra} |")
+    rng = np.random.default_rng(seed)
+    ok = 0
+    for q in rng.uniform(-np.pi, np.pi, (500, 6)):
+        T = ur10e.forward_kinematics(q)
+        try:
+            s_ = ur10e.inverse_kinematics(T, rng.uniform(-np.pi, np.pi, 6))
+            ok += bool(np.allclose(ur10e.forward_kinematics(s_), T, atol=1e-8))
+        except CocarryError:
+            pass
+    rows.append(f"| IK from random seeds on random reachable poses: converged (1e-8) | "
+                f"{ok}/500 |")
+    model = um.load_model(payload_mass=2.0, payload_com=[0, 0, 0.08])
+    plant, pd = Plant(model), JointPD(RobotModel(model))
+    worst = 0.0
+    for q0 in ur10e.HOME + rng.uniform(-1, 1, (20, 6)) * [2.5, 0.9, 1.2, 1.5, 1.5, 3.0]:
+        plant.reset(q0)
+        p0, _ = plant.site_pose()
+        for _ in range(5000):
+            plant.step(pd.torque(q0, plant.q, plant.qd))
+        worst = max(worst, float(np.linalg.norm(plant.site_pose()[0] - p0)))
+    rows.append(f"| drift, zero PD error, 10 s, worst of 20 poses (2 kg tool) [m] | {worst:.1e} |")
+    qa = np.array([0.0, -1.4, 1.6, -1.8, 0.3, 0.0])
+    qb = np.array([0.0, -1.4, 1.6, -1.8, -0.3, 0.0])
+    st = ControlStack(AdmittanceController(**EQ46, dt=dt))
+    plant = Plant()
+    plant.reset(qa)
+    st.reset(qa)
+    qp, ratio, wmin = st.q_ik.copy(), 0.0, np.inf
+    for i in range(2000):
+        T = ur10e.forward_kinematics((1 - min(1, i / 1500)) * qa + min(1, i / 1500) * qb)
+        tau = st.step(np.zeros(3), np.zeros(3), T[:3, 3], mat_to_quat(T[:3, :3]), plant.q,
+                      plant.qd)
+        plant.step(tau)
+        ratio = max(ratio, float(np.max(np.abs(st.q_ik - qp) / dt / ur10e.MAX_JOINT_SPEED)))
+        qp = st.q_ik.copy()
+        wmin = min(wmin, st.manipulability)
+    rows.append(f"| through the wrist singularity (min manipulability {wmin:.1e}): max IK "
+                f"joint speed / UR limit | {ratio:.2f} |")
+    return rows
 
 
 def _plot_xyz(ax, t, y, labels, ylabel, styles=None):
@@ -226,6 +326,11 @@ def run(args) -> int:
     (out / "thesis_control.md").write_text("\n".join(lines) + "\n")
     for line in lines[4:13]:
         print(line)
+    if args.checks:
+        rows = ["# Issue-5 acceptance checks", "", "| check | value |", "|---|---|",
+                *acceptance_checks()]
+        (out / "checks.md").write_text("\n".join(rows) + "\n")
+        print("\n".join(rows[2:]))
     print(f"thesis-control: wrote {len(files)} figures and thesis_control.md to {out} in "
           f"{time.perf_counter() - t0:.1f} s")
     return 0
