@@ -65,7 +65,7 @@ def test_thesis_gains_are_underdamped_on_the_ur10e_and_tuned_gains_are_not():
     assert np.all(z < 0.7) and z[5] < 0.1                        # wrist 3: zeta ~ 0.07
     tuned = JointPD.tuned(bandwidth_hz=4.0)
     np.testing.assert_allclose(tuned.damping_ratios(ur10e.HOME), 1.0, rtol=1e-9)
-    # the tuned PD settles a 0.1 rad step faster and with less overshoot
+    # the tuned PD settles a 0.1 rad step faster (smaller residual after 2.5 s)
     results = []
     for ctl in (pd, tuned):
         plant = Plant()
@@ -76,8 +76,8 @@ def test_thesis_gains_are_underdamped_on_the_ur10e_and_tuned_gains_are_not():
             plant.step(ctl.torque(target, plant.q, plant.qd))
             e.append(plant.q - target)
         e = np.array(e)
-        results.append((np.abs(e[-250:]).max(), (e * np.sign(-0.1)).min()))
-    assert results[1][0] < results[0][0]
+        results.append(np.abs(e[-250:]).max())
+    assert results[1] < results[0]
 
 
 def test_pd_bad_gains_raise():
