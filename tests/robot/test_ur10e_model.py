@@ -134,3 +134,22 @@ def test_bad_input_raises():
         um.load_model(payload_mass=-1)
     with pytest.raises(CocarryError, match="pose"):
         ur10e.inverse_kinematics(np.eye(3), np.zeros(6))
+
+
+def test_robot_model_in_a_larger_scene_with_moved_base():
+    # the system area builds one scene: a free-floating body besides the arm, base moved
+    spec = um.build_spec()
+    human = spec.worldbody.add_body(name="human", pos=[1.5, 0, 1])
+    human.add_freejoint()
+    human.add_geom(type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[0.1, 0, 0], mass=5.0)
+    spec.body(um.BASE_BODY).pos = [0.2, 0.1, 0.0]
+    spec.body(um.BASE_BODY).quat = [np.cos(0.3), 0, 0, np.sin(0.3)]
+    model = spec.compile()
+    assert model.nv == 12
+    robot = RobotModel(model)
+    q = np.array([0.3, -1.2, 1.0, -0.5, 0.8, 0.2])
+    # base-frame quantities are unchanged by where the base stands (gravity: vertical axis turn)
+    np.testing.assert_allclose(robot.forward_kinematics(q), ur10e.forward_kinematics(q),
+                               atol=1e-12)
+    np.testing.assert_allclose(robot.jacobian(q), ur10e.jacobian(q), atol=1e-12)
+    np.testing.assert_allclose(robot.gravity_torque(q), ur10e.gravity_torque(q), atol=1e-9)
