@@ -1,0 +1,511 @@
+"""Admittance controller, translation and rotation (thesis eqs. 4.1–4.5).
+
+Offsets of the compliant frame ``c`` from the desired frame ``d`` (base frame):
+
+* translation (4.1): ``M_p dv + D_p v + K_p x = f``, ``x = p_c - p_d``, ``v = dx/dt``;
+* rotation (4.2–4.3): ``M_o dw + D_o w + K_o* eps_cd = tau`` with ``q_cd = q_c * q_d^-1``,
+  ``eps_cd = eta_d eps_c - eta_c eps_d - S(eps_c) eps_d`` (its vector part, the thesis' formula),
+  ``K_o* = 2 E(eta_cd, eps_cd) K_o``, ``E = eta I - S(eps)``; ``w = w_c - w_d`` in the base frame;
+* the orientation offset is integrated by the exponential map (4.4),
+  ``q_cd(t+dt) = exp(dt/2 w) * q_cd(t)``.
+
+Discretisation: implicit midpoint (trapezoidal) rule with the wrench held over the step. For the
+linear translational part this is second-order accurate, unconditionally stable for any positive
+parameters and conserves/dissipates the stored energy exactly, which the energy tank relies on.
+The rotational elastic torque is linearised about the start of the step with
+``d(K_o* eps)/dt ~ E K_o E w`` (exact to first order in the angle).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .._validation import positive
+from ..errors import CocarryError
+from ._math import (
+    as_matrix3,
+    diag_or_none,
+    qconj_f,
+    qexp_f,
+    qmul_f,
+    quat_conj,
+    quat_mul,
+    rotvec_f,
+    solve3,
+    solve3_f,
+)
+from .safety import SafetyLimits
+from .tank import EnergyTank, RateLimiter, passive_projection
+
+__all__ = ["AdmittanceController", "AdmittanceState", "critically_damped"]
+
+_PARAMS = ("mass", "damping", "stiffness", "rot_mass", "rot_damping", "rot_stiffness")
+
+
+def critically_damped(mass=None, damping=None, stiffness=None, zeta: float = 1.0):
+    """Eq. 4.5 solved for the missing parameter: give two of mass, damping, stiffness.
+
+    ``zeta = d / (2 sqrt(m k))``; works element-wise on scalars or arrays (diagonals).
+    Returns ``(mass, damping, stiffness)``.
+    """
+    zeta = positive(zeta, "zeta")
+    given = [x is not None for x in (mass, damping, stiffness)]
+    if sum(given) != 2:
+        raise CocarryError("critically_damped: give exactly two of mass, damping, stiffness")
+    m = None if mass is None else np.asarray(mass, float)
+    d = None if damping is None else np.asarray(damping, float)
+    k = None if stiffness is None else np.asarray(stiffness, float)
+    for name, v in (("mass", m), ("damping", d), ("stiffness", k)):
+        if v is not None and (not np.all(np.isfinite(v)) or np.any(v <= 0)):
+            raise CocarryError(f"{name}: must be finite and > 0")
+    if d is None:
+        d = 2.0 * zeta * np.sqrt(m * k)
+    elif k is None:
+        k = (d / (2.0 * zeta)) ** 2 / m
+    else:
+        m = (d / (2.0 * zeta)) ** 2 / k
+    return m, d, k
+
+
+@dataclass
+class AdmittanceState:
+    """Snapshot of the controller (see :meth:`AdmittanceController.state`)."""
+
+    t: float
+    offset_position: np.ndarray          # p_c - p_d [m]
+    offset_velocity: np.ndarray          # [m/s]
+    offset_quat: np.ndarray              # q_cd = q_c * q_d^-1
+    offset_angular_velocity: np.ndarray  # [rad/s], base frame
+    position: np.ndarray                 # last commanded p_c
+    quat: np.ndarray                     # last commanded q_c
+    velocity: np.ndarray                 # commanded TCP velocity [m/s]
+    angular_velocity: np.ndarray
+    tank_level: float                    # [J] (nan without tank)
+    tank_passive: bool                   # passive fallback active
+    energy: float                        # stored energy of the offset dynamics [J]
+    fault: str | None                    # fault of the last step (None = ok)
+    limits_active: tuple[str, ...]       # safety limits that acted in the last step
+
+
+class AdmittanceController:
+    """Compliant-frame admittance (eqs. 4.1–4.4) with energy tank and safety limits.
+
+    Parameters
+    ----------
+    mass, damping, stiffness:
+        Translational M_p, D_p, K_p: scalars, (3,) diagonals or symmetric (3, 3) matrices
+        [kg], [N s/m], [N/m]. Mass must be positive definite, stiffness PSD; damping may be
+        indefinite (variable damping reaches -20 N s/m) — the energy tank keeps it passive.
+    rot_mass, rot_damping, rot_stiffness:
+        Rotational M_o, D_o, K_o [kg m^2], [N m s/rad], [N m/rad].
+    dt:
+        Sample time [s].
+    tank:
+        An :class:`EnergyTank` (default one), or ``None`` to integrate the requested parameters
+        whatever they are (not passive!).
+    rate_limiter:
+        A :class:`RateLimiter` bounding parameter change rates, or ``None`` (default: off, so
+        parameters take effect in the step after they are set).
+    limits:
+        :class:`SafetyLimits`, or ``None`` (default: no motion limits; the control stack
+        :class:`~cocarry.control.ControlStack` enables them by default).
+    max_force, max_torque:
+        Wrench input beyond these magnitudes per component [N], [N m] is treated as a sensor
+        fault, like NaN/inf: the step returns the last safe command, zeroes the offset
+        velocities and records the fault (``fault``, ``n_faults``); the next valid sample resumes.
+
+    Parameters may be replaced between steps with :meth:`set_parameters` or by assigning the
+    attributes (``ctrl.damping = D``); the desired pose may change every step.
+    """
+
+    def __init__(self, mass, damping, stiffness, rot_mass, rot_damping, rot_stiffness,
+                 dt: float = 0.002, *, tank: EnergyTank | None | str = "default",
+                 rate_limiter: RateLimiter | None = None, limits: SafetyLimits | None = None,
+                 max_force: float = 150.0, max_torque: float = 30.0):
+        self.dt = positive(dt, "dt")
+        self.tank = EnergyTank() if isinstance(tank, str) and tank == "default" else tank
+        if self.tank is not None and not isinstance(self.tank, EnergyTank):
+            raise CocarryError("tank: expected an EnergyTank or None")
+        self.rate_limiter = rate_limiter
+        self.limits = limits
+        self.max_force = positive(max_force, "max_force")
+        self.max_torque = positive(max_torque, "max_torque")
+        self._req: dict[str, np.ndarray] = {}
+        self._pending: set[str] = set()
+        self._dg: dict = {}
+        self.set_parameters(mass=mass, damping=damping, stiffness=stiffness, rot_mass=rot_mass,
+                            rot_damping=rot_damping, rot_stiffness=rot_stiffness)
+        self._used = dict(self._req)
+        self._pending.clear()
+        self._eye = np.eye(3)
+        self.reset()
+
+    # -- parameters ---------------------------------------------------------------------------
+    def set_parameters(self, **params) -> None:
+        """Replace any of mass, damping, stiffness, rot_mass, rot_damping, rot_stiffness.
+
+        Validated here (shape, symmetry, definiteness); they apply from the next :meth:`step`
+        (through the rate limiter and the energy tank when present).
+        """
+        for name, value in params.items():
+            if name not in _PARAMS:
+                raise CocarryError(f"set_parameters: unknown parameter {name!r}")
+            self._req[name] = as_matrix3(value, name, positive_definite=name.endswith("mass"),
+                                         allow_indefinite=name.endswith("damping"))
+            self._pending.add(name)
+
+    def __getattr__(self, name):
+        if name in _PARAMS:
+            return self.__dict__["_req"][name].copy()
+        raise AttributeError(name)
+
+    def __setattr__(self, name, value):
+        if name in _PARAMS:
+            self.set_parameters(**{name: value})
+        else:
+            super().__setattr__(name, value)
+
+    @property
+    def used_parameters(self) -> dict[str, np.ndarray]:
+        """The parameter matrices actually integrated in the last step (after rate limiting
+        and the tank's passive fallback)."""
+        return {k: v.copy() for k, v in self._used.items()}
+
+    # -- state --------------------------------------------------------------------------------
+    def reset(self, position=None, quat=None, desired_position=None, desired_quat=None) -> None:
+        """Zero the offsets (compliant frame = desired frame) and refill the tank.
+
+        Optionally start from a given compliant pose (e.g. the measured TCP) with offsets taken
+        relative to a given desired pose.
+        """
+        self.t = 0.0
+        self.dp = np.zeros(3)
+        self.dv = np.zeros(3)
+        self.q_cd = np.array([1.0, 0.0, 0.0, 0.0])
+        self.dw = np.zeros(3)
+        self.p_c = None if position is None else np.array(position, float)
+        self.q_c = None if quat is None else np.array(quat, float) / np.linalg.norm(quat)
+        self.v_c = np.zeros(3)
+        self.w_c = np.zeros(3)
+        self._p_d_prev = None
+        self._q_d_prev = None
+        if self.p_c is not None and desired_position is not None:
+            self.dp = self.p_c - np.asarray(desired_position, float)
+        if self.q_c is not None and desired_quat is not None:
+            qd = np.asarray(desired_quat, float)
+            self.q_cd = quat_mul(self.q_c, quat_conj(qd / np.linalg.norm(qd)))
+        self.fault: str | None = None
+        self.last_fault: str | None = None
+        self.n_faults = 0
+        self.n_steps = 0
+        if self.tank is not None:
+            self.tank.reset()
+
+    @property
+    def tank_level(self) -> float:
+        return float("nan") if self.tank is None else self.tank.level
+
+    def energy(self) -> float:
+        """Energy stored in the offset dynamics with the used parameters [J]."""
+        u = self._used
+        eps = self.q_cd[1:]
+        return float(0.5 * self.dv @ u["mass"] @ self.dv + 0.5 * self.dp @ u["stiffness"] @ self.dp
+                     + 0.5 * self.dw @ u["rot_mass"] @ self.dw
+                     + 2.0 * eps @ u["rot_stiffness"] @ eps)
+
+    def state(self) -> AdmittanceState:
+        """A copy of the inspectable state."""
+        nan3 = np.full(3, np.nan)
+        return AdmittanceState(
+            t=self.t, offset_position=self.dp.copy(), offset_velocity=self.dv.copy(),
+            offset_quat=self.q_cd.copy(), offset_angular_velocity=self.dw.copy(),
+            position=nan3 if self.p_c is None else self.p_c.copy(),
+            quat=np.full(4, np.nan) if self.q_c is None else self.q_c.copy(),
+            velocity=self.v_c.copy(), angular_velocity=self.w_c.copy(),
+            tank_level=self.tank_level,
+            tank_passive=False if self.tank is None else self.tank.passive,
+            energy=self.energy(), fault=self.fault,
+            limits_active=() if self.limits is None else tuple(sorted(self.limits.active)))
+
+    # -- the cycle ----------------------------------------------------------------------------
+    def _check_input(self, force, torque, p_d, q_d):
+        f = np.asarray(force, dtype=float)
+        tq = np.asarray(torque, dtype=float)
+        pd = np.asarray(p_d, dtype=float)
+        qd = np.asarray(q_d, dtype=float)
+        if f.shape != (3,) or tq.shape != (3,) or pd.shape != (3,) or qd.shape != (4,):
+            raise CocarryError(
+                f"step: expected force (3,), torque (3,), p_d (3,), q_d (4,); got {f.shape}, "
+                f"{tq.shape}, {pd.shape}, {qd.shape}")
+        # plain-float checks: ~10x cheaper than numpy calls on 3-vectors
+        fl, tl, pl, ql = f.tolist(), tq.tolist(), pd.tolist(), qd.tolist()
+        fault = None
+        fm, tm = self.max_force, self.max_torque
+        # NaN fails every comparison, inf fails the range: both end up in the first branch
+        if not all(-fm <= x <= fm for x in fl) or not all(-tm <= x <= tm for x in tl):
+            if all(map(math.isfinite, fl)) and all(map(math.isfinite, tl)):
+                fault = (f"wrench out of range (|f| <= {fm:g} N, |tau| <= {tm:g} N m)")
+            else:
+                fault = "non-finite wrench"
+        pd_ok = all(map(math.isfinite, pl))
+        n2 = ql[0] * ql[0] + ql[1] * ql[1] + ql[2] * ql[2] + ql[3] * ql[3]
+        qd_ok = 0.25 < n2 < 2.25                # False for NaN/inf too
+        if fault is None and not pd_ok:
+            fault = "non-finite desired position"
+        if fault is None and not qd_ok:
+            fault = "invalid desired quaternion"
+        if qd_ok and n2 != 1.0:
+            g = 1.0 / math.sqrt(n2)
+            qd = qd * g
+            ql = [x * g for x in ql]
+        return f, tq, pd, qd, fault, pd_ok, qd_ok, fl, tl, pl, ql
+
+    def _hold(self, fault, pd, qd, pd_ok, qd_ok):
+        self.fault = self.last_fault = fault
+        self.n_faults += 1
+        if self.p_c is None or self.q_c is None:
+            if not (pd_ok and qd_ok):
+                raise CocarryError(f"step: {fault} before any valid command (nothing to hold)")
+            self.p_c, self.q_c = pd.copy(), qd.copy()
+        self.dv[:] = 0.0
+        self.dw[:] = 0.0
+        self.v_c[:] = 0.0
+        self.w_c[:] = 0.0
+        if pd_ok:
+            self.dp = self.p_c - pd
+        if qd_ok:
+            self.q_cd = quat_mul(self.q_c, quat_conj(qd))
+        self.t += self.dt
+        return self.p_c.copy(), self.q_c.copy()
+
+    def step(self, force, torque, p_d, q_d):
+        """Advance one ``dt`` with wrench ``force`` (3,) [N], ``torque`` (3,) [N m] (base frame,
+        acting on the compliant frame) and desired pose ``p_d`` (3,), ``q_d`` (4,) [w,x,y,z].
+
+        Returns the compliant pose ``(p_c (3,), q_c (4,))`` in the base frame.
+        """
+        f, tq, pd, qd, fault, pd_ok, qd_ok, fl, tl, pl, ql = self._check_input(
+            force, torque, p_d, q_d)
+        if fault is not None:
+            return self._hold(fault, pd, qd, pd_ok, qd_ok)
+        d = self.__dict__               # plain stores (bypass the parameter __setattr__)
+        d["fault"] = None
+        h = self.dt
+        lim = self.limits
+        if lim is not None:
+            lim.active.clear()
+        if self.p_c is None:
+            d["p_c"] = pd + self.dp
+        if self.q_c is None:
+            d["q_c"] = quat_mul(self.q_cd, qd)
+
+        # parameters: requested -> rate limited -> (tank) used. Only parameters that differ
+        # from the used ones ("pending") are touched, so constant parameters cost nothing.
+        used = self._used
+        pending = self._pending
+        if pending:
+            par = dict(used)
+            rl = self.rate_limiter
+            for k in pending:
+                par[k] = self._req[k] if rl is None else rl.limit(k, used[k], self._req[k], h)
+        else:
+            par = used
+        pc_prev = self.p_c.tolist()
+        f_ext = fl
+        sd = 0.0
+        if lim is not None:
+            ef = lim.reach_force(pc_prev)
+            if ef is not None:
+                f_ext = [fl[0] + ef[0], fl[1] + ef[1], fl[2] + ef[2]]
+            sd = lim.singular_damping_gain()
+        st = (self.dp.tolist(), self.dv.tolist(), self.q_cd.tolist(), self.dw.tolist())
+
+        vm, wm = self._trial(par, f_ext, tl, sd, st)
+        tank = self.tank
+        fallback = False
+        if tank is not None:
+            e_step = self._exchange(vm, wm, par, sd, st)
+            if not tank.can_pay(e_step):
+                fallback = True
+                par = dict(used)
+                par["damping"] = passive_projection(par["damping"] if "damping" not in pending
+                                                    else self._req["damping"],
+                                                    tank.passive_damping)
+                par["rot_damping"] = passive_projection(
+                    par["rot_damping"] if "rot_damping" not in pending
+                    else self._req["rot_damping"], tank.passive_rot_damping)
+                vm, wm = self._trial(par, f_ext, tl, sd, st)
+                e_step = self._exchange(vm, wm, par, sd, st)
+            tank.update(e_step, fallback)
+        if par is not used:
+            d["_used"] = par
+            req = self._req
+            for k in _PARAMS:
+                if k in pending or fallback:
+                    if par[k] is req[k] or np.array_equal(par[k], req[k]):
+                        par[k] = req[k]
+                        pending.discard(k)
+                    else:
+                        pending.add(k)
+
+        # integrate (implicit midpoint; exponential map for the orientation offset), in plain
+        # floats: ~3x cheaper than numpy on 3-vectors
+        dp, dv, qcd, dw = st
+        dp_new = [dp[0] + h * vm[0], dp[1] + h * vm[1], dp[2] + h * vm[2]]
+        dv_new = [2.0 * vm[0] - dv[0], 2.0 * vm[1] - dv[1], 2.0 * vm[2] - dv[2]]
+        q_new = qmul_f(qexp_f(wm, h), qcd)
+        n = 1.0 / math.sqrt(q_new[0] ** 2 + q_new[1] ** 2 + q_new[2] ** 2 + q_new[3] ** 2)
+        q_new = [q_new[0] * n, q_new[1] * n, q_new[2] * n, q_new[3] * n]
+        dw_new = [2.0 * wm[0] - dw[0], 2.0 * wm[1] - dw[1], 2.0 * wm[2] - dw[2]]
+
+        p_c = [pl[0] + dp_new[0], pl[1] + dp_new[1], pl[2] + dp_new[2]]
+        q_c = qmul_f(q_new, ql)
+        q_prev = self.q_c.tolist()
+        if q_c[0] * q_prev[0] + q_c[1] * q_prev[1] + q_c[2] * q_prev[2] + q_c[3] * q_prev[3] < 0:
+            q_c = [-q_c[0], -q_c[1], -q_c[2], -q_c[3]]   # keep the output hemisphere continuous
+        if lim is not None:
+            p_lim, v_c, lim_t = lim.limit_translation(p_c, pc_prev, self.v_c.tolist(), h)
+            q_lim, w_c, lim_r = lim.limit_rotation(q_c, q_prev, self.w_c.tolist(), h)
+            if lim_t:       # keep the offset state consistent with what was commanded
+                v_d = self._desired_velocity(pl, lim)
+                p_c = p_lim
+                dp_new = [p_c[0] - pl[0], p_c[1] - pl[1], p_c[2] - pl[2]]
+                dv_new = [v_c[0] - v_d[0], v_c[1] - v_d[1], v_c[2] - v_d[2]]
+            if lim_r:
+                w_d = self._desired_angular_velocity(ql, lim)
+                q_c = q_lim
+                q_new = qmul_f(q_c, qconj_f(ql))
+                dw_new = [w_c[0] - w_d[0], w_c[1] - w_d[1], w_c[2] - w_d[2]]
+        else:
+            inv = 1.0 / h
+            v_c = [(p_c[0] - pc_prev[0]) * inv, (p_c[1] - pc_prev[1]) * inv,
+                   (p_c[2] - pc_prev[2]) * inv]
+            w_c = [x * inv for x in rotvec_f(qmul_f(q_c, qconj_f(q_prev)))]
+        arr = np.array
+        d["dp"], d["dv"], d["q_cd"], d["dw"] = arr(dp_new), arr(dv_new), arr(q_new), arr(dw_new)
+        d["p_c"], d["q_c"], d["v_c"], d["w_c"] = arr(p_c), arr(q_c), arr(v_c), arr(w_c)
+        d["_p_d_prev"], d["_q_d_prev"] = pl, ql
+        d["t"] = self.t + h
+        d["n_steps"] = self.n_steps + 1
+        return arr(p_c), arr(q_c)
+
+    def _diag(self, name, M):
+        """Diagonal of a parameter matrix as floats (None if not diagonal), cached per object."""
+        c = self._dg.get(name)
+        if c is not None and c[0] is M:
+            return c[1]
+        dg = diag_or_none(M)
+        self._dg[name] = (M, dg)
+        return dg
+
+    def _trial(self, par, f_ext, tl, sd, st):
+        """Midpoint velocities (v_mid, w_mid) as float lists for one step with ``par``.
+
+        Diagonal parameter matrices (what the estimators produce) take a plain-float path;
+        general symmetric matrices use numpy. Both solve the same equations.
+        """
+        h = self.dt
+        c2, hh = 2.0 / h, 0.5 * h
+        dp, dv, qcd, dw = st
+        lim = self.limits
+        sdt = sd * lim.singular_damping if sd else 0.0
+        sdr = sd * lim.singular_rot_damping if sd else 0.0
+        M, D, K = par["mass"], par["damping"], par["stiffness"]
+        m, dd, k = self._diag("mass", M), self._diag("damping", D), self._diag("stiffness", K)
+        vm = None
+        if m is not None and dd is not None and k is not None:
+            a0 = c2 * m[0] + dd[0] + hh * k[0] + sdt
+            a1 = c2 * m[1] + dd[1] + hh * k[1] + sdt
+            a2 = c2 * m[2] + dd[2] + hh * k[2] + sdt
+            if a0 != 0.0 and a1 != 0.0 and a2 != 0.0:
+                vm = [(f_ext[0] - k[0] * dp[0] + c2 * m[0] * dv[0]) / a0,
+                      (f_ext[1] - k[1] * dp[1] + c2 * m[1] * dv[1]) / a1,
+                      (f_ext[2] - k[2] * dp[2] + c2 * m[2] * dv[2]) / a2]
+        if vm is None:
+            A = c2 * M + D + hh * K + sdt * self._eye
+            vm = solve3(A, np.array(f_ext) - K @ np.array(dp) + c2 * (M @ np.array(dv))).tolist()
+        # rotation: E = eta I - S(eps), elastic torque 2 E K_o eps, its rate ~ E K_o E w
+        Mo, Do, Ko = par["rot_mass"], par["rot_damping"], par["rot_stiffness"]
+        mo, do, ko = self._diag("rot_mass", Mo), self._diag("rot_damping", Do), \
+            self._diag("rot_stiffness", Ko)
+        eta, e0, e1, e2 = qcd
+        wm = None
+        if mo is not None and do is not None and ko is not None:
+            E = ((eta, e2, -e1), (-e2, eta, e0), (e1, -e0, eta))
+            EK = [[E[i][0] * ko[0], E[i][1] * ko[1], E[i][2] * ko[2]] for i in range(3)]
+            A = [[hh * (EK[i][0] * E[0][j] + EK[i][1] * E[1][j] + EK[i][2] * E[2][j])
+                  for j in range(3)] for i in range(3)]
+            for i in range(3):
+                A[i][i] += c2 * mo[i] + do[i] + sdr
+            r = [tl[i] - 2.0 * (EK[i][0] * e0 + EK[i][1] * e1 + EK[i][2] * e2)
+                 + c2 * mo[i] * dw[i] for i in range(3)]
+            wm = solve3_f(*A[0], *A[1], *A[2], *r)
+        if wm is None:
+            E = np.array([[eta, e2, -e1], [-e2, eta, e0], [e1, -e0, eta]])
+            EK = E @ Ko
+            Ao = c2 * Mo + Do + hh * (EK @ E) + sdr * self._eye
+            wm = solve3(Ao, np.array(tl) - 2.0 * (EK @ np.array([e0, e1, e2]))
+                        + c2 * (Mo @ np.array(dw))).tolist()
+        return vm, wm
+
+    def _exchange(self, vm, wm, par, sd, st) -> float:
+        """Energy the step gives to the tank (> 0) or takes from it (< 0) [J] (see tank.py)."""
+        u = self._used
+        h = self.dt
+        dd, do = self._diag("damping", par["damping"]), self._diag("rot_damping",
+                                                                    par["rot_damping"])
+        if dd is not None:
+            e = dd[0] * vm[0] * vm[0] + dd[1] * vm[1] * vm[1] + dd[2] * vm[2] * vm[2]
+        else:
+            v = np.array(vm)
+            e = float(v @ par["damping"] @ v)
+        if do is not None:
+            e += do[0] * wm[0] * wm[0] + do[1] * wm[1] * wm[1] + do[2] * wm[2] * wm[2]
+        else:
+            w = np.array(wm)
+            e += float(w @ par["rot_damping"] @ w)
+        if sd:
+            lim = self.limits
+            e += sd * (lim.singular_damping * (vm[0] ** 2 + vm[1] ** 2 + vm[2] ** 2)
+                       + lim.singular_rot_damping * (wm[0] ** 2 + wm[1] ** 2 + wm[2] ** 2))
+        e *= h
+        if par is u:
+            return e
+        dp, dv, qcd, dw = st
+        if par["mass"] is not u["mass"]:
+            x = np.array(dv)
+            e -= 0.5 * float(x @ (par["mass"] - u["mass"]) @ x)
+        if par["stiffness"] is not u["stiffness"]:
+            x = np.array(dp)
+            e -= 0.5 * float(x @ (par["stiffness"] - u["stiffness"]) @ x)
+        if par["rot_mass"] is not u["rot_mass"]:
+            x = np.array(dw)
+            e -= 0.5 * float(x @ (par["rot_mass"] - u["rot_mass"]) @ x)
+        if par["rot_stiffness"] is not u["rot_stiffness"]:
+            x = np.array(qcd[1:])
+            e -= 2.0 * float(x @ (par["rot_stiffness"] - u["rot_stiffness"]) @ x)
+        return e
+
+    def _desired_velocity(self, pl, lim):
+        if self._p_d_prev is None:
+            return [0.0, 0.0, 0.0]
+        o, inv = self._p_d_prev, 1.0 / self.dt
+        v = [(pl[0] - o[0]) * inv, (pl[1] - o[1]) * inv, (pl[2] - o[2]) * inv]
+        if lim.max_speed is not None:
+            n = math.sqrt(v[0] ** 2 + v[1] ** 2 + v[2] ** 2)
+            if n > lim.max_speed:
+                v = [x * (lim.max_speed / n) for x in v]
+        return v
+
+    def _desired_angular_velocity(self, ql, lim):
+        if self._q_d_prev is None:
+            return [0.0, 0.0, 0.0]
+        w = [x / self.dt for x in rotvec_f(qmul_f(ql, qconj_f(self._q_d_prev)))]
+        if lim.max_angular_speed is not None:
+            n = math.sqrt(w[0] ** 2 + w[1] ** 2 + w[2] ** 2)
+            if n > lim.max_angular_speed:
+                w = [x * (lim.max_angular_speed / n) for x in w]
+        return w
