@@ -153,3 +153,15 @@ def test_bad_batch_input_is_rejected():
         arm.forces(np.zeros(5), np.zeros((5, 3)))
     with pytest.raises(CocarryError, match="3 samples"):
         arm.forces(np.arange(2.0), np.zeros((2, 3)))
+
+
+def test_intention_from_a_minimum_jerk_trajectory_and_a_callable():
+    from cocarry.trajectories import preset
+
+    mj = preset("mjt1")
+    arm = HumanArm(1.0, 10.0, 100.0, intention=mj)
+    t = 0.5 * mj.duration
+    np.testing.assert_allclose(arm.intention(t)[0], mj.evaluate(t, 0), atol=1e-6)
+    arm2 = HumanArm(1.0, 10.0, 100.0, intention=lambda t: (np.full(3, t), np.ones(3)))
+    np.testing.assert_allclose(arm2.force(2.0, np.zeros(3), np.zeros(3), np.zeros(3)),
+                               100 * 2.0 + 10 * 1.0)

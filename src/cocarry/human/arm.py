@@ -87,12 +87,16 @@ class Intention:
 
     ``source`` is a :class:`~cocarry.trajectories.Trajectory`, a
     :class:`~cocarry.trajectories.SampledMotion` (anything with ``t``, ``position`` and optionally
-    ``velocity``), a constant ``(3,)`` position, or a callable ``t -> (position, velocity)``.
+    ``velocity``), a :class:`~cocarry.trajectories.MinimumJerkTrajectory` (sampled at 1 kHz), a
+    constant ``(3,)`` position, or a callable ``t -> (position, velocity)``.
     Sampled sources are linearly interpolated and held constant outside their time span.
     """
 
     def __init__(self, source):
         self._fn = None
+        if hasattr(source, "evaluate") and hasattr(source, "sample"):
+            # a MinimumJerkTrajectory: sample it at 1 kHz (cheap lookups in the 500 Hz loop)
+            source = source.sample(1000.0)
         if callable(source) and not hasattr(source, "position"):
             self._fn = source
             return
