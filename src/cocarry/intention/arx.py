@@ -1,0 +1,361 @@
+"""ARX models: the thesis' ``arx`` + ``forecast`` (Algorithm 1), an improved ARX, and RLS online.
+
+Sign convention (MATLAB's, thesis eq. 3.9/3.10)::
+
+    A(q) y(t) = B(q) u(t − nk) + e(t)
+    A(q) = 1 + a1 q⁻¹ + … + a_na q⁻ⁿᵃ,   B(q) = b1 + b2 q⁻¹ + … + b_nb q⁻ⁿᵇ⁺¹
+
+i.e. ``y(t) = −a1 y(t−1) − … − a_na y(t−na) + b1 u(t−nk) + … + b_nb u(t−nk−nb+1)``.
+(SysIdentPy uses the opposite sign for the ``a`` coefficients; we never mix them.)
+
+``arx`` (MATLAB, ``InitialCondition='auto'`` for data that start at rest) is the least-squares
+fit of that equation over the samples where all regressors exist; we solve it with
+column-pivoted QR (LAPACK ``gelsy``), the factorisation MATLAB's backslash uses for
+rectangular systems, without any scaling — exactly the numerics the thesis got.
+``forecast(sys, past, K, future_u)`` of an ARX model is the noise-free recursion of the equation
+above started from the last ``na`` past outputs (the optimal K-step predictor of an ARX model
+whose future inputs are known is the simulation with e = 0), which is what :meth:`ARXModel.forecast`
+does.
+
+The improved model (:data:`IMPROVED_ARX`) adds what the physics says: force drives acceleration,
+so ``A(q)`` contains a known integrator ``(1 − q⁻¹)^r`` and only the remaining dynamics are fitted,
+on the differenced output, with every regressor scaled to unit RMS and an SVD least-squares
+solution that drops directions the data do not excite (minimum-norm; a non-moving axis gets a
+zero model instead of noise). With ``r = 1, na = 1, nb = 3, nk = 0`` the model can represent
+Numerov's formula ``Δ²x(t) = dt²/12m (f(t) + 10 f(t−1) + f(t−2))``, exact for quintic
+(minimum-jerk) segments with ``f = m·a``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.linalg
+
+from .. import DEFAULT_DT
+from .._validation import positive
+from ..errors import CocarryError
+from ._base import OnlinePredictor, Ring
+
+__all__ = [
+    "ARXModel",
+    "ARXSpec",
+    "ArxOnline",
+    "IMPROVED_ARX",
+    "THESIS_ARX",
+    "WindowedARX",
+    "fit_arx",
+]
+
+
+def _int(value, name: str, low: int) -> int:
+    if isinstance(value, bool) or int(value) != value or value < low:
+        raise CocarryError(f"{name}: must be an integer >= {low}, got {value!r}")
+    return int(value)
+
+
+@dataclass(frozen=True)
+class ARXSpec:
+    """Structure and numerics of a batch ARX fit.
+
+    ``na, nb, nk`` as in MATLAB; ``integrators`` known factors ``(1 − q⁻¹)`` in ``A(q)``;
+    ``solver`` ``'qr'`` (unscaled column-pivoted QR, MATLAB-like) or ``'svd'`` (unit-RMS scaled
+    regressors, truncated SVD with relative tolerance ``rcond``).
+    """
+
+    na: int = 5
+    nb: int = 1
+    nk: int = 1
+    integrators: int = 0
+    solver: str = "qr"
+    rcond: float = 1e-10
+
+    def __post_init__(self):
+        _int(self.na, "na", 0)
+        _int(self.nb, "nb", 1)
+        _int(self.nk, "nk", 0)
+        _int(self.integrators, "integrators", 0)
+        if self.solver not in ("qr", "svd"):
+            raise CocarryError(f"solver: expected 'qr' or 'svd', got {self.solver!r}")
+        positive(self.rcond, "rcond")
+
+    @property
+    def lag(self) -> int:
+        """Past samples needed by one step of the recursion on ``y``."""
+        return max(self.na + self.integrators, self.nk + self.nb - 1, 1)
+
+
+THESIS_ARX = ARXSpec(na=5, nb=1, nk=1, integrators=0, solver="qr")
+"""The thesis' ARX (§3.2): na = 5, nb = 1, nk = 1, plain least squares."""
+
+IMPROVED_ARX = ARXSpec(na=1, nb=3, nk=0, integrators=1, solver="svd")
+"""Our improved ARX: one known integrator, one fitted pole, three force taps, scaled SVD LS."""
+
+
+@dataclass
+class ARXModel:
+    """A fitted single-output ARX model. ``a`` are the coefficients of the *full* ``A(q)``
+    (known integrators multiplied in), MATLAB sign convention; ``b`` of ``B(q)``."""
+
+    a: np.ndarray
+    b: np.ndarray
+    nk: int
+
+    def forecast(self, y_past: np.ndarray, u_past: np.ndarray, u_future: np.ndarray):
+        """MATLAB ``forecast``: simulate ``len(u_future)`` samples after the past data.
+
+        ``y_past``/``u_past`` are aligned (sample k of each), ``u_future`` the inputs of the
+        forecast samples. Needs ``len(y_past) >= len(a)``.
+        """
+        na, nb, nk = len(self.a), len(self.b), self.nk
+        n_past, n_fut = len(y_past), len(u_future)
+        u = np.concatenate([u_past, u_future])
+        y = np.concatenate([y_past, np.zeros(n_fut)])
+        a, b = self.a, self.b
+        # A plain loop: every output depends on the previous ones (an IIR recursion). With
+        # nk = 0 and the input known, scipy.signal.lfilter would do the same; we keep one code
+        # path for all (na, nb, nk) and the explicit initial conditions MATLAB uses.
+        for t in range(n_past, n_past + n_fut):
+            acc = 0.0
+            for i in range(na):
+                acc -= a[i] * y[t - 1 - i]
+            for j in range(nb):
+                k = t - nk - j
+                if k >= 0:
+                    acc += b[j] * u[k]
+            y[t] = acc
+        return y[n_past:]
+
+
+def _regressors(w: np.ndarray, u: np.ndarray, na: int, nb: int, nk: int):
+    """Rows t = start..n-1 of ``[-w(t-1..t-na), u(t-nk..t-nk-nb+1)]`` and targets ``w(t)``."""
+    n = len(w)
+    start = max(na, nk + nb - 1)
+    if n - start < 1:
+        return None, None
+    cols = [-w[start - i: n - i] for i in range(1, na + 1)]
+    cols += [u[start - nk - j: n - nk - j] for j in range(nb)]
+    return np.column_stack(cols), w[start:]
+
+
+def fit_arx(y, u, spec: ARXSpec = THESIS_ARX) -> ARXModel:
+    """Least-squares ARX fit of output ``y`` (n,) on input ``u`` (n,) (see module docstring)."""
+    y = np.asarray(y, dtype=float)
+    u = np.asarray(u, dtype=float)
+    if y.shape != u.shape or y.ndim != 1:
+        raise CocarryError(f"fit_arx: y and u must be 1-D of equal length, got {y.shape}, "
+                           f"{u.shape}")
+    w, uw = y, u
+    for _ in range(spec.integrators):
+        w = np.diff(w)
+        uw = uw[1:]
+    X, target = _regressors(w, uw, spec.na, spec.nb, spec.nk)
+    n_par = spec.na + spec.nb
+    if X is None or X.shape[0] < n_par:
+        raise CocarryError(f"fit_arx: need more than {n_par + spec.lag} samples, got {len(y)}")
+    if spec.solver == "qr":
+        theta = scipy.linalg.lstsq(X, target, lapack_driver="gelsy", check_finite=False)[0]
+    else:
+        scale = np.sqrt(np.mean(X**2, axis=0))
+        used = scale > 0
+        theta = np.zeros(n_par)
+        if used.any():
+            Xs = X[:, used] / scale[used]
+            sol = np.linalg.lstsq(Xs, target, rcond=spec.rcond)[0]
+            theta[used] = sol / scale[used]
+    a_fit = theta[: spec.na]
+    b = theta[spec.na:]
+    poly = np.concatenate([[1.0], a_fit])
+    for _ in range(spec.integrators):
+        poly = np.convolve(poly, [1.0, -1.0])
+    return ARXModel(a=poly[1:].copy(), b=b.copy(), nk=spec.nk)
+
+
+class BatchARX:
+    """The thesis-protocol interface of an ARX method: ``fit`` on the history of one run (all
+    axes), ``forecast`` the next samples from their forces."""
+
+    def __init__(self, spec: ARXSpec):
+        self.spec = spec
+
+    def fit(self, y: np.ndarray, u: np.ndarray) -> list[ARXModel]:
+        return [fit_arx(y[:, i], u[:, i], self.spec) for i in range(y.shape[1])]
+
+    @staticmethod
+    def forecast(models, y, u, u_future) -> np.ndarray:
+        return np.column_stack([m.forecast(y[:, i], u[:, i], u_future[:, i])
+                                for i, m in enumerate(models)])
+
+
+class WindowedARX(OnlinePredictor):
+    """Online H-step prediction with a batch ARX refitted every ``refit`` samples on the last
+    ``window`` samples; the future force is held at its last value over the horizon.
+
+    Cost per sample: one ``H``-step recursion (the model is simulated from the newest data every
+    sample) plus, every ``refit`` samples, a least-squares fit of ``window`` rows.
+    """
+
+    def __init__(self, horizon, dt=DEFAULT_DT, spec: ARXSpec = THESIS_ARX, window: int = 500,
+                 refit: int = 20, name: str = "arx"):
+        super().__init__(horizon, dt)
+        self.spec = spec
+        self.window = _int(window, "window", 4 * (spec.na + spec.nb) + spec.lag + 2)
+        self.refit = _int(refit, "refit", 1)
+        self.name = name
+
+    def _reset(self, x0):
+        self._y = np.tile(x0, (self.window, 1))
+        self._u = np.zeros((self.window, 3))
+        self._n = 0
+        self._models = None
+
+    def _step(self, x, f):
+        self._y = np.roll(self._y, -1, axis=0)
+        self._u = np.roll(self._u, -1, axis=0)
+        self._y[-1] = x
+        self._u[-1] = f
+        self._n += 1
+        if self._n >= 2 * (self.spec.na + self.spec.nb + self.spec.lag) and (
+            self._models is None or self._n % self.refit == 0
+        ):
+            m = min(self._n, self.window)
+            try:
+                self._models = [fit_arx(self._y[-m:, i], self._u[-m:, i], self.spec)
+                                for i in range(3)]
+            except (CocarryError, np.linalg.LinAlgError):
+                self._models = None
+        if self._models is None:
+            return x.copy()
+        lag = self.spec.lag + 1
+        fut = np.tile(f, (self.horizon, 1))
+        out = np.empty(3)
+        for i, m in enumerate(self._models):
+            out[i] = m.forecast(self._y[-lag:, i], self._u[-lag:, i], fut[:, i])[-1]
+        if not np.isfinite(out).all() or np.abs(out - x).max() > 10.0:
+            return x.copy()  # an unstable refit must not send the robot away
+        return out
+
+
+class ArxOnline(OnlinePredictor):
+    """Recursive-least-squares ARX on the velocity increment, O(1) time and memory per sample.
+
+    Model per axis (``d(t) = x(t) − x(t−1)``, one known integrator)::
+
+        d(t) = a1 d(t−1) + … + a_na d(t−na) + b1 f(t−nk) + … + b_nb f(t−nk−nb+1) [+ c]
+
+    fitted by exponentially-weighted RLS (forgetting factor ``lam``). The H-step prediction
+    iterates the model with the force held at ``f(t)`` and sums the increments.
+
+    Robustness (plain RLS diverges on noise-free 500 Hz data):
+
+    * regressors and target are scaled (``d`` by ``d_scale`` m/sample, ``f`` by ``f_scale`` N);
+    * the covariance is symmetrised every update and its trace is capped at ``p_max · n``;
+    * updates are skipped while the regressor carries no information (``|φ| < dead_zone``,
+      the motion has stopped and the force is ~zero), so forgetting does not blow ``P`` up;
+    * predicted increments are clipped to ``max_speed`` m/s.
+    """
+
+    name = "arx-online"
+
+    def __init__(self, horizon, dt=DEFAULT_DT, na: int = 2, nb: int = 2, nk: int = 1,
+                 bias: bool = True, lam: float = 0.995, p0: float = 100.0, p_max: float = 1e4,
+                 d_scale: float | None = None, f_scale: float = 10.0, dead_zone: float = 1e-3,
+                 max_speed: float = 3.0):
+        super().__init__(horizon, dt)
+        self.na = _int(na, "na", 0)
+        self.nb = _int(nb, "nb", 1)
+        self.nk = _int(nk, "nk", 0)
+        self.bias = bool(bias)
+        if not 0.5 < lam <= 1.0:
+            raise CocarryError(f"lam: forgetting factor must be in (0.5, 1], got {lam!r}")
+        self.lam = float(lam)
+        self.p0 = positive(p0, "p0")
+        self.p_max = positive(p_max, "p_max")
+        # default increment scale: 0.2 m/s worth of motion per sample
+        self.d_scale = positive(d_scale, "d_scale") if d_scale is not None else 0.2 * self.dt
+        self.f_scale = positive(f_scale, "f_scale")
+        self.dead_zone = positive(dead_zone, "dead_zone", allow_zero=True)
+        self.max_speed = positive(max_speed, "max_speed")
+        self.n_par = self.na + self.nb + int(self.bias)
+
+    def _reset(self, x0):
+        n = self.n_par
+        self.theta = np.zeros((3, n))
+        self.P = np.tile(np.eye(n) * self.p0, (3, 1, 1))
+        self._x = x0.copy()
+        self._d = Ring(max(self.na, 1) + 1, np.zeros(3))          # scaled increments
+        self._f = Ring(self.nk + self.nb + 1, np.zeros(3))        # scaled forces
+        self._phi = np.zeros((3, n))
+
+    def _step(self, x, f):
+        d_new = (x - self._x) / self.d_scale
+        self._x = x.copy()
+        self._f.push(f / self.f_scale)  # f_ring.last(k) = f(t - k)
+        phi = self._phi                 # regressor of d(t); d_ring.last(i) = d(t - 1 - i)
+        for i in range(self.na):
+            phi[:, i] = self._d.last(i)
+        for j in range(self.nb):
+            phi[:, self.na + j] = self._f.last(self.nk + j)
+        if self.bias:
+            phi[:, -1] = 1.0
+        self._update(phi, d_new)
+        self._d.push(d_new)
+        return self._predict(x, f)
+
+    def _update(self, phi: np.ndarray, y: np.ndarray) -> None:
+        energy = np.abs(phi[:, : self.n_par - int(self.bias)]).max(axis=1)
+        active = (energy > self.dead_zone) | (np.abs(y) > self.dead_zone)
+        if not active.any():
+            return
+        P = self.P
+        Pphi = np.einsum("aij,aj->ai", P, phi)
+        denom = self.lam + np.einsum("ai,ai->a", phi, Pphi)
+        K = Pphi / denom[:, None]
+        err = y - np.einsum("ai,ai->a", self.theta, phi)
+        m = active[:, None]
+        self.theta += np.where(m, K * err[:, None], 0.0)
+        newP = (P - K[:, :, None] * Pphi[:, None, :]) / self.lam
+        newP = 0.5 * (newP + newP.transpose(0, 2, 1))
+        tr = np.einsum("aii->a", newP)
+        cap = self.p_max * self.n_par
+        over = tr > cap
+        if over.any():
+            newP[over] *= (cap / tr[over])[:, None, None]
+        self.P = np.where(m[:, :, None], newP, P)
+
+    def _predict(self, x, f):
+        H = self.horizon
+        na, nb, nk = self.na, self.nb, self.nk
+        dmax = self.max_speed * self.dt / self.d_scale
+        # rolling copies of the newest increments/forces (scaled); future force held
+        d_hist = [self._d.last(i) for i in range(max(na, 1))]
+        f_hist = [self._f.last(j) for j in range(nk + nb)]
+        fs = f / self.f_scale
+        theta = self.theta
+        total = np.zeros(3)
+        for _ in range(H):
+            acc = theta[:, -1].copy() if self.bias else np.zeros(3)
+            for i in range(na):
+                acc += theta[:, i] * d_hist[i]
+            for j in range(nb):
+                k = nk + j - 1
+                acc += theta[:, na + j] * (fs if k < 0 else f_hist[k])
+            np.clip(acc, -dmax, dmax, out=acc)
+            total += acc
+            if na:
+                d_hist.insert(0, acc)
+                d_hist.pop()
+            f_hist.insert(0, fs)
+            f_hist.pop()
+        return x + total * self.d_scale
+
+    @property
+    def coefficients(self) -> dict:
+        """Current ``a`` (A(q) of the increment model, MATLAB sign), ``b`` [m/sample per N]
+        and bias ``c`` [m/sample], per axis, in physical units."""
+        th = self.theta
+        a = -th[:, : self.na]
+        b = th[:, self.na: self.na + self.nb] * self.d_scale / self.f_scale
+        c = th[:, -1] * self.d_scale if self.bias else np.zeros(3)
+        return {"a": a, "b": b, "c": c}

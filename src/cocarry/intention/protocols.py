@@ -1,0 +1,108 @@
+"""The two evaluation protocols, kept apart (see docs/intention.md).
+
+**Thesis protocol** (thesis Algorithm 1, Tables 3.2–3.4): the first ``min_p`` samples are given
+(measured positions and forces); then every ``L`` samples the model is refitted on *all data so
+far* — where the positions after the start are the model's own earlier predictions — and the
+positions of the next ``L`` samples are forecast from their forces. No measured position is used
+after the start. The last block may be shorter than ``L`` (we forecast it too, so every sample
+after the start is predicted; the thesis' "end error" is the error at the last sample).
+
+**Online H-step-ahead protocol** (what the controller needs): at every sample t, using only
+measurements up to t, predict x(t + H); the error is ``e(t+H) = x(t+H) − x̂(t+H | t)``.
+
+Errors are always ``truth − prediction`` (metres), per axis.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from ..errors import CocarryError
+from ._base import check_horizon, check_pair
+
+__all__ = ["error_stats", "online_protocol", "thesis_protocol", "THESIS_LENGTHS"]
+
+THESIS_LENGTHS = (20, 50, 75, 100, 150)
+"""Prediction lengths ``L`` (``min_f``) of thesis Tables 3.2–3.4 [samples]."""
+
+
+def error_stats(error: np.ndarray) -> dict:
+    """Per-axis statistics of a signed error ``(n, 3)`` [m]: ``max_abs_error`` (the signed value
+    of largest magnitude, as in thesis Table 3.2), ``end_error`` (last sample), ``mean_error``
+    (signed mean) and ``rmse``."""
+    err = np.asarray(error, dtype=float)
+    if err.ndim != 2 or err.shape[0] < 1:
+        raise CocarryError(f"error: expected a non-empty (n, n_axes) array, got {err.shape}")
+    out = {}
+    for i, ax in enumerate("xyz"[: err.shape[1]]):
+        e = err[:, i]
+        k = int(np.argmax(np.abs(e)))
+        out[ax] = {
+            "max_abs_error": float(e[k]),
+            "end_error": float(e[-1]),
+            "mean_error": float(np.mean(e)),
+            "rmse": float(np.sqrt(np.mean(e**2))),
+        }
+    return out
+
+
+def thesis_protocol(model, position, force, length: int, min_p: int | None = None) -> dict:
+    """Run thesis Algorithm 1 with a batch ``model`` (an object with ``fit(y, u)`` and
+    ``forecast(fitted, y, u, u_future)``; see :func:`cocarry.intention.batch_model`).
+
+    ``length`` is ``L`` (``min_f``), ``min_p`` the number of start samples (default ``L``).
+    Returns ``prediction`` ``(n, 3)`` (the first ``min_p`` rows are the given start),
+    ``error`` ``(n − min_p, 3)``, ``stats`` (:func:`error_stats`), ``us_per_sample`` and ``start``.
+    """
+    pos, frc = check_pair(position, force)
+    L = check_horizon(length)
+    min_p = L if min_p is None else check_horizon(min_p)
+    n = pos.shape[0]
+    if min_p >= n:
+        raise CocarryError(f"min_p: {min_p} start samples leave nothing to predict in {n}")
+    y = np.empty_like(pos)
+    y[:min_p] = pos[:min_p]
+    k = min_p
+    t0 = time.perf_counter()
+    while k < n:
+        e = min(k + L, n)
+        fitted = model.fit(y[:k], frc[:k])
+        y[k:e] = model.forecast(fitted, y[:k], frc[:k], frc[k:e])
+        if not np.isfinite(y[k:e]).all():
+            # a diverged forecast: keep the (huge) finite values out of the statistics by
+            # marking them; the model stays diverged from here on, as it would in MATLAB.
+            y[k:] = np.nan
+            break
+        k = e
+    elapsed = time.perf_counter() - t0
+    err = pos[min_p:] - y[min_p:]
+    diverged = bool(np.isnan(err).any())
+    stats = error_stats(np.nan_to_num(err, nan=np.inf)) if diverged else error_stats(err)
+    return {"prediction": y, "error": err, "stats": stats, "start": min_p,
+            "diverged": diverged, "us_per_sample": 1e6 * elapsed / (n - min_p)}
+
+
+def online_protocol(predictor, position, force) -> dict:
+    """Run an online predictor over a recording: ``prediction[t] = x̂(t + H | t)``.
+
+    Returns ``prediction`` ``(n, 3)``, the aligned ``target`` ``x(t+H)`` and ``error``
+    ``x(t+H) − x̂(t+H | t)`` for ``t = 0 … n − H − 1``, ``stats`` and ``us_per_sample`` (wall
+    time of ``step`` including input checks).
+    """
+    pos, frc = check_pair(position, force)
+    H = predictor.horizon
+    n = pos.shape[0]
+    if n <= H:
+        raise CocarryError(f"horizon {H} is not shorter than the recording ({n} samples)")
+    predictor.reset(pos[0])
+    pred = np.empty_like(pos)
+    step = predictor.step
+    t0 = time.perf_counter()
+    for k in range(n):
+        pred[k] = step(pos[k], frc[k])
+    elapsed = time.perf_counter() - t0
+    err = pos[H:] - pred[:-H]
+    return {"prediction": pred, "target": pos[H:], "error": err, "stats": error_stats(err),
+            "us_per_sample": 1e6 * elapsed / n}
