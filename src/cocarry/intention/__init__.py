@@ -1,1 +1,108 @@
-"""Motion-intention predictors (see docs/architecture.md)."""
+"""Motion-intention predictors: where will the human's hand be ``horizon`` samples from now?
+
+One entry point for the 500 Hz loop (docs/architecture.md)::
+
+    pred = make_predictor("arx-online", horizon=50, dt=0.002)
+    pred.reset(x0)
+    x_hat = pred.step(x, f)      # (3,) predicted position at t + 50 samples, base frame
+
+Methods (docs/intention.md has the equations, assumptions and measured numbers):
+
+``arx-thesis``  the thesis' ARX (na=5, nb=1, nk=1), batch LS refitted on a sliding window
+``arx``         improved ARX: known integrator, scaled SVD least squares (batch, sliding window)
+``arx-online``  recursive least squares with forgetting on the velocity increment, O(1)/sample
+``narx``        NARX network ``narxnet(1:2, 1:2, 10)``-equivalent (shipped model), closed loop
+``sbl``         sparse Bayesian learning (Tipping RVM) NARX of K. Li et al., O(1)/sample
+``minjerk``     online minimum-jerk movement fit and extrapolation
+``hold``, ``cv`` baselines: hold position, constant velocity
+
+The thesis' offline protocol (Algorithm 1, Tables 3.2–3.4) is :func:`thesis_protocol` with a
+model from :func:`batch_model`; the online H-step protocol is :func:`online_protocol`.
+"""
+
+from __future__ import annotations
+
+from .. import DEFAULT_DT
+from ..errors import CocarryError
+from ._base import OnlinePredictor
+from .arx import IMPROVED_ARX, THESIS_ARX, ArxOnline, ARXSpec, BatchARX, WindowedARX, fit_arx
+from .baselines import ConstantVelocity, HoldPosition
+from .minjerk import MinJerkPredictor
+from .narx import NarxBatch, NarxNet, NarxPredictor, load_narx, train_narx
+from .protocols import THESIS_LENGTHS, error_stats, online_protocol, thesis_protocol
+from .sbl import SBLPredictor, sparse_bayes
+
+__all__ = [
+    "METHODS",
+    "THESIS_METHODS",
+    "ARXSpec",
+    "NarxNet",
+    "OnlinePredictor",
+    "THESIS_LENGTHS",
+    "batch_model",
+    "error_stats",
+    "fit_arx",
+    "load_narx",
+    "make_predictor",
+    "online_protocol",
+    "sparse_bayes",
+    "thesis_protocol",
+    "thesis_tables",
+    "train_narx",
+]
+
+METHODS = ("arx-thesis", "arx", "arx-online", "narx", "sbl", "minjerk", "hold", "cv")
+"""Names accepted by :func:`make_predictor`."""
+
+THESIS_METHODS = ("arx-thesis", "arx", "narx")
+"""Methods that run under the thesis protocol (:func:`batch_model`)."""
+
+
+def make_predictor(name: str, horizon: int, dt: float = DEFAULT_DT, **settings) -> OnlinePredictor:
+    """An online predictor ``name`` (one of :data:`METHODS`) for ``horizon`` samples ahead.
+
+    ``settings`` go to the method's class (e.g. ``lam=0.99`` for ``arx-online``, ``window=3``
+    for ``cv``, ``model=path`` for ``narx``); unknown settings raise :class:`CocarryError`.
+    """
+    key = str(name).lower()
+    try:
+        if key == "arx-thesis":
+            settings.setdefault("spec", THESIS_ARX)
+            return WindowedARX(horizon, dt, name="arx-thesis", **settings)
+        if key == "arx":
+            settings.setdefault("spec", IMPROVED_ARX)
+            return WindowedARX(horizon, dt, name="arx", **settings)
+        classes = {"arx-online": ArxOnline, "narx": NarxPredictor, "sbl": SBLPredictor,
+                   "minjerk": MinJerkPredictor, "hold": HoldPosition, "cv": ConstantVelocity}
+        if key not in classes:
+            raise CocarryError(f"unknown predictor {name!r}; choose from {', '.join(METHODS)}")
+        return classes[key](horizon, dt, **settings)
+    except TypeError as exc:
+        raise CocarryError(f"predictor {name!r}: bad settings ({exc})") from None
+
+
+def batch_model(name: str, **settings):
+    """A thesis-protocol model (``fit``/``forecast``) for ``arx-thesis``, ``arx`` or ``narx``."""
+    key = str(name).lower()
+    if key == "arx-thesis":
+        return BatchARX(settings.pop("spec", THESIS_ARX), **settings)
+    if key == "arx":
+        return BatchARX(settings.pop("spec", IMPROVED_ARX), **settings)
+    if key == "narx":
+        return NarxBatch(**settings)
+    raise CocarryError(f"method {name!r} has no thesis-protocol (batch) form; choose from "
+                       f"{', '.join(THESIS_METHODS)}")
+
+
+def thesis_tables() -> dict:
+    """The thesis' published ARX errors (Tables 3.2–3.4), shipped as package data:
+    ``{'max_error'|'end_error'|'mean_error': {mjt: {axis: {L: metres}}}}``."""
+    import json
+    from importlib import resources
+
+    text = resources.files(__package__).joinpath("data/thesis_arx_tables.json").read_text()
+    return json.loads(text)
+
+
+_ = (ArxOnline, ConstantVelocity, HoldPosition, MinJerkPredictor, NarxPredictor, SBLPredictor,
+     load_narx, NarxNet)

@@ -5,14 +5,18 @@ Network, per axis (one network shared by x, y, z, as the thesis trained one per 
 axes of its data set)::
 
     z(t) = [u(t−1), u(t−2), d(t−1), d(t−2)] / scales          (input delays 1:2, feedback 1:2)
-    d̂(t) = d_scale · W2 · (tanh(W1 z + b1) − tanh(b1))        (10 tanh hidden units, linear out)
-    ŷ(t) = y(t−1) + d̂(t)
+    Δd̂(t) = a_scale · W2 · (tanh(W1 z + b1) − tanh(b1))      (10 tanh hidden units, linear out)
+    d̂(t) = d(t−1) + Δd̂(t),   ŷ(t) = y(t−1) + d̂(t)
 
 Deviations from MATLAB's ``narxnet`` and why (each closes one failure the thesis reported):
 
 * **Feedback signal is the position increment** ``d(t) = y(t) − y(t−1)`` and the position is its
   running sum. The network sees no absolute position, so it cannot "struggle with the start
   value" (thesis §3.2 discussion) and works anywhere in the workspace.
+* **The network outputs the change of the increment** (a discrete acceleration) and the two
+  integrations are fixed (a linear skip connection). Newton's law is a double integrator; a
+  network that has to reproduce the integrator itself needs a loop gain of exactly 1, and a
+  1e-4 error there grows as e^(1e-4·n) in closed loop (we measured metre-sized drift on mjt1–4).
 * **Zero at rest by construction**: the output is ``W2 (h(z) − h(0))`` with no output bias, so
   zero force and zero velocity give exactly zero motion — a closed loop that integrates twice
   cannot tolerate even a 1e-9 m/sample offset at rest.
@@ -52,7 +56,8 @@ class NarxNet:
     """Weights and scales of the per-axis NARX network (see module docstring).
 
     ``W1`` (hidden, 4), ``b1`` (hidden,), ``W2`` (hidden,); ``u_scale`` [N], ``d_scale``
-    [m/sample]; ``dt`` [s] the sample time it was trained at; ``meta`` training record.
+    [m/sample] (input increments), ``a_scale`` [m/sample²] (output); ``dt`` [s] the sample time
+    it was trained at; ``meta`` training record.
     """
 
     W1: np.ndarray
@@ -60,6 +65,7 @@ class NarxNet:
     W2: np.ndarray
     u_scale: float
     d_scale: float
+    a_scale: float
     dt: float = DEFAULT_DT
     meta: dict = field(default_factory=dict)
 
@@ -121,9 +127,10 @@ class NarxNet:
         h0 = np.tanh(b1)
         # The recursion is inherently sequential (closed loop): a loop over samples, vectorised
         # over axes.
+        r = self.a_scale / self.d_scale
         for t in range(1, n):
             z = np.stack([u1, u2, d1, d2], axis=1)
-            d = (np.tanh(z @ W1.T + b1) - h0) @ W2
+            d = d1 + r * ((np.tanh(z @ W1.T + b1) - h0) @ W2)
             y[t] = y[t - 1] + d * self.d_scale
             d2, d1 = d1, d
             u2, u1 = u1, us[t]
@@ -137,7 +144,7 @@ class NarxNet:
             raise CocarryError(f"model file must end in .npz, got {p.name!r}")
         p.parent.mkdir(parents=True, exist_ok=True)
         np.savez_compressed(p, W1=self.W1, b1=self.b1, W2=self.W2,
-                            scales=np.array([self.u_scale, self.d_scale, self.dt]),
+                            scales=np.array([self.u_scale, self.d_scale, self.a_scale, self.dt]),
                             meta=np.array(json.dumps(self.meta)), kind=np.array("cocarry-narx-1"))
         return p
 
@@ -152,7 +159,7 @@ def load_narx(path: str | Path | None = None) -> NarxNet:
             if str(z["kind"]) != "cocarry-narx-1":
                 raise DataFormatError(f"{p}: not a cocarry NARX model")
             W1, b1, W2 = z["W1"], z["b1"], z["W2"]
-            u_scale, d_scale, dt = (float(v) for v in z["scales"])
+            u_scale, d_scale, a_scale, dt = (float(v) for v in z["scales"])
             meta = json.loads(str(z["meta"]))
     except (KeyError, ValueError, OSError) as exc:
         raise DataFormatError(f"{p}: not a readable NARX model ({exc})") from None
@@ -162,12 +169,13 @@ def load_narx(path: str | Path | None = None) -> NarxNet:
     for name, arr in (("W1", W1), ("b1", b1), ("W2", W2)):
         if not np.isfinite(arr).all():
             raise DataFormatError(f"{p}: non-finite weights in {name}")
-    return NarxNet(W1=W1, b1=b1, W2=W2, u_scale=u_scale, d_scale=d_scale, dt=dt, meta=meta)
+    return NarxNet(W1=W1, b1=b1, W2=W2, u_scale=u_scale, d_scale=d_scale, a_scale=a_scale,
+                   dt=dt, meta=meta)
 
 
 # ====================================================================== training
 def regressor_block(position, force) -> tuple[np.ndarray, np.ndarray]:
-    """Open-loop regressors ``[u(t−1), u(t−2), d(t−1), d(t−2)]`` and targets ``d(t)`` of one
+    """Open-loop regressors ``[u(t−1), u(t−2), d(t−1), d(t−2)]`` and targets ``d(t) − d(t−1)`` of one
     single-axis block (1-D ``position`` [m], ``force`` [N]); rows t = 3 … n−1."""
     y = np.asarray(position, dtype=float)
     u = np.asarray(force, dtype=float)
@@ -177,7 +185,7 @@ def regressor_block(position, force) -> tuple[np.ndarray, np.ndarray]:
         raise CocarryError(f"a NARX training block needs at least 5 samples, got {n}")
     t = np.arange(3, n)
     Z = np.column_stack([u[t - 1], u[t - 2], d[t - 2], d[t - 3]])
-    return Z, d[t - 1]
+    return Z, d[t - 1] - d[t - 2]
 
 
 def _lm(net: NarxNet, Ztr, ytr, Zva, yva, epochs: int, progress: bool, max_fail: int = 6,
@@ -260,21 +268,27 @@ def training_blocks(n_traj: int = 120, seed: int = 0, window: int = 400, rest_fr
         dataset = generate_dataset(n_traj, seed=seed, mass=mass)
     rng = np.random.default_rng(seed + 1)
     noise_gen = SensorNoise(std=(0.35,), bias=(0.0,), ar=0.2, seed=seed + 2) if noise else None
+    dt = 1.0 / dataset.rate
     blocks = []
     for k in range(min(n_traj, len(dataset))):
         tr = dataset.trajectory(k)
         n = tr.n_samples
         for ax in range(tr.position.shape[1]):
             a = int(rng.integers(0, max(1, n - window)))
-            pos = tr.position[a: a + window, ax]
-            frc = tr.force[a: a + window, ax]
-            if noise_gen is not None:
-                frc = frc + noise_gen.sample(len(frc))[:, 0]
+            pos = tr.position[a: a + window, ax].copy()
+            frc = tr.force[a: a + window, ax].copy()
+            if noise_gen is not None and (len(blocks) % 2 == 1):
+                # Noise augmentation that keeps the data physical: the noise is a force that
+                # acts on the mass, so the position integrates it (Δ²x = dt² n / m). Noise
+                # added to the force alone would teach the network to ignore the force and
+                # extrapolate its own feedback (the series-parallel pitfall).
+                nf = noise_gen.sample(len(frc))[:, 0]
+                acc = np.concatenate([[0.0], nf[:-1]]) * dt**2 / mass
+                pos += np.cumsum(np.cumsum(acc))
+                frc += nf
             blocks.append((pos, frc))
     for _ in range(int(round(rest_fraction * len(blocks)))):
-        pos = np.full(window // 2, rng.uniform(-0.5, 0.5))
-        frc = noise_gen.sample(window // 2)[:, 0] if noise_gen is not None else np.zeros(window // 2)
-        blocks.append((pos, frc))
+        blocks.append((np.full(window // 2, rng.uniform(-0.5, 0.5)), np.zeros(window // 2)))
     return blocks
 
 
@@ -297,20 +311,22 @@ def train_narx(blocks, hidden: int = 10, epochs: int = 200, seed: int = 0, val_f
         Zs.append(Z)
         ys.append(y)
     u_scale = max(float(max(np.abs(Z[:, :2]).max() for Z in Zs)), 1e-12)
-    d_scale = max(float(max(np.abs(y).max() for y in ys)), 1e-12)
+    d_scale = max(float(max(np.abs(Z[:, 2]).max() for Z in Zs)), 1e-12)
+    a_scale = max(float(max(np.abs(y).max() for y in ys)), 1e-15)
     scale = np.array([u_scale, u_scale, d_scale, d_scale])
     order = rng.permutation(len(blocks))
     n_val = max(1, int(round(val_fraction * len(blocks))))
     val_idx, tr_idx = order[:n_val], order[n_val:]
     Ztr = np.vstack([Zs[i] for i in tr_idx]) / scale
-    ytr = np.concatenate([ys[i] for i in tr_idx]) / d_scale
+    ytr = np.concatenate([ys[i] for i in tr_idx]) / a_scale
     Zva = np.vstack([Zs[i] for i in val_idx]) / scale
-    yva = np.concatenate([ys[i] for i in val_idx]) / d_scale
+    yva = np.concatenate([ys[i] for i in val_idx]) / a_scale
     # Initialisation: small weights (near-linear tanh regime), seeded.
     W1 = rng.normal(0.0, 0.5, (hidden, N_IN))
     b1 = rng.normal(0.0, 0.5, hidden)
     W2 = rng.normal(0.0, 0.5, hidden)
-    net = NarxNet(W1=W1, b1=b1, W2=W2, u_scale=u_scale, d_scale=d_scale, dt=positive(dt, "dt"))
+    net = NarxNet(W1=W1, b1=b1, W2=W2, u_scale=u_scale, d_scale=d_scale, a_scale=a_scale,
+                  dt=positive(dt, "dt"))
     rec = _lm(net, Ztr, ytr, Zva, yva, epochs=int(epochs), progress=progress)
     net.meta = {**(meta or {}), "hidden": int(hidden), "seed": int(seed),
                 "n_blocks": len(blocks), "n_train_rows": int(len(ytr)),
@@ -354,10 +370,11 @@ class NarxPredictor(OnlinePredictor):
         d1, d2 = self._d1, self._d2
         W1, b1, W2 = net.W1, net.b1, net.W2
         h0 = np.tanh(b1)
+        r = net.a_scale / net.d_scale
         total = np.zeros(3)
         for _ in range(self.horizon):
             z = np.stack([u1, u2, d1, d2], axis=1)
-            d = (np.tanh(z @ W1.T + b1) - h0) @ W2
+            d = d1 + r * ((np.tanh(z @ W1.T + b1) - h0) @ W2)
             total += d
             d2, d1 = d1, d
             u2 = u1  # future force held at f(t)
@@ -392,10 +409,11 @@ def _simulate_from(net: NarxNet, y_last, d0, f_all) -> np.ndarray:
     d2 = np.asarray(d0[1], dtype=float) / net.d_scale * np.ones(k)
     y = np.asarray(y_last, dtype=float).copy()
     h0 = np.tanh(net.b1)
+    r = net.a_scale / net.d_scale
     out = np.empty((f_all.shape[0] - 2, k))
     for i in range(out.shape[0]):
         z = np.stack([us[i + 1], us[i], d1, d2], axis=1)
-        d = (np.tanh(z @ net.W1.T + net.b1) - h0) @ net.W2
+        d = d1 + r * ((np.tanh(z @ net.W1.T + net.b1) - h0) @ net.W2)
         y = y + d * net.d_scale
         out[i] = y
         d2, d1 = d1, d
