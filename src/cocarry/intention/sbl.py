@@ -66,21 +66,27 @@ def sparse_bayes_stats(S, b, c, n, n_iter: int = 200, tol: float = 1e-8, alpha=N
     Sigma = np.zeros((m, m))
     for _ in range(int(n_iter)):
         keep = alpha < ALPHA_MAX
-        mu = np.zeros(m)
-        Sigma = np.zeros((m, m))
         if not keep.any():
+            mu = np.zeros(m)
             break
         Sk = S[np.ix_(keep, keep)]
         Ainv = beta * Sk + np.diag(alpha[keep])
-        try:
-            L = np.linalg.cholesky(Ainv)
-        except np.linalg.LinAlgError:
-            Ainv += np.eye(keep.sum()) * 1e-10 * np.trace(Ainv)
-            L = np.linalg.cholesky(Ainv)
+        L = None
+        jitter = 0.0
+        for _try in range(6):
+            try:
+                L = np.linalg.cholesky(Ainv + jitter * np.eye(keep.sum()))
+                break
+            except np.linalg.LinAlgError:
+                jitter = max(jitter * 100.0, 1e-12 * max(np.trace(Ainv), 1e-300))
+        if L is None or not np.isfinite(L).all():
+            break  # numerically singular: keep the previous estimate
         Li = np.linalg.inv(L)
         Sig = Li.T @ Li
         mk = beta * Sig @ b[keep]
+        mu = np.zeros(m)
         mu[keep] = mk
+        Sigma = np.zeros((m, m))
         Sigma[np.ix_(keep, keep)] = Sig
         gamma = 1.0 - alpha[keep] * np.diag(Sig)
         rss = max(c - 2.0 * mk @ b[keep] + mk @ Sk @ mk, 1e-300)
