@@ -253,7 +253,8 @@ class ArxOnline(OnlinePredictor):
     * the covariance is symmetrised every update and its trace is capped at ``p_max · n``;
     * updates are skipped while the regressor carries no information (``|φ| < dead_zone``,
       the motion has stopped and the force is ~zero), so forgetting does not blow ``P`` up;
-    * predicted increments are clipped to ``max_speed`` m/s.
+    * the predicted displacement is clipped to ``max_speed · H · dt``;
+    * an axis at exact rest (no force, no motion) predicts no motion.
     """
 
     name = "arx-online"
@@ -287,6 +288,7 @@ class ArxOnline(OnlinePredictor):
         self._d = Ring(max(self.na, 1) + 1, np.zeros(3))          # scaled increments
         self._f = Ring(self.nk + self.nb + 1, np.zeros(3))        # scaled forces
         self._phi = np.zeros((3, n))
+        self._active = np.zeros(3, dtype=bool)
 
     def _step(self, x, f):
         d_new = (x - self._x) / self.d_scale
@@ -306,6 +308,7 @@ class ArxOnline(OnlinePredictor):
     def _update(self, phi: np.ndarray, y: np.ndarray) -> None:
         energy = np.abs(phi[:, : self.n_par - int(self.bias)]).max(axis=1)
         active = (energy > self.dead_zone) | (np.abs(y) > self.dead_zone)
+        self._active = active
         if not active.any():
             return
         P = self.P
@@ -325,29 +328,42 @@ class ArxOnline(OnlinePredictor):
         self.P = np.where(m[:, :, None], newP, P)
 
     def _predict(self, x, f):
-        H = self.horizon
-        na, nb, nk = self.na, self.nb, self.nk
-        dmax = self.max_speed * self.dt / self.d_scale
-        # rolling copies of the newest increments/forces (scaled); future force held
-        d_hist = [self._d.last(i) for i in range(max(na, 1))]
-        f_hist = [self._f.last(j) for j in range(nk + nb)]
+        """Sum of the next ``H`` increments of the fitted model, future force held at f(t).
+
+        The increments obey the IIR recursion ``d(k) = Σ a_i d(k−i) + g(k)`` with a known
+        input term ``g``; scipy's ``lfilter`` runs it (initial state from the newest
+        increments) instead of a Python loop over the horizon.
+        """
+        from scipy.signal import lfilter
+
+        H, na, nb, nk = self.horizon, self.na, self.nb, self.nk
+        th = self.theta
         fs = f / self.f_scale
-        theta = self.theta
-        total = np.zeros(3)
-        for _ in range(H):
-            acc = theta[:, -1].copy() if self.bias else np.zeros(3)
-            for i in range(na):
-                acc += theta[:, i] * d_hist[i]
-            for j in range(nb):
-                k = nk + j - 1
-                acc += theta[:, na + j] * (fs if k < 0 else f_hist[k])
-            np.clip(acc, -dmax, dmax, out=acc)
-            total += acc
-            if na:
-                d_hist.insert(0, acc)
-                d_hist.pop()
-            f_hist.insert(0, fs)
-            f_hist.pop()
+        # input term g(k), k = 1..H: force taps f(t+k-nk-j) — held value once in the future
+        g = np.empty((3, H))
+        g[:] = th[:, -1:] if self.bias else 0.0
+        for j in range(nb):
+            lag = nk + j - 1          # f(t + k - nk - j) with k = 1 is f(t - lag)
+            col = th[:, na + j]
+            past = np.array([self._f.last(lag - k) for k in range(min(max(lag, 0), H))])
+            n_past = past.shape[0]
+            if n_past:
+                g[:, :n_past] += col[:, None] * past.T
+            g[:, n_past:] += (col * fs)[:, None]
+        total = np.empty(3)
+        den = np.concatenate([[1.0], np.zeros(na)])
+        for ax in range(3):
+            if not self._active[ax]:
+                total[ax] = 0.0       # at rest with no force: no motion predicted
+                continue
+            a = th[ax, :na]
+            den[1:] = -a
+            zi = np.array([sum(a[i] * self._d.last(i - k)[ax] for i in range(k, na))
+                           for k in range(na)])
+            dk = lfilter([1.0], den, g[ax], zi=zi)[0] if na else g[ax]
+            total[ax] = dk.sum()
+        dmax = self.max_speed * self.dt / self.d_scale * H
+        np.clip(total, -dmax, dmax, out=total)
         return x + total * self.d_scale
 
     @property

@@ -27,8 +27,9 @@ Assumptions where the paper/thesis are unclear (each is tested or stated in docs
 3. The output is modelled in increments: ``y = d = Δx`` and ``x = x(k−1) + d`` (a known
    integrator, as in our ARX and NARX). Fitting ``a`` on absolute positions needs them exactly
    at the integrator and any error drifts.
-4. ``ẋ`` is the backward difference ``d / dt``; ``F`` is the dictionary ``[f, ẋ, x]`` (``linear``)
-   or additionally ``[f², ẋ², f·ẋ]`` (``quadratic``), each regressor scaled to unit size.
+4. ``ẋ`` is the backward difference ``d / dt``, so ``ẋ(k−j)`` equals the output lag ``y(k−j)``
+   and appears once; ``F`` is ``[f, x]`` (``linear``) or additionally ``[f², ẋ², f·ẋ]``
+   (``quadratic``), each regressor scaled to unit size.
 5. Eq. 3.16 (multi-step over ``H_p``) with ``H_u = 1``: the future force is held at ``f(k)`` and
    the future ``ẋ``, ``x`` inside ``F`` are the model's own predictions. For the linear dictionary
    this *is* ``S_x x̃(k) + S_u U(k)``; for the nonlinear one the recursion is its generalisation.
@@ -45,7 +46,8 @@ from ._base import OnlinePredictor, Ring
 
 __all__ = ["SBLPredictor", "ard_oracle", "sparse_bayes", "sparse_bayes_stats"]
 
-ALPHA_MAX = 1e12  # precision above which a weight is pruned (scaled regressors)
+ALPHA_MAX = 1e12  # precision of a pruned weight
+PRUNE_RATIO = 1e6  # prune when the weight's prior std < 1e-3 · RMS(target) (scaled regressors)
 
 
 def sparse_bayes_stats(S, b, c, n, n_iter: int = 200, tol: float = 1e-8, alpha=None,
@@ -64,6 +66,11 @@ def sparse_bayes_stats(S, b, c, n, n_iter: int = 200, tol: float = 1e-8, alpha=N
         beta = 1.0 / (0.1 * var) if var > 0 else 1.0
     mu = np.zeros(m)
     Sigma = np.zeros((m, m))
+    # Relevance threshold on *scaled* regressors: a weight whose prior standard deviation is
+    # below 1e-3 of the target's RMS contributes < 0.1 % and is pruned (α_i ≥ thr). This is
+    # what sklearn's absolute threshold_lambda cannot express for unscaled data.
+    thr = min(PRUNE_RATIO * max(n, 1.0) / max(c, 1e-300), ALPHA_MAX)
+    alpha = np.where(alpha >= thr, ALPHA_MAX, alpha)
     for _ in range(int(n_iter)):
         keep = alpha < ALPHA_MAX
         if not keep.any():
@@ -81,9 +88,12 @@ def sparse_bayes_stats(S, b, c, n, n_iter: int = 200, tol: float = 1e-8, alpha=N
                 jitter = max(jitter * 100.0, 1e-12 * max(np.trace(Ainv), 1e-300))
         if L is None or not np.isfinite(L).all():
             break  # numerically singular: keep the previous estimate
-        Li = np.linalg.inv(L)
-        Sig = Li.T @ Li
-        mk = beta * Sig @ b[keep]
+        with np.errstate(all="ignore"):
+            Li = np.linalg.inv(L)
+            Sig = Li.T @ Li
+            mk = beta * Sig @ b[keep]
+        if not (np.isfinite(Sig).all() and np.isfinite(mk).all()):
+            break  # numerically singular: keep the previous estimate
         mu = np.zeros(m)
         mu[keep] = mk
         Sigma = np.zeros((m, m))
@@ -91,7 +101,8 @@ def sparse_bayes_stats(S, b, c, n, n_iter: int = 200, tol: float = 1e-8, alpha=N
         gamma = 1.0 - alpha[keep] * np.diag(Sig)
         rss = max(c - 2.0 * mk @ b[keep] + mk @ Sk @ mk, 1e-300)
         new_alpha = alpha.copy()
-        new_alpha[keep] = np.minimum(gamma / np.maximum(mk**2, 1e-300), ALPHA_MAX)
+        new_alpha[keep] = np.clip(gamma / np.maximum(mk**2, 1e-300), 1e-12, ALPHA_MAX)
+        new_alpha[new_alpha >= thr] = ALPHA_MAX
         new_beta = max(n - gamma.sum(), 1e-12) / rss
         done = (np.max(np.abs(np.log(new_alpha[keep]) - np.log(alpha[keep]))) < tol
                 and abs(np.log(new_beta / beta)) < tol)
@@ -127,10 +138,15 @@ def ard_oracle(Phi, t, threshold_lambda: float = 1e10, max_iter: int = 300):
 
 
 def _features(fs, vs, xs, kind: str) -> np.ndarray:
-    """Dictionary F(u) for scaled force, velocity, position arrays of shape (3,)."""
+    """Dictionary F(u) for scaled force, velocity, position arrays of shape (3,).
+
+    ``ẋ`` itself is not a column: in the increment form ``ẋ(k−j) = d(k−j)/dt`` *is* the output
+    lag ``y(k−j)`` already in φ (an exact duplicate would make ΦᵀΦ singular); it enters the
+    nonlinear terms.
+    """
     if kind == "linear":
-        return np.stack([fs, vs, xs], axis=1)
-    return np.stack([fs, vs, xs, fs * fs, vs * vs, fs * vs], axis=1)
+        return np.stack([fs, xs], axis=1)
+    return np.stack([fs, xs, fs * fs, vs * vs, fs * vs], axis=1)
 
 
 class SBLPredictor(OnlinePredictor):
@@ -162,7 +178,7 @@ class SBLPredictor(OnlinePredictor):
         self.v_scale = positive(v_scale, "v_scale")
         self.x_scale = positive(x_scale, "x_scale")
         self.max_speed = positive(max_speed, "max_speed")
-        self.n_feat = 3 if features == "linear" else 6
+        self.n_feat = 2 if features == "linear" else 5
         self.m = self.n + self.q * self.n_feat
         self.fixed = None
         if weights is not None:
