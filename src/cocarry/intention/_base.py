@@ -16,7 +16,8 @@ def check_horizon(horizon) -> int:
     try:
         h = int(horizon)
     except (TypeError, ValueError):
-        raise CocarryError(f"horizon: expected an integer number of samples, got {horizon!r}")
+        raise CocarryError(
+            f"horizon: expected an integer number of samples, got {horizon!r}") from None
     if h != horizon or h < 1:
         raise CocarryError(f"horizon: must be an integer >= 1 (samples), got {horizon!r}")
     return h

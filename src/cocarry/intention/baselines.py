@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import numpy as np
-
 from .. import DEFAULT_DT
 from ..errors import CocarryError
 from ._base import OnlinePredictor, Ring

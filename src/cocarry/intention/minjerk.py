@@ -10,8 +10,8 @@ Every ``refit`` samples we fit, to the last ``window`` seconds of positions (sub
 
 with the start ``x0`` and amplitude ``Δ`` (3-D, linear least squares) for every duration ``T`` and
 current phase ``τ_now`` on a grid (``T`` geometric from ``t_min`` to ``t_max``; phases 0.05…1),
-and keep the best. The prediction is ``x(t) + Δ (s(τ_now + H·dt/T) − s(τ_now))`` — continuous
-with the measurement, and it stops where the fitted movement ends (constant velocity does not).
+refined five times on a zoomed 7×7 grid around the best cell, and keep the best. The
+prediction is ``x(t) + Δ (s(τ_now + H·dt/T) − s(τ_now))`` — continuous with the measurement, and it stops where the fitted movement ends (constant velocity does not).
 While the fit explains too little motion (``|Δ| < min_motion``) it holds the position. The
 force is not used: the motion itself carries the intention, and it has no unknown admittance.
 Cost: a vectorised grid fit every ``refit`` samples; O(1) in the history length.
@@ -43,8 +43,8 @@ class MinJerkPredictor(OnlinePredictor):
     name = "minjerk"
 
     def __init__(self, horizon, dt=DEFAULT_DT, window: float = 1.0, points: int = 40,
-                 refit: int = 5, t_min: float = 0.4, t_max: float = 6.0, n_durations: int = 14,
-                 n_phases: int = 12, min_motion: float = 0.005):
+                 refit: int = 10, t_min: float = 0.4, t_max: float = 6.0, n_durations: int = 24,
+                 n_phases: int = 20, min_motion: float = 0.005):
         super().__init__(horizon, dt)
         self.window = positive(window, "window")
         self.n_win = max(int(round(self.window / self.dt)), 4)
@@ -68,24 +68,34 @@ class MinJerkPredictor(OnlinePredictor):
         self._k = 0
         self._fit = None  # (delta (3,), T, tau_now)
 
-    def _refit(self):
-        X = self._hist.ordered()[self._idx]                      # (p, 3), oldest first
-        T = self.durations[:, None, None]                        # (D, 1, 1)
-        tau_now = self.phases[None, :, None]                     # (1, P, 1)
-        tau = tau_now - self._lag[None, None, :] / T             # (D, P, p)
-        s = minjerk_profile(tau)
-        s_mean = s.mean(axis=2, keepdims=True)
-        sc = s - s_mean
+    def _score(self, X, durations, phases):
+        """Residual and amplitude for every (duration, phase) pair: ``(D, P)``, ``(D, P, 3)``."""
+        T = durations[:, None, None]                             # (D, 1, 1)
+        tau = phases[None, :, None] - self._lag[None, None, :] / T  # (D, P, p)
+        sc = minjerk_profile(tau)
+        sc = sc - sc.mean(axis=2, keepdims=True)
         Xc = X - X.mean(axis=0)
         sxx = np.einsum("dpk,dpk->dp", sc, sc)
         sxy = np.einsum("dpk,kc->dpc", sc, Xc)                   # (D, P, 3)
         ok = sxx > 1e-12
         delta = np.where(ok[..., None], sxy / np.where(ok, sxx, 1.0)[..., None], 0.0)
-        # residual = |Xc|² − Σ_c sxy²/sxx
         explained = np.where(ok, np.einsum("dpc,dpc->dp", sxy, delta), 0.0)
-        resid = np.sum(Xc**2) - explained
-        i, j = np.unravel_index(int(np.argmin(resid)), resid.shape)
-        self._fit = (delta[i, j], float(self.durations[i]), float(self.phases[j]))
+        return np.sum(Xc**2) - explained, delta
+
+    def _refit(self):
+        """Coarse grid over (T, τ_now), then five zoomed 7×7 grids around the best cell."""
+        X = self._hist.ordered()[self._idx]                      # (p, 3), oldest first
+        Ts, taus = self.durations, self.phases
+        lo_T, hi_T = Ts[0], Ts[-1]
+        for _stage in range(6):
+            resid, delta = self._score(X, Ts, taus)
+            i, j = np.unravel_index(int(np.argmin(resid)), resid.shape)
+            best = (delta[i, j], float(Ts[i]), float(taus[j]))
+            dT = (Ts[min(i + 1, len(Ts) - 1)] - Ts[max(i - 1, 0)]) / 2 or Ts[i] * 0.1
+            dtau = (taus[min(j + 1, len(taus) - 1)] - taus[max(j - 1, 0)]) / 2 or 0.05
+            Ts = np.clip(np.linspace(Ts[i] - dT, Ts[i] + dT, 7), lo_T, hi_T)
+            taus = np.clip(np.linspace(taus[j] - dtau, taus[j] + dtau, 7), 0.01, 1.0)
+        self._fit = best
 
     def _step(self, x, f):
         self._hist.push(x)

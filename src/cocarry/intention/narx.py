@@ -175,8 +175,9 @@ def load_narx(path: str | Path | None = None) -> NarxNet:
 
 # ====================================================================== training
 def regressor_block(position, force) -> tuple[np.ndarray, np.ndarray]:
-    """Open-loop regressors ``[u(t−1), u(t−2), d(t−1), d(t−2)]`` and targets ``d(t) − d(t−1)`` of one
-    single-axis block (1-D ``position`` [m], ``force`` [N]); rows t = 3 … n−1."""
+    """Open-loop regressors ``[u(t−1), u(t−2), d(t−1), d(t−2)]`` and targets
+    ``d(t) − d(t−1)`` of one single-axis block (1-D ``position`` [m], ``force`` [N]);
+    rows t = 3 … n−1."""
     y = np.asarray(position, dtype=float)
     u = np.asarray(force, dtype=float)
     d = np.diff(y)  # d[k] = y[k+1] - y[k]  -> increment at sample k+1
@@ -292,8 +293,9 @@ def training_blocks(n_traj: int = 120, seed: int = 0, window: int = 400, rest_fr
     return blocks
 
 
-def train_narx(blocks, hidden: int = 10, epochs: int = 200, seed: int = 0, val_fraction: float = 0.15,
-               progress: bool = True, dt: float = DEFAULT_DT, meta: dict | None = None) -> NarxNet:
+def train_narx(blocks, hidden: int = 10, epochs: int = 200, seed: int = 0,
+               val_fraction: float = 0.15, progress: bool = True, dt: float = DEFAULT_DT,
+               meta: dict | None = None) -> NarxNet:
     """Train a NARX network open loop on single-axis ``(position, force)`` blocks.
 
     Blocks are split (seeded) into training and validation *blocks*; regressors are built per

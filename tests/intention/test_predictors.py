@@ -1,0 +1,128 @@
+"""Contract of every predictor: shapes, input checks, minjerk, CLI."""
+
+import json
+
+import numpy as np
+import pytest
+
+from cocarry.cli import main
+from cocarry.errors import CocarryError
+from cocarry.intention import (
+    METHODS,
+    THESIS_METHODS,
+    batch_model,
+    make_predictor,
+    online_protocol,
+    thesis_protocol,
+    thesis_tables,
+)
+from cocarry.intention.minjerk import minjerk_profile
+from cocarry.trajectories import MinimumJerkTrajectory, Trajectory, thesis_trajectory
+
+
+@pytest.mark.parametrize("method", METHODS)
+def test_contract_and_input_checks(method):
+    p = make_predictor(method, 5)
+    p.reset(np.zeros(3))
+    out = p.step(np.zeros(3), np.zeros(3))
+    assert out.shape == (3,) and np.isfinite(out).all()
+    for bad in ([np.nan, 0, 0], [0, np.inf, 0]):
+        with pytest.raises(CocarryError, match="non-finite"):
+            p.step(bad, np.zeros(3))
+        with pytest.raises(CocarryError, match="non-finite"):
+            p.step(np.zeros(3), bad)
+    with pytest.raises(CocarryError, match="shape"):
+        p.step(np.zeros(2), np.zeros(3))
+    with pytest.raises(CocarryError, match="x0"):
+        p.reset([0, 0, np.nan])
+    with pytest.raises(CocarryError, match="mismatched lengths"):
+        online_protocol(p, np.zeros((20, 3)), np.zeros((19, 3)))
+    pos = np.zeros((20, 3))
+    pos[3, 1] = np.nan
+    with pytest.raises(CocarryError, match="position"):
+        online_protocol(p, pos, np.zeros((20, 3)))
+    with pytest.raises(CocarryError, match="horizon"):
+        make_predictor(method, 0)
+
+
+@pytest.mark.parametrize("method", THESIS_METHODS)
+def test_thesis_protocol_input_checks(method):
+    m = batch_model(method)
+    with pytest.raises(CocarryError, match="mismatched lengths"):
+        thesis_protocol(m, np.zeros((100, 3)), np.zeros((99, 3)), 20)
+    frc = np.zeros((100, 3))
+    frc[50, 2] = np.inf
+    with pytest.raises(CocarryError, match="force"):
+        thesis_protocol(m, np.zeros((100, 3)), frc, 20)
+    with pytest.raises(CocarryError, match="min_p"):
+        thesis_protocol(m, np.zeros((100, 3)), np.zeros((100, 3)), 20, min_p=100)
+
+
+def test_unknown_method_and_settings():
+    with pytest.raises(CocarryError, match="unknown predictor"):
+        make_predictor("oracle", 5)
+    with pytest.raises(CocarryError, match="bad settings"):
+        make_predictor("cv", 5, colour="red")
+    with pytest.raises(CocarryError, match="window"):
+        make_predictor("cv", 5, window=0)
+    with pytest.raises(CocarryError, match="no thesis-protocol"):
+        batch_model("hold")
+
+
+def test_baselines_closed_form():
+    t = np.arange(100) * 0.002
+    pos = np.column_stack([t * 0.3, -t * 0.1, np.full_like(t, 0.5)])
+    frc = np.zeros_like(pos)
+    cv = online_protocol(make_predictor("cv", 10), pos, frc)
+    np.testing.assert_allclose(cv["error"][1:], 0.0, atol=1e-14)   # exact on a ramp
+    hold = online_protocol(make_predictor("hold", 10), pos, frc)
+    np.testing.assert_allclose(hold["error"], pos[10:] - pos[:-10], atol=0)
+
+
+def test_minjerk_predicts_the_end_of_a_point_to_point_movement():
+    traj = MinimumJerkTrajectory([[0.0, 0.0, 0.0], [0.3, -0.2, 0.1]], [0.0, 1.5])
+    motion = traj.sample(500)
+    pos = np.vstack([motion.position, np.repeat(motion.position[-1:], 300, axis=0)])
+    frc = np.zeros_like(pos)
+    H = 100
+    mj = online_protocol(make_predictor("minjerk", H), pos, frc)
+    cv = online_protocol(make_predictor("cv", H), pos, frc)
+    # second half of the movement (deceleration): minjerk knows the motion stops
+    sl = slice(400, 750 - H)
+    e_mj = np.linalg.norm(mj["error"][sl], axis=1)
+    e_cv = np.linalg.norm(cv["error"][sl], axis=1)
+    assert np.sqrt(np.mean(e_mj**2)) < 0.15 * np.sqrt(np.mean(e_cv**2))
+    np.testing.assert_allclose(minjerk_profile([-1.0, 0.0, 0.5, 1.0, 2.0]),
+                               [0.0, 0.0, 0.5, 1.0, 1.0])
+
+
+def test_thesis_tables_are_shipped_data():
+    tab = thesis_tables()
+    assert tab["max_error"]["mjt3"]["x"]["150"] == -0.4236
+    assert tab["end_error"]["mjt1"]["x"]["20"] == 0.0236
+    assert set(tab["mean_error"]) == {"mjt1", "mjt2", "mjt3", "mjt4"}
+
+
+def test_predict_cli_json_keys(tmp_path):
+    tr = thesis_trajectory("mjt2", mass=5.0)
+    csv = Trajectory(t=tr.t, position=tr.position, force=tr.force).to_csv(tmp_path / "m.csv")
+    out = tmp_path / "r.json"
+    png = tmp_path / "r.png"
+    assert main(["predict", "--input", str(csv), "--method", "arx-online", "--horizon", "10",
+                 "--json", str(out), "--plot", str(png)]) == 0
+    data = json.loads(out.read_text())
+    assert set(data) == {"method", "protocol", "horizon", "n_samples", "axes", "us_per_sample"}
+    assert data["n_samples"] == tr.n_samples and data["protocol"] == "online"
+    for ax in "xyz":
+        assert set(data["axes"][ax]) == {"max_abs_error", "end_error", "mean_error", "rmse"}
+    assert data["axes"]["x"]["rmse"] < 1e-3
+    assert png.stat().st_size > 10000
+    out2 = tmp_path / "t.json"
+    assert main(["predict", "--input", str(csv), "--method", "arx", "--horizon", "50",
+                 "--protocol", "thesis", "--json", str(out2)]) == 0
+    d2 = json.loads(out2.read_text())
+    assert d2["protocol"] == "thesis" and abs(d2["axes"]["x"]["max_abs_error"]) < 1e-5
+    assert main(["predict", "--input", str(csv), "--method", "hold", "--horizon", "10",
+                 "--protocol", "thesis"]) == 2
+    assert main(["predict", "--input", str(tmp_path / "missing.csv"), "--method", "hold",
+                 "--horizon", "10"]) != 0
