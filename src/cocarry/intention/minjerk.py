@@ -11,7 +11,8 @@ Every ``refit`` samples we fit, to the last ``window`` seconds of positions (sub
 with the start ``x0`` and amplitude ``Δ`` (3-D, linear least squares) for every duration ``T`` and
 current phase ``τ_now`` on a grid (``T`` geometric from ``t_min`` to ``t_max``; phases 0.05…1),
 refined five times on a zoomed 7×7 grid around the best cell, and keep the best. The
-prediction is ``x(t) + Δ (s(τ_now + H·dt/T) − s(τ_now))`` — continuous with the measurement, and it stops where the fitted movement ends (constant velocity does not).
+prediction is ``x(t) + Δ (s(τ_now + H·dt/T) − s(τ_now))`` — continuous with the
+measurement, and it stops where the fitted movement ends (constant velocity does not).
 While the fit explains too little motion (``|Δ| < min_motion``) it holds the position. The
 force is not used: the motion itself carries the intention, and it has no unknown admittance.
 Cost: a vectorised grid fit every ``refit`` samples; O(1) in the history length.

@@ -12,7 +12,8 @@ NAME = "train-narx"
 HELP = "train the NARX network (narxnet(1:2,1:2,10)-equivalent, Levenberg-Marquardt)"
 DESCRIPTION = """Train the per-axis NARX network open loop (series-parallel) with
 Levenberg-Marquardt on excerpts of the thesis' random minimum-jerk data set (5 kg), with
-force-noise augmentation and rest segments, then check it closed loop on mjt1-4 (5 kg). Seeded and reproducible."""
+force-noise augmentation and rest segments, then check it closed loop on
+mjt1-4 (5 kg). Seeded and reproducible."""
 
 
 def add_arguments(parser):
