@@ -173,18 +173,23 @@ def run(args) -> int:
     for i, ax in enumerate("xyz"):
         axs[i, 0].plot(tr4.t, tr4.position[:, i], "k", lw=1.2, label="ground truth")
         for m, ls in (("arx-thesis", ":"), ("arx", "--")):
-            p = np.clip(np.nan_to_num(res[("mjt4", m, 50)]["prediction"], nan=1e3), -1e3, 1e3)
+            p = res[("mjt4", m, 50)]["prediction"].copy()
+            p[~(np.abs(p - tr4.position) < 1.0)] = np.nan  # diverged: not drawn
             axs[i, 0].plot(tr4.t, p[:, i], ls=ls, color=AXIS_COLORS[i], label=m)
             axs[i, 1].plot(tr4.t, tr4.position[:, i] - p[:, i], ls=ls, color=AXIS_COLORS[i],
                            label=m)
         axs[i, 0].set_ylabel(f"{ax} [m]")
         axs[i, 1].set_ylabel(f"error {ax} [m]")
         axs[i, 1].set_yscale("symlog", linthresh=1e-6)
+        axs[i, 1].set_ylim(-1.0, 1.0)
+        lo, hi = tr4.position[:, i].min(), tr4.position[:, i].max()
+        axs[i, 0].set_ylim(lo - 0.1, hi + 0.1)
     axs[0, 0].legend(fontsize=8)
     axs[0, 1].legend(fontsize=8)
     axs[-1, 0].set_xlabel("time [s]")
     axs[-1, 1].set_xlabel("time [s]")
-    fig.suptitle("Thesis protocol, mjt4, L = 50 (cf. thesis Fig. 3.6)")
+    fig.suptitle("Thesis protocol, mjt4, L = 50 (cf. thesis Fig. 3.6); gaps: arx-thesis "
+                 "diverged (|error| > 1 m)")
     fig.tight_layout()
     save(fig, out / "thesis_protocol_mjt4_L50.png")
     md += ["![thesis protocol mjt4](thesis_protocol_mjt4_L50.png)", ""]

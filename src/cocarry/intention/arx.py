@@ -193,12 +193,15 @@ class WindowedARX(OnlinePredictor):
     ``window`` samples; the future force is held at its last value over the horizon.
 
     Cost per sample: one ``H``-step recursion (the model is simulated from the newest data every
-    sample) plus, every ``refit`` samples, a least-squares fit of ``window`` rows.
+    sample) plus, every ``refit`` samples, a least-squares fit of ``window`` rows. With
+    ``stable_only`` a refit whose ``A(q)`` has a root outside the unit circle is discarded (the
+    previous model is kept) — without it the thesis' na = 5 model explodes within the horizon.
     """
 
     def __init__(self, horizon, dt=DEFAULT_DT, spec: ARXSpec = THESIS_ARX, window: int = 500,
-                 refit: int = 20, name: str = "arx"):
+                 refit: int = 20, name: str = "arx", stable_only: bool = True):
         super().__init__(horizon, dt)
+        self.stable_only = bool(stable_only)
         self.spec = spec
         self.window = _int(window, "window", 4 * (spec.na + spec.nb) + spec.lag + 2)
         self.refit = _int(refit, "refit", 1)
@@ -221,10 +224,16 @@ class WindowedARX(OnlinePredictor):
         ):
             m = min(self._n, self.window)
             try:
-                self._models = [fit_arx(self._y[-m:, i], self._u[-m:, i], self.spec)
-                                for i in range(3)]
+                new = [fit_arx(self._y[-m:, i], self._u[-m:, i], self.spec) for i in range(3)]
             except (CocarryError, np.linalg.LinAlgError):
-                self._models = None
+                new = None
+            if new is not None and self.stable_only:
+                # an H-step forecast of an unstable A(q) explodes: keep the previous model
+                # (integrator roots at exactly 1 are allowed)
+                if any(np.abs(np.roots(np.r_[1.0, mdl.a])).max() > 1.0 + 1e-6 for mdl in new):
+                    new = None
+            if new is not None:
+                self._models = new
         if self._models is None:
             return x.copy()
         lag = self.spec.lag + 1
