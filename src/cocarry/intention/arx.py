@@ -194,8 +194,8 @@ class WindowedARX(OnlinePredictor):
 
     Cost per sample: one ``H``-step recursion (the model is simulated from the newest data every
     sample) plus, every ``refit`` samples, a least-squares fit of ``window`` rows. With
-    ``stable_only`` a refit whose ``A(q)`` has a mode growing by more than 1 % over the horizon
-    is discarded (the previous model is kept) — without it the thesis' na = 5 model explodes within the horizon.
+    ``stable_only`` a refit whose ``A(q)`` has a mode growing more than 2× over the horizon
+    is discarded (the previous model is kept). ``arx-thesis`` runs without the guard (faithful).
     """
 
     def __init__(self, horizon, dt=DEFAULT_DT, spec: ARXSpec = THESIS_ARX, window: int = 500,
@@ -229,9 +229,10 @@ class WindowedARX(OnlinePredictor):
                 new = None
             if new is not None and self.stable_only:
                 # an H-step forecast of an unstable A(q) explodes: keep the previous model.
-                # Allowed: modes that grow by at most 1 % over the horizon (integrator-like
-                # roots at 1 + 1e-5 are harmless for H = 50, a root at 1.01 is not).
-                limit = 1.01 ** (1.0 / self.horizon)
+                # Allowed: modes that at most double over the horizon (integrator-like roots
+                # slightly above 1 are harmless; chosen from 1.01, 1.1, 2 and no guard on
+                # mjt1/2 and the recordings, docs/intention.md).
+                limit = 2.0 ** (1.0 / self.horizon)
                 if any(np.abs(np.roots(np.r_[1.0, mdl.a])).max() > limit for mdl in new):
                     new = None
             if new is not None:
