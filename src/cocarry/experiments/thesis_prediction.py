@@ -60,7 +60,7 @@ def _fmt(v: float) -> str:
         return "diverged"
     if v == 0:
         return "0"
-    return f"{v:.4f}" if abs(v) >= 1e-3 else f"{v:.1e}"
+    return f"{v:.4f}" if 1e-3 <= abs(v) < 1e3 else f"{v:.1e}"
 
 
 def thesis_tables_run(lengths, trajectories=("mjt1", "mjt2", "mjt3", "mjt4")):
@@ -283,6 +283,19 @@ def run(args) -> int:
             md.append(f"| {m} | " + " | ".join(f"{1e3 * loo[(m, H, n)]:.2f}" for H in HORIZONS
                                                for n in ("rec1", "rec2"))
                       + " | " + " / ".join(rel) + " |")
+        md += ["", "How far does the force lead the motion? Correlation of the increment "
+               "x(t) − x(t−1) with the base-frame force f(t − ℓ), mean of the x and y axes:", "",
+               "| recording | " + " | ".join(f"ℓ={lag}" for lag in (0, 5, 10, 15, 20, 30))
+               + " |", "|---|" + "---|" * 6]
+        for name, tr in rec:
+            v = np.diff(tr.position, axis=0)
+            f = tr.force[1:]
+            cells = []
+            for lag in (0, 5, 10, 15, 20, 30):
+                c = np.mean([np.corrcoef(v[lag:, i], f[: len(f) - lag, i])[0, 1]
+                             for i in range(2)])
+                cells.append(f"{c:.3f}")
+            md.append(f"| {name} | " + " | ".join(cells) + " |")
         md += ["", "Settings chosen on the training recording:", ""]
         for m in METHODS:
             if len(GRIDS[m]) > 1:
