@@ -126,3 +126,19 @@ def test_predict_cli_json_keys(tmp_path):
                  "--protocol", "thesis"]) == 2
     assert main(["predict", "--input", str(tmp_path / "missing.csv"), "--method", "hold",
                  "--horizon", "10"]) != 0
+
+
+def test_predict_cli_on_a_thesis_recording(physical_recordings, tmp_path):
+    out = tmp_path / "rec.json"
+    assert main(["predict", "--input", str(physical_recordings[0]), "--format", "thesis",
+                 "--rate", "50", "--method", "cv", "--horizon", "10", "--json", str(out)]) == 0
+    data = json.loads(out.read_text())
+    assert data["n_samples"] == 455 and data["method"] == "cv"
+    # base-frame force is used: arx-online runs and stays within a few cm at H = 10
+    assert main(["predict", "--input", str(physical_recordings[0]), "--format", "thesis",
+                 "--rate", "50", "--method", "arx-online", "--horizon", "10", "--json",
+                 str(out)]) == 0
+    assert max(json.loads(out.read_text())["axes"][a]["rmse"] for a in "xyz") < 0.02
+    # the sample rate is required for thesis recordings
+    assert main(["predict", "--input", str(physical_recordings[0]), "--format", "thesis",
+                 "--method", "cv", "--horizon", "10"]) == 2

@@ -373,13 +373,17 @@ class NarxPredictor(OnlinePredictor):
         W1, b1, W2 = net.W1, net.b1, net.W2
         h0 = np.tanh(b1)
         r = net.a_scale / net.d_scale
+        wd1, wd2 = W1[:, 2], W1[:, 3]
+        # first step: u(t), u(t-1); afterwards both force taps are the held f(t), so the
+        # force part of the pre-activation is a constant computed once
+        pre_u = np.outer(u1, W1[:, 0]) + np.outer(u2, W1[:, 1]) + b1
+        pre_held = np.outer(u1, W1[:, 0] + W1[:, 1]) + b1
         total = np.zeros(3)
-        for _ in range(self.horizon):
-            z = np.stack([u1, u2, d1, d2], axis=1)
-            d = d1 + r * ((np.tanh(z @ W1.T + b1) - h0) @ W2)
+        for k in range(self.horizon):
+            pre = (pre_u if k == 0 else pre_held) + np.outer(d1, wd1) + np.outer(d2, wd2)
+            d = d1 + r * ((np.tanh(pre) - h0) @ W2)
             total += d
             d2, d1 = d1, d
-            u2 = u1  # future force held at f(t)
         return x + total * net.d_scale
 
 
