@@ -112,3 +112,17 @@ def test_arx_spec_validation():
         ARXSpec(solver="magic")
     with pytest.raises(CocarryError, match="samples"):
         fit_arx(np.zeros(4), np.zeros(4))
+
+
+def test_coupled_rls_recovers_a_known_3x3_admittance():
+    rng = np.random.default_rng(6)
+    n = 1500
+    f = rng.normal(size=(n, 3)) * 8.0
+    A = np.array([[2.0, 0.5, 0.0], [-0.7, 1.0, 0.3], [0.0, 0.2, 1.5]]) * 1e-4
+    d = np.zeros((n, 3))
+    d[1:] = f[:-1] @ A.T                       # d(t) = A f(t-1)
+    x = np.cumsum(d, axis=0)
+    p = ArxOnline(1, 0.002, na=0, nb=1, nk=1, bias=False, lam=1.0, p0=1e8, p_max=1e12,
+                  dead_zone=0.0, coupled=True)
+    p.predict_batch(x, f)
+    np.testing.assert_allclose(p.coefficients["b"][:, 0, :], A, atol=1e-9)

@@ -257,7 +257,8 @@ class ArxOnline(OnlinePredictor):
         d(t) = a1 d(t−1) + … + a_na d(t−na) + b1 f(t−nk) + … + b_nb f(t−nk−nb+1) [+ c]
 
     fitted by exponentially-weighted RLS (forgetting factor ``lam``). The H-step prediction
-    iterates the model with the force held at ``f(t)`` and sums the increments.
+    iterates the model with the force held at ``f(t)`` and sums the increments. With
+    ``coupled=True`` each axis uses all three force components (a 3×3 admittance per tap).
 
     Robustness (plain RLS diverges on noise-free 500 Hz data):
 
@@ -274,8 +275,10 @@ class ArxOnline(OnlinePredictor):
     def __init__(self, horizon, dt=DEFAULT_DT, na: int = 2, nb: int = 2, nk: int = 1,
                  bias: bool = True, lam: float = 0.995, p0: float = 100.0, p_max: float = 1e4,
                  d_scale: float | None = None, f_scale: float = 10.0, dead_zone: float = 1e-3,
-                 max_speed: float = 3.0):
+                 max_speed: float = 3.0, coupled: bool = False):
         super().__init__(horizon, dt)
+        self.coupled = bool(coupled)
+        self._nf = 3 if self.coupled else 1   # force components per tap and axis
         self.na = _int(na, "na", 0)
         self.nb = _int(nb, "nb", 1)
         self.nk = _int(nk, "nk", 0)
@@ -290,7 +293,7 @@ class ArxOnline(OnlinePredictor):
         self.f_scale = positive(f_scale, "f_scale")
         self.dead_zone = positive(dead_zone, "dead_zone", allow_zero=True)
         self.max_speed = positive(max_speed, "max_speed")
-        self.n_par = self.na + self.nb + int(self.bias)
+        self.n_par = self.na + self._nf * self.nb + int(self.bias)
 
     def _reset(self, x0):
         n = self.n_par
@@ -310,7 +313,10 @@ class ArxOnline(OnlinePredictor):
         for i in range(self.na):
             phi[:, i] = self._d.last(i)
         for j in range(self.nb):
-            phi[:, self.na + j] = self._f.last(self.nk + j)
+            if self.coupled:  # every axis sees all three force components
+                phi[:, self.na + 3 * j: self.na + 3 * j + 3] = self._f.last(self.nk + j)
+            else:
+                phi[:, self.na + j] = self._f.last(self.nk + j)
         if self.bias:
             phi[:, -1] = 1.0
         self._update(phi, d_new)
@@ -356,12 +362,14 @@ class ArxOnline(OnlinePredictor):
         g[:] = th[:, -1:] if self.bias else 0.0
         for j in range(nb):
             lag = nk + j - 1          # f(t + k - nk - j) with k = 1 is f(t - lag)
-            col = th[:, na + j]
-            past = np.array([self._f.last(lag - k) for k in range(min(max(lag, 0), H))])
-            n_past = past.shape[0]
+            # tap matrix: axis <- force component (diagonal unless coupled)
+            M = (th[:, na + 3 * j: na + 3 * j + 3] if self.coupled
+                 else np.diag(th[:, na + j]))
+            n_past = min(max(lag, 0), H)
             if n_past:
-                g[:, :n_past] += col[:, None] * past.T
-            g[:, n_past:] += (col * fs)[:, None]
+                past = np.array([self._f.last(lag - k) for k in range(n_past)])
+                g[:, :n_past] += M @ past.T
+            g[:, n_past:] += (M @ fs)[:, None]
         total = np.empty(3)
         den = np.concatenate([[1.0], np.zeros(na)])
         for ax in range(3):
@@ -384,6 +392,8 @@ class ArxOnline(OnlinePredictor):
         and bias ``c`` [m/sample], per axis, in physical units."""
         th = self.theta
         a = -th[:, : self.na]
-        b = th[:, self.na: self.na + self.nb] * self.d_scale / self.f_scale
+        b = th[:, self.na: self.na + self._nf * self.nb] * self.d_scale / self.f_scale
+        if self.coupled:
+            b = b.reshape(3, self.nb, 3)
         c = th[:, -1] * self.d_scale if self.bias else np.zeros(3)
         return {"a": a, "b": b, "c": c}
