@@ -158,6 +158,22 @@ def run(args) -> int:
            f"{min(ratios):.0f}× (goal ≥ 10×); largest |error| of `arx` on the axes that do not "
            f"move: {zero_axes:.1e} m (goal ≤ 1e-4). `arx-thesis` diverged in {n_div} of "
            f"{4 * len(lengths)} runs.", ""]
+    # arx-thesis: is the start length (min_p, not given in the thesis) the reason?
+    from ..intention import batch_model, thesis_protocol
+
+    md += ["`arx-thesis` sensitivity to `min_p` (not stated in the thesis): max error on the x "
+           "axis [m].", "", "| traj | min_p | L=20 | L=50 | L=150 |", "|---|---|---|---|---|"]
+    for name in ("mjt1", "mjt2"):
+        trm = thesis_trajectory(name, mass=1.0)
+        for mp in (12, 30, 100, 250, 500):
+            cells = []
+            for L in (20, 50, 150):
+                with np.errstate(all="ignore"):
+                    r = thesis_protocol(batch_model("arx-thesis"), trm.position, trm.force, L,
+                                        min_p=mp)
+                cells.append(_fmt(r["stats"]["x"]["max_abs_error"]))
+            md.append(f"| {name} | {mp} | " + " | ".join(cells) + " |")
+    md.append("")
     # narx under the thesis protocol, summary
     narx_max = max(abs(res[(n, "narx", L)]["stats"][ax]["max_abs_error"])
                    for n in ("mjt1", "mjt2", "mjt3", "mjt4") for L in lengths for ax in "xyz")
