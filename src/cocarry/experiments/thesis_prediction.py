@@ -39,7 +39,8 @@ GRIDS = {
                    itertools.product((0.98, 0.99, 0.995), (1, 2))]
     + [{"lam": lam, "na": 1, "nb": 12, "nk": 0} for lam in (0.995, 0.999)]
     + [{"lam": lam, "na": na, "nb": 2, "coupled": True} for lam, na in ((0.999, 1), (0.995, 2))],
-    "sbl": [{"lam": lam} for lam in (0.99, 0.995, 0.998)],
+    "sbl": [{"lam": lam} for lam in (0.99, 0.995, 0.999)]
+    + [{"lam": 0.999, "n": 1, "q": 1}, {"lam": 0.999, "refit": 1, "iters": 3}],
     "minjerk": [{"window": w, "points": 20} for w in (0.6, 1.0, 1.6)],
     "narx": [{}],
 }

@@ -227,7 +227,7 @@ class SBLPredictor(OnlinePredictor):
                     mu, al, be, _ = sparse_bayes_stats(self._S[a], self._b[a], self._c[a],
                                                        self._N, n_iter=self.iters,
                                                        alpha=self.alpha[a], beta=self.beta[a])
-                    if np.isfinite(mu).all():
+                    if np.isfinite(mu).all() and self._stable(mu):
                         self.weights[a], self.alpha[a], self.beta[a] = mu, al, be
         self._d.push(d_new)
         F_now = _features(f / self.f_scale, d_new * self.d_scale / self.dt / self.v_scale,
@@ -235,6 +235,14 @@ class SBLPredictor(OnlinePredictor):
         self._F.insert(0, F_now)
         self._F.pop()
         return self._rollout(x, f)
+
+    def _stable(self, w) -> bool:
+        """The output-lag part may not grow more than 2× over the horizon (as WindowedARX):
+        an unstable re-estimate is discarded and the previous weights kept."""
+        if self.n == 0:
+            return True
+        roots = np.roots(np.r_[1.0, -w[: self.n]])
+        return bool(np.abs(roots).max() <= 2.0 ** (1.0 / self.horizon))
 
     def _rollout(self, x, f):
         """Eq. 3.16 with H_u = 1: iterate the model ``horizon`` steps, force held."""
