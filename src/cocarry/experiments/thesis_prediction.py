@@ -175,6 +175,18 @@ def run(args) -> int:
                 cells.append(_fmt(r["stats"]["x"]["max_abs_error"]))
             md.append(f"| {name} | {mp} | " + " | ".join(cells) + " |")
     md.append("")
+    # why: conditioning of the na = 5 least-squares problem and the fitted poles
+    from ..intention.arx import THESIS_ARX, _regressors, fit_arx
+
+    tr4x = thesis_trajectory("mjt4", mass=1.0)
+    md += ["Conditioning of the thesis' least-squares problem (mjt4, x axis, first n samples):",
+           "", "| n | cond(regressors) | largest root modulus of fitted A(q) |", "|---|---|---|"]
+    for n_fit in (50, 500, 3000):
+        X, _ = _regressors(tr4x.position[:n_fit, 0], tr4x.force[:n_fit, 0], 5, 1, 1)
+        mdl = fit_arx(tr4x.position[:n_fit, 0], tr4x.force[:n_fit, 0], THESIS_ARX)
+        md.append(f"| {n_fit} | {np.linalg.cond(X):.1e} | "
+                  f"{np.abs(np.roots(np.r_[1.0, mdl.a])).max():.7f} |")
+    md.append("")
     # narx under the thesis protocol, summary
     narx_max = max(abs(res[(n, "narx", L)]["stats"][ax]["max_abs_error"])
                    for n in ("mjt1", "mjt2", "mjt3", "mjt4") for L in lengths for ax in "xyz")
