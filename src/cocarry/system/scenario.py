@@ -1,0 +1,470 @@
+"""Co-carrying scenarios: a documented, validated TOML schema.
+
+A scenario says everything a run needs: the human's intended path (a thesis preset or waypoints),
+the human's impedance (and its changes over time), the carried object, the sensor, the intention
+predictor and impedance estimator (by name, with their settings), the admittance parameters, the
+energy tank, the safety limits, the duration and the seed.
+
+Every key is declared once in :data:`SCHEMA` (type, default, unit, meaning); :func:`load_scenario`
+rejects unknown keys, wrong types and out-of-range values with a :class:`~cocarry.errors.CocarryError`
+that names the file, the table and the key. ``docs/system.md`` lists the keys
+(``python -m cocarry.system.scenario`` prints the same table from :data:`SCHEMA`).
+
+Python's standard ``tomllib`` parses the files; the schema check is hand-written because it is
+small and its messages must name the scenario's own keys (a generic JSON-schema library would need
+a new dependency and gives less readable errors).
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..errors import CocarryError
+
+__all__ = [
+    "SCHEMA",
+    "Scenario",
+    "load_scenario",
+    "scenario_from_dict",
+    "schema_markdown",
+]
+
+
+# --------------------------------------------------------------------------- field kinds
+@dataclass(frozen=True)
+class Key:
+    """One scenario key: its kind, default, unit and meaning."""
+
+    kind: str  # number | number+ | number0+ | int0+ | bool | str | choice | vec3+ | vec3 | ...
+    default: Any
+    doc: str
+    unit: str = ""
+    choices: tuple[str, ...] = ()
+
+
+def _num(v, where):
+    if isinstance(v, bool) or not isinstance(v, int | float):
+        raise CocarryError(f"{where}: expected a number, got {v!r}")
+    v = float(v)
+    if not math.isfinite(v):
+        raise CocarryError(f"{where}: must be finite, got {v!r}")
+    return v
+
+
+def _vec(v, where, n, *, positive=False, allow_zero=True):
+    if isinstance(v, int | float) and not isinstance(v, bool):
+        vals = [_num(v, where)] * n
+    elif isinstance(v, list) and len(v) == n:
+        vals = [_num(x, f"{where}[{i}]") for i, x in enumerate(v)]
+    else:
+        raise CocarryError(f"{where}: expected a number or a list of {n} numbers, got {v!r}")
+    if positive:
+        for x in vals:
+            if x < 0 or (x == 0 and not allow_zero):
+                bound = ">= 0" if allow_zero else "> 0"
+                raise CocarryError(f"{where}: must be {bound}, got {v!r}")
+    return vals
+
+
+def _check(key: Key, v, where):
+    k = key.kind
+    if k == "number":
+        return _num(v, where)
+    if k in ("number+", "number0+"):
+        x = _num(v, where)
+        if x < 0 or (x == 0 and k == "number+"):
+            raise CocarryError(f"{where}: must be {'> 0' if k == 'number+' else '>= 0'}, got {v!r}")
+        return x
+    if k == "int0+":
+        if isinstance(v, bool) or not isinstance(v, int) or v < 0:
+            raise CocarryError(f"{where}: expected a non-negative integer, got {v!r}")
+        return int(v)
+    if k == "int+":
+        if isinstance(v, bool) or not isinstance(v, int) or v < 1:
+            raise CocarryError(f"{where}: expected a positive integer, got {v!r}")
+        return int(v)
+    if k == "bool":
+        if not isinstance(v, bool):
+            raise CocarryError(f"{where}: expected true or false, got {v!r}")
+        return v
+    if k == "str":
+        if not isinstance(v, str):
+            raise CocarryError(f"{where}: expected a string, got {v!r}")
+        return v
+    if k == "choice":
+        if not isinstance(v, str) or v not in key.choices:
+            raise CocarryError(f"{where}: expected one of {list(key.choices)}, got {v!r}")
+        return v
+    if k == "vec3":
+        return _vec(v, where, 3)
+    if k == "vec3+":
+        return _vec(v, where, 3, positive=True, allow_zero=False)
+    if k == "vec3_0+":
+        return _vec(v, where, 3, positive=True)
+    if k == "quat":
+        q = _vec(v, where, 4)
+        nrm = math.sqrt(sum(x * x for x in q))
+        if nrm < 1e-9:
+            raise CocarryError(f"{where}: quaternion has zero norm")
+        return [x / nrm for x in q]
+    if k == "table":
+        if not isinstance(v, dict):
+            raise CocarryError(f"{where}: expected a table of settings, got {v!r}")
+        return copy.deepcopy(v)
+    if k == "points":
+        if not isinstance(v, list) or len(v) < 2:
+            raise CocarryError(f"{where}: expected a list of at least 2 [x, y, z] points")
+        return [_vec(p, f"{where}[{i}]", 3) for i, p in enumerate(v)]
+    if k == "times":
+        if not isinstance(v, list) or len(v) < 2:
+            raise CocarryError(f"{where}: expected a list of at least 2 times")
+        ts = [_num(x, f"{where}[{i}]") for i, x in enumerate(v)]
+        if any(b <= a for a, b in zip(ts, ts[1:], strict=False)):
+            raise CocarryError(f"{where}: times must be strictly increasing, got {ts}")
+        return ts
+    if k == "changes":
+        if not isinstance(v, list):
+            raise CocarryError(f"{where}: expected an array of tables [[human.changes]]")
+        out = []
+        for i, item in enumerate(v):
+            w = f"{where}[{i}]"
+            if not isinstance(item, dict):
+                raise CocarryError(f"{w}: expected a table with t and mass/damping/stiffness")
+            unknown = set(item) - {"t", "mass", "damping", "stiffness"}
+            if unknown:
+                raise CocarryError(f"{w}: unknown key {sorted(unknown)[0]!r} "
+                                   "(allowed: t, mass, damping, stiffness)")
+            if "t" not in item:
+                raise CocarryError(f"{w}: missing key 't' (time of the change, s)")
+            ch = {"t": _check(Key("number0+", 0, ""), item["t"], f"{w}.t")}
+            for name in ("mass", "damping", "stiffness"):
+                if name in item:
+                    ch[name] = _vec(item[name], f"{w}.{name}", 3, positive=True,
+                                    allow_zero=name != "mass")
+            out.append(ch)
+        return sorted(out, key=lambda c: c["t"])
+    raise AssertionError(f"unknown key kind {k}")  # pragma: no cover - schema bug
+
+
+# --------------------------------------------------------------------------- the schema
+TOP: dict[str, Key] = {
+    "name": Key("str", "scenario", "short name used in run folders and tables"),
+    "description": Key("str", "", "one line shown in the run summary"),
+    "duration": Key("number0+", 0.0, "simulated time; 0 = trajectory end + trajectory.settle",
+                    "s"),
+    "seed": Key("int0+", 0, "seed of the sensor noise (runs are deterministic for a seed)"),
+    "dt": Key("number+", 0.002, "control period (500 Hz); the physics runs at dt/substeps", "s"),
+}
+
+SCHEMA: dict[str, dict[str, Key]] = {
+    "trajectory": {
+        "preset": Key("str", "mjt1", "thesis trajectory mjt1..mjt4 (Table 3.1); ignored when "
+                      "waypoints are given"),
+        "waypoints": Key("points", None, "the human's intended hand path: list of [x, y, z] "
+                         "(offsets; the first is mapped to the hand's start)", "m"),
+        "times": Key("times", None, "arrival time of each waypoint (needs waypoints)", "s"),
+        "scale": Key("number+", 1.0, "scale of the path about its first point (mjt3's 2 m "
+                     "triangle does not fit the UR10e's reach at scale 1)"),
+        "start_delay": Key("number0+", 0.5, "rest before the motion starts", "s"),
+        "settle": Key("number0+", 1.5, "rest after the motion (default duration = end + settle)",
+                      "s"),
+    },
+    "human": {
+        "mass": Key("vec3+", [2.0, 2.0, 2.0], "hand/arm mass per base axis", "kg"),
+        "damping": Key("vec3_0+", [40.0, 40.0, 40.0], "arm damping per base axis", "N·s/m"),
+        "stiffness": Key("vec3_0+", [400.0, 400.0, 400.0], "arm stiffness about the intended "
+                         "path, per base axis", "N/m"),
+        "changes": Key("changes", [], "[[human.changes]] tables: t plus any of mass, damping, "
+                       "stiffness, applied from time t on"),
+    },
+    "object": {
+        "kind": Key("choice", "bar", "carried object: bar (cylinder), box, or massless (the "
+                    "thesis' assumption: a massless rigid link)", choices=("bar", "box",
+                                                                           "massless")),
+        "length": Key("number+", 1.0, "distance from the robot's grip (TCP) to the human's grip, "
+                      "along the tool z axis", "m"),
+        "mass": Key("number0+", 3.0, "object mass (ignored for massless)", "kg"),
+        "radius": Key("number+", 0.02, "bar radius / half the box's width and height", "m"),
+        "compensate": Key("bool", True, "subtract the object's weight (and its torque about the "
+                          "TCP) from the measured wrench, like the UR's payload setting"),
+        "compensate_inertia": Key("bool", False, "also subtract the object's inertial force "
+                                  "m·a using the commanded TCP acceleration"),
+    },
+    "sensor": {
+        "noise": Key("bool", True, "add the UR10e's measured force noise (SensorNoise)"),
+        "noise_std": Key("vec3_0+", [0.35, 0.22, 0.20], "force noise std per axis", "N"),
+        "torque_noise_std": Key("number0+", 0.02, "torque noise std per axis", "N·m"),
+        "filter_cutoff": Key("number0+", 20.0, "first-order low-pass on the wrench (0 = off)",
+                             "Hz"),
+        "deadband": Key("number0+", 0.0, "force magnitude below which the wrench is zeroed",
+                        "N"),
+    },
+    "predictor": {
+        "name": Key("str", "none", "intention predictor from cocarry.intention (e.g. "
+                    "arx-thesis, arx, arx-online, minjerk, hold, cv) or none"),
+        "horizon": Key("int0+", 50, "prediction length in samples (thesis: 50)", "samples"),
+        "settings": Key("table", {}, "keyword settings passed to make_predictor"),
+    },
+    "estimator": {
+        "name": Key("str", "constant", "impedance estimator from cocarry.impedance (e.g. "
+                    "variable-damping) or constant (the admittance values below)"),
+        "settings": Key("table", {}, "keyword settings passed to make_estimator"),
+        "use_mass": Key("bool", False, "take the estimate's mass as the admittance mass "
+                        "(default: keep admittance.mass, as the thesis did)"),
+        "use_stiffness": Key("bool", True, "take the estimate's stiffness as the admittance "
+                             "stiffness"),
+    },
+    "admittance": {
+        "mass": Key("vec3+", [3.0, 3.0, 3.0], "virtual mass M_p (thesis eq. 4.6)", "kg"),
+        "damping": Key("vec3_0+", [13.4164, 13.4164, 13.4164], "virtual damping D_p", "N·s/m"),
+        "stiffness": Key("vec3_0+", [15.0, 15.0, 15.0], "virtual stiffness K_p about the desired "
+                         "position (the predictor's output)", "N/m"),
+        "rot_mass": Key("vec3+", [1.5, 1.5, 1.5], "rotational inertia M_o", "kg·m²"),
+        "rot_damping": Key("vec3_0+", [6.4807, 6.4807, 6.4807], "rotational damping D_o",
+                           "N·m·s/rad"),
+        "rot_stiffness": Key("vec3_0+", [7.0, 7.0, 7.0], "rotational stiffness K_o", "N·m/rad"),
+        "feedforward": Key("number0+", 0.0, "fraction of the predicted velocity fed forward "
+                           "(0 = the thesis' admittance, 1 = full)"),
+    },
+    "tank": {
+        "enabled": Key("bool", True, "passivity energy tank on the variable-impedance part"),
+        "initial": Key("number0+", 5.0, "initial tank energy", "J"),
+        "max": Key("number+", 20.0, "tank capacity", "J"),
+        "min": Key("number0+", 0.05, "energy below which the tank blocks non-passive action",
+                   "J"),
+    },
+    "limits": {
+        "max_tcp_speed": Key("number+", 0.5, "TCP speed limit (commanded pose is clamped)",
+                             "m/s"),
+        "max_tcp_acc": Key("number+", 5.0, "TCP acceleration limit", "m/s²"),
+        "max_force": Key("number+", 150.0, "measured force above which the run faults", "N"),
+        "workspace_radius": Key("number+", 1.2, "max TCP distance from the shoulder", "m"),
+        "min_radius": Key("number0+", 0.25, "min TCP distance from the base z axis", "m"),
+    },
+    "robot": {
+        "home": Key("vec3", [0.6, 0.0, 0.45], "TCP start position, base frame", "m"),
+        "home_quat": Key("quat", [0.5, 0.5, 0.5, 0.5], "TCP start orientation [w,x,y,z]; the "
+                         "default points the tool z axis (the object) along base +x"),
+        "substeps": Key("int+", 4, "physics steps per control period"),
+    },
+}
+
+
+# --------------------------------------------------------------------------- the scenario
+@dataclass
+class Scenario:
+    """A validated scenario: ``data[table][key]`` with every default filled in."""
+
+    data: dict
+    source: str = "<dict>"
+
+    def __getitem__(self, table: str) -> dict:
+        return self.data[table]
+
+    @property
+    def name(self) -> str:
+        return self.data["name"]
+
+    @property
+    def dt(self) -> float:
+        return self.data["dt"]
+
+    @property
+    def seed(self) -> int:
+        return self.data["seed"]
+
+    def intended_path(self):
+        """The human's intended hand motion as a :class:`~cocarry.trajectories.MinimumJerkTrajectory`
+        of offsets (first point at the origin), in the base frame, times starting at 0."""
+        from ..trajectories import MinimumJerkTrajectory, preset
+
+        tr = self.data["trajectory"]
+        if tr["waypoints"] is not None:
+            pts = np.asarray(tr["waypoints"], float)
+            times = np.asarray(tr["times"], float)
+        else:
+            mj = preset(tr["preset"])
+            pts, times = np.asarray(mj.waypoints, float), np.asarray(mj.times, float)
+        pts = (pts - pts[0]) * tr["scale"]
+        return MinimumJerkTrajectory(pts, times - times[0])
+
+    @property
+    def motion_end(self) -> float:
+        """Time at which the human's intended motion ends [s]."""
+        tr = self.data["trajectory"]
+        traj = self.intended_path()
+        return tr["start_delay"] + float(traj.times[-1])
+
+    @property
+    def duration(self) -> float:
+        """Simulated time [s]."""
+        d = self.data["duration"]
+        return d if d > 0 else self.motion_end + self.data["trajectory"]["settle"]
+
+    def replace(self, **tables) -> Scenario:
+        """A copy with some tables' keys changed, e.g. ``replace(predictor={"name": "none"})``,
+        validated again."""
+        raw = copy.deepcopy(self.data)
+        for table, changes in tables.items():
+            if table in TOP:
+                raw[table] = changes
+            else:
+                raw.setdefault(table, {}).update(copy.deepcopy(changes))
+        return scenario_from_dict(raw, source=self.source)
+
+    def to_dict(self) -> dict:
+        """A plain, JSON-serialisable copy (``None`` values dropped)."""
+        def clean(d):
+            return {k: clean(v) if isinstance(v, dict) else v for k, v in d.items()
+                    if v is not None}
+        return clean(copy.deepcopy(self.data))
+
+
+def scenario_from_dict(raw: dict, source: str = "<dict>",
+                       check_components: bool = True) -> Scenario:
+    """Validate a parsed scenario (the TOML's tables as a dict) and fill in the defaults.
+
+    ``check_components`` also checks that the predictor and estimator names exist and accept
+    their settings, by building them once.
+    """
+    if not isinstance(raw, dict):
+        raise CocarryError(f"{source}: a scenario must be a table of tables")
+    data: dict = {}
+    for key, spec in TOP.items():
+        data[key] = _check(spec, raw[key], f"{source}: {key}") if key in raw else spec.default
+    for key, val in raw.items():
+        if key in TOP:
+            continue
+        if key not in SCHEMA:
+            raise CocarryError(f"{source}: unknown key {key!r} (allowed top-level keys and "
+                               f"tables: {', '.join(list(TOP) + list(SCHEMA))})")
+        if not isinstance(val, dict):
+            raise CocarryError(f"{source}: [{key}] must be a table, got {val!r}")
+    for table, keys in SCHEMA.items():
+        given = raw.get(table, {})
+        for key in given:
+            if key not in keys:
+                raise CocarryError(f"{source}: unknown key {key!r} in [{table}] "
+                                   f"(allowed: {', '.join(keys)})")
+        data[table] = {
+            key: (_check(spec, given[key], f"{source}: {table}.{key}") if key in given
+                  else copy.deepcopy(spec.default))
+            for key, spec in keys.items()
+        }
+    _cross_checks(data, source)
+    scen = Scenario(data=data, source=source)
+    if check_components:
+        _check_components(scen)
+    return scen
+
+
+def _cross_checks(d: dict, source: str) -> None:
+    tr = d["trajectory"]
+    if (tr["waypoints"] is None) != (tr["times"] is None):
+        raise CocarryError(f"{source}: trajectory.waypoints and trajectory.times go together")
+    if tr["waypoints"] is not None:
+        if len(tr["waypoints"]) != len(tr["times"]):
+            raise CocarryError(f"{source}: trajectory.waypoints has {len(tr['waypoints'])} "
+                               f"points but trajectory.times has {len(tr['times'])}")
+    else:
+        from ..trajectories import preset_names
+
+        if tr["preset"].lower() not in preset_names():
+            raise CocarryError(f"{source}: trajectory.preset: unknown preset {tr['preset']!r} "
+                               f"(choose from {preset_names()})")
+        tr["preset"] = tr["preset"].lower()
+    if d["dt"] > 0.02:
+        raise CocarryError(f"{source}: dt: {d['dt']} s is too coarse for the 500 Hz loop "
+                           "(must be <= 0.02)")
+    if d["object"]["kind"] != "massless" and d["object"]["mass"] <= 0:
+        raise CocarryError(f"{source}: object.mass: must be > 0 for a {d['object']['kind']} "
+                           f"(use kind = \"massless\" for the thesis' massless object)")
+    if d["tank"]["min"] >= d["tank"]["max"] or d["tank"]["initial"] > d["tank"]["max"]:
+        raise CocarryError(f"{source}: tank: need min < max and initial <= max, got "
+                           f"min={d['tank']['min']}, initial={d['tank']['initial']}, "
+                           f"max={d['tank']['max']}")
+    if d["limits"]["min_radius"] >= d["limits"]["workspace_radius"]:
+        raise CocarryError(f"{source}: limits.min_radius must be < limits.workspace_radius")
+    if d["duration"] > 600:
+        raise CocarryError(f"{source}: duration: {d['duration']} s is longer than the 600 s "
+                           "allowed for one run")
+    if d["predictor"]["name"] == "none" and d["admittance"]["feedforward"] > 0:
+        raise CocarryError(f"{source}: admittance.feedforward needs a predictor (predictor.name "
+                           "is \"none\")")
+
+
+def _check_components(scen: Scenario) -> None:
+    from .components import make_estimator_or_constant, make_predictor_or_none
+
+    src = scen.source
+    p = scen["predictor"]
+    try:
+        make_predictor_or_none(p["name"], p["horizon"], scen.dt, p["settings"])
+    except CocarryError as exc:
+        raise CocarryError(f"{src}: [predictor]: {exc}") from None
+    e = scen["estimator"]
+    try:
+        make_estimator_or_constant(e["name"], scen.dt, e["settings"])
+    except CocarryError as exc:
+        raise CocarryError(f"{src}: [estimator]: {exc}") from None
+
+
+def load_scenario(path: str | Path, check_components: bool = True) -> Scenario:
+    """Read and validate a scenario TOML file (see :data:`SCHEMA` and ``docs/system.md``)."""
+    p = Path(path)
+    if not p.exists():
+        raise FileNotFoundError(f"no such scenario file: {p}")
+    if p.is_dir():
+        raise IsADirectoryError(f"expected a scenario .toml file, got a directory: {p}")
+    try:
+        raw = tomllib.loads(p.read_text())
+    except tomllib.TOMLDecodeError as exc:
+        raise CocarryError(f"{p}: not valid TOML ({exc})") from None
+    except UnicodeDecodeError:
+        raise CocarryError(f"{p}: not a text file") from None
+    return scenario_from_dict(raw, source=str(p), check_components=check_components)
+
+
+def schema_markdown() -> str:
+    """The schema as Markdown tables (what ``docs/system.md`` shows)."""
+    def fmt(v):
+        if v is None:
+            return "—"
+        if isinstance(v, bool):
+            return "true" if v else "false"
+        if isinstance(v, str):
+            return f'"{v}"'
+        if isinstance(v, list) and v and all(x == v[0] for x in v) and len(v) == 3:
+            return _g(v[0])
+        if isinstance(v, list):
+            return "[" + ", ".join(_g(x) for x in v) + "]" if v else "[]"
+        if isinstance(v, dict):
+            return "{}"
+        return _g(v)
+
+    lines = ["| key | default | unit | meaning |", "|---|---|---|---|"]
+    for key, spec in TOP.items():
+        lines.append(f"| `{key}` | {fmt(spec.default)} | {spec.unit} | {spec.doc} |")
+    out = ["Top level:", "", *lines, ""]
+    for table, keys in SCHEMA.items():
+        out += [f"`[{table}]`:", "", "| key | default | unit | meaning |", "|---|---|---|---|"]
+        for key, spec in keys.items():
+            doc = spec.doc + (f" ({', '.join(spec.choices)})" if spec.choices else "")
+            out.append(f"| `{key}` | {fmt(spec.default)} | {spec.unit} | {doc} |")
+        out.append("")
+    return "\n".join(out)
+
+
+def _g(x) -> str:
+    return f"{x:g}" if isinstance(x, float) else str(x)
+
+
+if __name__ == "__main__":  # pragma: no cover
+    print(schema_markdown())
