@@ -1,1 +1,34 @@
-"""The full co-carrying loop, scenarios and metrics (see docs/architecture.md)."""
+"""The full co-carrying system: scene, 500 Hz pipeline (thesis Fig. 5.1), scenarios, metrics.
+
+``load_scenario(path)``           read + validate a TOML scenario (:mod:`.scenario`)
+``run_scenario(scenario)``        simulate it (human + object + UR10e in MuJoCo) -> ``RunResult``
+``write_run(result, folder)``     metrics.json, signals.csv/.npz, figures (and an animation)
+``Pipeline``                      the controller alone, against any ``RobotBackend``
+``builtin_scenario(name)``        the scenarios shipped in ``scenarios/`` (e.g. ``thesis-ch6``)
+
+See ``docs/system.md``.
+"""
+
+from .metrics import METRIC_KEYS, compute_metrics
+from .pipeline import Pipeline, PayloadCompensation
+from .runner import LOG_LAYOUT, RunResult, run_scenario, write_run
+from .scenario import SCHEMA, Scenario, load_scenario, scenario_from_dict
+from .builtin import builtin_scenario, builtin_names, scenarios_dir
+
+__all__ = [
+    "LOG_LAYOUT",
+    "METRIC_KEYS",
+    "SCHEMA",
+    "PayloadCompensation",
+    "Pipeline",
+    "RunResult",
+    "Scenario",
+    "builtin_names",
+    "builtin_scenario",
+    "compute_metrics",
+    "load_scenario",
+    "run_scenario",
+    "scenario_from_dict",
+    "scenarios_dir",
+    "write_run",
+]

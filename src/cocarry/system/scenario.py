@@ -249,7 +249,8 @@ SCHEMA: dict[str, dict[str, Key]] = {
         "min_radius": Key("number0+", 0.25, "min TCP distance from the base z axis", "m"),
     },
     "robot": {
-        "home": Key("vec3", [0.6, 0.0, 0.45], "TCP start position, base frame", "m"),
+        "home": Key("vec3", [0.6, 0.0, 0.45], "centre of the motion: the TCP starts where the "
+                    "human's path, shifted by the bar, has its bounding-box centre here", "m"),
         "home_quat": Key("quat", [0.5, 0.5, 0.5, 0.5], "TCP start orientation [w,x,y,z]; the "
                          "default points the tool z axis (the object) along base +x"),
         "substeps": Key("int+", 4, "physics steps per control period"),
@@ -294,6 +295,15 @@ class Scenario:
             pts, times = np.asarray(mj.waypoints, float), np.asarray(mj.times, float)
         pts = (pts - pts[0]) * tr["scale"]
         return MinimumJerkTrajectory(pts, times - times[0])
+
+    def start_position(self) -> np.ndarray:
+        """The TCP's start position [m]: ``robot.home`` minus the centre of the path's bounding
+        box (the human's hand moves by the same offsets as the TCP while the bar keeps its
+        orientation), so every path is centred in the arm's workspace."""
+        path = self.intended_path()
+        pts = path.evaluate(np.linspace(0.0, float(path.times[-1]), 400))
+        centre = 0.5 * (pts.min(axis=0) + pts.max(axis=0))
+        return np.asarray(self.data["robot"]["home"], float) - centre
 
     @property
     def motion_end(self) -> float:

@@ -43,6 +43,8 @@ class HumanCoupling:
         self._mass_t = None
         self._m_body = float(model.body_mass[self.body])
         self.muscle_force = np.zeros(3)
+        self.last_x = np.zeros(3)
+        self.last_params = (np.zeros(3), np.zeros(3), np.zeros(3))
 
     def reset(self) -> None:
         """Forget the finite-difference state (call at the start of a run)."""
@@ -65,8 +67,10 @@ class HumanCoupling:
         if self._v_prev is not None and t > self._t_prev:
             self._a = (v - self._v_prev) / (t - self._t_prev)
         self._v_prev, self._t_prev = v, t
+        self.last_x = x
         params = self.human.parameters(t)
         m_arm = np.diag(params["mass"])
+        self.last_params = (m_arm, np.diag(params["damping"]), np.diag(params["stiffness"]))
         m_body = float(np.mean(m_arm))
         if m_body != self._m_body:          # the human's mass changed (scenario changes)
             model.body_mass[self.body] = m_body

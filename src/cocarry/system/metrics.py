@@ -1,0 +1,69 @@
+"""Run metrics (the exact keys of every ``metrics.json``).
+
+``rms_interaction_force``  RMS over the run of the norm of the force the human applies to the
+                           object [N] (the hand's force sensor, ground truth, not the robot's)
+``peak_interaction_force`` its maximum [N]
+``rms_tracking_error``     RMS of the distance between the human's intended hand position and
+                           the actual position of the object's human end [m]
+``max_tcp_speed``          maximum measured TCP speed [m/s]
+``min_energy_tank``        minimum energy-tank level [J]
+``stable``                 nothing diverged (all signals finite, no limit fault, robot at rest
+                           at the end when the human is)
+``realtime_factor``        simulated time / wall time of the whole loop (control + plant + log)
+``control_step_us_p50`` / ``control_step_us_p99``  the controller's per-cycle time [µs]
+                           (:meth:`Pipeline.step`: compensation, filter, predictor, estimator,
+                           admittance, tank, limits; the backend's IK/PD/physics are excluded)
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["METRIC_KEYS", "compute_metrics"]
+
+METRIC_KEYS = (
+    "rms_interaction_force", "peak_interaction_force", "rms_tracking_error", "max_tcp_speed",
+    "min_energy_tank", "stable", "realtime_factor", "control_step_us_p50", "control_step_us_p99",
+)
+
+
+def compute_metrics(log: dict[str, np.ndarray], *, wall_time: float, fault: str,
+                    v_limit: float, dt: float) -> dict:
+    """Metrics of a run from its per-cycle log (see the module docstring for the keys)."""
+    t = log["t"]
+    n = len(t)
+    fh = log["human_force"]
+    err = log["hand_intended"] - log["hand"]
+    p = log["tcp"]
+    v = np.gradient(p, dt, axis=0) if n > 2 else np.zeros_like(p)
+    speed = np.linalg.norm(v, axis=1)
+    us = log["ctrl_us"]
+    finite = all(np.all(np.isfinite(a)) for k, a in log.items() if k != "tank")
+    # "at rest at the end": the last 0.2 s of TCP speed below 2 cm/s
+    tail = speed[-max(1, int(0.2 / dt)):]
+    settled = bool(np.all(tail < 0.02))
+    out = {
+        "rms_interaction_force": float(np.sqrt(np.mean(np.sum(fh * fh, axis=1)))) if n else 0.0,
+        "peak_interaction_force": float(np.max(np.linalg.norm(fh, axis=1))) if n else 0.0,
+        "rms_tracking_error": float(np.sqrt(np.mean(np.sum(err * err, axis=1)))) if n else 0.0,
+        "max_tcp_speed": float(np.max(speed)) if n else 0.0,
+        "min_energy_tank": (float(np.nanmin(log["tank"])) if n and np.any(np.isfinite(log["tank"]))
+                            else None),
+        "stable": bool(finite and not fault and settled),
+        "realtime_factor": float((n * dt) / wall_time) if wall_time > 0 else float("inf"),
+        "control_step_us_p50": float(np.percentile(us, 50)) if n else 0.0,
+        "control_step_us_p99": float(np.percentile(us, 99)) if n else 0.0,
+        # context (not part of the fixed key set, but useful in every run folder)
+        "fault": fault,
+        "settled_at_end": settled,
+        "tcp_speed_limit": v_limit,
+        "tcp_speed_within_limit": bool(np.max(speed) <= v_limit * 1.02) if n else True,
+        "peak_tracking_error": float(np.max(np.linalg.norm(err, axis=1))) if n else 0.0,
+        "rms_compliant_vs_tcp": float(np.sqrt(np.mean(np.sum((log["p_c"] - p) ** 2, axis=1))))
+        if n else 0.0,
+        "speed_limited_fraction": float(np.mean(log["speed_limited"])) if n else 0.0,
+        "simulated_time": float(n * dt),
+        "wall_time": float(wall_time),
+        "cycles": int(n),
+    }
+    return out

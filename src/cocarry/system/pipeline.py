@@ -1,0 +1,223 @@
+"""The controller of thesis Fig. 5.1, one 500 Hz cycle at a time, backend-independent.
+
+    measured wrench ─► payload compensation ─► low-pass filter ─┬─► intention predictor ─► p_d
+                                                                 └─► impedance estimator ─► M̂, D̂, K̂
+    (f, τ, p_d, M̂, D̂, K̂) ─► admittance (+ energy tank) ─► safety limits ─► compliant pose
+
+:class:`Pipeline` only reads a :class:`~cocarry.robot.backend.RobotState` and returns the compliant
+TCP pose; the backend does the rest (simulation: IK → PD + gravity → plant; real UR10e: servoL).
+
+Conventions: everything in the base frame; ``p_d`` is the *desired* TCP position of the
+admittance law ``M Δp̈ + D Δṗ + K Δp = f`` with ``Δp = p_c − p_d`` (thesis eq. 4.1). With an
+intention predictor ``p_d`` is the predicted TCP position ``horizon`` samples ahead (the thesis'
+ARX output); without one (``none``) ``p_d`` is the compliant position itself, so the spring is
+inactive (``K = 0``, ``p_d`` = the start position) and the robot is a pure mass-damper driven by
+the human.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+from .. import GRAVITY
+from ..errors import CocarryError
+from .components import make_estimator_or_constant, make_predictor_or_none
+from .scenario import Scenario
+
+__all__ = ["CycleOutput", "Pipeline", "PayloadCompensation"]
+
+
+class PayloadCompensation:
+    """Remove the carried object's weight (and optionally its inertial force) from the wrench.
+
+    ``f_c = f − m g − m a``, ``τ_c = τ − (R c) × (m g)`` with ``g = (0, 0, −9.81)``, ``c`` the
+    centre of mass in the tool frame and ``a`` the commanded TCP acceleration (if enabled).
+    The input is the *external* wrench on the tool (base frame) as read by the backend.
+    """
+
+    def __init__(self, mass: float, com_tool, inertia: bool = False):
+        self.mass = float(mass)
+        self.com = np.asarray(com_tool, float)
+        self.inertia = bool(inertia)
+        self._w = np.array([0.0, 0.0, -GRAVITY * self.mass])
+
+    def __call__(self, wrench: np.ndarray, R: np.ndarray, acc=None) -> np.ndarray:
+        out = wrench.copy()
+        m = self.mass
+        if m <= 0:
+            return out
+        # hand-written cross product: np.cross costs ~10 µs per call on (3,) arrays
+        c = R @ self.com
+        mg = GRAVITY * m
+        out[2] += mg                        # f - m g, g = (0, 0, -9.81)
+        out[3] -= -c[1] * mg                # tau - c x (0, 0, -m g)
+        out[4] -= c[0] * mg
+        if self.inertia and acc is not None:
+            out[:3] += m * acc
+        return out
+
+
+@dataclass
+class CycleOutput:
+    """What one cycle computed (for the log)."""
+
+    p_c: np.ndarray
+    q_c: np.ndarray
+    p_d: np.ndarray
+    force: np.ndarray          # compensated + filtered force (3,)
+    torque: np.ndarray         # compensated + filtered torque (3,)
+    used: dict                 # admittance parameter matrices used this cycle (after the tank)
+    tank: float
+    speed_limited: bool
+    fault: str = ""
+
+    @property
+    def mass(self) -> np.ndarray:
+        return np.diag(self.used["mass"])
+
+    @property
+    def damping(self) -> np.ndarray:
+        return np.diag(self.used["damping"])
+
+    @property
+    def stiffness(self) -> np.ndarray:
+        return np.diag(self.used["stiffness"])
+
+
+def _quat_to_mat(q):
+    R = np.empty(9)
+    mujoco.mju_quat2Mat(R, np.asarray(q, float))
+    return R.reshape(3, 3)
+
+
+class Pipeline:
+    """One scenario's controller. Call :meth:`reset` with the first state, then :meth:`step`."""
+
+    def __init__(self, scenario: Scenario):
+        try:
+            from ..control import AdmittanceController, EnergyTank, SafetyLimits
+        except ImportError:
+            from ..control.admittance import AdmittanceController
+            from ..control.safety import SafetyLimits
+            from ..control.tank import EnergyTank
+
+        self.scenario = sc = scenario
+        self.dt = sc.dt
+        obj = sc["object"]
+        massless = obj["kind"] == "massless"
+        self.payload = PayloadCompensation(
+            0.0 if (massless or not obj["compensate"]) else obj["mass"],
+            [0.0, 0.0, obj["length"] / 2], inertia=obj["compensate_inertia"])
+        cutoff = sc["sensor"]["filter_cutoff"]
+        self._alpha = 1.0 if cutoff <= 0 else 1.0 - np.exp(-2 * np.pi * cutoff * self.dt)
+        self._deadband = sc["sensor"]["deadband"]
+        p, e = sc["predictor"], sc["estimator"]
+        self.predictor = make_predictor_or_none(p["name"], p["horizon"], self.dt, p["settings"])
+        self.estimator = make_estimator_or_constant(e["name"], self.dt, e["settings"])
+        self._use_k, self._use_m = e["use_stiffness"], e["use_mass"]
+        a = sc["admittance"]
+        self.M0 = np.asarray(a["mass"], float)
+        self.D0 = np.asarray(a["damping"], float)
+        self.K0 = np.asarray(a["stiffness"], float)
+        if self.predictor is None:
+            # no intention: the spring would pull the robot back to where it started
+            self.K0 = np.zeros(3)
+            self._use_k = False
+        lim = sc["limits"]
+        self.v_max = lim["max_tcp_speed"]
+        self.f_max = lim["max_force"]
+        self.r_min = lim["min_radius"]
+        t = sc["tank"]
+        tank = None
+        if t["enabled"]:
+            tank = EnergyTank(initial=t["initial"], t_min=t["min"], t_max=t["max"],
+                              t_enable=t["min"] + 0.1 * (t["max"] - t["min"]))
+        limits = SafetyLimits(max_speed=lim["max_tcp_speed"],
+                              max_acceleration=lim["max_tcp_acc"],
+                              reach_start=lim["workspace_radius"] - 0.15,
+                              reach_max=lim["workspace_radius"])
+        self.ctrl = AdmittanceController(
+            mass=self.M0, damping=self.D0, stiffness=self.K0, rot_mass=a["rot_mass"],
+            rot_damping=a["rot_damping"], rot_stiffness=a["rot_stiffness"], dt=self.dt,
+            tank=tank, limits=limits, max_force=lim["max_force"], max_torque=1e3)
+        self._limits = limits
+        self._speed_keys = {"speed", "acceleration"}
+        self._inv_dt = 1.0 / self.dt
+        self.estimate = None
+
+    # ------------------------------------------------------------------ lifecycle
+    def reset(self, state) -> None:
+        """Start from the robot's current pose (desired pose = current pose)."""
+        self.q_d = np.asarray(state.tcp_quat, float).copy()
+        self.p_c = np.asarray(state.tcp_position, float).copy()
+        self.q_c = self.q_d.copy()
+        self.v_c = np.zeros(3)
+        self._v_prev = np.zeros(3)
+        self.a_c = np.zeros(3)
+        self._wf = None
+        self.ctrl.set_parameters(mass=self.M0, damping=self.D0, stiffness=self.K0)
+        self.ctrl.reset(self.p_c, self.q_c, self.p_c, self.q_d)
+        self._p_d_prev = self.p_c.copy()
+        self._p_start = self.p_c.copy()
+        if self.predictor is not None:
+            self.predictor.reset(self.p_c.copy())
+        self.estimator.reset()
+
+    # ------------------------------------------------------------------ one cycle
+    def step(self, state) -> CycleOutput:
+        """Compute the compliant pose for this cycle from the measured state."""
+        R = _quat_to_mat(state.tcp_quat)
+        w = self.payload(state.wrench, R, self.a_c)
+        wf = self._wf
+        if wf is None:
+            wf = self._wf = w
+        else:
+            wf += self._alpha * (w - wf)
+        f = wf[:3].copy()
+        tau = wf[3:].copy()
+        fn2 = float(w[0] * w[0] + w[1] * w[1] + w[2] * w[2])
+        if self._deadband > 0 and float(f @ f) < self._deadband ** 2:
+            f[:] = 0.0
+        fault = ""
+        if fn2 > self.f_max ** 2:
+            fault = f"force {fn2 ** 0.5:.1f} N above limits.max_force {self.f_max:g} N"
+        x = state.tcp_position
+        # intention: desired TCP position
+        if self.predictor is not None:
+            p_d = self.predictor.step(x, f)
+            if not (p_d[0] == p_d[0] and p_d[1] == p_d[1] and p_d[2] == p_d[2]) or \
+                    abs(p_d[0]) + abs(p_d[1]) + abs(p_d[2]) > 1e3:
+                p_d = self._p_d_prev
+        else:
+            p_d = self._p_start
+        # impedance: admittance parameters (through the controller's energy tank)
+        est = self.estimator.step(x, f)
+        self.estimate = est
+        if est is not None:
+            if self._use_k and self._use_m:
+                self.ctrl.set_parameters(damping=est.damping, stiffness=est.stiffness,
+                                         mass=est.mass)
+            elif self._use_k:
+                self.ctrl.set_parameters(damping=est.damping, stiffness=est.stiffness)
+            else:
+                self.ctrl.set_parameters(damping=est.damping)
+        ctrl = self.ctrl
+        p_c, q_c = ctrl.step(f, tau, p_d, self.q_d)
+        limited = bool(self._limits.active & self._speed_keys)
+        if ctrl.fault:
+            fault = fault or f"admittance fault: {ctrl.fault}"
+        if p_c[0] * p_c[0] + p_c[1] * p_c[1] < self.r_min ** 2:
+            fault = fault or (f"TCP within {np.hypot(p_c[0], p_c[1]):.2f} m of the base axis "
+                              f"(limits.min_radius {self.r_min:g} m)")
+        if not (np.isfinite(p_c).all() and np.isfinite(q_c).all()):
+            fault = "admittance output is not finite"
+        v = ctrl.v_c
+        self.a_c = (v - self._v_prev) * self._inv_dt
+        self._v_prev = v.copy()
+        self.p_c, self.q_c = p_c, q_c
+        self._p_d_prev = p_d
+        return CycleOutput(p_c, q_c, p_d, f, tau, ctrl.used_parameters, ctrl.tank_level,
+                           limited, fault)

@@ -1,0 +1,238 @@
+"""Run a scenario: scene + simulated human + sim backend + pipeline, 500 Hz, with a full log.
+
+:func:`run_scenario` returns a :class:`RunResult` (per-cycle log, metrics); :func:`write_run`
+writes a run folder (``metrics.json``, ``signals.csv``, ``signals.npz``, ``scenario.json`` and the
+figures of :mod:`cocarry.system.plots`).
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import CocarryError
+from .metrics import compute_metrics
+from .scenario import Scenario
+
+__all__ = ["LOG_LAYOUT", "RunResult", "build_run", "run_scenario", "write_run"]
+
+# name -> column names in signals.csv (project CSV: t,x,y,z,fx..,qw..,tx..,q1..q6 then extras)
+LOG_LAYOUT: dict[str, tuple[str, ...]] = {
+    "tcp": ("x", "y", "z"),                               # measured TCP position [m]
+    "force": ("fx", "fy", "fz"),                          # compensated + filtered force [N]
+    "tcp_quat": ("qw", "qx", "qy", "qz"),                 # measured TCP orientation
+    "torque": ("tx", "ty", "tz"),                         # compensated + filtered torque [N·m]
+    "q": ("q1", "q2", "q3", "q4", "q5", "q6"),            # measured joints (PD output) [rad]
+    "wrench_raw": ("fx_raw", "fy_raw", "fz_raw", "tx_raw", "ty_raw", "tz_raw"),
+    "p_c": ("pc_x", "pc_y", "pc_z"),                      # compliant position (admittance)
+    "q_c": ("qc_w", "qc_x", "qc_y", "qc_z"),              # compliant orientation
+    "p_d": ("pd_x", "pd_y", "pd_z"),                      # desired position (predictor)
+    "q_ik": ("qik_1", "qik_2", "qik_3", "qik_4", "qik_5", "qik_6"),   # IK joint target [rad]
+    "hand": ("hand_x", "hand_y", "hand_z"),               # object's human end [m]
+    "hand_intended": ("hint_x", "hint_y", "hint_z"),      # human's intended hand position [m]
+    "human_force": ("fh_x", "fh_y", "fh_z"),              # force human -> object (truth) [N]
+    "adm_mass": ("M_x", "M_y", "M_z"),                    # admittance parameters used
+    "adm_damping": ("D_x", "D_y", "D_z"),
+    "adm_stiffness": ("K_x", "K_y", "K_z"),
+    "human_mass": ("Mh_x", "Mh_y", "Mh_z"),               # true human impedance (diagonal)
+    "human_damping": ("Dh_x", "Dh_y", "Dh_z"),
+    "human_stiffness": ("Kh_x", "Kh_y", "Kh_z"),
+    "tank": ("tank",),                                    # energy tank [J]
+    "speed_limited": ("speed_limited",),                  # 1 when the safety clamp acted
+    "ctrl_us": ("ctrl_us",),                              # controller time this cycle [µs]
+}
+
+
+@dataclass
+class RunResult:
+    """A finished run: ``log[name]`` arrays of shape ``(n_cycles, k)`` (see :data:`LOG_LAYOUT`,
+    plus ``t``), ``metrics`` (see :mod:`cocarry.system.metrics`) and the scenario."""
+
+    scenario: Scenario
+    log: dict[str, np.ndarray]
+    metrics: dict
+    info: dict = field(default_factory=dict)
+
+
+def _human_for(scen: Scenario, hand0: np.ndarray, n: int, dt: float):
+    from ..human.arm import HumanArm, ParameterChange
+
+    tr = scen["trajectory"]
+    path = scen.intended_path()
+    t = np.arange(n + 1) * dt
+    tau = np.clip(t - tr["start_delay"], 0.0, float(path.times[-1]))
+    pos = hand0 + path.evaluate(tau)
+    vel = path.evaluate(tau, order=1)
+    moving = ((t > tr["start_delay"]) & (t < tr["start_delay"] + path.times[-1]))[:, None]
+    vel = np.where(moving, vel, 0.0)
+
+    class _Samples:
+        pass
+
+    src = _Samples()
+    src.t, src.position, src.velocity = t, pos, vel
+    h = scen["human"]
+    changes = [ParameterChange(t=c["t"], mass=c.get("mass"), damping=c.get("damping"),
+                               stiffness=c.get("stiffness")) for c in h["changes"]]
+    human = HumanArm(mass=h["mass"], damping=h["damping"], stiffness=h["stiffness"],
+                     intention=src, changes=changes, dt=dt)
+    return human, pos
+
+
+def build_run(scen: Scenario):
+    """Build the scene, backend, human coupling and pipeline of a scenario (not started)."""
+    from ..robot.sim_backend import SimBackend
+    from ..trajectories import SensorNoise
+    from .pipeline import Pipeline
+    from .scene import SceneSpec, build_scene
+    from .world import HumanCoupling
+
+    dt = scen.dt
+    sub = scen["robot"]["substeps"]
+    obj, hum = scen["object"], scen["human"]
+    spec = SceneSpec(object_kind=obj["kind"], length=obj["length"], mass=obj["mass"],
+                     radius=obj["radius"], hand_mass=float(np.mean(hum["mass"])),
+                     timestep=dt / sub)
+    model = build_scene(spec)
+    n = int(round(scen.duration / dt))
+    noise = None
+    s = scen["sensor"]
+    if s["noise"]:
+        fn = SensorNoise(std=tuple(s["noise_std"]), seed=scen.seed).sample(n + 1, dt)
+        rng = np.random.default_rng(scen.seed + 1)
+        tn = rng.standard_normal((n + 1, 3)) * s["torque_noise_std"]
+        noise = np.hstack([fn, tn])
+    massless = obj["kind"] == "massless"
+    backend = SimBackend(model, scen.start_position(), scen["robot"]["home_quat"], dt=dt,
+                         substeps=sub, payload_mass=0.0 if massless else obj["mass"],
+                         payload_com=[0.0, 0.0, obj["length"] / 2], wrench_noise=noise)
+    pipeline = Pipeline(scen)
+    return model, backend, pipeline, n
+
+
+def run_scenario(scen: Scenario, progress: Callable[[float], None] | None = None) -> RunResult:
+    """Simulate a scenario at 500 Hz and return its log and metrics.
+
+    ``progress(fraction)`` is called about 50 times during the run.
+    """
+    from .world import HumanCoupling
+
+    model, backend, pipeline, n = build_run(scen)
+    dt = scen.dt
+    state = backend.start()
+    hand0 = backend.data.site_xpos[model.site("hand").id].copy()
+    human, intended = _human_for(scen, hand0, n, dt)
+    coupling = HumanCoupling(model, human)
+    coupling.reset()
+    backend.world_hook = coupling
+    pipeline.reset(state)
+    cols = {k: len(v) for k, v in LOG_LAYOUT.items()}
+    log = {k: np.zeros((n, c)) for k, c in cols.items()}
+    log["t"] = np.zeros(n)
+    fault = ""
+    every = max(1, n // 50)
+    perf = time.perf_counter
+    wall0 = perf()
+    k = 0
+    for k in range(n):
+        state = backend.read()
+        t0 = perf()
+        out = pipeline.step(state)
+        t1 = perf()
+        backend.command_pose(out.p_c, out.q_c)
+        backend.wait_period()
+        # log row k: state at t_k, the controller's output, the human during [t_k, t_k+1)
+        log["t"][k] = state.t
+        log["tcp"][k] = state.tcp_position
+        log["tcp_quat"][k] = state.tcp_quat
+        log["q"][k] = state.q
+        log["wrench_raw"][k] = state.wrench
+        log["force"][k] = out.force
+        log["torque"][k] = out.torque
+        log["p_c"][k] = out.p_c
+        log["q_c"][k] = out.q_c
+        log["p_d"][k] = out.p_d
+        log["q_ik"][k] = backend.q_desired
+        log["hand"][k] = coupling.last_x
+        log["hand_intended"][k] = intended[k]
+        log["human_force"][k] = coupling.interaction_force(backend.data)
+        log["adm_mass"][k] = out.mass
+        log["adm_damping"][k] = out.damping
+        log["adm_stiffness"][k] = out.stiffness
+        hp = coupling.last_params
+        log["human_mass"][k] = hp[0]
+        log["human_damping"][k] = hp[1]
+        log["human_stiffness"][k] = hp[2]
+        log["tank"][k] = out.tank
+        log["speed_limited"][k] = out.speed_limited
+        log["ctrl_us"][k] = (t1 - t0) * 1e6
+        if out.fault:
+            fault = out.fault
+            break
+        if not np.all(np.isfinite(backend.data.qpos)):
+            fault = "physics diverged (non-finite joint angles)"
+            break
+        if progress is not None and k % every == 0:
+            progress(k / n)
+    wall = perf() - wall0
+    backend.stop()
+    if progress is not None:
+        progress(1.0)
+    m = k + 1
+    log = {key: val[:m] for key, val in log.items()}
+    metrics = compute_metrics(log, wall_time=wall, fault=fault,
+                              v_limit=scen["limits"]["max_tcp_speed"], dt=dt)
+    metrics["ik_failures"] = int(backend.ik_failures)
+    metrics["torque_saturated_steps"] = int(backend.torque_saturated)
+    if backend.ik_failures and not fault:
+        metrics["fault"] = f"IK missed the compliant pose in {backend.ik_failures} cycles"
+        metrics["stable"] = False
+    return RunResult(scenario=scen, log=log, metrics=metrics,
+                     info={"n_planned": n, "model_timestep": model.opt.timestep})
+
+
+def write_run(result: RunResult, out: str | Path, *, plots: bool = True, csv: bool = True,
+              animation: bool = False, log: Callable[[str], None] | None = None) -> Path:
+    """Write a run folder; returns its path. ``animation`` renders ``animation.gif`` too."""
+    from ..cli._common import write_json
+
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    write_json(out / "metrics.json", result.metrics)
+    write_json(out / "scenario.json", result.scenario.to_dict())
+    np.savez_compressed(out / "signals.npz", **result.log)
+    if csv:
+        header, data = ["t"], [result.log["t"][:, None]]
+        for name, colnames in LOG_LAYOUT.items():
+            header += list(colnames)
+            data.append(result.log[name])
+        np.savetxt(out / "signals.csv", np.hstack(data), delimiter=",", fmt="%.9g",
+                   header=",".join(header), comments="")
+    if plots:
+        from .plots import plot_run
+
+        for p in plot_run(result, out):
+            if log:
+                log(f"  figure {p}")
+    if animation:
+        from .render import render_animation
+
+        msg = render_animation(result, out / "animation.gif")
+        if log:
+            log(f"  {msg}")
+    return out
+
+
+def load_metrics(path: str | Path) -> dict:
+    """Read a run folder's ``metrics.json``."""
+    p = Path(path)
+    if p.is_dir():
+        p = p / "metrics.json"
+    if not p.exists():
+        raise CocarryError(f"no metrics.json at {p}")
+    return json.loads(p.read_text())
