@@ -100,16 +100,21 @@ def plot_run(result, out: str | Path) -> list[Path]:
                               "hand; bottom: the controller's input)"),
                       out / "human_force.png"))
 
-    # intention vs robot
-    fig, axes = plt.subplots(2, 1, sharex=True, figsize=(9, 6.4))
-    _axes3(axes[0], t, L["hand_intended"], "intended", styles={"ls": "--"})
-    _axes3(axes[0], t, L["hand"], "actual", lw=1.0)
-    axes[0].set_ylabel("human's hand [m]")
-    _axes3(axes[1], t, L["p_d"], "p_d (predicted / desired)", styles={"ls": "--"})
-    _axes3(axes[1], t, L["tcp"], "TCP", lw=1.0)
-    axes[1].set_ylabel("robot TCP [m]")
-    paths.append(save(_finish(fig, axes, f"{name}: human intention vs robot"),
-                      out / "intention_vs_robot.png"))
+    # intention vs robot: displacements from the start, one panel per axis
+    fig, axes = plt.subplots(3, 1, sharex=True, figsize=(9, 7.5))
+    h0, p0 = L["hand_intended"][0], L["tcp"][0]
+    pd_moves = np.ptp(L["p_d"], axis=0).max() > 1e-6
+    for i, ax in enumerate(axes):
+        ax.plot(t, L["hand_intended"][:, i] - h0[i], "k--", lw=1.4, label="human's intention")
+        ax.plot(t, L["hand"][:, i] - h0[i], color="tab:red", lw=1.2,
+                label="object end at the hand")
+        ax.plot(t, L["tcp"][:, i] - p0[i], color="tab:blue", lw=1.2, label="robot TCP")
+        if pd_moves:
+            ax.plot(t, L["p_d"][:, i] - p0[i], color="tab:green", ls=":", lw=1.4,
+                    label="predicted TCP (p_d)")
+        ax.set_ylabel(f"Δ{AXIS_NAMES[i]} [m]")
+    paths.append(save(_finish(fig, axes, f"{name}: human intention vs robot (displacement "
+                              "from the start)"), out / "intention_vs_robot.png"))
 
     # impedance
     fig, axes = plt.subplots(3, 1, sharex=True, figsize=(9, 8))

@@ -1,33 +1,54 @@
-"""``cocarry demo``: the main demonstration.
+"""``cocarry demo``: the thesis' chapter-6 test in the co-carrying simulation.
 
-Until the full co-carrying simulation exists this generates the thesis' four minimum-jerk
-trajectories (Table 3.1), writes them as project CSV files and plots them like thesis Fig. 3.2.
+Runs ``scenarios/thesis_ch6.toml`` (minimum-jerk trajectory 1, ARX intention predictor with
+prediction length 50, variable damping; a simulated human and a UR10e carrying a 1 m, 3 kg bar in
+MuJoCo at 500 Hz) and writes a run folder: figures like thesis Figs. 6.1-6.4 plus human force,
+intention vs robot, impedance and energy tank; an offscreen-rendered GIF (when a renderer is
+available); ``metrics.json``; the per-cycle log ``signals.csv`` (project CSV, readable with
+``cocarry.trajectories.read_csv``) and ``signals.npz``.
 """
 
 from __future__ import annotations
 
+import os
+
+# offscreen rendering for the animation; must be set before MuJoCo is first imported
+os.environ.setdefault("MUJOCO_GL", "egl")
+
 import time
-from pathlib import Path
 
 NAME = "demo"
-HELP = "run the main demo and write its figures and data to a run folder"
+HELP = "run the thesis' chapter-6 co-carrying test in simulation and write a run folder"
+DESCRIPTION = __doc__
 
 
 def add_arguments(parser):
     parser.add_argument("--out", default="runs/demo", help="run folder (default: runs/demo)")
+    parser.add_argument("--scenario", default="thesis-ch6",
+                        help="shipped scenario name or TOML file (default: thesis-ch6)")
+    parser.add_argument("--no-animation", action="store_true", help="skip the GIF")
+    parser.add_argument("--quiet", action="store_true", help="no progress bar")
 
 
 def run(args) -> int:
-    from ...plotting import plot_trajectory
-    from ...trajectories import preset_names, thesis_trajectory
+    from ...system import run_scenario, write_run
+    from ._system_common import progress_bar, resolve_scenario, summary_lines
 
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
-    for name in preset_names():
-        traj = thesis_trajectory(name, mass=1.0)
-        traj.to_csv(out / f"{name}.csv")
-        plot_trajectory(traj, out / f"{name}.png", title=f"{name} (thesis Table 3.1), F = 1 kg · a")
-        print(f"  {name}: {traj.n_samples} samples, {traj.duration:.1f} s")
-    print(f"demo: wrote {out}/mjt1..4.csv and .png in {time.perf_counter() - t0:.1f} s")
+    scen = resolve_scenario(args.scenario)
+    print(f"demo: {scen.name} — {scen['trajectory']['preset'] if scen['trajectory']['waypoints'] is None else 'waypoints'}, "
+          f"predictor {scen['predictor']['name']} (H = {scen['predictor']['horizon']}), "
+          f"estimator {scen['estimator']['name']}, {scen['object']['kind']} "
+          f"{scen['object']['length']:g} m / {scen['object']['mass']:g} kg, "
+          f"{scen.duration:.1f} s")
+    cb, close = progress_bar("simulating", not args.quiet)
+    try:
+        result = run_scenario(scen, progress=cb)
+    finally:
+        close()
+    print("writing figures, log and animation ...")
+    out = write_run(result, args.out, animation=not args.no_animation, log=print)
+    for line in summary_lines(result, out):
+        print(line)
+    print(f"demo: done in {time.perf_counter() - t0:.1f} s")
     return 0

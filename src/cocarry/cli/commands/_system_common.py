@@ -1,0 +1,60 @@
+"""Helpers shared by ``cocarry demo`` / ``simulate`` / ``bench`` (not a command itself)."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+
+def resolve_scenario(text: str):
+    """A scenario from a TOML path or a shipped scenario's name."""
+    from ...system import builtin_scenario, load_scenario
+
+    p = Path(text)
+    if p.suffix == ".toml" or p.exists():
+        return load_scenario(p)
+    return builtin_scenario(text)
+
+
+def progress_bar(desc: str, enabled: bool = True):
+    """A ``progress(fraction)`` callback drawing a tqdm bar on stderr, and a closer."""
+    if not enabled:
+        return None, lambda: None
+    from tqdm import tqdm
+
+    bar = tqdm(total=100, desc=desc, unit="%", file=sys.stderr, leave=False,
+               bar_format="{desc}: {percentage:3.0f}%|{bar}| {elapsed}<{remaining}")
+    state = {"n": 0}
+
+    def cb(frac: float) -> None:
+        n = int(round(100 * min(max(frac, 0.0), 1.0)))
+        if n > state["n"]:
+            bar.update(n - state["n"])
+            state["n"] = n
+
+    return cb, bar.close
+
+
+def summary_lines(result, out) -> list[str]:
+    """The short summary printed after a run."""
+    m = result.metrics
+    sc = result.scenario
+    tank = m["min_energy_tank"]
+    lines = [
+        f"{sc.name}: {m['simulated_time']:.1f} s simulated at {1 / sc.dt:.0f} Hz in "
+        f"{m['wall_time']:.1f} s (real-time factor {m['realtime_factor']:.1f})",
+        f"  stable: {m['stable']}" + (f"  (fault: {m['fault']})" if m["fault"] else ""),
+        f"  human force on the object: rms {m['rms_interaction_force']:.2f} N, "
+        f"peak {m['peak_interaction_force']:.2f} N",
+        f"  tracking error (intended vs actual hand): rms {1000 * m['rms_tracking_error']:.1f} "
+        f"mm, peak {1000 * m['peak_tracking_error']:.1f} mm",
+        f"  max TCP speed {m['max_tcp_speed']:.3f} m/s (limit {m['tcp_speed_limit']:g} m/s, "
+        f"{'within' if m['tcp_speed_within_limit'] else 'ABOVE'})",
+        f"  energy tank min "
+        + ("off" if tank is None else f"{tank:.2f} J")
+        + f"; controller step p50 {m['control_step_us_p50']:.0f} µs, "
+        f"p99 {m['control_step_us_p99']:.0f} µs",
+    ]
+    if out is not None:
+        lines.append(f"  run folder: {out}")
+    return lines

@@ -1,0 +1,49 @@
+"""``cocarry simulate --scenario FILE``: run any scenario like the demo.
+
+Writes the same run folder as ``cocarry demo`` (figures, ``metrics.json``, ``signals.csv`` /
+``signals.npz``; the animation only with ``--animation``) and optionally a copy of the metrics to
+``--json``. The scenario keys are documented in ``docs/system.md``.
+"""
+
+from __future__ import annotations
+
+import os
+
+# offscreen rendering for the animation; must be set before MuJoCo is first imported
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+NAME = "simulate"
+HELP = "run a co-carrying scenario (TOML) in simulation and write its run folder"
+DESCRIPTION = __doc__
+
+
+def add_arguments(parser):
+    parser.add_argument("--scenario", required=True,
+                        help="scenario TOML file (or the name of a shipped scenario)")
+    parser.add_argument("--out", default=None, help="run folder (default: runs/<scenario name>)")
+    parser.add_argument("--json", default=None, help="also write the metrics to this JSON file")
+    parser.add_argument("--animation", action="store_true", help="render an animation GIF")
+    parser.add_argument("--no-plots", action="store_true", help="skip the figures")
+    parser.add_argument("--no-csv", action="store_true", help="skip signals.csv (npz only)")
+    parser.add_argument("--quiet", action="store_true", help="no progress bar")
+
+
+def run(args) -> int:
+    from ...system import run_scenario, write_run
+    from .._common import write_json
+    from ._system_common import progress_bar, resolve_scenario, summary_lines
+
+    scen = resolve_scenario(args.scenario)
+    out = args.out or f"runs/{scen.name}"
+    cb, close = progress_bar(f"simulating {scen.name}", not args.quiet)
+    try:
+        result = run_scenario(scen, progress=cb)
+    finally:
+        close()
+    folder = write_run(result, out, plots=not args.no_plots, csv=not args.no_csv,
+                       animation=args.animation, log=print)
+    if args.json:
+        write_json(args.json, result.metrics)
+    for line in summary_lines(result, folder):
+        print(line)
+    return 0 if result.metrics["stable"] else 1
