@@ -135,6 +135,13 @@ class SimBackend:
                                f"(IK error {res.position_error:.3g} m)")
         d.qpos[:6] = res.q
         d.qvel[:] = 0.0
+        mujoco.mj_kinematics(m, d)
+        mujoco.mj_comPos(m, d)
+        # hold the arm from the first instant (gravity torque, and the world's forces), so the
+        # first sensor reading is the arm at rest, not a free fall
+        if self.world_hook is not None:
+            self.world_hook(m, d, d.time)
+        d.ctrl[:6] = self.gravity_torque()
         mujoco.mj_forward(m, d)
         self._q_des[:] = res.q
         self._qd_des[:] = 0.0

@@ -24,9 +24,10 @@ THESIS_CH6: dict = {
     "human": {"mass": 2.0, "damping": 40.0, "stiffness": 400.0},
     "object": {"kind": "bar", "length": 1.0, "mass": 3.0, "compensate": True},
     "sensor": {"noise": True, "filter_cutoff": 20.0},
-    "predictor": {"name": "arx-thesis", "horizon": 50},
-    "estimator": {"name": "variable-damping"},
-    "admittance": {"mass": 1.0, "damping": 13.4164, "stiffness": 15.0},
+    "predictor": {"name": "arx-thesis", "horizon": 50, "gain": 0.3, "max_lead": 0.02},
+    "estimator": {"name": "variable-damping", "use_stiffness": False,
+                  "settings": {"mass": 3.0, "b_c": 30.0, "p_max": 0.02, "p_min": -0.02}},
+    "admittance": {"mass": 3.0, "damping": 30.0, "stiffness": 15.0},
     "limits": {"max_tcp_speed": 0.5},
 }
 

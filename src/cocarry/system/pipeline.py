@@ -8,11 +8,21 @@
 TCP pose; the backend does the rest (simulation: IK → PD + gravity → plant; real UR10e: servoL).
 
 Conventions: everything in the base frame; ``p_d`` is the *desired* TCP position of the
-admittance law ``M Δp̈ + D Δṗ + K Δp = f`` with ``Δp = p_c − p_d`` (thesis eq. 4.1). With an
-intention predictor ``p_d`` is the predicted TCP position ``horizon`` samples ahead (the thesis'
-ARX output); without one (``none``) ``p_d`` is the compliant position itself, so the spring is
-inactive (``K = 0``, ``p_d`` = the start position) and the robot is a pure mass-damper driven by
-the human.
+admittance law ``M Δp̈ + D Δṗ + K Δp = f`` with ``Δp = p_c − p_d`` (thesis eq. 4.1).
+
+How the intention enters. The thesis set ``p_d = x̂`` (the ARX prediction ``H`` samples ahead) but
+only ran it open loop, on a recorded force. In closed loop the predictor's input is the robot's
+own position ``x``, so ``x̂ ≈ x + v·H·dt`` and ``p_c = p_d + Δp ≈ x + v·H·dt + Δp``: every cycle
+the robot is sent ``v·H·dt`` ahead of where it is, which it then reaches and overshoots again —
+an integrator of the lead that runs away whenever ``H·dt`` exceeds the PD lag (a few ms; with
+``H = 50`` it diverged in every configuration we ran, see ``docs/system.md``). We therefore
+use the prediction as what it can safely provide, the human's *predicted velocity*
+``v̂ = (x̂ − x) / (H dt)``: ``p_d`` advances by ``gain · v̂ · dt`` per cycle and is never
+re-anchored at ``x``. The admittance's damping then acts on ``ṗ_c − gain·v̂`` instead of on the
+absolute velocity, i.e. the robot stops resisting motion the predictor expects. The lead is
+clamped to ``predictor.max_lead``. Without a predictor (``none``) the spring has no meaningful
+anchor: ``K = 0``, ``p_d`` = the start position, and the robot is a mass-damper driven by the
+human.
 """
 
 from __future__ import annotations
@@ -118,6 +128,11 @@ class Pipeline:
         self.predictor = make_predictor_or_none(p["name"], p["horizon"], self.dt, p["settings"])
         self.estimator = make_estimator_or_constant(e["name"], self.dt, e["settings"])
         self._use_k, self._use_m = e["use_stiffness"], e["use_mass"]
+        self._gain = p["gain"]
+        self._max_lead = p["max_lead"]
+        self._max_lead2 = p["max_lead"] ** 2
+        # predicted velocity = lead / (H dt); p_d advances by v dt = lead / H per cycle
+        self._vgain = p["gain"] / max(p["horizon"], 1)
         a = sc["admittance"]
         self.M0 = np.asarray(a["mass"], float)
         self.D0 = np.asarray(a["damping"], float)
@@ -187,10 +202,19 @@ class Pipeline:
         x = state.tcp_position
         # intention: desired TCP position
         if self.predictor is not None:
-            p_d = self.predictor.step(x, f)
-            if not (p_d[0] == p_d[0] and p_d[1] == p_d[1] and p_d[2] == p_d[2]) or \
-                    abs(p_d[0]) + abs(p_d[1]) + abs(p_d[2]) > 1e3:
+            x_hat = self.predictor.step(x, f)
+            if not (x_hat[0] == x_hat[0] and x_hat[1] == x_hat[1] and x_hat[2] == x_hat[2]) \
+                    or abs(x_hat[0]) + abs(x_hat[1]) + abs(x_hat[2]) > 1e3:
                 p_d = self._p_d_prev
+            else:
+                # p_d moves with the predicted velocity (x̂ − x) / (H dt); it is never re-anchored
+                # at the measured position (that would integrate the lead every cycle and make
+                # the robot chase its own extrapolation, see the module docstring)
+                lead = x_hat - x
+                n2 = float(lead @ lead)
+                if n2 > self._max_lead2:
+                    lead *= self._max_lead / n2 ** 0.5
+                p_d = self._p_d_prev + self._vgain * lead
         else:
             p_d = self._p_start
         # impedance: admittance parameters (through the controller's energy tank)

@@ -13,6 +13,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import mujoco
 import numpy as np
 
 from ..errors import CocarryError
@@ -124,12 +125,15 @@ def run_scenario(scen: Scenario, progress: Callable[[float], None] | None = None
 
     model, backend, pipeline, n = build_run(scen)
     dt = scen.dt
-    state = backend.start()
-    hand0 = backend.data.site_xpos[model.site("hand").id].copy()
+    # the human's hand starts at the far end of the object, along the tool z axis
+    R0 = np.empty(9)
+    mujoco.mju_quat2Mat(R0, np.asarray(scen["robot"]["home_quat"], float))
+    hand0 = scen.start_position() + R0.reshape(3, 3)[:, 2] * scen["object"]["length"]
     human, intended = _human_for(scen, hand0, n, dt)
     coupling = HumanCoupling(model, human)
     coupling.reset()
     backend.world_hook = coupling
+    state = backend.start()
     pipeline.reset(state)
     cols = {k: len(v) for k, v in LOG_LAYOUT.items()}
     log = {k: np.zeros((n, c)) for k, c in cols.items()}

@@ -211,6 +211,11 @@ SCHEMA: dict[str, dict[str, Key]] = {
                     "arx-thesis, arx, arx-online, minjerk, hold, cv) or none"),
         "horizon": Key("int0+", 50, "prediction length in samples (thesis: 50)", "samples"),
         "settings": Key("table", {}, "keyword settings passed to make_predictor"),
+        "max_lead": Key("number+", 0.05, "safety clamp on the predicted displacement |x̂ − x| "
+                        "(a refit on noise must not yank the robot)", "m"),
+        "gain": Key("number0+", 1.0, "share of the predicted velocity (x̂ − x)/(horizon·dt) "
+                    "that moves the desired position p_d (0..1; see docs/system.md for why p_d "
+                    "is not set to x̂ itself)"),
     },
     "estimator": {
         "name": Key("str", "constant", "impedance estimator from cocarry.impedance (e.g. "
@@ -230,8 +235,6 @@ SCHEMA: dict[str, dict[str, Key]] = {
         "rot_damping": Key("vec3_0+", [6.4807, 6.4807, 6.4807], "rotational damping D_o",
                            "N·m·s/rad"),
         "rot_stiffness": Key("vec3_0+", [7.0, 7.0, 7.0], "rotational stiffness K_o", "N·m/rad"),
-        "feedforward": Key("number0+", 0.0, "fraction of the predicted velocity fed forward "
-                           "(0 = the thesis' admittance, 1 = full)"),
     },
     "tank": {
         "enabled": Key("bool", True, "passivity energy tank on the variable-impedance part"),
@@ -405,9 +408,9 @@ def _cross_checks(d: dict, source: str) -> None:
     if d["duration"] > 600:
         raise CocarryError(f"{source}: duration: {d['duration']} s is longer than the 600 s "
                            "allowed for one run")
-    if d["predictor"]["name"] == "none" and d["admittance"]["feedforward"] > 0:
-        raise CocarryError(f"{source}: admittance.feedforward needs a predictor (predictor.name "
-                           "is \"none\")")
+    if d["predictor"]["gain"] > 1.0:
+        raise CocarryError(f"{source}: predictor.gain: must be in [0, 1], got "
+                           f"{d['predictor']['gain']}")
 
 
 def _check_components(scen: Scenario) -> None:
