@@ -32,11 +32,12 @@ from .backend import RobotState
 
 __all__ = ["DEFAULT_KD", "DEFAULT_KP", "SimBackend"]
 
-DEFAULT_KP = np.array([6000.0, 6000.0, 3000.0, 600.0, 600.0, 300.0])
-"""Joint PD stiffness [N·m/rad]: the thesis' gains (400, 400, 150, 100, 80, 40) left the end
-effector 2-5 cm behind the compliant frame (thesis §4.2, ch. 7); these track within millimetres
-and are still well inside the 500 Hz sampling limit with the model's armature."""
-DEFAULT_KD = np.array([180.0, 180.0, 90.0, 12.0, 12.0, 5.0])
+DEFAULT_KP = np.array([8000.0, 8000.0, 4000.0, 1500.0, 1500.0, 800.0])
+"""Joint PD stiffness [N·m/rad]. The thesis' gains (400, 400, 150, 100, 80, 40) left its end
+effector visibly behind the compliant frame (thesis §4.2, ch. 7); these track within about a
+millimetre. The PD runs at every physics step (``dt / substeps``), where ``ω·h`` stays below 0.05
+for every joint with the model's armature."""
+DEFAULT_KD = np.array([300.0, 300.0, 120.0, 30.0, 30.0, 18.0])
 """Joint PD damping [N·m·s/rad] (about critical for the joint inertias at the home pose)."""
 
 

@@ -99,6 +99,7 @@ def build_scene(spec: SceneSpec) -> mujoco.MjModel:
     hand = obj.add_body(name=HAND_BODY, pos=[0, 0, L])
     hand.explicitinertial = True
     hand.mass = spec.hand_mass
+    hand.ipos = [0, 0, 0]          # the grip point (MjSpec does not reset it to the origin)
     hand.inertia = [1e-5, 1e-5, 1e-5]
     hand.add_geom(type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[0.045, 0, 0], mass=0.0,
                   contype=0, conaffinity=0, rgba=[0.95, 0.75, 0.6, 1])
