@@ -48,6 +48,7 @@ def test_defaults_fill_every_key():
     ('[[human.changes]]\nstiffness = 10.0\n', ["human.changes[0]", "missing key 't'"]),
     ('[[human.changes]]\nt = 1.0\nstiffnes = 10.0\n', ["unknown key 'stiffnes'"]),
     ('[predictor]\nname = "minjerk"\ngain = 1.5\n', ["predictor.gain", "[0, 1]"]),
+    ('[object]\ncompensate_inertia = "predicted"\n', ["compensate_inertia", "needs a predictor"]),
     ('[predictor]\nname = "minjerk"\n[predictor.settings]\nbogus = 1\n', ["[predictor]",
                                                                           "bogus"]),
 ])

@@ -2,7 +2,8 @@
 
 ``command_pose`` runs inverse kinematics (warm-started damped least squares,
 :class:`cocarry.robot.kinematics.IKSolver`) to a joint target; ``wait_period`` runs the joint PD
-with gravity compensation on the MuJoCo plant for one control period (``substeps`` physics steps)
+with gravity compensation on the MuJoCo plant for one control period (``substeps`` physics steps;
+the PD is a MuJoCo affine servo evaluated at every physics step)
 and advances time by ``dt``. ``read`` returns the state with the flange force/torque sensor's
 wrench, rotated to the base frame and signed as the *external* wrench on the tool (a payload of
 mass ``m`` at rest reads ``-m g`` along base z), like the UR's ``getActualTCPForce``.
@@ -102,6 +103,7 @@ class SimBackend:
         if self._noise is not None and (self._noise.ndim != 2 or self._noise.shape[1] != 6):
             raise CocarryError(f"wrench_noise: expected shape (n, 6), got {self._noise.shape}")
         self.max_torque = um.MAX_TORQUE.copy()
+        self._setup_servo(model)
         # kinematics on a private copy of the bare arm model (the IK target is the flange)
         self._ik = IKSolver(RobotModel(um.load_model(), site=um.FLANGE_SITE))
         self._ik_max_step = um.MAX_JOINT_SPEED * self.dt * 1.5
@@ -124,6 +126,27 @@ class SimBackend:
         self.last_ik_error = 0.0
         self.tau = np.zeros(6)
 
+    def _setup_servo(self, model) -> None:
+        """Turn the six torque motors into MuJoCo affine servos: ``τ = u − Kp q − Kd q̇`` with
+        ``u = Kp q_d + Kd q̇_d + τ_g`` set once per period. The PD then runs inside every
+        physics step in C (and its damping is integrated implicitly by ``implicitfast``),
+        instead of in Python per sub-step; torques are clipped to the UR10e's limits."""
+        from . import ur10e_model as um
+
+        ids = np.array([model.actuator(n).id for n in um.ACTUATOR_NAMES])
+        model.actuator_gaintype[ids] = mujoco.mjtGain.mjGAIN_FIXED
+        model.actuator_gainprm[ids, :] = 0.0
+        model.actuator_gainprm[ids, 0] = 1.0
+        model.actuator_biastype[ids] = mujoco.mjtBias.mjBIAS_AFFINE
+        model.actuator_biasprm[ids, :] = 0.0
+        model.actuator_biasprm[ids, 1] = -self.kp
+        model.actuator_biasprm[ids, 2] = -self.kd
+        model.actuator_ctrllimited[ids] = 0
+        model.actuator_forcelimited[ids] = 1
+        model.actuator_forcerange[ids, 0] = -self.max_torque
+        model.actuator_forcerange[ids, 1] = self.max_torque
+        self._act = ids
+
     # ------------------------------------------------------------------ interface
     def start(self) -> RobotState:
         """Reset the physics, put the arm at the IK solution of the home pose, at rest."""
@@ -142,7 +165,7 @@ class SimBackend:
         # first sensor reading is the arm at rest, not a free fall
         if self.world_hook is not None:
             self.world_hook(m, d, d.time)
-        d.ctrl[:6] = self.gravity_torque()
+        d.ctrl[self._act] = self.kp * res.q + self.gravity_torque()
         mujoco.mj_forward(m, d)
         self._q_des[:] = res.q
         self._qd_des[:] = 0.0
@@ -213,16 +236,14 @@ class SimBackend:
         m, d = self.model, self.data
         if self.world_hook is not None:
             self.world_hook(m, d, d.time)
-        tau_g = self.gravity_torque()
-        qd_des, q_des, kp, kd, lim = self._qd_des, self._q_des, self.kp, self.kd, self.max_torque
+        d.ctrl[self._act] = self.kp * self._q_des + self.kd * self._qd_des + self.gravity_torque()
+        step = mujoco.mj_step
         for _ in range(self.substeps):
-            tau = kp * (q_des - d.qpos[:6]) + kd * (qd_des - d.qvel[:6]) + tau_g
-            if np.any(np.abs(tau) > lim):
-                self.torque_saturated += 1
-                np.clip(tau, -lim, lim, out=tau)
-            d.ctrl[:6] = tau
-            mujoco.mj_step(m, d)
-        self.tau = tau
+            step(m, d)
+        tau = d.actuator_force[self._act]
+        if np.max(np.abs(tau) - self.max_torque) >= -1e-9:
+            self.torque_saturated += 1
+        self.tau = tau.copy()
         # sensors are computed at the start of mj_step; refresh them for the new state
         mujoco.mj_forward(m, d)
         self._cycle += 1

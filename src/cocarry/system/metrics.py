@@ -7,8 +7,10 @@
                            the actual position of the object's human end [m]
 ``max_tcp_speed``          maximum measured TCP speed [m/s]
 ``min_energy_tank``        minimum energy-tank level [J]
-``stable``                 nothing diverged (all signals finite, no limit fault, robot at rest
-                           at the end when the human is)
+``stable``                 nothing diverged: all signals finite, no limit fault (force,
+                           workspace, IK, admittance input) and the measured TCP speed within
+                           2 % of the configured limit (``settled_at_end`` says separately
+                           whether the robot was at rest in the last 0.2 s)
 ``realtime_factor``        simulated time / wall time of the whole loop (control + plant + log)
 ``control_step_us_p50`` / ``control_step_us_p99``  the controller's per-cycle time [µs]
                            (:meth:`Pipeline.step`: compensation, filter, predictor, estimator,
@@ -49,7 +51,7 @@ def compute_metrics(log: dict[str, np.ndarray], *, wall_time: float, fault: str,
         "max_tcp_speed": float(np.max(speed)) if n else 0.0,
         "min_energy_tank": (float(np.nanmin(log["tank"])) if n and np.any(np.isfinite(log["tank"]))
                             else None),
-        "stable": bool(finite and not fault and settled),
+        "stable": bool(finite and not fault and (n == 0 or np.max(speed) <= 1.02 * v_limit)),
         "realtime_factor": float((n * dt) / wall_time) if wall_time > 0 else float("inf"),
         "control_step_us_p50": float(np.percentile(us, 50)) if n else 0.0,
         "control_step_us_p99": float(np.percentile(us, 99)) if n else 0.0,

@@ -120,7 +120,8 @@ class Pipeline:
         massless = obj["kind"] == "massless"
         self.payload = PayloadCompensation(
             0.0 if (massless or not obj["compensate"]) else obj["mass"],
-            [0.0, 0.0, obj["length"] / 2], inertia=obj["compensate_inertia"])
+            [0.0, 0.0, obj["length"] / 2], inertia=obj["compensate_inertia"] != "none")
+        self._inertia_mode = obj["compensate_inertia"]
         cutoff = sc["sensor"]["filter_cutoff"]
         self._alpha = 1.0 if cutoff <= 0 else 1.0 - np.exp(-2 * np.pi * cutoff * self.dt)
         self._deadband = sc["sensor"]["deadband"]
@@ -133,6 +134,7 @@ class Pipeline:
         self._max_lead2 = p["max_lead"] ** 2
         # predicted velocity = lead / (H dt); p_d advances by v dt = lead / H per cycle
         self._vgain = p["gain"] / max(p["horizon"], 1)
+        self._inv_T = 1.0 / (max(p["horizon"], 1) * self.dt)
         a = sc["admittance"]
         self.M0 = np.asarray(a["mass"], float)
         self.D0 = np.asarray(a["damping"], float)
@@ -172,6 +174,8 @@ class Pipeline:
         self.v_c = np.zeros(3)
         self._v_prev = np.zeros(3)
         self.a_c = np.zeros(3)
+        self._vhat_prev = np.zeros(3)
+        self._a_hat = np.zeros(3)
         self._wf = None
         self.ctrl.set_parameters(mass=self.M0, damping=self.D0, stiffness=self.K0)
         self.ctrl.reset(self.p_c, self.q_c, self.p_c, self.q_d)
@@ -185,7 +189,8 @@ class Pipeline:
     def step(self, state) -> CycleOutput:
         """Compute the compliant pose for this cycle from the measured state."""
         R = _quat_to_mat(state.tcp_quat)
-        w = self.payload(state.wrench, R, self.a_c)
+        w = self.payload(state.wrench, R,
+                         self._a_hat if self._inertia_mode == "predicted" else self.a_c)
         wf = self._wf
         if wf is None:
             wf = self._wf = w
@@ -215,6 +220,12 @@ class Pipeline:
                 if n2 > self._max_lead2:
                     lead *= self._max_lead / n2 ** 0.5
                 p_d = self._p_d_prev + self._vgain * lead
+                if self._inertia_mode == "predicted":
+                    # expected acceleration: derivative of the predicted velocity, low-passed
+                    v_hat = lead * self._inv_T
+                    a_raw = (v_hat - self._vhat_prev) * self._inv_dt
+                    self._a_hat += self._alpha * (a_raw - self._a_hat)
+                    self._vhat_prev = v_hat
         else:
             p_d = self._p_start
         # impedance: admittance parameters (through the controller's energy tank)

@@ -130,7 +130,7 @@ def run_scenario(scen: Scenario, progress: Callable[[float], None] | None = None
     mujoco.mju_quat2Mat(R0, np.asarray(scen["robot"]["home_quat"], float))
     hand0 = scen.start_position() + R0.reshape(3, 3)[:, 2] * scen["object"]["length"]
     human, intended = _human_for(scen, hand0, n, dt)
-    coupling = HumanCoupling(model, human)
+    coupling = HumanCoupling(model, human, constant_parameters=not scen["human"]["changes"])
     coupling.reset()
     backend.world_hook = coupling
     state = backend.start()
@@ -193,7 +193,7 @@ def run_scenario(scen: Scenario, progress: Callable[[float], None] | None = None
                               v_limit=scen["limits"]["max_tcp_speed"], dt=dt)
     metrics["ik_failures"] = int(backend.ik_failures)
     metrics["torque_saturated_steps"] = int(backend.torque_saturated)
-    if backend.ik_failures and not fault:
+    if backend.ik_failures > 0.01 * m and not fault:
         metrics["fault"] = f"IK missed the compliant pose in {backend.ik_failures} cycles"
         metrics["stable"] = False
     return RunResult(scenario=scen, log=log, metrics=metrics,

@@ -194,8 +194,10 @@ SCHEMA: dict[str, dict[str, Key]] = {
         "radius": Key("number+", 0.02, "bar radius / half the box's width and height", "m"),
         "compensate": Key("bool", True, "subtract the object's weight (and its torque about the "
                           "TCP) from the measured wrench, like the UR's payload setting"),
-        "compensate_inertia": Key("bool", False, "also subtract the object's inertial force "
-                                  "m·a using the commanded TCP acceleration"),
+        "compensate_inertia": Key("choice", "none", "also remove the object's inertial force "
+                                  "m·a: with the commanded TCP acceleration, or with the "
+                                  "acceleration the predictor expects (feed-forward)",
+                                  choices=("none", "commanded", "predicted")),
     },
     "sensor": {
         "noise": Key("bool", True, "add the UR10e's measured force noise (SensorNoise)"),
@@ -237,19 +239,25 @@ SCHEMA: dict[str, dict[str, Key]] = {
         "rot_stiffness": Key("vec3_0+", [7.0, 7.0, 7.0], "rotational stiffness K_o", "N·m/rad"),
     },
     "tank": {
-        "enabled": Key("bool", True, "passivity energy tank on the variable-impedance part"),
+        "enabled": Key("bool", True, "passivity energy tank of the admittance (cocarry.control."
+                       "EnergyTank): pays for non-passive parameter changes and negative damping"),
         "initial": Key("number0+", 5.0, "initial tank energy", "J"),
         "max": Key("number+", 20.0, "tank capacity", "J"),
-        "min": Key("number0+", 0.05, "energy below which the tank blocks non-passive action",
-                   "J"),
+        "min": Key("number0+", 0.05, "energy below which the tank falls back to passive "
+                   "parameters", "J"),
     },
     "limits": {
-        "max_tcp_speed": Key("number+", 0.5, "TCP speed limit (commanded pose is clamped)",
-                             "m/s"),
-        "max_tcp_acc": Key("number+", 5.0, "TCP acceleration limit", "m/s²"),
-        "max_force": Key("number+", 150.0, "measured force above which the run faults", "N"),
-        "workspace_radius": Key("number+", 1.2, "max TCP distance from the shoulder", "m"),
-        "min_radius": Key("number0+", 0.25, "min TCP distance from the base z axis", "m"),
+        "max_tcp_speed": Key("number+", 0.5, "TCP speed limit on the commanded pose "
+                             "(SafetyLimits.max_speed)", "m/s"),
+        "max_tcp_acc": Key("number+", 5.0, "TCP acceleration limit on the commanded pose",
+                           "m/s²"),
+        "max_force": Key("number+", 150.0, "compensated force above which the run faults "
+                         "(and the admittance holds)", "N"),
+        "workspace_radius": Key("number+", 1.2, "reach limit around the shoulder: a stiffening "
+                                "spring from 0.15 m inside it, hard clamp at it (thesis Fig. 7.1)",
+                                "m"),
+        "min_radius": Key("number0+", 0.25, "TCP closer than this to the base z axis faults "
+                          "the run (wrist singularity)", "m"),
     },
     "robot": {
         "home": Key("vec3", [0.6, 0.0, 0.45], "centre of the motion: the TCP starts where the "
@@ -408,6 +416,9 @@ def _cross_checks(d: dict, source: str) -> None:
     if d["duration"] > 600:
         raise CocarryError(f"{source}: duration: {d['duration']} s is longer than the 600 s "
                            "allowed for one run")
+    if d["object"]["compensate_inertia"] == "predicted" and d["predictor"]["name"] == "none":
+        raise CocarryError(f"{source}: object.compensate_inertia = \"predicted\" needs a "
+                           "predictor (predictor.name is \"none\")")
     if d["predictor"]["gain"] > 1.0:
         raise CocarryError(f"{source}: predictor.gain: must be in [0, 1], got "
                            f"{d['predictor']['gain']}")

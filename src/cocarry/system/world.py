@@ -28,11 +28,15 @@ class HumanCoupling:
     human:
         Object with ``force(t, x, v, a) -> (3,)`` (the force on the object for hand position,
         velocity and acceleration) and ``parameters(t) -> {'mass': (3, 3), ...}``.
+    constant_parameters:
+        The human's impedance never changes (read it once instead of every period).
     """
 
-    def __init__(self, model: mujoco.MjModel, human):
+    def __init__(self, model: mujoco.MjModel, human, constant_parameters: bool = False):
         self.model = model
         self.human = human
+        self._constant = bool(constant_parameters)
+        self._params_cached = None
         self.body = model.body(HAND_BODY).id
         self.site = model.site(HAND_SITE).id
         self._sadr = model.sensor(HAND_FORCE_SENSOR).adr[0]
@@ -68,10 +72,12 @@ class HumanCoupling:
             self._a = (v - self._v_prev) / (t - self._t_prev)
         self._v_prev, self._t_prev = v, t
         self.last_x = x
-        params = self.human.parameters(t)
-        m_arm = np.diag(params["mass"])
-        self.last_params = (m_arm, np.diag(params["damping"]), np.diag(params["stiffness"]))
-        m_body = float(np.mean(m_arm))
+        if self._params_cached is None or not self._constant:
+            params = self.human.parameters(t)
+            m_arm = np.diag(params["mass"])
+            self.last_params = (m_arm, np.diag(params["damping"]), np.diag(params["stiffness"]))
+            self._params_cached = float(np.mean(m_arm))
+        m_body = self._params_cached
         if m_body != self._m_body:          # the human's mass changed (scenario changes)
             model.body_mass[self.body] = m_body
             self._m_body = m_body

@@ -1,0 +1,218 @@
+"""``cocarry experiment assistance``: how much does intention + impedance adaptation help?
+
+The comparison the thesis could not make (it never closed the loop with a human): the thesis'
+four minimum-jerk trajectories carried by a nominal simulated human (M 2 kg, D 40 N·s/m,
+K 400 N/m) and the UR10e with a 1 m / 3 kg bar, under
+
+(a) fixed damping, 10 / 20 / 40 N·s/m (admittance mass 3 kg, no predictor);
+(b) variable damping (Bitz et al., thesis eq. 3.31; ``b_c`` 30 N·s/m, ``(ẋẍ)max/min``
+    calibrated on the trajectory's own intent), no predictor;
+(c) variable damping + each online intention predictor in :data:`PREDICTORS`; the best one
+    (lowest mean RMS force over the stable runs) is reported as (c);
+(d) the best combination we built: the ``minjerk`` predictor moving the desired position with
+    the full predicted velocity, a lighter admittance (M 1 kg) and D 30 N·s/m.
+
+``mjt3`` (a 2 m triangle, beyond the arm's reach) is scaled by 0.25. The TCP speed limit is
+1 m/s in every condition so that it never shapes the comparison (``mjt2`` asks for 0.49 m/s).
+Writes ``assistance.md`` (the table), ``assistance.json`` and ``assistance.png``.
+"""
+
+from __future__ import annotations
+
+import copy
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+
+NAME = "assistance"
+HELP = "compare fixed damping, variable damping, + intention predictor, best combination"
+DESCRIPTION = __doc__
+
+TRAJECTORIES = ("mjt1", "mjt2", "mjt3", "mjt4")
+PREDICTORS = ("arx-thesis", "arx-online", "minjerk")
+FIXED_DAMPING = (10.0, 20.0, 40.0)
+SCALE = {"mjt3": 0.25}
+KEYS = ("rms_interaction_force", "peak_interaction_force", "rms_tracking_error",
+        "max_tcp_speed", "min_energy_tank", "stable")
+
+BASE = {
+    "seed": 0,
+    "human": {"mass": 2.0, "damping": 40.0, "stiffness": 400.0},
+    "object": {"kind": "bar", "length": 1.0, "mass": 3.0},
+    "admittance": {"mass": 3.0, "damping": 20.0, "stiffness": 15.0},
+    "limits": {"max_tcp_speed": 1.0, "max_tcp_acc": 5.0},
+}
+
+
+def _intent_range(preset: str) -> float:
+    """Largest |ẋ ẍ| of the human's intended path (calibrates the variable damping)."""
+    from ..trajectories import preset as get
+
+    mj = get(preset)
+    t = np.linspace(0, float(mj.times[-1]), 2000)
+    v, a = mj.evaluate(t, order=1) * SCALE.get(preset, 1.0), mj.evaluate(t, order=2) * \
+        SCALE.get(preset, 1.0)
+    return float(np.max(np.abs(v * a)))
+
+
+def _variable_damping(preset: str) -> dict:
+    p = _intent_range(preset)
+    return {"name": "variable-damping", "use_stiffness": False,
+            "settings": {"mass": 3.0, "b_c": 30.0, "p_max": p, "p_min": -p}}
+
+
+def conditions(preset: str) -> dict[str, dict]:
+    """Scenario tables (on top of :data:`BASE`) of every condition for one trajectory."""
+    out = {}
+    for d in FIXED_DAMPING:
+        out[f"fixed D={d:g}"] = {"admittance": {"damping": d}}
+    vd = _variable_damping(preset)
+    out["variable damping"] = {"estimator": vd}
+    for p in PREDICTORS:
+        out[f"variable damping + {p}"] = {
+            "estimator": vd, "predictor": {"name": p, "horizon": 50, "gain": 1.0}}
+    out["best: minjerk, M 1 kg, D 30"] = {
+        "predictor": {"name": "minjerk", "horizon": 50, "gain": 1.0},
+        "admittance": {"mass": 1.0, "damping": 30.0}}
+    return out
+
+
+def _scenario(preset: str, label: str, tables: dict):
+    from ..system import scenario_from_dict
+
+    raw = copy.deepcopy(BASE)
+    raw["name"] = f"{preset} {label}"
+    raw["trajectory"] = {"preset": preset, "scale": SCALE.get(preset, 1.0)}
+    for k, v in tables.items():
+        raw[k] = {**raw.get(k, {}), **copy.deepcopy(v)}
+    return scenario_from_dict(raw, source=f"assistance:{preset}:{label}")
+
+
+def run_all(trajectories=TRAJECTORIES, log=print) -> dict:
+    """Run every condition on every trajectory; returns ``{traj: {condition: metrics}}``."""
+    from ..system import run_scenario
+
+    res: dict = {}
+    for tr in trajectories:
+        res[tr] = {}
+        for label, tables in conditions(tr).items():
+            t0 = time.perf_counter()
+            m = run_scenario(_scenario(tr, label, tables)).metrics
+            res[tr][label] = {k: m[k] for k in KEYS} | {"fault": m["fault"]}
+            log(f"  {tr} {label:32s} rms force {m['rms_interaction_force']:6.2f} N  "
+                f"stable {m['stable']}  ({time.perf_counter() - t0:.1f} s)")
+    return res
+
+
+def summarise(res: dict) -> dict:
+    """Pick (a) best fixed, (c) best predictor, and the reduction of (d) against (a)."""
+    trajs = list(res)
+    preds = {}
+    for p in PREDICTORS:
+        label = f"variable damping + {p}"
+        vals = [res[t][label] for t in trajs]
+        preds[p] = (np.mean([v["rms_interaction_force"] for v in vals])
+                    if all(v["stable"] for v in vals) else np.inf)
+    best_pred = min(preds, key=preds.get)
+    best_label = next(k for k in res[trajs[0]] if k.startswith("best"))
+    out = {"best_predictor": best_pred, "predictor_mean_rms": preds, "per_trajectory": {}}
+    for t in trajs:
+        fixed = {k: v for k, v in res[t].items() if k.startswith("fixed") and v["stable"]}
+        bf = min(fixed, key=lambda k: fixed[k]["rms_interaction_force"]) if fixed else None
+        best = res[t][best_label]
+        red = (1 - best["rms_interaction_force"] / fixed[bf]["rms_interaction_force"]
+               if bf else float("nan"))
+        out["per_trajectory"][t] = {
+            "best_fixed": bf, "reduction_vs_best_fixed": red,
+            "meets_40_percent": bool(bf and red >= 0.40 and best["stable"]),
+        }
+    return out
+
+
+def table_markdown(res: dict, summ: dict) -> str:
+    """The comparison table (one block per trajectory) and the verdict per trajectory."""
+    bp = summ["best_predictor"]
+    lines = ["| trajectory | condition | rms force [N] | peak force [N] | rms tracking [mm] | "
+             "max TCP speed [m/s] | min tank [J] | stable |", "|---|---|---|---|---|---|---|---|"]
+    for t, conds in res.items():
+        for label, m in conds.items():
+            tag = ""
+            if label == f"variable damping + {bp}":
+                tag = " **(c)**"
+            elif label.startswith("best"):
+                tag = " **(d)**"
+            elif label == summ["per_trajectory"][t]["best_fixed"]:
+                tag = " (best fixed)"
+            tank = m["min_energy_tank"]
+            lines.append(
+                f"| {t} | {label}{tag} | {m['rms_interaction_force']:.2f} | "
+                f"{m['peak_interaction_force']:.2f} | {1000 * m['rms_tracking_error']:.1f} | "
+                f"{m['max_tcp_speed']:.3f} | {'—' if tank is None else f'{tank:.2f}'} | "
+                f"{'yes' if m['stable'] else 'no'} |")
+    lines += ["", "| trajectory | best fixed damping | (d) vs best fixed, rms force | ≥ 40 % |",
+              "|---|---|---|---|"]
+    for t, s in summ["per_trajectory"].items():
+        lines.append(f"| {t} | {s['best_fixed']} | {-100 * s['reduction_vs_best_fixed']:+.0f} % | "
+                     f"{'yes' if s['meets_40_percent'] else 'no'} |")
+    lines += ["", f"(c) uses the predictor with the lowest mean RMS force under variable damping: "
+              f"**{bp}** (means: " + ", ".join(
+                  f"{p} {v:.2f} N" if np.isfinite(v) else f"{p} unstable"
+                  for p, v in summ["predictor_mean_rms"].items()) + ")."]
+    return "\n".join(lines) + "\n"
+
+
+def plot(res: dict, summ: dict, path: Path) -> Path:
+    from ..plotting import plt, save
+
+    trajs = list(res)
+    labels = list(res[trajs[0]])
+    fig, ax = plt.subplots(figsize=(11, 4.8))
+    w = 0.8 / len(labels)
+    cmap = plt.get_cmap("tab10")
+    for j, lab in enumerate(labels):
+        vals = [res[t][lab]["rms_interaction_force"] for t in trajs]
+        hatch = [None if res[t][lab]["stable"] else "//" for t in trajs]
+        for i, (v, h) in enumerate(zip(vals, hatch, strict=True)):
+            ax.bar(i + (j - len(labels) / 2 + 0.5) * w, v, w, color=cmap(j % 10), hatch=h,
+                   label=lab if i == 0 else None, edgecolor="k", lw=0.4)
+    ax.set_xticks(range(len(trajs)), trajs)
+    ax.set_ylabel("rms human force on the object [N]")
+    ax.set_yscale("log")
+    ax.grid(alpha=0.3, axis="y")
+    ax.legend(fontsize=7, ncol=2, loc="upper left")
+    ax.set_title("Assistance: human effort per condition (hatched = not stable)")
+    fig.tight_layout()
+    return save(fig, path)
+
+
+def add_arguments(parser):
+    parser.add_argument("--out", default="runs/assistance", help="output folder")
+    parser.add_argument("--trajectories", default=",".join(TRAJECTORIES),
+                        help="comma-separated subset of mjt1..mjt4")
+
+
+def run(args) -> int:
+    from ..errors import CocarryError
+    from ..trajectories import preset_names
+
+    trajs = [t.strip() for t in args.trajectories.split(",") if t.strip()]
+    bad = [t for t in trajs if t not in preset_names()]
+    if bad or not trajs:
+        raise CocarryError(f"--trajectories: unknown {bad}; choose from {preset_names()}")
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    t0 = time.perf_counter()
+    print(f"assistance: {len(trajs)} trajectories x {len(conditions(trajs[0]))} conditions")
+    res = run_all(trajs)
+    summ = summarise(res)
+    md = table_markdown(res, summ)
+    (out / "assistance.md").write_text(md)
+    (out / "assistance.json").write_text(json.dumps({"results": res, "summary": summ},
+                                                    indent=2, default=float) + "\n")
+    plot(res, summ, out / "assistance.png")
+    print(md)
+    print(f"assistance: wrote {out}/assistance.md, .json, .png in "
+          f"{time.perf_counter() - t0:.0f} s")
+    return 0
