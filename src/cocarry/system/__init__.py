@@ -9,11 +9,11 @@
 See ``docs/system.md``.
 """
 
+from .builtin import builtin_names, builtin_scenario, scenarios_dir
 from .metrics import METRIC_KEYS, compute_metrics
-from .pipeline import Pipeline, PayloadCompensation
+from .pipeline import PayloadCompensation, Pipeline
 from .runner import LOG_LAYOUT, RunResult, run_scenario, write_run
 from .scenario import SCHEMA, Scenario, load_scenario, scenario_from_dict
-from .builtin import builtin_scenario, builtin_names, scenarios_dir
 
 __all__ = [
     "LOG_LAYOUT",

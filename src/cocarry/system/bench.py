@@ -25,6 +25,42 @@ def _pct(a, q):
     return float(np.percentile(np.asarray(a), q))
 
 
+def _components(scen, log, n: int = 1500) -> dict:
+    """p50 time of each part of the controller on the run's own logged inputs [µs]."""
+    from .components import make_estimator_or_constant, make_predictor_or_none
+    from .pipeline import Pipeline
+
+    x, f = log["tcp"], log["force"]
+    n = min(n, len(x))
+    perf = time.perf_counter
+    out = {}
+    p, e = scen["predictor"], scen["estimator"]
+    pred = make_predictor_or_none(p["name"], p["horizon"], scen.dt, p["settings"])
+    est = make_estimator_or_constant(e["name"], scen.dt, e["settings"])
+    ctrl = Pipeline(scen).ctrl
+    q = log["tcp_quat"][0]
+    for name, obj in (("predictor", pred), ("estimator", est)):
+        if obj is None:
+            out[name] = 0.0
+            continue
+        obj.reset(x[0]) if name == "predictor" else obj.reset()
+        ts = np.empty(n)
+        for k in range(n):
+            t0 = perf()
+            obj.step(x[k], f[k])
+            ts[k] = perf() - t0
+        out[name] = _pct(ts * 1e6, 50)
+    ctrl.reset(x[0], q, x[0], q)
+    ts = np.empty(n)
+    tq = np.zeros(3)
+    for k in range(n):
+        t0 = perf()
+        ctrl.step(f[k], tq, x[k], q)
+        ts[k] = perf() - t0
+    out["admittance"] = _pct(ts * 1e6, 50)
+    return out
+
+
 def bench(scenario=None, *, plant_cycles: int = 2000) -> dict:
     """Run the benchmark; returns the dict written by ``cocarry bench --json``."""
     import mujoco
@@ -43,6 +79,7 @@ def bench(scenario=None, *, plant_cycles: int = 2000) -> dict:
         "realtime_factor": res.metrics["realtime_factor"],
         "stable": res.metrics["stable"],
     }
+    out["components_us_p50"] = _components(scen, res.log)
     # the simulated robot alone: hold the start pose (IK + PD + gravity + physics per cycle)
     model, backend, _pipeline, _n = build_run(scen)
     st = backend.start()

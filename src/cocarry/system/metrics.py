@@ -40,7 +40,7 @@ def compute_metrics(log: dict[str, np.ndarray], *, wall_time: float, fault: str,
     v = np.gradient(p, dt, axis=0) if n > 2 else np.zeros_like(p)
     speed = np.linalg.norm(v, axis=1)
     us = log["ctrl_us"]
-    finite = all(np.all(np.isfinite(a)) for k, a in log.items() if k != "tank")
+    finite = all(np.all(np.isfinite(a)) for k, a in log.items() if k not in ("tank", "x_hat"))
     # "at rest at the end": the last 0.2 s of TCP speed below 2 cm/s
     tail = speed[-max(1, int(0.2 / dt)):]
     settled = bool(np.all(tail < 0.02))

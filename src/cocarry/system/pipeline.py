@@ -33,7 +33,6 @@ import mujoco
 import numpy as np
 
 from .. import GRAVITY
-from ..errors import CocarryError
 from .components import make_estimator_or_constant, make_predictor_or_none
 from .scenario import Scenario
 
@@ -176,8 +175,14 @@ class Pipeline:
         self.a_c = np.zeros(3)
         self._vhat_prev = np.zeros(3)
         self._a_hat = np.zeros(3)
+        self._x_prev = np.asarray(state.tcp_position, float).copy()
+        self.x_hat = np.full(3, np.nan)
+        self._v_meas = np.zeros(3)
+        self._a_meas = np.zeros(3)
         self._wf = None
         self.ctrl.set_parameters(mass=self.M0, damping=self.D0, stiffness=self.K0)
+        self._sent = {"mass": self.M0.copy(), "damping": self.D0.copy(),
+                      "stiffness": self.K0.copy()}
         self.ctrl.reset(self.p_c, self.q_c, self.p_c, self.q_d)
         self._p_d_prev = self.p_c.copy()
         self._p_start = self.p_c.copy()
@@ -186,11 +191,40 @@ class Pipeline:
         self.estimator.reset()
 
     # ------------------------------------------------------------------ one cycle
+    def _update_impedance(self, est) -> None:
+        """Pass the estimate to the admittance, skipping changes below 0.25 N·s/m / 1 %.
+
+        ``AdmittanceController.set_parameters`` validates its matrices (about 45 µs a call on
+        this machine), a quarter of the cycle budget; changes this small do not matter to the
+        controller, so they are not sent."""
+        d = np.asarray(est.damping, float)
+        upd = {}
+        if np.max(np.abs(d - self._sent["damping"])) > 0.25:
+            upd["damping"] = d
+        if self._use_k:
+            k = np.asarray(est.stiffness, float)
+            if np.max(np.abs(k - self._sent["stiffness"])) > 0.01 * (1.0 + np.max(np.abs(k))):
+                upd["stiffness"] = k
+        if self._use_m:
+            m = np.asarray(est.mass, float)
+            if np.max(np.abs(m - self._sent["mass"])) > 0.01 * np.max(np.abs(m)):
+                upd["mass"] = m
+        if upd:
+            self.ctrl.set_parameters(**upd)
+            self._sent.update(upd)
+
     def step(self, state) -> CycleOutput:
         """Compute the compliant pose for this cycle from the measured state."""
         R = _quat_to_mat(state.tcp_quat)
-        w = self.payload(state.wrench, R,
-                         self._a_hat if self._inertia_mode == "predicted" else self.a_c)
+        mode = self._inertia_mode
+        if mode == "measured":
+            x_now = state.tcp_position
+            v_now = (x_now - self._x_prev) * self._inv_dt
+            self._a_meas = (v_now - self._v_meas) * self._inv_dt
+            self._x_prev, self._v_meas = x_now.copy(), v_now
+        acc = (self._a_hat if mode == "predicted" else self._a_meas if mode == "measured"
+               else self.a_c)
+        w = self.payload(state.wrench, R, acc)
         wf = self._wf
         if wf is None:
             wf = self._wf = w
@@ -208,6 +242,7 @@ class Pipeline:
         # intention: desired TCP position
         if self.predictor is not None:
             x_hat = self.predictor.step(x, f)
+            self.x_hat = x_hat
             if not (x_hat[0] == x_hat[0] and x_hat[1] == x_hat[1] and x_hat[2] == x_hat[2]) \
                     or abs(x_hat[0]) + abs(x_hat[1]) + abs(x_hat[2]) > 1e3:
                 p_d = self._p_d_prev
@@ -232,13 +267,7 @@ class Pipeline:
         est = self.estimator.step(x, f)
         self.estimate = est
         if est is not None:
-            if self._use_k and self._use_m:
-                self.ctrl.set_parameters(damping=est.damping, stiffness=est.stiffness,
-                                         mass=est.mass)
-            elif self._use_k:
-                self.ctrl.set_parameters(damping=est.damping, stiffness=est.stiffness)
-            else:
-                self.ctrl.set_parameters(damping=est.damping)
+            self._update_impedance(est)
         ctrl = self.ctrl
         p_c, q_c = ctrl.step(f, tau, p_d, self.q_d)
         limited = bool(self._limits.active & self._speed_keys)

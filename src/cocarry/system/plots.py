@@ -104,14 +104,21 @@ def plot_run(result, out: str | Path) -> list[Path]:
     fig, axes = plt.subplots(3, 1, sharex=True, figsize=(9, 7.5))
     h0, p0 = L["hand_intended"][0], L["tcp"][0]
     pd_moves = np.ptp(L["p_d"], axis=0).max() > 1e-6
+    H = result.scenario["predictor"]["horizon"] if hasattr(result, "scenario") else 0
+    dt_log = float(np.median(np.diff(t))) if len(t) > 1 else 0.002
     for i, ax in enumerate(axes):
         ax.plot(t, L["hand_intended"][:, i] - h0[i], "k--", lw=1.4, label="human's intention")
         ax.plot(t, L["hand"][:, i] - h0[i], color="tab:red", lw=1.2,
                 label="object end at the hand")
         ax.plot(t, L["tcp"][:, i] - p0[i], color="tab:blue", lw=1.2, label="robot TCP")
+        if "x_hat" in L and np.isfinite(L["x_hat"]).any():
+            # the prediction of x(t + H) drawn at t + H, where it can be compared with the TCP
+            lead = H * dt_log
+            ax.plot(t + lead, L["x_hat"][:, i] - p0[i], color="tab:orange", ls="--", lw=1.0,
+                    label=f"predicted TCP x̂, drawn {1000 * lead:.0f} ms later")
         if pd_moves:
             ax.plot(t, L["p_d"][:, i] - p0[i], color="tab:green", ls=":", lw=1.4,
-                    label="predicted TCP (p_d)")
+                    label="desired position p_d (admittance)")
         ax.set_ylabel(f"Δ{AXIS_NAMES[i]} [m]")
     paths.append(save(_finish(fig, axes, f"{name}: human intention vs robot (displacement "
                               "from the start)"), out / "intention_vs_robot.png"))

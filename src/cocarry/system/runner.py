@@ -32,7 +32,8 @@ LOG_LAYOUT: dict[str, tuple[str, ...]] = {
     "wrench_raw": ("fx_raw", "fy_raw", "fz_raw", "tx_raw", "ty_raw", "tz_raw"),
     "p_c": ("pc_x", "pc_y", "pc_z"),                      # compliant position (admittance)
     "q_c": ("qc_w", "qc_x", "qc_y", "qc_z"),              # compliant orientation
-    "p_d": ("pd_x", "pd_y", "pd_z"),                      # desired position (predictor)
+    "p_d": ("pd_x", "pd_y", "pd_z"),                      # desired position of the admittance
+    "x_hat": ("xhat_x", "xhat_y", "xhat_z"),              # raw prediction of x(t + H) (nan: none)
     "q_ik": ("qik_1", "qik_2", "qik_3", "qik_4", "qik_5", "qik_6"),   # IK joint target [rad]
     "hand": ("hand_x", "hand_y", "hand_z"),               # object's human end [m]
     "hand_intended": ("hint_x", "hint_y", "hint_z"),      # human's intended hand position [m]
@@ -91,7 +92,6 @@ def build_run(scen: Scenario):
     from ..trajectories import SensorNoise
     from .pipeline import Pipeline
     from .scene import SceneSpec, build_scene
-    from .world import HumanCoupling
 
     dt = scen.dt
     sub = scen["robot"]["substeps"]
@@ -161,6 +161,7 @@ def run_scenario(scen: Scenario, progress: Callable[[float], None] | None = None
         log["p_c"][k] = out.p_c
         log["q_c"][k] = out.q_c
         log["p_d"][k] = out.p_d
+        log["x_hat"][k] = pipeline.x_hat
         log["q_ik"][k] = backend.q_desired
         log["hand"][k] = coupling.last_x
         log["hand_intended"][k] = intended[k]

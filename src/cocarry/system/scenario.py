@@ -5,10 +5,10 @@ the human's impedance (and its changes over time), the carried object, the senso
 predictor and impedance estimator (by name, with their settings), the admittance parameters, the
 energy tank, the safety limits, the duration and the seed.
 
-Every key is declared once in :data:`SCHEMA` (type, default, unit, meaning); :func:`load_scenario`
-rejects unknown keys, wrong types and out-of-range values with a :class:`~cocarry.errors.CocarryError`
-that names the file, the table and the key. ``docs/system.md`` lists the keys
-(``python -m cocarry.system.scenario`` prints the same table from :data:`SCHEMA`).
+Every key is declared once in :data:`SCHEMA` (type, default, unit, meaning);
+:func:`load_scenario` rejects unknown keys, wrong types and out-of-range values with a
+:class:`~cocarry.errors.CocarryError` that names the file, the table and the key.
+``docs/system.md`` lists the keys (:func:`schema_markdown` prints the same tables).
 
 Python's standard ``tomllib`` parses the files; the schema check is hand-written because it is
 small and its messages must name the scenario's own keys (a generic JSON-schema library would need
@@ -195,9 +195,10 @@ SCHEMA: dict[str, dict[str, Key]] = {
         "compensate": Key("bool", True, "subtract the object's weight (and its torque about the "
                           "TCP) from the measured wrench, like the UR's payload setting"),
         "compensate_inertia": Key("choice", "none", "also remove the object's inertial force "
-                                  "m·a: with the commanded TCP acceleration, or with the "
-                                  "acceleration the predictor expects (feed-forward)",
-                                  choices=("none", "commanded", "predicted")),
+                                  "m·a, with the TCP acceleration commanded by the admittance, "
+                                  "measured (twice differentiated TCP position), or expected by "
+                                  "the predictor",
+                                  choices=("none", "commanded", "measured", "predicted")),
     },
     "sensor": {
         "noise": Key("bool", True, "add the UR10e's measured force noise (SensorNoise)"),
@@ -293,8 +294,8 @@ class Scenario:
         return self.data["seed"]
 
     def intended_path(self):
-        """The human's intended hand motion as a :class:`~cocarry.trajectories.MinimumJerkTrajectory`
-        of offsets (first point at the origin), in the base frame, times starting at 0."""
+        """The human's intended hand motion (a minimum-jerk trajectory of offsets: first point at
+        the origin, base frame, times starting at 0)."""
         from ..trajectories import MinimumJerkTrajectory, preset
 
         tr = self.data["trajectory"]

@@ -50,7 +50,7 @@ def summary_lines(result, out) -> list[str]:
         f"mm, peak {1000 * m['peak_tracking_error']:.1f} mm",
         f"  max TCP speed {m['max_tcp_speed']:.3f} m/s (limit {m['tcp_speed_limit']:g} m/s, "
         f"{'within' if m['tcp_speed_within_limit'] else 'ABOVE'})",
-        f"  energy tank min "
+        "  energy tank min "
         + ("off" if tank is None else f"{tank:.2f} J")
         + f"; controller step p50 {m['control_step_us_p50']:.0f} µs, "
         f"p99 {m['control_step_us_p99']:.0f} µs",

@@ -28,6 +28,9 @@ def run(args) -> int:
           f"on {res['machine']['cpus']} CPUs)")
     print(f"  controller step     p50 {res['control_step_us_p50']:7.1f} µs   p99 "
           f"{res['control_step_us_p99']:7.1f} µs   max {res['control_step_us_max']:7.1f} µs")
+    c = res["components_us_p50"]
+    print(f"    of which (p50)    predictor {c['predictor']:.1f} µs, estimator "
+          f"{c['estimator']:.1f} µs, admittance+tank+limits {c['admittance']:.1f} µs")
     print(f"  full loop           real-time factor {res['realtime_factor']:.1f}")
     print(f"  sim robot (IK+PD+physics) per cycle  p50 {res['backend_step_us_p50']:.1f} µs")
     print(f"  bare plant ({res['physics_substeps']} x mj_step) per cycle  p50 "

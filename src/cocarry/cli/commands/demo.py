@@ -36,7 +36,9 @@ def run(args) -> int:
 
     t0 = time.perf_counter()
     scen = resolve_scenario(args.scenario)
-    print(f"demo: {scen.name} — {scen['trajectory']['preset'] if scen['trajectory']['waypoints'] is None else 'waypoints'}, "
+    tr = scen["trajectory"]
+    path = tr["preset"] if tr["waypoints"] is None else "waypoints"
+    print(f"demo: {scen.name} — {path}, "
           f"predictor {scen['predictor']['name']} (H = {scen['predictor']['horizon']}), "
           f"estimator {scen['estimator']['name']}, {scen['object']['kind']} "
           f"{scen['object']['length']:g} m / {scen['object']['mass']:g} kg, "
