@@ -10,7 +10,9 @@ K 400 N/m) and the UR10e with a 1 m / 3 kg bar, under
 (c) variable damping + each online intention predictor in :data:`PREDICTORS`; the best one
     (lowest mean RMS force over the stable runs) is reported as (c);
 (d) the best combination we built: the ``minjerk`` predictor moving the desired position with
-    the full predicted velocity, a lighter admittance (M 1 kg) and D 30 N·s/m.
+    the full predicted velocity (no leak), a lighter admittance (M 1 kg) and D 30 N·s/m.
+
+(c) uses the pipeline's default prediction settings (gain 1, leak 2/s).
 
 ``mjt3`` (a 2 m triangle, beyond the arm's reach) is scaled by 0.25. The TCP speed limit is
 1 m/s in every condition so that it never shapes the comparison (``mjt2`` asks for 0.49 m/s).
@@ -74,7 +76,7 @@ def conditions(preset: str) -> dict[str, dict]:
         out[f"variable damping + {p}"] = {
             "estimator": vd, "predictor": {"name": p, "horizon": 50, "gain": 1.0}}
     out["best: minjerk, M 1 kg, D 30"] = {
-        "predictor": {"name": "minjerk", "horizon": 50, "gain": 1.0},
+        "predictor": {"name": "minjerk", "horizon": 50, "gain": 1.0, "leak": 0.0},
         "admittance": {"mass": 1.0, "damping": 30.0}}
     return out
 

@@ -19,7 +19,10 @@ an integrator of the lead that runs away whenever ``H·dt`` exceeds the PD lag (
 use the prediction as what it can safely provide, the human's *predicted velocity*
 ``v̂ = (x̂ − x) / (H dt)``: ``p_d`` advances by ``gain · v̂ · dt`` per cycle and is never
 re-anchored at ``x``. The admittance's damping then acts on ``ṗ_c − gain·v̂`` instead of on the
-absolute velocity, i.e. the robot stops resisting motion the predictor expects. The lead is
+absolute velocity, i.e. the robot stops resisting motion the predictor expects. ``p_d`` also
+relaxes towards the compliant position at ``predictor.leak`` (1/s), so that the spring ``K``
+holds no steady force once the motion is over (without it, any prediction error accumulates in
+``p_d − p_c`` and the human ends up holding ``K`` times it). The lead is
 clamped to ``predictor.max_lead``. Without a predictor (``none``) the spring has no meaningful
 anchor: ``K = 0``, ``p_d`` = the start position, and the robot is a mass-damper driven by the
 human.
@@ -134,6 +137,7 @@ class Pipeline:
         # predicted velocity = lead / (H dt); p_d advances by v dt = lead / H per cycle
         self._vgain = p["gain"] / max(p["horizon"], 1)
         self._inv_T = 1.0 / (max(p["horizon"], 1) * self.dt)
+        self._leak = min(1.0, p["leak"] * self.dt)
         a = sc["admittance"]
         self.M0 = np.asarray(a["mass"], float)
         self.D0 = np.asarray(a["damping"], float)
@@ -255,6 +259,8 @@ class Pipeline:
                 if n2 > self._max_lead2:
                     lead *= self._max_lead / n2 ** 0.5
                 p_d = self._p_d_prev + self._vgain * lead
+                if self._leak:
+                    p_d = p_d + self._leak * (self.p_c - p_d)
                 if self._inertia_mode == "predicted":
                     # expected acceleration: derivative of the predicted velocity, low-passed
                     v_hat = lead * self._inv_T

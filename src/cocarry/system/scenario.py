@@ -216,6 +216,9 @@ SCHEMA: dict[str, dict[str, Key]] = {
         "settings": Key("table", {}, "keyword settings passed to make_predictor"),
         "max_lead": Key("number+", 0.05, "safety clamp on the predicted displacement |x̂ − x| "
                         "(a refit on noise must not yank the robot)", "m"),
+        "leak": Key("number0+", 2.0, "rate at which p_d relaxes towards the compliant position "
+                    "(so the spring K holds no steady force once the motion is over; 0 = off)",
+                    "1/s"),
         "gain": Key("number0+", 1.0, "share of the predicted velocity (x̂ − x)/(horizon·dt) "
                     "that moves the desired position p_d (0..1; see docs/system.md for why p_d "
                     "is not set to x̂ itself)"),
