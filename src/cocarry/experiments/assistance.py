@@ -5,8 +5,9 @@ four minimum-jerk trajectories carried by a nominal simulated human (M 2 kg, D 4
 K 400 N/m) and the UR10e with a 1 m / 3 kg bar, under
 
 (a) fixed damping, 10 / 20 / 40 N·s/m (admittance mass 3 kg, no predictor);
-(b) variable damping (Bitz et al., thesis eq. 3.31; ``b_c`` 30 N·s/m, ``(ẋẍ)max/min``
-    calibrated on the trajectory's own intent), no predictor;
+(b) variable damping (Bitz et al., thesis eq. 3.31 with Table 3.8's bounds, ``b_c = 0``;
+    ``(ẋẍ)max/min`` calibrated on the trajectory's own intent; admittance stiffness kept at
+    15 N/m), no predictor;
 (c) variable damping + each online intention predictor in :data:`PREDICTORS`; the best one
     (lowest mean RMS force over the stable runs) is reported as (c);
 (d) the best combination we built: the ``minjerk`` predictor moving the desired position with
@@ -62,7 +63,7 @@ def _intent_range(preset: str) -> float:
 def _variable_damping(preset: str) -> dict:
     p = _intent_range(preset)
     return {"name": "variable-damping", "use_stiffness": False,
-            "settings": {"mass": 3.0, "b_c": 30.0, "p_max": p, "p_min": -p}}
+            "settings": {"mass": 3.0, "b_c": 0.0, "p_max": p, "p_min": -p}}
 
 
 def conditions(preset: str) -> dict[str, dict]:

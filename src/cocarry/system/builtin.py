@@ -27,7 +27,7 @@ THESIS_CH6: dict = {
     "predictor": {"name": "arx-thesis", "horizon": 50, "gain": 0.3, "max_lead": 0.02,
                   "leak": 2.0},
     "estimator": {"name": "variable-damping", "use_stiffness": False,
-                  "settings": {"mass": 3.0, "b_c": 30.0, "p_max": 0.02, "p_min": -0.02}},
+                  "settings": {"mass": 3.0, "b_c": 0.0, "p_max": 0.02, "p_min": -0.02}},
     "admittance": {"mass": 3.0, "damping": 30.0, "stiffness": 15.0},
     "limits": {"max_tcp_speed": 0.5},
 }

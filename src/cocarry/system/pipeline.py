@@ -138,6 +138,7 @@ class Pipeline:
         self._vgain = p["gain"] / max(p["horizon"], 1)
         self._inv_T = 1.0 / (max(p["horizon"], 1) * self.dt)
         self._leak = min(1.0, p["leak"] * self.dt)
+        self._use_position = p["use"] == "position"
         a = sc["admittance"]
         self.M0 = np.asarray(a["mass"], float)
         self.D0 = np.asarray(a["damping"], float)
@@ -258,8 +259,11 @@ class Pipeline:
                 n2 = float(lead @ lead)
                 if n2 > self._max_lead2:
                     lead *= self._max_lead / n2 ** 0.5
-                p_d = self._p_d_prev + self._vgain * lead
-                if self._leak:
+                if self._use_position:      # the thesis: p_d = x̂ (clamped)
+                    p_d = x + lead
+                else:
+                    p_d = self._p_d_prev + self._vgain * lead
+                if self._leak and not self._use_position:
                     p_d = p_d + self._leak * (self.p_c - p_d)
                 if self._inertia_mode == "predicted":
                     # expected acceleration: derivative of the predicted velocity, low-passed

@@ -216,6 +216,9 @@ SCHEMA: dict[str, dict[str, Key]] = {
         "settings": Key("table", {}, "keyword settings passed to make_predictor"),
         "max_lead": Key("number+", 0.05, "safety clamp on the predicted displacement |x̂ − x| "
                         "(a refit on noise must not yank the robot)", "m"),
+        "use": Key("choice", "velocity", "how the prediction sets p_d: velocity (p_d moves with "
+                    "the predicted velocity, the default) or position (p_d = x̂, the thesis; runs "
+                    "away in closed loop, docs/system.md)", choices=("velocity", "position")),
         "leak": Key("number0+", 2.0, "rate at which p_d relaxes towards the compliant position "
                     "(so the spring K holds no steady force once the motion is over; 0 = off)",
                     "1/s"),
