@@ -5,9 +5,10 @@ four minimum-jerk trajectories carried by a nominal simulated human (M 2 kg, D 4
 K 400 N/m) and the UR10e with a 1 m / 3 kg bar, under
 
 (a) fixed damping, 10 / 20 / 40 N·s/m (admittance mass 3 kg, no predictor);
-(b) variable damping (Bitz et al., thesis eq. 3.31 with Table 3.8's bounds, ``b_c = 0``;
-    ``(ẋẍ)max/min`` calibrated on the trajectory's own intent; admittance stiffness kept at
-    15 N/m), no predictor;
+(b) variable damping (Bitz et al., thesis eq. 3.31 with Table 3.8's bounds b_ub 60,
+    b_lb −20; ``(ẋẍ)max/min`` calibrated on the trajectory's own intent; admittance stiffness
+    kept at 15 N/m), no predictor: with Table 3.8's centre ``b_c = 0`` and with ``b_c = 30``;
+    the latter is the "variable damping" of (c);
 (c) variable damping + each online intention predictor in :data:`PREDICTORS`; the best one
     (lowest mean RMS force over the stable runs) is reported as (c);
 (d) the best combination we built: the ``minjerk`` predictor moving the desired position with
@@ -60,10 +61,10 @@ def _intent_range(preset: str) -> float:
     return float(np.max(np.abs(v * a)))
 
 
-def _variable_damping(preset: str) -> dict:
+def _variable_damping(preset: str, b_c: float = 30.0) -> dict:
     p = _intent_range(preset)
     return {"name": "variable-damping", "use_stiffness": False,
-            "settings": {"mass": 3.0, "b_c": 0.0, "p_max": p, "p_min": -p}}
+            "settings": {"mass": 3.0, "b_c": b_c, "p_max": p, "p_min": -p}}
 
 
 def conditions(preset: str) -> dict[str, dict]:
@@ -71,6 +72,7 @@ def conditions(preset: str) -> dict[str, dict]:
     out = {}
     for d in FIXED_DAMPING:
         out[f"fixed D={d:g}"] = {"admittance": {"damping": d}}
+    out["variable damping, b_c 0 (Table 3.8)"] = {"estimator": _variable_damping(preset, 0.0)}
     vd = _variable_damping(preset)
     out["variable damping"] = {"estimator": vd}
     for p in PREDICTORS:
@@ -112,15 +114,17 @@ def run_all(trajectories=TRAJECTORIES, log=print) -> dict:
 def summarise(res: dict) -> dict:
     """Pick (a) best fixed, (c) best predictor, and the reduction of (d) against (a)."""
     trajs = list(res)
-    preds = {}
+    preds, unstable = {}, {}
     for p in PREDICTORS:
         label = f"variable damping + {p}"
         vals = [res[t][label] for t in trajs]
-        preds[p] = (np.mean([v["rms_interaction_force"] for v in vals])
-                    if all(v["stable"] for v in vals) else np.inf)
-    best_pred = min(preds, key=preds.get)
+        preds[p] = float(np.mean([v["rms_interaction_force"] for v in vals]))
+        unstable[p] = sum(not v["stable"] for v in vals)
+    # fewest unstable runs first, then the lowest mean RMS force
+    best_pred = min(PREDICTORS, key=lambda p: (unstable[p], preds[p]))
     best_label = next(k for k in res[trajs[0]] if k.startswith("best"))
-    out = {"best_predictor": best_pred, "predictor_mean_rms": preds, "per_trajectory": {}}
+    out = {"best_predictor": best_pred, "predictor_mean_rms": preds,
+           "predictor_unstable_runs": unstable, "per_trajectory": {}}
     for t in trajs:
         fixed = {k: v for k, v in res[t].items() if k.startswith("fixed") and v["stable"]}
         bf = min(fixed, key=lambda k: fixed[k]["rms_interaction_force"]) if fixed else None
@@ -159,9 +163,10 @@ def table_markdown(res: dict, summ: dict) -> str:
     for t, s in summ["per_trajectory"].items():
         lines.append(f"| {t} | {s['best_fixed']} | {-100 * s['reduction_vs_best_fixed']:+.0f} % | "
                      f"{'yes' if s['meets_40_percent'] else 'no'} |")
-    lines += ["", f"(c) uses the predictor with the lowest mean RMS force under variable damping: "
-              f"**{bp}** (means: " + ", ".join(
-                  f"{p} {v:.2f} N" if np.isfinite(v) else f"{p} unstable"
+    uns = summ["predictor_unstable_runs"]
+    lines += ["", "(c) uses the predictor with the fewest unstable runs and then the lowest mean "
+              f"RMS force under variable damping: **{bp}** (" + ", ".join(
+                  f"{p}: mean {v:.2f} N, {uns[p]} unstable"
                   for p, v in summ["predictor_mean_rms"].items()) + ")."]
     return "\n".join(lines) + "\n"
 
