@@ -12,10 +12,11 @@ admittance law ``M Δp̈ + D Δṗ + K Δp = f`` with ``Δp = p_c − p_d`` (the
 
 How the intention enters. The thesis set ``p_d = x̂`` (the ARX prediction ``H`` samples ahead) but
 only ran it open loop, on a recorded force. In closed loop the predictor's input is the robot's
-own position ``x``, so ``x̂ ≈ x + v·H·dt`` and ``p_c = p_d + Δp ≈ x + v·H·dt + Δp``: every cycle
-the robot is sent ``v·H·dt`` ahead of where it is, which it then reaches and overshoots again —
-an integrator of the lead that runs away whenever ``H·dt`` exceeds the PD lag (a few ms; with
-``H = 50`` it diverged in every configuration we ran, see ``docs/system.md``). We therefore
+own position ``x``; a predictor that extrapolates the robot's own response (the ARX) gives
+``x̂ ≈ x + v·H·dt`` and ``p_c = p_d + Δp ≈ x + v·H·dt + Δp``: every cycle the robot is sent
+``v·H·dt`` ahead of where it is, reaches it and is sent ahead again — an integrator of the lead
+that runs away when ``H·dt`` exceeds the PD lag (a few ms; ``H = 50`` is 100 ms;
+``scenarios/thesis_ch6_literal.toml`` diverges, ``docs/system.md``). By default we therefore
 use the prediction as what it can safely provide, the human's *predicted velocity*
 ``v̂ = (x̂ − x) / (H dt)``: ``p_d`` advances by ``gain · v̂ · dt`` per cycle and is never
 re-anchored at ``x``. The admittance's damping then acts on ``ṗ_c − gain·v̂`` instead of on the
@@ -23,7 +24,8 @@ absolute velocity, i.e. the robot stops resisting motion the predictor expects. 
 relaxes towards the compliant position at ``predictor.leak`` (1/s), so that the spring ``K``
 holds no steady force once the motion is over (without it, any prediction error accumulates in
 ``p_d − p_c`` and the human ends up holding ``K`` times it). The lead is
-clamped to ``predictor.max_lead``. Without a predictor (``none``) the spring has no meaningful
+clamped to ``predictor.max_lead``. ``predictor.use = "position"`` restores the thesis'
+``p_d = x̂`` (clamped) for comparison. Without a predictor (``none``) the spring has no meaningful
 anchor: ``K = 0``, ``p_d`` = the start position, and the robot is a mass-damper driven by the
 human.
 """
