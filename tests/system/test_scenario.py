@@ -88,6 +88,15 @@ def test_shipped_scenarios_load_and_thesis_ch6_matches_the_builtin_copy():
     assert toml["trajectory"]["preset"] == "mjt1"
 
 
+def test_replace_revalidates_and_keeps_the_rest():
+    sc = builtin_scenario("thesis-ch6")
+    sc2 = sc.replace(predictor={"leak": 0.0})
+    assert sc2["predictor"]["leak"] == 0.0 and sc2["predictor"]["name"] == "arx-thesis"
+    assert sc2["trajectory"] == sc["trajectory"]
+    with pytest.raises(CocarryError, match="human.mass"):
+        sc.replace(human={"mass": -1.0})
+
+
 def test_path_is_centred_on_home():
     sc = scenario_from_dict({"trajectory": {"preset": "mjt1"}})
     start = sc.start_position()

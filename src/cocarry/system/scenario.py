@@ -339,7 +339,7 @@ class Scenario:
     def replace(self, **tables) -> Scenario:
         """A copy with some tables' keys changed, e.g. ``replace(predictor={"name": "none"})``,
         validated again."""
-        raw = copy.deepcopy(self.data)
+        raw = self.to_dict()          # validated values, unset optional keys (None) dropped
         for table, changes in tables.items():
             if table in TOP:
                 raw[table] = changes
