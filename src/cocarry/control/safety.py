@@ -9,6 +9,9 @@
   shoulder whose stiffness rises exponentially from ``reach_stiffness_min`` at ``reach_start`` to
   ``reach_stiffness_max`` at ``reach_max`` (hard radial clamp at ``reach_max``); it is the
   gradient of a potential, so it adds no energy;
+* the same stiffening **inside a cylinder around the base z axis** (``inner_start`` ->
+  ``inner_min``, the shoulder singularity where the wrist passes over the base), Fig. 7.1's
+  ``r_d,min`` side;
 * **singularity avoidance**: extra admittance damping that rises quadratically as the arm's
   manipulability ``w`` (set every cycle by the control stack) drops below ``w_threshold``, so the
   operator feels the arm become "heavy" near a singular pose and cannot push it fast into one;
@@ -17,6 +20,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -24,7 +28,7 @@ import numpy as np
 from .._validation import as_vector, positive
 from ..errors import CocarryError
 from ..robot import ur10e_model as um
-from ._math import quat_conj, quat_exp_half, quat_mul, quat_to_rotvec
+from ._math import qconj_f, qexp_f, qmul_f, rotvec_f
 
 
 @dataclass
@@ -43,6 +47,8 @@ class SafetyLimits:
     reach_stiffness_min: float = 0.0
     reach_stiffness_max: float = 3000.0
     reach_exponent: float = 5.0
+    inner_start: float | None = 0.25       # cylinder around the base z axis (shoulder
+    inner_min: float = 0.12                # singularity): stiffening from inner_start inwards
     w_threshold: float | None = 0.02
     singular_damping: float = 200.0         # extra N s/m at w = 0
     singular_rot_damping: float = 20.0      # extra N m s/rad at w = 0
@@ -68,29 +74,64 @@ class SafetyLimits:
         self.reach_center = as_vector(self.reach_center, "reach_center", 3)
         if self.reach_start is not None and self.reach_start >= self.reach_max:
             raise CocarryError("reach_start: must be < reach_max")
+        if self.inner_start is not None:
+            positive(self.inner_start, "inner_start")
+            positive(self.inner_min, "inner_min", allow_zero=True)
+            if self.inner_min >= self.inner_start:
+                raise CocarryError("inner_min: must be < inner_start")
         self.manipulability = np.inf       # set by the control stack every cycle
+        self._center = self.reach_center.tolist()
+        if self.workspace_min is not None:
+            self._wmin, self._wmax = self.workspace_min.tolist(), self.workspace_max.tolist()
         self.active: set[str] = set()      # limits that acted in the last cycle
 
     # -- virtual forces / damping (inputs to the admittance) ----------------------------------
+    def _stiffness_profile(self, x: float) -> float:
+        """Exponential rise from the minimum (x = 0) to the maximum stiffness (x = 1)."""
+        x = min(1.0, x)
+        b = self.reach_exponent
+        return self.reach_stiffness_min + (self.reach_stiffness_max - self.reach_stiffness_min) * (
+            math.expm1(b * x) / math.expm1(b))
+
     def reach_stiffness(self, r: float) -> float:
         """Fig. 7.1: stiffness [N/m] at distance ``r`` [m] from the reach centre."""
         if self.reach_start is None or r <= self.reach_start:
             return self.reach_stiffness_min
-        x = min(1.0, (r - self.reach_start) / (self.reach_max - self.reach_start))
-        b = self.reach_exponent
-        return self.reach_stiffness_min + (self.reach_stiffness_max - self.reach_stiffness_min) * (
-            np.expm1(b * x) / np.expm1(b))
+        return self._stiffness_profile((r - self.reach_start) / (self.reach_max - self.reach_start))
 
-    def reach_force(self, p: np.ndarray) -> np.ndarray | None:
-        """Radial restoring force [N] at commanded position ``p``, or None when inactive."""
-        if self.reach_start is None:
+    def inner_stiffness(self, rho: float) -> float:
+        """Stiffness [N/m] at distance ``rho`` [m] from the base z axis."""
+        if self.inner_start is None or rho >= self.inner_start:
+            return self.reach_stiffness_min
+        span = self.inner_start - self.inner_min
+        return self._stiffness_profile((self.inner_start - rho) / span)
+
+    def reach_force(self, p) -> list[float] | None:
+        """Restoring force [N] at commanded position ``p`` (3 floats) — outer reach sphere and
+        inner cylinder — or None when inactive. Both are gradients of potentials (conservative)."""
+        x, y, z = p
+        fx = fy = fz = 0.0
+        active = False
+        if self.reach_start is not None:
+            c = self._center
+            dx, dy, dz = x - c[0], y - c[1], z - c[2]
+            r = math.sqrt(dx * dx + dy * dy + dz * dz)
+            if r > self.reach_start:
+                self.active.add("reach")
+                g = -self.reach_stiffness(r) * (r - self.reach_start) / r
+                fx, fy, fz = dx * g, dy * g, dz * g
+                active = True
+        if self.inner_start is not None:
+            rho = math.sqrt(x * x + y * y)
+            if rho < self.inner_start:
+                self.active.add("reach_inner")
+                g = self.inner_stiffness(rho) * (self.inner_start - rho) / max(rho, 1e-9)
+                fx += x * g
+                fy += y * g
+                active = True
+        if not active:
             return None
-        d = p - self.reach_center
-        r = float(np.sqrt(d @ d))
-        if r <= self.reach_start:
-            return None
-        self.active.add("reach")
-        return d * (-self.reach_stiffness(r) * (r - self.reach_start) / r)
+        return [fx, fy, fz]
 
     def singular_damping_gain(self) -> float:
         """Fraction in [0, 1] of the maximal singularity damping to add this cycle."""
@@ -103,63 +144,96 @@ class SafetyLimits:
 
     # -- limits on the command ----------------------------------------------------------------
     def limit_translation(self, p_new, p_prev, v_prev, dt):
-        """Clamp the command (acceleration, speed, workspace, reach). Returns (p, v, limited)."""
-        v = (p_new - p_prev) / dt
+        """Clamp the command (acceleration, speed, workspace, reach). Returns (p, v, limited).
+
+        Positions/velocities are 3-float sequences: this runs every 2 ms and numpy's per-call
+        overhead dominates on 3-vectors.
+        """
+        inv = 1.0 / dt
+        px, py, pz = p_new
+        ox, oy, oz = p_prev
+        vx, vy, vz = (px - ox) * inv, (py - oy) * inv, (pz - oz) * inv
         limited = False
         if self.max_acceleration is not None:
-            dv = v - v_prev
-            n = float(np.sqrt(dv @ dv))
+            ux, uy, uz = v_prev
+            dx, dy, dz = vx - ux, vy - uy, vz - uz
+            n = math.sqrt(dx * dx + dy * dy + dz * dz)
             amax = self.max_acceleration * dt
             if n > amax:
-                v = v_prev + dv * (amax / n)
+                g = amax / n
+                vx, vy, vz = ux + dx * g, uy + dy * g, uz + dz * g
                 limited = True
                 self.active.add("acceleration")
         if self.max_speed is not None:
-            n = float(np.sqrt(v @ v))
+            n = math.sqrt(vx * vx + vy * vy + vz * vz)
             if n > self.max_speed:
-                v = v * (self.max_speed / n)
+                g = self.max_speed / n
+                vx, vy, vz = vx * g, vy * g, vz * g
                 limited = True
                 self.active.add("speed")
-        p = p_prev + v * dt
+        if limited:
+            px, py, pz = ox + vx * dt, oy + vy * dt, oz + vz * dt
         if self.workspace_min is not None:
-            pc = np.minimum(np.maximum(p, self.workspace_min), self.workspace_max)
-            if not np.array_equal(pc, p):
+            lo, hi = self._wmin, self._wmax
+            cx = min(max(px, lo[0]), hi[0])
+            cy = min(max(py, lo[1]), hi[1])
+            cz = min(max(pz, lo[2]), hi[2])
+            if cx != px or cy != py or cz != pz:
                 self.active.add("workspace")
                 limited = True
-                p = pc
-                v = (p - p_prev) / dt
+                px, py, pz = cx, cy, cz
+                vx, vy, vz = (px - ox) * inv, (py - oy) * inv, (pz - oz) * inv
         if self.reach_start is not None:
-            d = p - self.reach_center
-            r = float(np.sqrt(d @ d))
+            c = self._center
+            dx, dy, dz = px - c[0], py - c[1], pz - c[2]
+            r = math.sqrt(dx * dx + dy * dy + dz * dz)
             if r > self.reach_max:
                 self.active.add("reach_clamp")
                 limited = True
-                p = self.reach_center + d * (self.reach_max / r)
-                v = (p - p_prev) / dt
-        return p, v, limited
+                g = self.reach_max / r
+                px, py, pz = c[0] + dx * g, c[1] + dy * g, c[2] + dz * g
+                vx, vy, vz = (px - ox) * inv, (py - oy) * inv, (pz - oz) * inv
+        if self.inner_start is not None:
+            rho = math.sqrt(px * px + py * py)
+            if rho < self.inner_min:
+                self.active.add("reach_inner_clamp")
+                limited = True
+                if rho < 1e-9:
+                    px, py = self.inner_min, 0.0
+                else:
+                    g = self.inner_min / rho
+                    px, py = px * g, py * g
+                vx, vy, vz = (px - ox) * inv, (py - oy) * inv, (pz - oz) * inv
+        return [px, py, pz], [vx, vy, vz], limited
 
     def limit_rotation(self, q_new, q_prev, w_prev, dt):
-        """Clamp angular acceleration and speed of the commanded orientation."""
+        """Clamp angular acceleration and speed of the commanded orientation (4-float
+        quaternions, 3-float angular velocity). Returns (q, w, limited)."""
+        w = [x / dt for x in rotvec_f(qmul_f(q_new, qconj_f(q_prev)))]
         if self.max_angular_speed is None and self.max_angular_acceleration is None:
-            return q_new, quat_to_rotvec(quat_mul(q_new, quat_conj(q_prev))) / dt, False
-        w = quat_to_rotvec(quat_mul(q_new, quat_conj(q_prev))) / dt
+            return q_new, w, False
+        wx, wy, wz = w
         limited = False
         if self.max_angular_acceleration is not None:
-            dw = w - w_prev
-            n = float(np.sqrt(dw @ dw))
+            ux, uy, uz = w_prev
+            dx, dy, dz = wx - ux, wy - uy, wz - uz
+            n = math.sqrt(dx * dx + dy * dy + dz * dz)
             amax = self.max_angular_acceleration * dt
             if n > amax:
-                w = w_prev + dw * (amax / n)
+                g = amax / n
+                wx, wy, wz = ux + dx * g, uy + dy * g, uz + dz * g
                 limited = True
                 self.active.add("angular_acceleration")
         if self.max_angular_speed is not None:
-            n = float(np.sqrt(w @ w))
+            n = math.sqrt(wx * wx + wy * wy + wz * wz)
             if n > self.max_angular_speed:
-                w = w * (self.max_angular_speed / n)
+                g = self.max_angular_speed / n
+                wx, wy, wz = wx * g, wy * g, wz * g
                 limited = True
                 self.active.add("angular_speed")
         if not limited:
             return q_new, w, False
-        q = quat_mul(quat_exp_half(w, dt), q_prev)
-        q /= np.sqrt(q @ q)
-        return q, w, True
+        w = [wx, wy, wz]
+        q = qmul_f(qexp_f(w, dt), q_prev)
+        n = 1.0 / math.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
+        return [x * n for x in q], w, True

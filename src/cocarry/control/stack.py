@@ -14,7 +14,7 @@ import numpy as np
 from .._validation import as_vector, positive
 from ..robot import ur10e_model as um
 from ..robot.kinematics import IKSolver, RobotModel
-from ._math import mat_to_quat, quat_to_mat
+from ._math import mat_to_quat
 from .admittance import AdmittanceController
 from .pd import JointPD
 from .safety import SafetyLimits
@@ -34,22 +34,31 @@ class ControlStack:
     pd: a :class:`JointPD` (default: thesis gains on ``model``)
     ik_iterations: DLS iterations per cycle (warm start from the previous solution)
     site: IK target site (default TCP)
+    max_joint_speed: (6,) joint speed limits [rad/s] bounding each cycle's IK step
+    ik_tolerance: per-cycle IK convergence tolerance [m] and [rad]
+    velocity_feedforward: use the IK joint velocity (finite difference) as the PD's desired
+        velocity, i.e. ``K_d (qd_ik - qd)`` instead of ``-K_d qd`` (less lag; default off as in
+        the thesis' Fig. 4.6)
     """
 
     def __init__(self, admittance: AdmittanceController, model=None, pd: JointPD | None = None,
                  ik_iterations: int = 3, site: str = um.TCP_SITE,
-                 max_joint_speed=um.MAX_JOINT_SPEED):
+                 max_joint_speed=um.MAX_JOINT_SPEED, ik_tolerance: float = 1e-6,
+                 velocity_feedforward: bool = False):
         self.admittance = admittance
         if admittance.limits is None:
             admittance.limits = SafetyLimits()
         model = model if model is not None else um.load_model()
         self.ik_robot = RobotModel(model, site=site)
-        self.ik = IKSolver(self.ik_robot)
+        # 1 um / 1 urad per cycle is far below what the PD tracks; a tighter tolerance only
+        # costs a second Newton iteration
+        self.ik = IKSolver(self.ik_robot, tol_position=ik_tolerance, tol_orientation=ik_tolerance)
         self.pd = pd if pd is not None else JointPD(RobotModel(model))
         self.ik_iterations = int(ik_iterations)
         self.max_joint_speed = as_vector(max_joint_speed, "max_joint_speed", 6)
         self._step_max = self.max_joint_speed * admittance.dt
         positive(self.ik_iterations, "ik_iterations")
+        self.velocity_feedforward = bool(velocity_feedforward)
         self.q_ik = None
         self.ik_ok = True
         self.n_ik_fail = 0
@@ -65,6 +74,7 @@ class ControlStack:
         quat = mat_to_quat(R)
         self.admittance.reset(position=p, quat=quat, desired_position=p, desired_quat=quat)
         self.n_ik_fail = 0
+        self.manipulability = self.ik_robot.manipulability(q)
         return p, quat
 
     def step(self, force, torque, p_d, q_d, q, qd) -> np.ndarray:
@@ -72,12 +82,17 @@ class ControlStack:
         if self.q_ik is None:
             self.reset(q)
         adm = self.admittance
-        adm.limits.manipulability = self.ik_robot.manipulability(self.q_ik)
+        # manipulability of the current IK solution (computed by the IK at its seed, i.e. one
+        # cycle old; exact enough for a damping schedule and saves a Jacobian per cycle)
+        adm.limits.manipulability = self.manipulability
         p_c, q_c = adm.step(force, torque, p_d, q_d)
-        res = self.ik.solve(p_c, quat_to_mat(q_c), self.q_ik, max_iterations=self.ik_iterations,
-                            max_joint_step=self._step_max)
+        res = self.ik.solve(p_c, None, self.q_ik, max_iterations=self.ik_iterations,
+                            max_joint_step=self._step_max, quat=q_c)
         if not res.success:
             self.n_ik_fail += 1
         self.ik_ok = res.success
+        qd_des = (res.q - self.q_ik) * (1.0 / self.admittance.dt) \
+            if self.velocity_feedforward else None
         self.q_ik = res.q
-        return self.pd.torque(res.q, q, qd)
+        self.manipulability = self.ik.last_manipulability
+        return self.pd.torque(res.q, q, qd, qd_des)

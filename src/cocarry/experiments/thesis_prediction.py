@@ -36,8 +36,11 @@ GRIDS = {
     "arx-thesis": [{"window": w, "refit": 10} for w in (60, 120)],
     "arx": [{"window": w, "refit": 10} for w in (60, 120)],
     "arx-online": [{"lam": lam, "na": na, "nb": 2} for lam, na in
-                   itertools.product((0.98, 0.99, 0.995), (1, 2))],
-    "sbl": [{"lam": lam} for lam in (0.99, 0.995, 0.998)],
+                   itertools.product((0.98, 0.99, 0.995), (1, 2))]
+    + [{"lam": lam, "na": 1, "nb": 12, "nk": 0} for lam in (0.995, 0.999)]
+    + [{"lam": lam, "na": na, "nb": 2, "coupled": True} for lam, na in ((0.999, 1), (0.995, 2))],
+    "sbl": [{"lam": lam} for lam in (0.99, 0.995, 0.999)]
+    + [{"lam": 0.999, "n": 1, "q": 1}, {"lam": 0.999, "refit": 1, "iters": 3}],
     "minjerk": [{"window": w, "points": 20} for w in (0.6, 1.0, 1.6)],
     "narx": [{}],
 }
@@ -59,7 +62,7 @@ def _fmt(v: float) -> str:
         return "diverged"
     if v == 0:
         return "0"
-    return f"{v:.4f}" if abs(v) >= 1e-3 else f"{v:.1e}"
+    return f"{v:.4f}" if 1e-3 <= abs(v) < 1e3 else f"{v:.1e}"
 
 
 def thesis_tables_run(lengths, trajectories=("mjt1", "mjt2", "mjt3", "mjt4")):
@@ -156,6 +159,22 @@ def run(args) -> int:
            f"{min(ratios):.0f}× (goal ≥ 10×); largest |error| of `arx` on the axes that do not "
            f"move: {zero_axes:.1e} m (goal ≤ 1e-4). `arx-thesis` diverged in {n_div} of "
            f"{4 * len(lengths)} runs.", ""]
+    # arx-thesis: is the start length (min_p, not given in the thesis) the reason?
+    from ..intention import batch_model, thesis_protocol
+
+    md += ["`arx-thesis` sensitivity to `min_p` (not stated in the thesis): max error on the x "
+           "axis [m].", "", "| traj | min_p | L=20 | L=50 | L=150 |", "|---|---|---|---|---|"]
+    for name in ("mjt1", "mjt2"):
+        trm = thesis_trajectory(name, mass=1.0)
+        for mp in (12, 30, 100, 250, 500):
+            cells = []
+            for L in (20, 50, 150):
+                with np.errstate(all="ignore"):
+                    r = thesis_protocol(batch_model("arx-thesis"), trm.position, trm.force, L,
+                                        min_p=mp)
+                cells.append(_fmt(r["stats"]["x"]["max_abs_error"]))
+            md.append(f"| {name} | {mp} | " + " | ".join(cells) + " |")
+    md.append("")
     # narx under the thesis protocol, summary
     narx_max = max(abs(res[(n, "narx", L)]["stats"][ax]["max_abs_error"])
                    for n in ("mjt1", "mjt2", "mjt3", "mjt4") for L in lengths for ax in "xyz")
@@ -172,18 +191,23 @@ def run(args) -> int:
     for i, ax in enumerate("xyz"):
         axs[i, 0].plot(tr4.t, tr4.position[:, i], "k", lw=1.2, label="ground truth")
         for m, ls in (("arx-thesis", ":"), ("arx", "--")):
-            p = np.clip(np.nan_to_num(res[("mjt4", m, 50)]["prediction"], nan=1e3), -1e3, 1e3)
+            p = res[("mjt4", m, 50)]["prediction"].copy()
+            p[~(np.abs(p - tr4.position) < 1.0)] = np.nan  # diverged: not drawn
             axs[i, 0].plot(tr4.t, p[:, i], ls=ls, color=AXIS_COLORS[i], label=m)
             axs[i, 1].plot(tr4.t, tr4.position[:, i] - p[:, i], ls=ls, color=AXIS_COLORS[i],
                            label=m)
         axs[i, 0].set_ylabel(f"{ax} [m]")
         axs[i, 1].set_ylabel(f"error {ax} [m]")
         axs[i, 1].set_yscale("symlog", linthresh=1e-6)
+        axs[i, 1].set_ylim(-1.0, 1.0)
+        lo, hi = tr4.position[:, i].min(), tr4.position[:, i].max()
+        axs[i, 0].set_ylim(lo - 0.1, hi + 0.1)
     axs[0, 0].legend(fontsize=8)
     axs[0, 1].legend(fontsize=8)
     axs[-1, 0].set_xlabel("time [s]")
     axs[-1, 1].set_xlabel("time [s]")
-    fig.suptitle("Thesis protocol, mjt4, L = 50 (cf. thesis Fig. 3.6)")
+    fig.suptitle("Thesis protocol, mjt4, L = 50 (cf. thesis Fig. 3.6); gaps: arx-thesis "
+                 "diverged (|error| > 1 m)")
     fig.tight_layout()
     save(fig, out / "thesis_protocol_mjt4_L50.png")
     md += ["![thesis protocol mjt4](thesis_protocol_mjt4_L50.png)", ""]
@@ -277,6 +301,19 @@ def run(args) -> int:
             md.append(f"| {m} | " + " | ".join(f"{1e3 * loo[(m, H, n)]:.2f}" for H in HORIZONS
                                                for n in ("rec1", "rec2"))
                       + " | " + " / ".join(rel) + " |")
+        md += ["", "How far does the force lead the motion? Correlation of the increment "
+               "x(t) − x(t−1) with the base-frame force f(t − ℓ), mean of the x and y axes:", "",
+               "| recording | " + " | ".join(f"ℓ={lag}" for lag in (0, 5, 10, 15, 20, 30))
+               + " |", "|---|" + "---|" * 6]
+        for name, tr in rec:
+            v = np.diff(tr.position, axis=0)
+            f = tr.force[1:]
+            cells = []
+            for lag in (0, 5, 10, 15, 20, 30):
+                c = np.mean([np.corrcoef(v[lag:, i], f[: len(f) - lag, i])[0, 1]
+                             for i in range(2)])
+                cells.append(f"{c:.3f}")
+            md.append(f"| {name} | " + " | ".join(cells) + " |")
         md += ["", "Settings chosen on the training recording:", ""]
         for m in METHODS:
             if len(GRIDS[m]) > 1:

@@ -19,10 +19,12 @@ Two fits:
     its parameters, so the bounded fit is an exact bounded linear least-squares problem
     (``scipy.optimize.lsq_linear``), refined once with model-based weights. The five-parameter
     model (eq. 3.29) is fitted with bounded nonlinear least squares (``least_squares``) from the
-    three-parameter solution. It uses four Welch segments instead of MATLAB's eight: with eight,
-    the main lobe of the short Hamming window mixes neighbouring probe tones and the bins just
-    outside the probe band carry the edge tone's impedance at the wrong frequency, biasing
-    mass and stiffness low (measured in ``docs/impedance.md``).
+    three-parameter solution. The transfer function uses one Hamming window over the whole
+    record (``segments=1``) instead of MATLAB's eight segments: with eight, the main lobe of the
+    short window mixes neighbouring probe tones and the bins just outside the probe band carry
+    the edge tone's impedance at the wrong frequency, biasing mass and stiffness low (measured in
+    ``docs/impedance.md``); the coherence weights still use eight segments, where two unrelated
+    signals almost never look coherent.
 
 No band needs to be given: the coherence weights select the bins where the robot's motion (a
 probe) excites the arm, wherever that is between ``f_min`` and ``f_max``.
@@ -41,7 +43,7 @@ from ..errors import CocarryError
 from .base import ImpedanceEstimate, ImpedanceTrack, check_dt, check_xf, check_xf_step
 
 __all__ = ["IEFDFit", "IEFDWindowed", "iefd", "mscohere", "spectral_args", "tfestimate",
-           "validate"]
+           "time_domain_fit", "validate"]
 
 BOUNDS3 = {"mass": (0.0, 20.0), "damping": (0.0, 500.0), "stiffness": (0.0, 20000.0)}
 """Bounds of the three-parameter fit (kg, N·s/m, N/m)."""
@@ -93,11 +95,13 @@ class IEFDFit:
     stiffness: float
     model: str = "3"
     params5: dict | None = None        # M, b1, k1, b2, k2 of the five-parameter model
+    # (for model '5', mass/damping/stiffness are the arm's M, b2, k2; the grip is in params5)
     n_bins: int = 0                    # bins that carried weight
     coherence: float = 0.0             # weighted mean coherence of those bins
     freqs: np.ndarray = field(default=None, repr=False)
     response: np.ndarray = field(default=None, repr=False)   # Z (relative) or H (thesis)
     coh: np.ndarray = field(default=None, repr=False)
+    info: dict = field(default_factory=dict)   # optimiser diagnostics (thesis fit)
 
     @property
     def ok(self) -> bool:
@@ -109,9 +113,17 @@ def _nan_fit(model, freqs=None, resp=None, coh=None):
 
 
 def fit_axis(x, f, fs: float, *, model: str = "3", cost: str = "relative", f_min: float = 2.5,
-             f_max: float = 40.0, min_coherence: float = 0.3, segments: int = 4,
-             x0=None) -> IEFDFit:
-    """Fit one axis: position ``x`` [m] and human force ``f`` [N] (1-D, same length)."""
+             f_max: float = 40.0, min_coherence: float = 0.5, segments: int = 1,
+             sign: str = "human", x0=None) -> IEFDFit:
+    """Fit one axis: position ``x`` [m] and force ``f`` [N] (1-D, same length).
+
+    ``sign='human'``: ``f`` is the force the human applies to the object, so the arm's
+    impedance is ``Z = −F/X``; ``sign='applied'``: ``f`` is applied *to* the moving mass (the
+    thesis' synthetic ``F = m a``), ``Z = F/X``. ``f_min = 0`` uses every bin (after a linear
+    detrend instead of the high-pass) — for the thesis' data, which has no probe.
+    """
+    if sign not in ("human", "applied"):
+        raise CocarryError(f"sign: expected 'human' or 'applied', got {sign!r}")
     if model not in ("3", "5"):
         raise CocarryError(f"model: expected '3' or '5', got {model!r}")
     if cost not in ("relative", "thesis"):
@@ -121,20 +133,30 @@ def fit_axis(x, f, fs: float, *, model: str = "3", cost: str = "relative", f_min
     # The same zero-phase high-pass on input and output leaves Z = −F/X unchanged but removes
     # the voluntary motion and the offsets, whose leakage through the Hamming side lobes
     # (−43 dB of a 0.3 m reach ≈ 2 mm) would otherwise swamp a millimetre probe.
-    sos = signal.butter(4, 0.8 * f_min, "highpass", fs=fs, output="sos")
-    xb = signal.sosfiltfilt(sos, np.asarray(x, float))
-    fb = signal.sosfiltfilt(sos, np.asarray(f, float))
-    freqs, Z = tfestimate(xb, -fb, fs, segments)
-    _, coh = mscohere(xb, fb, fs, segments)
-    sel = (freqs >= f_min) & (freqs <= min(f_max, 0.45 * fs)) & (coh >= min_coherence) \
-        & np.isfinite(Z)
+    if f_min > 0:
+        sos = signal.butter(4, 0.8 * f_min, "highpass", fs=fs, output="sos")
+        xb = signal.sosfiltfilt(sos, np.asarray(x, float))
+        fb = signal.sosfiltfilt(sos, np.asarray(f, float))
+    else:
+        xb = signal.detrend(np.asarray(x, float))
+        fb = signal.detrend(np.asarray(f, float))
+    freqs, Z = tfestimate(xb, -fb if sign == "human" else fb, fs, segments)
+    # coherence from MATLAB's eight segments: with only four averages the coherence of two
+    # unrelated signals often exceeds 0.5, with eight it almost never does
+    f8, c8 = mscohere(xb, fb, fs, 8)
+    coh = np.interp(freqs, f8, c8)
+    _, pxx = signal.welch(xb, fs=fs, **spectral_args(len(xb), segments))
+    band = (freqs >= f_min) & (freqs > 0) & (freqs <= min(f_max, 0.45 * fs))
+    # bins more than 30 dB below the strongest excited bin only carry leakage: their Z is a
+    # ratio of two tiny numbers, which a relative cost would let dominate
+    strong = pxx >= 1e-3 * (pxx[band].max() if band.any() else np.inf)
+    sel = band & strong & (coh >= min_coherence) & np.isfinite(Z)
     if sel.sum() < 3:
         return _nan_fit(model, freqs, Z, coh)
     w = np.clip(coh[sel], 0, 0.9999)
     # inverse variance of the H1 estimate, γ²/(1−γ²), times the input power: a bin that only
-    # sees a probe tone through the window's main lobe carries that tone's Z at the wrong
-    # frequency (leakage bias, worst just outside the probe band), and has little power
-    _, pxx = signal.welch(xb, fs=fs, **spectral_args(len(xb), segments))
+    # sees a probe tone through the window's side lobes carries that tone's Z at the wrong
+    # frequency (leakage bias) and has little power
     w = w / (1 - w) * pxx[sel] / pxx[sel].max()
     om = 2 * np.pi * freqs[sel]
     z = Z[sel]
@@ -146,6 +168,15 @@ def fit_axis(x, f, fs: float, *, model: str = "3", cost: str = "relative", f_min
     hi = [BOUNDS3[k][1] for k in ("mass", "damping", "stiffness")]
     scale = np.array([1.0 / np.median(om) ** 2, 1.0 / np.median(om), 1.0])
     mag = np.abs(z)
+    sw = np.sqrt(np.concatenate([w, w])) / np.concatenate([mag, mag])
+    free = np.linalg.lstsq((A * sw[:, None]) / scale, b * sw, rcond=None)[0] / scale
+    if free[0] < 0:
+        # −F/X with a negative mass: the force causes the motion (a robot's admittance, e.g.
+        # no probe in a closed loop), not an arm reacting to imposed motion
+        out = _nan_fit(model, freqs, Z, coh)
+        out.info["reason"] = (f"unconstrained fit has negative mass ({free[0]:.3g} kg): the "
+                              "motion follows the force (robot admittance), no arm excitation")
+        return out
     theta = None
     for _ in range(2):  # IRLS: relative to |Z_exp|, then to |Z_model|
         sw = np.sqrt(np.concatenate([w, w])) / np.concatenate([mag, mag])
@@ -185,7 +216,7 @@ def _fit5(fit3: IEFDFit, om, z, w) -> IEFDFit:
         if best is None or r.cost < best.cost:
             best = r
     M, b1, k1, b2, k2 = np.exp(best.x)
-    return IEFDFit(M, b2, k1 * k2 / (k1 + k2), model="5",
+    return IEFDFit(M, b2, k2, model="5",
                    params5={"M": M, "b1": b1, "k1": k1, "b2": b2, "k2": k2},
                    n_bins=fit3.n_bins, coherence=fit3.coherence, freqs=fit3.freqs,
                    response=fit3.response, coh=fit3.coh)
@@ -203,7 +234,9 @@ def _fit_thesis(x, f, fs, model, x0) -> IEFDFit:
         p0 = np.array([1.0, 1.0, 1.0] if x0 is None else x0, float)
 
         def cost(p):
-            return float(np.sum(w * np.abs(h - 1.0 / (p[0] * s**2 + p[1] * s + p[2])) ** 2))
+            with np.errstate(all="ignore"):
+                v = float(np.sum(w * np.abs(h - 1.0 / (p[0] * s**2 + p[1] * s + p[2])) ** 2))
+            return v if np.isfinite(v) else 1e30
 
         bounds = [(0, None)] * 3
     else:
@@ -218,14 +251,39 @@ def _fit_thesis(x, f, fs, model, x0) -> IEFDFit:
         bounds = [(1e-9, None)] * 5
     r = optimize.minimize(cost, p0, method="SLSQP", bounds=bounds)
     p = r.x
+    info = {"iterations": int(r.nit), "cost_start": cost(p0), "cost_end": float(r.fun),
+            "message": str(r.message)}
     if model == "3":
         return IEFDFit(p[0], p[1], p[2], model="3", n_bins=int(ok.sum()),
-                       coherence=float(np.mean(w)), freqs=freqs, response=H, coh=W)
+                       coherence=float(np.mean(w)), freqs=freqs, response=H, coh=W, info=info)
     M, b1, k1, b2, k2 = p
-    return IEFDFit(M, b2, k1 * k2 / (k1 + k2), model="5",
+    return IEFDFit(M, b2, k2, model="5",
                    params5={"M": M, "b1": b1, "k1": k1, "b2": b2, "k2": k2},
                    n_bins=int(ok.sum()), coherence=float(np.mean(w)), freqs=freqs, response=H,
-                   coh=W)
+                   coh=W, info=info)
+
+
+def time_domain_fit(traj, sign: str = "human") -> np.ndarray:
+    """Least-squares ``M, D, K`` per axis in the time domain, ``(3, 3)`` (rows x, y, z).
+
+    Regresses the force on ``[ẍ, ẋ, x]`` (central differences, all samples, offsets removed)
+    with the sign convention of :func:`fit_axis`. It assumes the intention is at rest, so it is
+    only meaningful on data like the thesis' synthetic ``F = m a``; the experiment uses it to
+    show what that data contains (mass only).
+    """
+    if sign not in ("human", "applied"):
+        raise CocarryError(f"sign: expected 'human' or 'applied', got {sign!r}")
+    t, x, f, dt = check_xf(traj)
+    v = np.gradient(x, dt, axis=0, edge_order=2)
+    a = np.gradient(v, dt, axis=0, edge_order=2)
+    out = np.full((3, 3), np.nan)
+    for j in range(3):
+        if np.ptp(x[:, j]) < 1e-9:
+            continue
+        A = np.column_stack([a[:, j], v[:, j], x[:, j] - x[:, j].mean(), np.ones(len(t))])
+        y = f[:, j] if sign == "applied" else -f[:, j]
+        out[j] = np.linalg.lstsq(A, y, rcond=None)[0][:3]
+    return out
 
 
 def iefd(traj, model: str = "3", cost: str = "relative", min_motion: float = 1e-4,

@@ -10,12 +10,14 @@ perturbation probe (:mod:`cocarry.impedance.probing`), or a human tremor — the
 ``K, D, M`` by linear regression. The estimator does not need to know where the probe is: the
 default band (3–40 Hz) contains every probe between 3 and 20 Hz.
 
-Per axis the regression ``y = φᵀ θ`` with ``y = −B f``, ``φ = [B x, B ẋ, B ẍ]`` (central
-differences of ``B x``, the force delayed by one sample to line up) and ``θ = [K, D, M]`` is solved
+Per axis the regression ``y = φᵀ θ`` with ``y = −B f``, ``φ = [B x, B ẋ, B ẍ]`` (five-point
+central differences of ``B x``, the force delayed by two samples to line up) and
+``θ = [K, D, M]`` is solved
 by exponentially-weighted recursive least squares. Two banks run side by side: a *slow* one
 (memory ``tau`` = 2.5 s: low variance, reported) and a *fast* one (``tau_fast`` = 0.3 s). When the
-fast estimate leaves the slow one's confidence region (``threshold`` standard deviations for
-``confirm`` seconds) the parameters have changed — the human stiffened — and the slow bank is
+fast estimate leaves the slow one's confidence region (Mahalanobis distance above ``threshold``
+for ``confirm`` seconds) or the slow bank's recent prediction error jumps, the parameters have
+changed — the human stiffened — and the slow bank is
 restarted from the fast one, so a step change is followed in well under a second while the
 steady-state estimate averages over seconds. The covariance is bounded against wind-up when
 nothing excites the arm. Standard deviations come from the RLS covariance times the residual
@@ -45,8 +47,19 @@ class OnlineRLS:
     highpass_order, lowpass_order: Butterworth orders of the two band edges (default 4, 2).
     tau: memory of the reported (slow) bank [s] (default 2.5 s).
     tau_fast: memory of the change-detecting bank [s] (default 0.3 s); ``None`` disables it.
-    threshold, confirm: change detection — normalised distance between the banks [σ] and how
-        long it must persist [s] (defaults 3.0 and 0.05 s).
+    threshold, confirm, test: change detection — distance between the banks' estimates in
+        standard deviations and how long it must persist (defaults 3.5 σ and 0.05 s);
+        ``test='mahalanobis'`` (default) measures it on the whole (K, D, M) vector with the
+        banks' full covariances, ``'marginal'`` per parameter (blind to a change that hides in
+        the K–M correlation of a single-frequency window, e.g. for a soft, heavy arm).
+    residual_ratio, residual_tau: second change test — the slow bank's mean squared prediction
+        error over the last ``residual_tau`` s (default 0.2 s) exceeds ``residual_ratio``
+        (default 2.5) times its long-run value. More sensitive than the parameter test when the
+        stiffness is small compared with the inertial force of the probe.
+    restart, inflation: what a detected change does to the slow bank: ``'prior'`` (default)
+        restarts it from the fast estimate with the prior covariance; ``'inflate'`` adds
+        ``inflation`` × (θ_fast − θ_slow)(θ_fast − θ_slow)ᵀ to its covariance (keeps what it
+        knows in other directions, but follows a step more slowly).
     prior: ``(M, D, K)`` starting estimate (default mid-range 1.5 kg, 30 N·s/m, 600 N/m).
     prior_std: its standard deviation (default 2 kg, 40 N·s/m, 800 N/m): RLS starts from it.
     min_excitation: band-passed position RMS [m] below which no update is made (default 0.1 mm).
@@ -56,7 +69,10 @@ class OnlineRLS:
 
     def __init__(self, dt: float = DEFAULT_DT, band=(3.0, 40.0), highpass_order: int = 4,
                  lowpass_order: int = 2, tau: float = 2.5, tau_fast: float | None = 0.3,
-                 threshold: float = 3.0, confirm: float = 0.05, prior=(1.5, 30.0, 600.0),
+                 threshold: float = 3.5, confirm: float = 0.05, residual_ratio: float = 2.5,
+                 residual_tau: float = 0.2, restart: str = "prior", inflation: float = 4.0,
+                 test: str = "mahalanobis",
+                 prior=(1.5, 30.0, 600.0),
                  prior_std=(2.0, 40.0, 800.0), min_excitation: float = 1e-4):
         self.dt = check_dt(dt)
         nyq = 0.5 / self.dt
@@ -79,6 +95,16 @@ class OnlineRLS:
             raise CocarryError("tau_fast: must be shorter than tau")
         self.threshold = positive(threshold, "threshold")
         self.confirm = positive(confirm, "confirm", allow_zero=True)
+        self.residual_ratio = positive(residual_ratio, "residual_ratio")
+        self.residual_tau = positive(residual_tau, "residual_tau")
+        self._lr = float(np.exp(-self.dt / self.residual_tau))
+        if restart not in ("inflate", "prior"):
+            raise CocarryError(f"restart: expected 'inflate' or 'prior', got {restart!r}")
+        self.restart = restart
+        if test not in ("marginal", "mahalanobis"):
+            raise CocarryError(f"test: expected 'marginal' or 'mahalanobis', got {test!r}")
+        self.test = test
+        self.inflation = positive(inflation, "inflation")
         for name, v in (("highpass_order", highpass_order), ("lowpass_order", lowpass_order)):
             if int(v) != v or not 1 <= v <= 8:
                 raise CocarryError(f"{name}: must be an integer 1..8, got {v}")
@@ -94,9 +120,10 @@ class OnlineRLS:
         self._prior_theta = prior[::-1].copy()          # internal order K, D, M
         self._prior_std = prior_std[::-1].copy()
         self.min_excitation = positive(min_excitation, "min_excitation", allow_zero=True)
-        # column scaling: θ' = θ / s, φ' = φ s with s = [1/w0², 1/w0, 1] (w0 = band centre)
+        # column scaling: θ' = θ / s, φ' = φ s with s = [w0², w0, 1] (w0 = band centre), so
+        # that for motion at w0 the three regressors (x w0², ẋ w0, ẍ) are of one size
         w0 = 2 * np.pi * np.sqrt(lo * hi)
-        self._scale = np.array([1 / w0**2, 1 / w0, 1.0])
+        self._scale = np.array([w0**2, w0, 1.0])
         taus = [self.tau] * 3 + ([self.tau_fast] * 3 if self.tau_fast else [])
         self._lam = np.exp(-self.dt / np.array(taus))      # rows: slow x,y,z [, fast x,y,z]
         self._rows = len(taus)
@@ -106,13 +133,14 @@ class OnlineRLS:
         ac /= ac[0]
         self._kappa = float(max(1.0, 1 + 2 * np.sum(ac[1:] ** 2)))
         self._confirm_n = max(1, int(round(self.confirm / self.dt)))
+        self._didx = np.arange(3)
+        self._wl_min = 1 - np.exp(-1.0 / self.tau)
         self.reset()
 
     def reset(self) -> None:
         """Forget everything: back to the prior."""
         self._filt = CausalFilter(self._sos, 6)
-        self._h1 = np.zeros(6)          # band-passed [x, f] at k-1
-        self._h2 = np.zeros(6)          # ... at k-2
+        self._hist = np.zeros((5, 6))   # band-passed [x, f] at k, k-1, ..., k-4 (row 0 = k)
         self._n = 0
         r = self._rows
         self.theta = np.tile(self._prior_theta / self._scale, (r, 1))       # (rows, 3)
@@ -124,7 +152,12 @@ class OnlineRLS:
         self._wsum = np.zeros(r)         # EWMA weight accumulated (bias correction of _s2)
         self._exc = np.zeros(3)          # EWMA of (B x)², fast memory
         self._over = np.zeros(3, int)    # consecutive samples the banks disagree
+        self._e2s = np.zeros(3)          # slow bank's squared a-priori error, short EWMA
+        self._ws = np.zeros(3)
+        self._e2l = np.zeros(3)          # ... long EWMA
+        self._wl = np.zeros(3)
         self.changes = 0                 # detected parameter changes (all axes)
+        self._stdc = None                # std cache (invalidated by every update)
         self._first = True
 
     def step(self, x, f) -> ImpedanceEstimate:
@@ -135,20 +168,25 @@ class OnlineRLS:
             self._offset = u.copy()
             self._first = False
         yb = self._filt(u - self._offset)
-        h1, h2 = self._h1, self._h2
+        h = self._hist
+        h[1:] = h[:-1]
+        h[0] = yb
         self._n += 1
-        if self._n >= 3:
+        if self._n >= 5:
+            # five-point central differences at k−2 (error O((ω dt)⁴): the three-point ones
+            # under-estimate the acceleration by (ω dt)²/12, which at 15-20 Hz for a 2.5 kg arm
+            # is a stiffness error of ~90 N/m); the force is delayed by two samples to match
             dt = self.dt
-            xb0, xb1, xb2 = yb[:3], h1[:3], h2[:3]
-            phi = np.stack([xb1, (xb0 - xb2) / (2 * dt), (xb0 - 2 * xb1 + xb2) / dt**2], axis=1)
-            phi *= self._scale                     # (3 axes, 3)
-            y = -h1[3:]
+            xm = h[:, :3]
+            xc = xm[2]
+            v = (-xm[0] + 8 * xm[1] - 8 * xm[3] + xm[4]) / (12 * dt)
+            a = (-xm[0] + 16 * xm[1] - 30 * xc + 16 * xm[3] - xm[4]) / (12 * dt**2)
+            phi = np.stack([xc, v, a], axis=1) * self._scale     # (3 axes, 3)
+            y = -h[2, 3:]
             if self._rows == 6:
                 phi = np.vstack([phi, phi])
                 y = np.concatenate([y, y])
-            self._update(phi, y, xb1)
-        self._h2 = h1
-        self._h1 = yb
+            self._update(phi, y, xc)
         return self.estimate()
 
     def _update(self, phi, y, xb) -> None:
@@ -166,44 +204,104 @@ class OnlineRLS:
         err = y - np.einsum("ai,ai->a", phi, self.theta)
         gain = Pphi / denom[:, None]
         newP = (P - gain[:, :, None] * Pphi[:, None, :]) / lam[:, None, None]
-        # bound the covariance (anti-windup) at ten times the prior variance, per parameter
+        newP = 0.5 * (newP + newP.transpose(0, 2, 1))
+        # bound the covariance (anti-windup) at ten times the prior variance, per parameter;
+        # a diagonal that rounding made non-positive is reset to a tiny positive value
         d = np.einsum("aii->ai", newP)
-        shrink = np.sqrt(np.minimum(1.0, self._pmax / np.maximum(d, 1e-300)))
+        d = np.where(d > 0, d, 1e-12 * self._pmax)
+        shrink = np.sqrt(np.minimum(1.0, self._pmax / d))
         newP *= shrink[:, :, None] * shrink[:, None, :]
-        a = active
-        self.theta[a] += gain[a] * err[a, None]
-        self.P[a] = newP[a]
-        self._s2[a] = lam[a] * self._s2[a] + (1 - lam[a]) * err[a] ** 2 * lam[a] / denom[a]
-        self._wsum[a] = lam[a] * self._wsum[a] + (1 - lam[a])
+        newP[:, self._didx, self._didx] = np.minimum(d, self._pmax)
+        self._stdc = None
+        if active.all():      # the usual case: no masking (same arithmetic, less overhead)
+            self.theta += gain * err[:, None]
+            self.P = newP
+            self._s2 = lam * self._s2 + (1 - lam) * err**2 * lam / denom
+            self._wsum = lam * self._wsum + (1 - lam)
+            a3 = slice(None)
+            e2 = err[:3] ** 2
+        else:
+            a = active
+            lam_a = lam[a]
+            self.theta[a] += gain[a] * err[a, None]
+            self.P[a] = newP[a]
+            self._s2[a] = lam_a * self._s2[a] + (1 - lam_a) * err[a] ** 2 * lam_a / denom[a]
+            self._wsum[a] = lam_a * self._wsum[a] + (1 - lam_a)
+            a3 = a[:3]
+            e2 = err[:3][a3] ** 2
         if self._rows == 6:
+            lr, ll = self._lr, lam[0]
+            self._e2s[a3] = lr * self._e2s[a3] + (1 - lr) * e2
+            self._ws[a3] = lr * self._ws[a3] + (1 - lr)
+            self._e2l[a3] = ll * self._e2l[a3] + (1 - ll) * e2
+            self._wl[a3] = ll * self._wl[a3] + (1 - ll)
             self._detect()
 
     def _std(self) -> np.ndarray:
-        var = np.einsum("aii->ai", self.P) * self._scale**2
+        if self._stdc is not None:
+            return self._stdc
+        var = np.maximum(np.einsum("aii->ai", self.P), 0.0) * self._scale**2
         s2 = self._s2 / np.maximum(self._wsum, 1e-12)
         # weighted-LS covariance ≈ σ² P / (1 + λ), × κ for the band-passed noise's correlation
         # time; the prior's variance bounds it while no data has arrived
         std = np.sqrt(var * s2[:, None] * self._kappa / (1 + self._lam[:, None]))
         prior_std = np.sqrt(var)
-        return np.where(self._wsum[:, None] > 0.05, std, prior_std)
+        self._stdc = np.where(self._wsum[:, None] > 0.05, std, prior_std)
+        return self._stdc
 
     def _detect(self) -> None:
-        th = self.theta * self._scale
-        std = self._std()
-        z = np.abs(th[3:] - th[:3]) / np.sqrt(std[3:] ** 2 + std[:3] ** 2 + 1e-30)
-        bad = z.max(axis=1) > self.threshold
+        if self.test == "mahalanobis":
+            # d² = Δθᵀ (C_fast + C_slow)⁻¹ Δθ in scaled coordinates, C = P σ² κ / (1 + λ): the
+            # whole vector, so a change hidden in the K–M correlation of one bank still counts
+            d = self.theta[3:] - self.theta[:3]
+            s2 = self._s2 / np.maximum(self._wsum, 1e-12) * self._kappa / (1 + self._lam)
+            C = self.P[3:] * s2[3:, None, None] + self.P[:3] * s2[:3, None, None]
+            try:
+                d2 = np.einsum("ai,ai->a", d, np.linalg.solve(C, d[:, :, None])[:, :, 0])
+            except np.linalg.LinAlgError:
+                d2 = np.zeros(3)
+            bad = d2 > self.threshold**2
+        else:
+            th = self.theta * self._scale
+            std = self._std()
+            z = np.abs(th[3:] - th[:3]) / np.sqrt(std[3:] ** 2 + std[:3] ** 2 + 1e-30)
+            bad = z.max(axis=1) > self.threshold
         # the fast bank is trusted only once its own window has filled
         bad &= self._wsum[3:] > 0.9
+        # residual test, once the long-run residual has about a second of data
+        ratio = (self._e2s / np.maximum(self._ws, 1e-12)) / np.maximum(
+            self._e2l / np.maximum(self._wl, 1e-12), 1e-30)
+        bad |= (ratio > self.residual_ratio) & (self._wl > self._wl_min)
         self._over = np.where(bad, self._over + 1, 0)
         for a in np.flatnonzero(self._over >= self._confirm_n):
-            # restart the slow bank: fast estimate as its mean, the prior's covariance, so that
-            # it is re-learnt by least squares from the data since the change
-            self.theta[a] = self.theta[a + 3]
-            self.P[a] = self._P0
+            if self.restart == "prior":
+                # restart the slow bank: fast estimate as its mean, the prior's covariance, so
+                # that it is re-learnt by least squares from the data since the change
+                self.theta[a] = self.theta[a + 3]
+                self.P[a] = self._P0
+            else:
+                # inflate the slow bank's covariance along the change (θ_fast − θ_slow) only:
+                # what it knows in other directions is kept, which matters when the probe
+                # excites one frequency at a time (chirp) and the fast bank is ill-conditioned
+                d = self.theta[a + 3] - self.theta[a]
+                self.P[a] = self.P[a] + self.inflation * np.outer(d, d)
             self._s2[a] = self._s2[a + 3]
             self._wsum[a] = self._wsum[a + 3]
+            self._e2l[a], self._wl[a] = self._e2s[a], self._ws[a]
             self._over[a] = 0
             self.changes += 1
+            self._stdc = None
+
+    def raw(self) -> tuple[np.ndarray, np.ndarray]:
+        """Unclipped slow-bank estimate and std, each ``(3 axes, [M, D, K])`` — a clearly
+        negative value means the force is not an arm's reaction to the motion (no probe, or the
+        motion is caused by the force, e.g. a free-drive robot)."""
+        th = self.theta[:3] * self._scale
+        return th[:, ::-1].copy(), self._std()[:3, ::-1].copy()
+
+    def excited(self) -> np.ndarray:
+        """Per axis: has there been motion in the estimation band (above ``min_excitation``)?"""
+        return self._wsum[:3] > 0.05
 
     def estimate(self) -> ImpedanceEstimate:
         """The current (slow-bank) estimate, clipped at zero, with its standard deviations."""

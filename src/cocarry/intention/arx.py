@@ -193,12 +193,15 @@ class WindowedARX(OnlinePredictor):
     ``window`` samples; the future force is held at its last value over the horizon.
 
     Cost per sample: one ``H``-step recursion (the model is simulated from the newest data every
-    sample) plus, every ``refit`` samples, a least-squares fit of ``window`` rows.
+    sample) plus, every ``refit`` samples, a least-squares fit of ``window`` rows. With
+    ``stable_only`` a refit whose ``A(q)`` has a mode growing more than 2× over the horizon
+    is discarded (the previous model is kept). ``arx-thesis`` runs without the guard (faithful).
     """
 
     def __init__(self, horizon, dt=DEFAULT_DT, spec: ARXSpec = THESIS_ARX, window: int = 500,
-                 refit: int = 20, name: str = "arx"):
+                 refit: int = 20, name: str = "arx", stable_only: bool = True):
         super().__init__(horizon, dt)
+        self.stable_only = bool(stable_only)
         self.spec = spec
         self.window = _int(window, "window", 4 * (spec.na + spec.nb) + spec.lag + 2)
         self.refit = _int(refit, "refit", 1)
@@ -221,10 +224,19 @@ class WindowedARX(OnlinePredictor):
         ):
             m = min(self._n, self.window)
             try:
-                self._models = [fit_arx(self._y[-m:, i], self._u[-m:, i], self.spec)
-                                for i in range(3)]
+                new = [fit_arx(self._y[-m:, i], self._u[-m:, i], self.spec) for i in range(3)]
             except (CocarryError, np.linalg.LinAlgError):
-                self._models = None
+                new = None
+            if new is not None and self.stable_only:
+                # an H-step forecast of an unstable A(q) explodes: keep the previous model.
+                # Allowed: modes that at most double over the horizon (integrator-like roots
+                # slightly above 1 are harmless; chosen from 1.01, 1.1, 2 and no guard on
+                # mjt1/2 and the recordings, docs/intention.md).
+                limit = 2.0 ** (1.0 / self.horizon)
+                if any(np.abs(np.roots(np.r_[1.0, mdl.a])).max() > limit for mdl in new):
+                    new = None
+            if new is not None:
+                self._models = new
         if self._models is None:
             return x.copy()
         lag = self.spec.lag + 1
@@ -245,7 +257,8 @@ class ArxOnline(OnlinePredictor):
         d(t) = a1 d(t−1) + … + a_na d(t−na) + b1 f(t−nk) + … + b_nb f(t−nk−nb+1) [+ c]
 
     fitted by exponentially-weighted RLS (forgetting factor ``lam``). The H-step prediction
-    iterates the model with the force held at ``f(t)`` and sums the increments.
+    iterates the model with the force held at ``f(t)`` and sums the increments. With
+    ``coupled=True`` each axis uses all three force components (a 3×3 admittance per tap).
 
     Robustness (plain RLS diverges on noise-free 500 Hz data):
 
@@ -253,7 +266,8 @@ class ArxOnline(OnlinePredictor):
     * the covariance is symmetrised every update and its trace is capped at ``p_max · n``;
     * updates are skipped while the regressor carries no information (``|φ| < dead_zone``,
       the motion has stopped and the force is ~zero), so forgetting does not blow ``P`` up;
-    * predicted increments are clipped to ``max_speed`` m/s.
+    * the predicted displacement is clipped to ``max_speed · H · dt``;
+    * an axis at exact rest (no force, no motion) predicts no motion.
     """
 
     name = "arx-online"
@@ -261,8 +275,10 @@ class ArxOnline(OnlinePredictor):
     def __init__(self, horizon, dt=DEFAULT_DT, na: int = 2, nb: int = 2, nk: int = 1,
                  bias: bool = True, lam: float = 0.995, p0: float = 100.0, p_max: float = 1e4,
                  d_scale: float | None = None, f_scale: float = 10.0, dead_zone: float = 1e-3,
-                 max_speed: float = 3.0):
+                 max_speed: float = 3.0, coupled: bool = False):
         super().__init__(horizon, dt)
+        self.coupled = bool(coupled)
+        self._nf = 3 if self.coupled else 1   # force components per tap and axis
         self.na = _int(na, "na", 0)
         self.nb = _int(nb, "nb", 1)
         self.nk = _int(nk, "nk", 0)
@@ -277,7 +293,7 @@ class ArxOnline(OnlinePredictor):
         self.f_scale = positive(f_scale, "f_scale")
         self.dead_zone = positive(dead_zone, "dead_zone", allow_zero=True)
         self.max_speed = positive(max_speed, "max_speed")
-        self.n_par = self.na + self.nb + int(self.bias)
+        self.n_par = self.na + self._nf * self.nb + int(self.bias)
 
     def _reset(self, x0):
         n = self.n_par
@@ -287,6 +303,7 @@ class ArxOnline(OnlinePredictor):
         self._d = Ring(max(self.na, 1) + 1, np.zeros(3))          # scaled increments
         self._f = Ring(self.nk + self.nb + 1, np.zeros(3))        # scaled forces
         self._phi = np.zeros((3, n))
+        self._active = np.zeros(3, dtype=bool)
 
     def _step(self, x, f):
         d_new = (x - self._x) / self.d_scale
@@ -296,7 +313,10 @@ class ArxOnline(OnlinePredictor):
         for i in range(self.na):
             phi[:, i] = self._d.last(i)
         for j in range(self.nb):
-            phi[:, self.na + j] = self._f.last(self.nk + j)
+            if self.coupled:  # every axis sees all three force components
+                phi[:, self.na + 3 * j: self.na + 3 * j + 3] = self._f.last(self.nk + j)
+            else:
+                phi[:, self.na + j] = self._f.last(self.nk + j)
         if self.bias:
             phi[:, -1] = 1.0
         self._update(phi, d_new)
@@ -306,6 +326,7 @@ class ArxOnline(OnlinePredictor):
     def _update(self, phi: np.ndarray, y: np.ndarray) -> None:
         energy = np.abs(phi[:, : self.n_par - int(self.bias)]).max(axis=1)
         active = (energy > self.dead_zone) | (np.abs(y) > self.dead_zone)
+        self._active = active
         if not active.any():
             return
         P = self.P
@@ -325,29 +346,44 @@ class ArxOnline(OnlinePredictor):
         self.P = np.where(m[:, :, None], newP, P)
 
     def _predict(self, x, f):
-        H = self.horizon
-        na, nb, nk = self.na, self.nb, self.nk
-        dmax = self.max_speed * self.dt / self.d_scale
-        # rolling copies of the newest increments/forces (scaled); future force held
-        d_hist = [self._d.last(i) for i in range(max(na, 1))]
-        f_hist = [self._f.last(j) for j in range(nk + nb)]
+        """Sum of the next ``H`` increments of the fitted model, future force held at f(t).
+
+        The increments obey the IIR recursion ``d(k) = Σ a_i d(k−i) + g(k)`` with a known
+        input term ``g``; scipy's ``lfilter`` runs it (initial state from the newest
+        increments) instead of a Python loop over the horizon.
+        """
+        from scipy.signal import lfilter
+
+        H, na, nb, nk = self.horizon, self.na, self.nb, self.nk
+        th = self.theta
         fs = f / self.f_scale
-        theta = self.theta
-        total = np.zeros(3)
-        for _ in range(H):
-            acc = theta[:, -1].copy() if self.bias else np.zeros(3)
-            for i in range(na):
-                acc += theta[:, i] * d_hist[i]
-            for j in range(nb):
-                k = nk + j - 1
-                acc += theta[:, na + j] * (fs if k < 0 else f_hist[k])
-            np.clip(acc, -dmax, dmax, out=acc)
-            total += acc
-            if na:
-                d_hist.insert(0, acc)
-                d_hist.pop()
-            f_hist.insert(0, fs)
-            f_hist.pop()
+        # input term g(k), k = 1..H: force taps f(t+k-nk-j) — held value once in the future
+        g = np.empty((3, H))
+        g[:] = th[:, -1:] if self.bias else 0.0
+        for j in range(nb):
+            lag = nk + j - 1          # f(t + k - nk - j) with k = 1 is f(t - lag)
+            # tap matrix: axis <- force component (diagonal unless coupled)
+            M = (th[:, na + 3 * j: na + 3 * j + 3] if self.coupled
+                 else np.diag(th[:, na + j]))
+            n_past = min(max(lag, 0), H)
+            if n_past:
+                past = np.array([self._f.last(lag - k) for k in range(n_past)])
+                g[:, :n_past] += M @ past.T
+            g[:, n_past:] += (M @ fs)[:, None]
+        total = np.empty(3)
+        den = np.concatenate([[1.0], np.zeros(na)])
+        for ax in range(3):
+            if not self._active[ax]:
+                total[ax] = 0.0       # at rest with no force: no motion predicted
+                continue
+            a = th[ax, :na]
+            den[1:] = -a
+            zi = np.array([sum(a[i] * self._d.last(i - k)[ax] for i in range(k, na))
+                           for k in range(na)])
+            dk = lfilter([1.0], den, g[ax], zi=zi)[0] if na else g[ax]
+            total[ax] = dk.sum()
+        dmax = self.max_speed * self.dt / self.d_scale * H
+        np.clip(total, -dmax, dmax, out=total)
         return x + total * self.d_scale
 
     @property
@@ -356,6 +392,8 @@ class ArxOnline(OnlinePredictor):
         and bias ``c`` [m/sample], per axis, in physical units."""
         th = self.theta
         a = -th[:, : self.na]
-        b = th[:, self.na: self.na + self.nb] * self.d_scale / self.f_scale
+        b = th[:, self.na: self.na + self._nf * self.nb] * self.d_scale / self.f_scale
+        if self.coupled:
+            b = b.reshape(3, self.nb, 3)
         c = th[:, -1] * self.d_scale if self.bias else np.zeros(3)
         return {"a": a, "b": b, "c": c}

@@ -175,8 +175,9 @@ def load_narx(path: str | Path | None = None) -> NarxNet:
 
 # ====================================================================== training
 def regressor_block(position, force) -> tuple[np.ndarray, np.ndarray]:
-    """Open-loop regressors ``[u(t−1), u(t−2), d(t−1), d(t−2)]`` and targets ``d(t) − d(t−1)`` of one
-    single-axis block (1-D ``position`` [m], ``force`` [N]); rows t = 3 … n−1."""
+    """Open-loop regressors ``[u(t−1), u(t−2), d(t−1), d(t−2)]`` and targets
+    ``d(t) − d(t−1)`` of one single-axis block (1-D ``position`` [m], ``force`` [N]);
+    rows t = 3 … n−1."""
     y = np.asarray(position, dtype=float)
     u = np.asarray(force, dtype=float)
     d = np.diff(y)  # d[k] = y[k+1] - y[k]  -> increment at sample k+1
@@ -292,8 +293,9 @@ def training_blocks(n_traj: int = 120, seed: int = 0, window: int = 400, rest_fr
     return blocks
 
 
-def train_narx(blocks, hidden: int = 10, epochs: int = 200, seed: int = 0, val_fraction: float = 0.15,
-               progress: bool = True, dt: float = DEFAULT_DT, meta: dict | None = None) -> NarxNet:
+def train_narx(blocks, hidden: int = 10, epochs: int = 200, seed: int = 0,
+               val_fraction: float = 0.15, progress: bool = True, dt: float = DEFAULT_DT,
+               meta: dict | None = None) -> NarxNet:
     """Train a NARX network open loop on single-axis ``(position, force)`` blocks.
 
     Blocks are split (seeded) into training and validation *blocks*; regressors are built per
@@ -371,13 +373,17 @@ class NarxPredictor(OnlinePredictor):
         W1, b1, W2 = net.W1, net.b1, net.W2
         h0 = np.tanh(b1)
         r = net.a_scale / net.d_scale
+        wd1, wd2 = W1[:, 2], W1[:, 3]
+        # first step: u(t), u(t-1); afterwards both force taps are the held f(t), so the
+        # force part of the pre-activation is a constant computed once
+        pre_u = np.outer(u1, W1[:, 0]) + np.outer(u2, W1[:, 1]) + b1
+        pre_held = np.outer(u1, W1[:, 0] + W1[:, 1]) + b1
         total = np.zeros(3)
-        for _ in range(self.horizon):
-            z = np.stack([u1, u2, d1, d2], axis=1)
-            d = d1 + r * ((np.tanh(z @ W1.T + b1) - h0) @ W2)
+        for k in range(self.horizon):
+            pre = (pre_u if k == 0 else pre_held) + np.outer(d1, wd1) + np.outer(d2, wd2)
+            d = d1 + r * ((np.tanh(pre) - h0) @ W2)
             total += d
             d2, d1 = d1, d
-            u2 = u1  # future force held at f(t)
         return x + total * net.d_scale
 
 
