@@ -56,7 +56,11 @@ def test_stiffer_admittance_needs_more_force(push_run):
 
 
 def test_run_folder_log_is_readable(push_run, tmp_path):
-    out = write_run(push_run, tmp_path / "run", plots=False)
+    from cocarry.system.plots import FIGURES
+
+    out = write_run(push_run, tmp_path / "run", plots=True)
+    for name in FIGURES:
+        assert (out / name).stat().st_size > 10_000, name
     m = json.loads((out / "metrics.json").read_text())
     assert set(METRIC_KEYS) <= set(m)
     traj = read_csv(out / "signals.csv")
@@ -75,3 +79,17 @@ def test_cli_rejects_a_malformed_scenario(tmp_path, capsys):
     assert main(["simulate", "--scenario", str(bad), "--quiet"]) == 2
     err = capsys.readouterr().err
     assert "crystal-ball" in err and "error" in err
+
+
+def test_animation_without_renderer_says_so(push_run, tmp_path, monkeypatch):
+    import mujoco
+
+    from cocarry.system.render import render_animation
+
+    def no_gl(*args, **kwargs):
+        raise RuntimeError("no OpenGL context")
+
+    monkeypatch.setattr(mujoco, "Renderer", no_gl)
+    msg = render_animation(push_run, tmp_path / "a.gif")
+    assert msg.startswith("animation skipped") and "renderer" in msg
+    assert not (tmp_path / "a.gif").exists()

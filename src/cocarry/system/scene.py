@@ -110,6 +110,8 @@ def build_scene(spec: SceneSpec) -> mujoco.MjModel:
     ms.worldbody.add_geom(type=mujoco.mjtGeom.mjGEOM_PLANE, size=[3, 3, 0.05], pos=[0, 0, -0.01],
                           rgba=[0.92, 0.92, 0.9, 1], contype=0, conaffinity=0)
     ms.worldbody.add_light(pos=[0.5, -1.0, 3.0], dir=[0, 0.3, -1])
+    ms.visual.headlight.ambient = [0.35, 0.35, 0.35]
+    ms.visual.headlight.diffuse = [0.6, 0.6, 0.6]
     ms.visual.global_.offwidth = 640
     ms.visual.global_.offheight = 480
     try:
