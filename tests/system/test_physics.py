@@ -97,3 +97,18 @@ def test_bad_home_pose_is_reported():
     be = SimBackend(model, [3.0, 0.0, 0.4], QUAT, substeps=4)
     with pytest.raises(CocarryError, match="not reachable"):
         be.start()
+
+
+def test_sim_backend_is_a_robot_backend_and_stops_safely():
+    from cocarry.errors import CocarryError
+    from cocarry.robot.backend import RobotBackend
+
+    _, be, _ = _rig(3.0, 1.0)
+    assert isinstance(be, RobotBackend)
+    st = be.start()
+    assert st.q.shape == (6,) and st.wrench.shape == (6,) and st.tcp_quat.shape == (4,)
+    assert abs(be.dt - 0.002) < 1e-12
+    be.stop()
+    be.stop()                       # idempotent
+    with pytest.raises(CocarryError, match="not running"):
+        be.command_pose(st.tcp_position, st.tcp_quat)
