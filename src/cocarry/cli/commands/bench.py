@@ -20,8 +20,8 @@ def add_arguments(parser):
 
 def run(args) -> int:
     from ...system.bench import bench
+    from ...system.cli_support import resolve_scenario
     from .._common import write_json
-    from ._system_common import resolve_scenario
 
     res = bench(resolve_scenario(args.scenario))
     print(f"bench: {res['scenario']} (load average {res['machine']['load_average_1min']:.2f} "

@@ -32,7 +32,7 @@ def add_arguments(parser):
 
 def run(args) -> int:
     from ...system import run_scenario, write_run
-    from ._system_common import progress_bar, resolve_scenario, summary_lines
+    from ...system.cli_support import progress_bar, resolve_scenario, summary_lines
 
     t0 = time.perf_counter()
     scen = resolve_scenario(args.scenario)

@@ -30,8 +30,8 @@ def add_arguments(parser):
 
 def run(args) -> int:
     from ...system import run_scenario, write_run
+    from ...system.cli_support import progress_bar, resolve_scenario, summary_lines
     from .._common import write_json
-    from ._system_common import progress_bar, resolve_scenario, summary_lines
 
     scen = resolve_scenario(args.scenario)
     out = args.out or f"runs/{scen.name}"

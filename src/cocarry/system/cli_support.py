@@ -1,4 +1,4 @@
-"""Helpers shared by ``cocarry demo`` / ``simulate`` / ``bench`` (not a command itself)."""
+"""Helpers shared by the ``cocarry demo`` / ``simulate`` / ``bench`` commands."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ from pathlib import Path
 
 def resolve_scenario(text: str):
     """A scenario from a TOML path or a shipped scenario's name."""
-    from ...system import builtin_scenario, load_scenario
+    from . import builtin_scenario, load_scenario
 
     p = Path(text)
     if p.suffix == ".toml" or p.exists():
