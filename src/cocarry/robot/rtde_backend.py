@@ -1,0 +1,539 @@
+"""The real UR10e behind the :class:`~cocarry.robot.backend.RobotBackend` interface, over RTDE.
+
+Two layers:
+
+:class:`SafeBackend`
+    wraps *any* ``RobotBackend`` (the real robot, or the simulation for ``cocarry run --dry-run``)
+    and puts the pure :class:`~cocarry.robot.rtde_safety.SafetyMonitor` between the pipeline and
+    the robot: every reading is checked, every pose target is clamped, every cycle is timed, and
+    on any fault — or any exception, or Ctrl-C inside a ``with`` block — the robot is stopped
+    *before* anything else is sent, and :class:`~cocarry.robot.rtde_safety.SafetyStopError` is
+    raised.
+
+:class:`RtdeBackend`
+    a ``SafeBackend`` around :class:`RtdeConnection`, the thin I/O layer over the ``ur-rtde``
+    package (``rtde_control.RTDEControlInterface`` and ``rtde_receive.RTDEReceiveInterface``). It
+    cannot be built without the safety layer, so the real robot is only ever driven through it.
+
+Frames and units (all SI):
+
+* ``RobotState.tcp_position`` / ``tcp_quat``: ``getActualTCPPose()`` — TCP pose in the **base**
+  frame; the rotation vector is converted to a quaternion ``[w, x, y, z]`` here and nowhere else.
+* ``RobotState.wrench``: ``getActualTCPForce()`` — force/torque at the TCP expressed in **base**
+  frame axes. UR's controller subtracts the configured payload from it and ``zeroFtSensor()``
+  zeroes it, so set the payload correctly (docs/real_robot.md). The thesis recorder saved it
+  rotated into the TCP frame: :func:`~cocarry.robot.rtde_frames.wrench_base_to_tcp` does that.
+* ``RobotState.t``: ``getTimestamp()`` — controller time since boot [s].
+
+Commanding: ``servoL(pose, speed, acceleration, time=dt, lookahead_time, gain)`` with the pose a
+base-frame ``[x, y, z, rx, ry, rz]``. We use servoL (the robot's own IK and joint control),
+as thesis ch. 5 suggests, rather than servoJ with our IK: the controller's IK runs at its own
+rate with the true kinematic calibration of *this* robot, whereas ours uses nominal DH
+parameters. Defaults ``lookahead_time = 0.03 s`` (the smallest allowed: the lookahead filter
+delays the motion by about its length — about 30 ms measured at 0.03 per
+``shared/reference/ur10e.md`` — and delay inside the human-robot loop costs stability) and
+``gain = 300`` (low end of [100, 2000]: softer tracking, less amplification of the force-sensor
+noise that reaches the target through the admittance controller). ``speed`` and
+``acceleration`` are ignored by the controller for servoL.
+"""
+
+from __future__ import annotations
+
+import datetime
+import ipaddress
+import logging
+import math
+import re
+import socket
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from .._validation import as_vector, in_range, positive
+from ..errors import CocarryError
+from .backend import RobotBackend, RobotState
+from .rtde_frames import quat_to_rotvec, rotvec_to_quat, wrench_base_to_tcp
+from .rtde_safety import (
+    Fault,
+    RobotHealth,
+    SafetyLimits,
+    SafetyMonitor,
+    SafetyStopError,
+    describe_safety_bits,
+)
+from .rtde_timing import CycleStats
+
+__all__ = [
+    "RTDE_PORT",
+    "RobotConnectionError",
+    "RtdeBackend",
+    "RtdeConnection",
+    "SafeBackend",
+    "ServoSettings",
+    "load_rtde",
+    "probe_robot",
+    "validate_host",
+]
+
+log = logging.getLogger("cocarry.robot.rtde")
+
+RTDE_PORT = 30004
+"""TCP port of the RTDE interface on UR controllers."""
+
+_HOSTNAME = r"(?=.{1,253}$)[A-Za-z0-9]([A-Za-z0-9-]{0,61}[A-Za-z0-9])?(\.[A-Za-z0-9-]{1,63})*"
+
+INSTALL_HINT = "install the optional dependency: pip install 'ur-rtde>=1.5,<2'"
+
+
+class RobotConnectionError(CocarryError):
+    """The robot could not be reached or refused control (message says what to check)."""
+
+
+def validate_host(host) -> str:
+    """An IPv4/IPv6 address or a host name, else :class:`~cocarry.errors.CocarryError`."""
+    h = str(host).strip() if host is not None else ""
+    if not h:
+        raise CocarryError("robot: give the robot's IP address, e.g. --robot 192.168.1.10")
+    try:
+        ipaddress.ip_address(h)
+        return h
+    except ValueError:
+        pass
+    if re.fullmatch(r"[0-9.]+", h) or not re.fullmatch(_HOSTNAME, h):
+        raise CocarryError(f"robot: {h!r} is not a valid IP address or host name")
+    return h
+
+
+def probe_robot(host: str, port: int = RTDE_PORT, timeout: float = 2.0) -> None:
+    """Open and close a TCP connection to the robot's RTDE port, failing within ``timeout``
+    seconds with :class:`RobotConnectionError` (ur_rtde's own connect can block much longer
+    when the address does not answer)."""
+    timeout = positive(timeout, "connect_timeout")
+    try:
+        with socket.create_connection((host, port), timeout=timeout):
+            pass
+    except TimeoutError:
+        raise RobotConnectionError(
+            f"could not reach the robot at {host}:{port}: no answer within {timeout:g} s "
+            "(check the cable, the robot's IP in Settings > System > Network, and that this "
+            "computer is on the same subnet)") from None
+    except OSError as exc:
+        raise RobotConnectionError(
+            f"could not reach the robot at {host}:{port}: {exc.strerror or exc} (is the robot "
+            "powered on, and is the IP right?)") from None
+
+
+def load_rtde():
+    """Import ``(rtde_control, rtde_receive)`` from the ``ur-rtde`` package."""
+    try:
+        import rtde_control
+        import rtde_receive
+    except ImportError:
+        raise CocarryError(f"the real robot needs the ur-rtde package: {INSTALL_HINT}") from None
+    return rtde_control, rtde_receive
+
+
+@dataclass(frozen=True)
+class ServoSettings:
+    """``servoL`` parameters (see the module docstring for why these values)."""
+
+    lookahead_time: float = 0.03
+    gain: float = 300.0
+    speed: float = 0.25
+    """Ignored by the controller for servoL; sent for completeness."""
+    acceleration: float = 1.2
+    """Ignored by the controller for servoL; sent for completeness."""
+    stop_deceleration: float = 2.0
+    """``servoStop(a)``: tool deceleration [m/s²] when stopping (ur_rtde default 10)."""
+
+    def __post_init__(self):
+        in_range(self.lookahead_time, "lookahead_time", 0.03, 0.2)
+        in_range(self.gain, "gain", 100.0, 2000.0)
+        positive(self.speed, "speed")
+        positive(self.acceleration, "acceleration")
+        positive(self.stop_deceleration, "stop_deceleration")
+
+
+def _vec(values, n: int) -> np.ndarray:
+    """A reading as a float array of length ``n``; missing/dropped data becomes NaN (which the
+    safety monitor rejects) instead of an exception or a wrong shape."""
+    try:
+        arr = np.asarray(values, dtype=float).reshape(-1)
+    except (TypeError, ValueError):
+        arr = np.empty(0)
+    if arr.size != n:
+        return np.full(n, np.nan)
+    return arr
+
+
+def _as_timedelta(t) -> datetime.timedelta:
+    return t if isinstance(t, datetime.timedelta) else datetime.timedelta(seconds=float(t))
+
+
+class RtdeConnection:
+    """Thin I/O layer over ur_rtde; implements ``RobotBackend`` **without** safety checks.
+
+    Use :class:`RtdeBackend` (which wraps it in :class:`SafeBackend`) to drive a robot.
+
+    Parameters
+    ----------
+    host: robot IP address or host name.
+    dt: cycle period [s] (0.002 for the e-Series' 500 Hz RTDE).
+    servo: :class:`ServoSettings`.
+    connect_timeout: seconds before an unreachable robot is reported.
+    watchdog_hz: minimum rate of ``kickWatchdog`` before the robot's control script shuts down
+        (``setWatchdog``); 10 Hz stops the robot within about 100 ms if this process hangs or dies.
+    zero_ft: call ``zeroFtSensor()`` in :meth:`start` (nobody may touch the tool then).
+    modules: ``(rtde_control, rtde_receive)`` modules (tests pass fakes); default: ur-rtde.
+    probe: check the RTDE port answers before handing over to ur_rtde.
+    """
+
+    def __init__(self, host: str, dt: float = 0.002, servo: ServoSettings | None = None,
+                 connect_timeout: float = 2.0, watchdog_hz: float = 10.0, zero_ft: bool = True,
+                 modules=None, probe: bool = True):
+        self.host = validate_host(host)
+        self.dt = positive(dt, "dt")
+        self.servo = servo or ServoSettings()
+        self.connect_timeout = positive(connect_timeout, "connect_timeout")
+        self.watchdog_hz = in_range(watchdog_hz, "watchdog_hz", 1.0, 1.0 / self.dt)
+        self.zero_ft = bool(zero_ft)
+        self._modules = modules
+        self._probe = bool(probe)
+        self.rc = None
+        self.rr = None
+        self._t_cycle = None
+        self._health = RobotHealth()
+        self.free_drive_active = False
+
+    # ------------------------------------------------------------------ connect
+    def connect(self) -> None:
+        """Open both RTDE interfaces, arm the watchdog (no motion)."""
+        control, receive = self._modules or load_rtde()
+        if self._probe:
+            probe_robot(self.host, RTDE_PORT, self.connect_timeout)
+        freq = 1.0 / self.dt
+        try:
+            self.rr = receive.RTDEReceiveInterface(self.host, freq)
+        except RuntimeError as exc:
+            raise RobotConnectionError(f"could not reach the robot at {self.host}: RTDE receive "
+                                       f"interface failed: {exc}") from None
+        try:
+            self.rc = control.RTDEControlInterface(self.host, freq)
+        except RuntimeError as exc:
+            self._disconnect()
+            msg = str(exc)
+            if "remote control" in msg.lower():
+                raise RobotConnectionError(
+                    f"the robot at {self.host} refused control: remote control is disabled. On the "
+                    "teach pendant enable Settings > System > Remote Control, then switch the "
+                    "pendant to 'Remote Control' mode (top-right corner)") from None
+            raise RobotConnectionError(f"could not start the RTDE control script on {self.host}: "
+                                       f"{msg} (is the robot powered on, brakes released, and no "
+                                       "other program running?)") from None
+        if not self.rc.setWatchdog(self.watchdog_hz):
+            self._disconnect()
+            raise RobotConnectionError("the robot refused setWatchdog; not starting without it")
+
+    def start(self) -> RobotState:
+        """Connect, arm the watchdog, zero the force/torque sensor, return the first state."""
+        if self.rc is None:
+            self.connect()
+        if self.zero_ft:
+            self.zero_ft_sensor()
+        self._t_cycle = self.rc.initPeriod()
+        return self.read()
+
+    def zero_ft_sensor(self) -> None:
+        """``zeroFtSensor()``: subtract the current reading from all later ones. Call with the
+        robot still and nobody touching the tool or the carried object."""
+        if not self.rc.zeroFtSensor():
+            raise RobotConnectionError("zeroFtSensor failed on the robot")
+
+    # ------------------------------------------------------------------ cycle
+    def read(self) -> RobotState:
+        rr, rc = self.rr, self.rc
+        t = float(rr.getTimestamp())
+        pose = _vec(rr.getActualTCPPose(), 6)
+        wrench = _vec(rr.getActualTCPForce(), 6)
+        q = _vec(rr.getActualQ(), 6)
+        qd = _vec(rr.getActualQd(), 6)
+        self._health = RobotHealth(
+            connected=bool(rr.isConnected()) and bool(rc.isConnected()),
+            protective_stop=bool(rr.isProtectiveStopped()),
+            emergency_stop=bool(rr.isEmergencyStopped()),
+            program_running=bool(rc.isProgramRunning()),
+            safety_fault=describe_safety_bits(int(rr.getSafetyStatusBits())),
+        )
+        quat = rotvec_to_quat(pose[3:]) if np.all(np.isfinite(pose)) else np.full(4, np.nan)
+        return RobotState(t=t, q=q, qd=qd, tcp_position=pose[:3].copy(), tcp_quat=quat,
+                          wrench=wrench)
+
+    def health(self) -> RobotHealth:
+        """Controller status read together with the last state."""
+        return self._health
+
+    def command_pose(self, position, quat) -> None:
+        if self.free_drive_active:
+            raise RuntimeError("command_pose while free drive is on")
+        s = self.servo
+        pose = [*map(float, position), *map(float, quat_to_rotvec(quat))]
+        ok = self.rc.servoL(pose, s.speed, s.acceleration, self.dt, s.lookahead_time, s.gain)
+        if ok is False:
+            raise RuntimeError("the robot rejected servoL (connection lost or script stopped)")
+
+    def wait_period(self) -> None:
+        if not self.rc.kickWatchdog():
+            raise RuntimeError("kickWatchdog failed (connection lost?)")
+        self.rc.waitPeriod(_as_timedelta(self._t_cycle))
+        self._t_cycle = self.rc.initPeriod()
+
+    def set_free_drive(self, on: bool, free_axes=None) -> None:
+        """Free drive (hand guiding) on/off: ``teachMode`` / ``endTeachMode``, or
+        ``freedriveMode(free_axes)`` / ``endFreedriveMode`` when ``free_axes`` (6 ints, 1 = free)
+        is given (PolyScope ≥ 5.10)."""
+        rc = self.rc
+        if on and not self.free_drive_active:
+            if free_axes is None:
+                ok = rc.teachMode()
+            else:
+                ok = rc.freedriveMode([int(a) for a in free_axes], [0.0] * 6)
+            if ok is False:
+                raise RuntimeError("the robot refused free drive")
+            self._free_axes = free_axes
+            self.free_drive_active = True
+        elif not on and self.free_drive_active:
+            ok = rc.endTeachMode() if self._free_axes is None else rc.endFreedriveMode()
+            self.free_drive_active = False
+            if ok is False:
+                raise RuntimeError("the robot refused to end free drive")
+
+    # ------------------------------------------------------------------ stop
+    def stop(self) -> None:
+        """End free drive, ``servoStop``, ``stopScript``, disconnect. Idempotent; every step is
+        attempted even if an earlier one fails (the connection may already be gone)."""
+        rc = self.rc
+        if rc is not None:
+            if self.free_drive_active:
+                self._try(lambda: rc.endTeachMode() if self._free_axes is None
+                          else rc.endFreedriveMode(), "ending free drive")
+                self.free_drive_active = False
+            self._try(lambda: rc.servoStop(self.servo.stop_deceleration), "servoStop")
+            self._try(rc.stopScript, "stopScript")
+        self._disconnect()
+
+    def _disconnect(self) -> None:
+        for name in ("rc", "rr"):
+            iface = getattr(self, name)
+            if iface is not None:
+                self._try(iface.disconnect, f"disconnecting {name}")
+                setattr(self, name, None)
+
+    @staticmethod
+    def _try(fn, what: str) -> None:
+        try:
+            fn()
+        except Exception as exc:  # noqa: BLE001 - stopping must go on whatever fails
+            log.warning("%s failed while stopping: %s", what, exc)
+
+
+class SafeBackend:
+    """A ``RobotBackend`` that enforces :class:`SafetyLimits` around another backend.
+
+    Every :meth:`read` is checked (and the wrapped backend's ``health()``, when it has one);
+    every :meth:`command_pose` is clamped by :meth:`SafetyMonitor.limit_command`; every
+    :meth:`wait_period` is timed. A fault, or an exception from the wrapped backend, stops the
+    robot at once (``inner.stop()``) and raises :class:`SafetyStopError`; after that every call but
+    :meth:`stop` raises. Use it as a context manager so that *any* exception in the caller's
+    loop, Ctrl-C included, also stops the robot::
+
+        with SafeBackend(backend) as robot:
+            state = robot.start()
+            while ...:
+                state = robot.read()
+                robot.command_pose(*controller(state))
+                robot.wait_period()
+
+    Parameters
+    ----------
+    inner: the wrapped backend.
+    limits: :class:`SafetyLimits`.
+    pacer: optional object with ``init_period()`` / ``wait_period(t)`` (a
+        :class:`~cocarry.robot.rtde_timing.PeriodTimer`) to hold real time around a backend that
+        does not (the simulation). The RTDE connection paces itself with ``waitPeriod``.
+    clock: monotonic clock for cycle timing [s].
+    """
+
+    def __init__(self, inner: RobotBackend, limits: SafetyLimits | None = None, pacer=None,
+                 clock=time.perf_counter):
+        self.inner = inner
+        self.dt = float(inner.dt)
+        self.monitor = SafetyMonitor(limits, self.dt)
+        self.pacer = pacer
+        self.clock = clock
+        self.stats = CycleStats(self.dt)
+        self.stopped = False
+        self.stop_reason: str | None = None
+        self.last_state: RobotState | None = None
+        self.last_command: tuple[np.ndarray, np.ndarray] | None = None
+        self._t_end = None
+        self._t_pace = None
+        self._started = False
+        self._last_overrun_log = -math.inf
+
+    @property
+    def limits(self) -> SafetyLimits:
+        return self.monitor.limits
+
+    # ------------------------------------------------------------------ helpers
+    def _fail(self, reason: str, cause: BaseException | None = None):
+        self.stop(reason)
+        err = SafetyStopError(reason)
+        if cause is not None:
+            raise err from cause
+        raise err
+
+    def _ensure_running(self):
+        if self.stopped:
+            raise SafetyStopError(self.stop_reason or "stopped")
+        if not self._started:
+            raise RuntimeError("call start() first")
+
+    def _check(self, state: RobotState) -> RobotState:
+        health_fn = getattr(self.inner, "health", None)
+        health = health_fn() if callable(health_fn) else None
+        fault: Fault | None = self.monitor.check_state(state, health)
+        if fault is not None:
+            self._fail(fault.reason)
+        self.last_state = state
+        return state
+
+    # ------------------------------------------------------------------ protocol
+    def start(self) -> RobotState:
+        if self.stopped:
+            raise SafetyStopError(self.stop_reason or "stopped")
+        self.monitor.reset()
+        try:
+            state = self.inner.start()
+        except CocarryError:
+            self.stop("start failed")
+            raise
+        except BaseException as exc:
+            self._fail(f"starting the robot failed: {exc}", exc)
+        self._started = True
+        self._check(state)
+        self._t_end = self.clock()
+        if self.pacer is not None:
+            self._t_pace = self.pacer.init_period()
+        return state
+
+    def read(self) -> RobotState:
+        self._ensure_running()
+        try:
+            state = self.inner.read()
+        except BaseException as exc:
+            self._fail(f"reading the robot failed: {exc!r}", exc)
+        return self._check(state)
+
+    def command_pose(self, position, quat) -> None:
+        self._ensure_running()
+        if self.last_state is None:
+            raise RuntimeError("read() before command_pose()")
+        try:
+            pos = as_vector(position, "position", 3)
+            q = as_vector(quat, "quat", 4)
+        except CocarryError as exc:
+            self._fail(f"invalid pose target: {exc}", exc)
+        s = self.last_state
+        pos_c, q_c, fault = self.monitor.limit_command(pos, q, s.tcp_position, s.tcp_quat)
+        if fault is not None:
+            self._fail(fault.reason)
+        try:
+            self.inner.command_pose(pos_c, q_c)
+        except BaseException as exc:
+            self._fail(f"commanding the robot failed: {exc!r}", exc)
+        self.last_command = (pos_c, q_c)
+
+    def wait_period(self) -> None:
+        self._ensure_running()
+        work = self.clock() - self._t_end
+        try:
+            self.inner.wait_period()
+            if self.pacer is not None:
+                self.pacer.wait_period(self._t_pace)
+                self._t_pace = self.pacer.init_period()
+        except BaseException as exc:
+            self._fail(f"waiting for the period failed: {exc!r}", exc)
+        now = self.clock()
+        period = now - self._t_end
+        self._t_end = now
+        self.stats.add(period, work)
+        if work > self.dt and now - self._last_overrun_log > 1.0:
+            log.warning("cycle overrun: work took %.2f ms > %.1f ms (%d overruns so far)",
+                        work * 1e3, self.dt * 1e3, self.monitor.n_overruns + 1)
+            self._last_overrun_log = now
+        fault = self.monitor.check_cycle(work, period)
+        if fault is not None:
+            self._fail(fault.reason)
+
+    def stop(self, reason: str | None = None) -> None:
+        """Stop the wrapped backend (idempotent). ``reason`` is kept in :attr:`stop_reason`."""
+        if self.stopped:
+            return
+        self.stopped = True
+        self.stop_reason = reason or "stop requested"
+        if reason:
+            log.warning("stopping the robot: %s", reason)
+        try:
+            self.inner.stop()
+        except Exception as exc:  # noqa: BLE001 - report, but the stop call must not raise
+            log.error("stop failed: %s", exc)
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, exc_type, exc, tb):
+        if exc_type is KeyboardInterrupt:
+            self.stop("interrupted (Ctrl-C)")
+        elif exc_type is not None:
+            self.stop(f"exception in the control loop: {exc_type.__name__}: {exc}")
+        else:
+            self.stop()
+        return False
+
+
+class RtdeBackend(SafeBackend):
+    """The real UR10e over RTDE, always behind the safety layer (see the module docstring).
+
+    Parameters
+    ----------
+    host: robot IP address or host name.
+    limits: :class:`SafetyLimits`.
+    servo: :class:`ServoSettings`.
+    dt: cycle period [s].
+    connect_timeout, watchdog_hz, zero_ft, modules, probe: see :class:`RtdeConnection`.
+    clock: monotonic clock for cycle timing (tests inject a virtual one).
+    """
+
+    def __init__(self, host: str, limits: SafetyLimits | None = None,
+                 servo: ServoSettings | None = None, dt: float = 0.002,
+                 connect_timeout: float = 2.0, watchdog_hz: float = 10.0, zero_ft: bool = True,
+                 modules=None, probe: bool = True, clock=time.perf_counter):
+        conn = RtdeConnection(host, dt=dt, servo=servo, connect_timeout=connect_timeout,
+                              watchdog_hz=watchdog_hz, zero_ft=zero_ft, modules=modules,
+                              probe=probe)
+        super().__init__(conn, limits=limits, clock=clock)
+        self.connection = conn
+
+    def set_free_drive(self, on: bool, free_axes=None) -> None:
+        """Free drive (hand guiding) on/off; while on, :meth:`command_pose` is refused."""
+        self._ensure_running()
+        try:
+            self.connection.set_free_drive(on, free_axes)
+        except BaseException as exc:
+            self._fail(f"switching free drive failed: {exc!r}", exc)
+
+    @staticmethod
+    def wrench_tcp(state: RobotState) -> np.ndarray:
+        """The state's wrench in TCP-frame axes (what the thesis recorder saved)."""
+        return wrench_base_to_tcp(state.wrench, state.tcp_quat)

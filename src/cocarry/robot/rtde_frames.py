@@ -1,0 +1,103 @@
+"""Rotation helpers for the RTDE boundary (UR rotation vectors <-> quaternions ``[w, x, y, z]``).
+
+UR controllers express orientations as rotation vectors (axis · angle, radians); the rest of
+cocarry uses unit quaternions ``[w, x, y, z]``. These conversions are done **only** where data
+enters or leaves :mod:`cocarry.robot.rtde_backend`.
+
+They are hand-written (a few lines of numpy each) rather than calls to
+``scipy.spatial.transform.Rotation`` because they run every 2 ms cycle on single samples, where
+building a ``Rotation`` object costs tens of microseconds (docs/architecture.md: the 500 Hz path
+never calls scipy's ``Rotation`` per sample). The tests check them against scipy.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+__all__ = [
+    "quat_angle",
+    "quat_slerp",
+    "quat_to_matrix",
+    "quat_to_rotvec",
+    "rotvec_to_quat",
+    "wrench_base_to_tcp",
+]
+
+_SMALL = 1e-12
+
+
+def rotvec_to_quat(rotvec) -> np.ndarray:
+    """UR rotation vector ``(3,)`` [rad] -> unit quaternion ``[w, x, y, z]`` (``w >= 0``)."""
+    r = np.asarray(rotvec, dtype=float)
+    angle = math.sqrt(float(r[0] * r[0] + r[1] * r[1] + r[2] * r[2]))
+    half = 0.5 * angle
+    # sin(a/2)/a, with its Taylor series near 0 to avoid 0/0
+    k = math.sin(half) / angle if angle > 1e-8 else 0.5 - angle * angle / 48.0
+    q = np.array([math.cos(half), k * r[0], k * r[1], k * r[2]])
+    if q[0] < 0:
+        q = -q
+    return q
+
+
+def quat_to_rotvec(quat) -> np.ndarray:
+    """Unit quaternion ``[w, x, y, z]`` -> UR rotation vector ``(3,)`` with angle in ``[0, pi]``."""
+    q = np.asarray(quat, dtype=float)
+    n = math.sqrt(float(q @ q))
+    w, x, y, z = (q / n) if n > _SMALL else (1.0, 0.0, 0.0, 0.0)
+    if w < 0:  # same rotation, shortest angle
+        w, x, y, z = -w, -x, -y, -z
+    s = math.sqrt(x * x + y * y + z * z)
+    angle = 2.0 * math.atan2(s, w)
+    # angle/sin(angle/2), with its Taylor series near 0
+    k = angle / s if s > 1e-8 else 2.0 + s * s / 3.0
+    return np.array([k * x, k * y, k * z])
+
+
+def quat_to_matrix(quat) -> np.ndarray:
+    """Rotation matrix ``(3, 3)`` of a quaternion ``[w, x, y, z]`` (TCP to base coordinates)."""
+    w, x, y, z = np.asarray(quat, dtype=float) / np.linalg.norm(quat)
+    return np.array([
+        [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+        [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+        [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
+    ])
+
+
+def quat_angle(qa, qb) -> float:
+    """Angle [rad] of the rotation between two unit quaternions (in ``[0, pi]``)."""
+    # angle of the relative rotation conj(qa)·qb from atan2(|vector part|, |scalar part|), which
+    # unlike acos(|qa·qb|) stays accurate for tiny angles
+    aw, ax, ay, az = qa
+    bw, bx, by, bz = qb
+    w = aw * bw + ax * bx + ay * by + az * bz
+    x = aw * bx - ax * bw - ay * bz + az * by
+    y = aw * by + ax * bz - ay * bw - az * bx
+    z = aw * bz - ax * by + ay * bx - az * bw
+    return 2.0 * math.atan2(math.sqrt(x * x + y * y + z * z), abs(w))
+
+
+def quat_slerp(qa, qb, s: float) -> np.ndarray:
+    """Spherical interpolation from ``qa`` (``s=0``) to ``qb`` (``s=1``) along the short arc."""
+    qa = np.asarray(qa, dtype=float)
+    qb = np.asarray(qb, dtype=float)
+    d = float(np.dot(qa, qb))
+    if d < 0:
+        qb, d = -qb, -d
+    if d > 1.0 - 1e-12:
+        q = qa + s * (qb - qa)
+    else:
+        theta = math.acos(d)
+        sin_t = math.sin(theta)
+        q = (math.sin((1 - s) * theta) * qa + math.sin(s * theta) * qb) / sin_t
+    return q / np.linalg.norm(q)
+
+
+def wrench_base_to_tcp(wrench_base, tcp_quat) -> np.ndarray:
+    """Express a wrench measured at the TCP in base-frame axes (``getActualTCPForce``) in the TCP
+    frame's axes: ``f_tcp = Rᵀ f_base``, ``τ_tcp = Rᵀ τ_base`` with ``R`` the TCP orientation in the
+    base frame. (The reference point stays the TCP; only the axes change.)"""
+    w = np.asarray(wrench_base, dtype=float)
+    rt = quat_to_matrix(tcp_quat).T
+    return np.concatenate([rt @ w[:3], rt @ w[3:6]])
