@@ -38,6 +38,7 @@ FAULTS = (
     "script_stopped",   # isProgramRunning() false
     "servo_rejected",   # servoL returns False
     "backwards",        # the timestamp jumps back by 1 s
+    "jump",             # the measured TCP is 5 cm (or `value` m) off along x (robot pushed/blocked)
 )
 
 
@@ -99,6 +100,13 @@ class FakeRobot:
     def calls_named(self, name: str) -> list[tuple[int, str, tuple]]:
         return [c for c in self.calls if c[1] == name]
 
+    def measured_pose(self) -> np.ndarray:
+        """The TCP pose the robot reports (``jump`` offsets it)."""
+        p = self.pose.copy()
+        if self.active("jump"):
+            p[0] += self.value("jump", 0.05)
+        return p
+
     # ------------------------------------------------------------------ physics
     def step(self) -> None:
         """One controller period: move toward the servo target, advance the timestamp."""
@@ -132,7 +140,8 @@ def make_modules(robot: FakeRobot):
             self._connected = True
 
         def servoL(self, pose, speed, acceleration, time, lookahead_time, gain, /):  # noqa: A002
-            robot.record("servoL", list(pose), speed, acceleration, time, lookahead_time, gain)
+            robot.record("servoL", list(pose), speed, acceleration, time, lookahead_time, gain,
+                         robot.measured_pose())
             if robot.active("disconnect") or robot.active("servo_rejected"):
                 return False
             robot.target = np.array(pose, dtype=float)
@@ -237,7 +246,7 @@ def make_modules(robot: FakeRobot):
             return float(t)
 
         def getActualTCPPose(self):
-            return self._get(robot.pose)
+            return self._get(robot.measured_pose())
 
         def getActualTCPForce(self):
             w = robot.wrench.copy()

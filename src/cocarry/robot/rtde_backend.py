@@ -457,6 +457,13 @@ class SafeBackend:
     def wait_period(self) -> None:
         self._ensure_running()
         work = self.clock() - self._t_end
+        if work > self.dt and self._t_end - self._last_overrun_log > 1.0:
+            log.warning("cycle overrun: work took %.2f ms > %.1f ms (%d overruns so far)",
+                        work * 1e3, self.dt * 1e3, self.monitor.n_overruns + 1)
+            self._last_overrun_log = self._t_end
+        fault = self.monitor.check_cycle(work)  # before waiting: stop as early as possible
+        if fault is not None:
+            self._fail(fault.reason)
         try:
             self.inner.wait_period()
             if self.pacer is not None:
@@ -468,11 +475,7 @@ class SafeBackend:
         period = now - self._t_end
         self._t_end = now
         self.stats.add(period, work)
-        if work > self.dt and now - self._last_overrun_log > 1.0:
-            log.warning("cycle overrun: work took %.2f ms > %.1f ms (%d overruns so far)",
-                        work * 1e3, self.dt * 1e3, self.monitor.n_overruns + 1)
-            self._last_overrun_log = now
-        fault = self.monitor.check_cycle(work, period)
+        fault = self.monitor.check_period(period)
         if fault is not None:
             self._fail(fault.reason)
 

@@ -243,12 +243,12 @@ class SafetyMonitor:
         return None
 
     # ------------------------------------------------------------------ timing
-    def check_cycle(self, work_time: float, period: float | None = None) -> Fault | None:
-        """Check one cycle: ``work_time`` is the time spent between the end of the previous
-        period and the call to wait (longer than ``dt`` = an overrun); ``period`` the full cycle."""
+    def check_cycle(self, work_time: float) -> Fault | None:
+        """Check the work of one cycle, *before* waiting for the period: ``work_time`` is the time
+        since the end of the previous period (longer than ``dt`` = an overrun)."""
         lim = self.limits
-        if period is not None and period > lim.max_cycle_time:
-            return Fault("overrun", f"cycle took {period * 1e3:.1f} ms (limit "
+        if work_time > lim.max_cycle_time:
+            return Fault("overrun", f"cycle took {work_time * 1e3:.1f} ms (limit "
                          f"{lim.max_cycle_time * 1e3:.1f} ms)")
         if work_time > self.dt:
             self.n_overruns += 1
@@ -258,6 +258,13 @@ class SafetyMonitor:
                              f"{work_time * 1e3:.2f} ms > {self.dt * 1e3:.1f} ms)")
         else:
             self._overruns_in_row = 0
+        return None
+
+    def check_period(self, period: float) -> Fault | None:
+        """Check a full cycle period, after waiting (catches a wait that itself hung)."""
+        if period > self.limits.max_cycle_time:
+            return Fault("overrun", f"cycle took {period * 1e3:.1f} ms (limit "
+                         f"{self.limits.max_cycle_time * 1e3:.1f} ms)")
         return None
 
     # ------------------------------------------------------------------ commands
