@@ -3,17 +3,9 @@
 from __future__ import annotations
 
 import pytest
-from fake_rtde import FakeRobot, make_modules
+from fake_rtde import FakeRobot, fake_backend
 
 from cocarry.robot import rtde_cli
-from cocarry.robot.rtde_backend import RtdeBackend
-
-
-def fake_backend(robot: FakeRobot, limits=None, servo=None, **kw) -> RtdeBackend:
-    """An :class:`RtdeBackend` talking to ``robot`` (virtual clock, no network probe)."""
-    kw.pop("connect_timeout", None)
-    return RtdeBackend("192.0.2.1", limits=limits, servo=servo, modules=make_modules(robot),
-                       probe=False, clock=robot.clock, **kw)
 
 
 @pytest.fixture

@@ -302,3 +302,13 @@ CONTROL_METHODS = ("__init__", "servoL", "servoStop", "stopScript", "initPeriod"
 RECEIVE_METHODS = ("__init__", "getTimestamp", "getActualTCPPose", "getActualTCPForce",
                    "getActualQ", "getActualQd", "isProtectiveStopped", "isEmergencyStopped",
                    "getSafetyStatusBits", "isConnected", "disconnect")
+
+
+def fake_backend(robot: FakeRobot, limits=None, servo=None, **kw):
+    """An :class:`~cocarry.robot.rtde_backend.RtdeBackend` talking to ``robot`` (virtual clock,
+    no network probe). 192.0.2.1 is a documentation address: nothing is ever sent to it."""
+    from cocarry.robot.rtde_backend import RtdeBackend
+
+    kw.pop("connect_timeout", None)
+    return RtdeBackend("192.0.2.1", limits=limits, servo=servo, modules=make_modules(robot),
+                       probe=False, clock=robot.clock, **kw)

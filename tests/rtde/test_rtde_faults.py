@@ -7,8 +7,7 @@ import time
 
 import numpy as np
 import pytest
-from conftest import fake_backend
-from fake_rtde import FakeRobot, make_modules
+from fake_rtde import FakeRobot, fake_backend, make_modules
 
 from cocarry.robot.backend import RobotBackend
 from cocarry.robot.rtde_backend import (
