@@ -455,22 +455,30 @@ class SafeBackend:
         self.last_command = (pos_c, q_c)
 
     def wait_period(self) -> None:
+        """End the cycle. Work time (checked for overruns *before* waiting, so a fault stops the
+        robot as early as possible) is everything since the previous cycle ended, up to the
+        pure wait: ``waitPeriod`` for the RTDE connection, the pacer for a paced simulation
+        (whose physics step then counts as work)."""
         self._ensure_running()
-        work = self.clock() - self._t_end
-        if work > self.dt and self._t_end - self._last_overrun_log > 1.0:
-            log.warning("cycle overrun: work took %.2f ms > %.1f ms (%d overruns so far)",
-                        work * 1e3, self.dt * 1e3, self.monitor.n_overruns + 1)
-            self._last_overrun_log = self._t_end
-        fault = self.monitor.check_cycle(work)  # before waiting: stop as early as possible
-        if fault is not None:
-            self._fail(fault.reason)
         try:
-            self.inner.wait_period()
             if self.pacer is not None:
-                self.pacer.wait_period(self._t_pace)
-                self._t_pace = self.pacer.init_period()
+                self.inner.wait_period()
+            work = self.clock() - self._t_end
+            if work > self.dt and self._t_end - self._last_overrun_log > 1.0:
+                log.warning("cycle overrun: work took %.2f ms > %.1f ms (%d overruns so far)",
+                            work * 1e3, self.dt * 1e3, self.monitor.n_overruns + 1)
+                self._last_overrun_log = self._t_end
+            fault = self.monitor.check_cycle(work)
+            if fault is None:
+                if self.pacer is not None:
+                    self.pacer.wait_period(self._t_pace)
+                    self._t_pace = self.pacer.init_period()
+                else:
+                    self.inner.wait_period()
         except BaseException as exc:
             self._fail(f"waiting for the period failed: {exc!r}", exc)
+        if fault is not None:
+            self._fail(fault.reason)
         now = self.clock()
         period = now - self._t_end
         self._t_end = now
@@ -491,6 +499,13 @@ class SafeBackend:
             self.inner.stop()
         except Exception as exc:  # noqa: BLE001 - report, but the stop call must not raise
             log.error("stop failed: %s", exc)
+
+    def __getattr__(self, name):
+        # read-only pass-through to the wrapped backend's extra attributes (e.g. the
+        # simulation's ``data``/``q_desired``), so the wrapper can stand in for it in logging
+        if name.startswith("_") or "inner" not in self.__dict__:
+            raise AttributeError(name)
+        return getattr(self.inner, name)
 
     def __enter__(self):
         return self
