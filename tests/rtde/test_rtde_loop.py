@@ -41,6 +41,7 @@ def test_loop_runs_all_cycles_and_logs_sent_commands():
     assert 0.035 < robot.pose[0] - 0.4 < 0.05
     header, data = res.columns()
     assert data.shape == (250, len(header)) and "cmd_x" in header and "fx" in header
+    assert np.isfinite(data).all()
     assert res.stats["n_cycles"] == 250
 
 

@@ -39,6 +39,7 @@ noise that reaches the target through the admittance controller). ``speed`` and
 
 from __future__ import annotations
 
+import dataclasses
 import datetime
 import ipaddress
 import logging
@@ -362,15 +363,21 @@ class SafeBackend:
         :class:`~cocarry.robot.rtde_timing.PeriodTimer`) to hold real time around a backend that
         does not (the simulation). The RTDE connection paces itself with ``waitPeriod``.
     clock: monotonic clock for cycle timing [s].
+    checked_wrench: optional ``f(state) -> (6,)``: the wrench the sensor-range rule checks,
+        when the wrapped backend's raw wrench is not what a real UR would report. The
+        simulation's sensor reads the payload's weight, whereas the UR's ``getActualTCPForce``
+        has the configured payload removed (and is zeroed): a dry run passes the payload
+        compensation here. The pipeline always gets the unmodified state.
     """
 
     def __init__(self, inner: RobotBackend, limits: SafetyLimits | None = None, pacer=None,
-                 clock=time.perf_counter):
+                 clock=time.perf_counter, checked_wrench=None):
         self.inner = inner
         self.dt = float(inner.dt)
         self.monitor = SafetyMonitor(limits, self.dt)
         self.pacer = pacer
         self.clock = clock
+        self.checked_wrench = checked_wrench
         self.stats = CycleStats(self.dt)
         self.stopped = False
         self.stop_reason: str | None = None
@@ -399,10 +406,13 @@ class SafeBackend:
         if not self._started:
             raise RuntimeError("call start() first")
 
-    def _check(self, state: RobotState) -> RobotState:
+    def _check(self, state: RobotState, check_range: bool = True) -> RobotState:
         health_fn = getattr(self.inner, "health", None)
         health = health_fn() if callable(health_fn) else None
-        fault: Fault | None = self.monitor.check_state(state, health)
+        checked = state
+        if self.checked_wrench is not None:
+            checked = dataclasses.replace(state, wrench=np.asarray(self.checked_wrench(state)))
+        fault: Fault | None = self.monitor.check_state(checked, health, check_range)
         if fault is not None:
             self._fail(fault.reason)
         self.last_state = state
@@ -421,7 +431,7 @@ class SafeBackend:
         except BaseException as exc:
             self._fail(f"starting the robot failed: {exc}", exc)
         self._started = True
-        self._check(state)
+        self._check(state, check_range=False)
         self._t_end = self.clock()
         if self.pacer is not None:
             self._t_pace = self.pacer.init_period()
@@ -486,6 +496,14 @@ class SafeBackend:
         fault = self.monitor.check_period(period)
         if fault is not None:
             self._fail(fault.reason)
+
+    def restart_timing(self) -> None:
+        """Start timing the next cycle now (after one-off work between :meth:`start` and the
+        loop, e.g. building the controller, which must not count as an overrun)."""
+        self._ensure_running()
+        self._t_end = self.clock()
+        if self.pacer is not None:
+            self._t_pace = self.pacer.init_period()
 
     def stop(self, reason: str | None = None) -> None:
         """Stop the wrapped backend (idempotent). ``reason`` is kept in :attr:`stop_reason`."""

@@ -25,7 +25,7 @@ safety behaviour (real robot; the same checks run in --dry-run):
   pendant; any other controller safety fault (violation, fault, safeguard stop); a non-finite
   reading; a wrench outside --force-limit / --torque-limit (sensor range ±100 N, ±10 N·m); a
   stale reading (controller timestamp unchanged for --stale-cycles cycles, or going backwards);
-  --max-overruns cycle overruns in a row, or one cycle longer than 10 periods.
+  --max-overruns cycle overruns in a row, or one cycle longer than --max-cycle-time.
   Pose targets are clamped to --max-step [m] / --max-rot-step [rad] from the measured TCP pose
   and to --max-speed [m/s] / --max-angular-speed [rad/s] change per cycle; a robot too far
   from its last command to satisfy both is a fault. A robot-side watchdog (setWatchdog,
@@ -55,6 +55,9 @@ def add_robot_arguments(parser, *, motion: bool = True) -> None:
     g.add_argument("--max-overruns", type=int, default=d.max_consecutive_overruns, metavar="N",
                    help="stop after N cycle overruns in a row (default "
                    f"{d.max_consecutive_overruns})")
+    g.add_argument("--max-cycle-time", type=float, default=d.max_cycle_time, metavar="S",
+                   help=f"stop if one cycle takes longer than S seconds (default "
+                   f"{d.max_cycle_time:g})")
     if motion:
         g.add_argument("--max-step", type=float, default=d.max_step, metavar="M",
                        help=f"max distance of a target from the measured TCP (default "
@@ -74,12 +77,12 @@ def add_robot_arguments(parser, *, motion: bool = True) -> None:
                        help=f"servoL gain in [100, 2000] (default {s.gain:g})")
 
 
-def limits_from_args(args, dt: float = 0.002) -> SafetyLimits:
+def limits_from_args(args) -> SafetyLimits:
     """Build (and so validate) the :class:`SafetyLimits` from parsed options."""
     d = SafetyLimits()
     kw = dict(force_limit=args.force_limit, torque_limit=args.torque_limit,
               stale_cycles=args.stale_cycles, max_consecutive_overruns=args.max_overruns,
-              max_cycle_time=10 * dt)
+              max_cycle_time=args.max_cycle_time)
     for name in ("max_step", "max_rot_step", "max_speed", "max_angular_speed"):
         kw[name] = getattr(args, name, getattr(d, name))
     try:

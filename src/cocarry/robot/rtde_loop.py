@@ -40,13 +40,17 @@ LOOP_LOG: dict[str, tuple[str, ...]] = {
     "cmd_q": ("cmd_qw", "cmd_qx", "cmd_qy", "cmd_qz"),     # orientation sent
     "ctrl_us": ("ctrl_us",),                               # pipeline time this cycle [µs]
 }
-_OPTIONAL = {  # pipeline output fields logged when present
-    "p_d": ("pd_x", "pd_y", "pd_z"),
-    "force": ("fx", "fy", "fz"),
-    "torque": ("tx", "ty", "tz"),
-    "damping": ("D_x", "D_y", "D_z"),
-    "stiffness": ("K_x", "K_y", "K_z"),
-    "mass": ("M_x", "M_y", "M_z"),
+# pipeline output fields logged when present: log name -> (attribute, columns); names and columns
+# as in cocarry.system.runner.LOG_LAYOUT so that the system's metrics apply
+_OPTIONAL = {
+    "p_d": ("p_d", ("pd_x", "pd_y", "pd_z")),              # desired position (predictor)
+    "force": ("force", ("fx", "fy", "fz")),                # compensated + filtered force [N]
+    "torque": ("torque", ("tx", "ty", "tz")),              # compensated + filtered torque
+    "adm_mass": ("mass", ("M_x", "M_y", "M_z")),           # admittance parameters used
+    "adm_damping": ("damping", ("D_x", "D_y", "D_z")),
+    "adm_stiffness": ("stiffness", ("K_x", "K_y", "K_z")),
+    "tank": ("tank", ("tank",)),                           # energy tank [J]
+    "speed_limited": ("speed_limited", ("speed_limited",)),
 }
 
 
@@ -66,7 +70,8 @@ class LoopResult:
     def columns(self) -> tuple[list[str], np.ndarray]:
         """Header and data of ``signals.csv``."""
         header, parts = ["t"], [self.log["t"][:, None]]
-        for name, cols in {**LOOP_LOG, **_OPTIONAL}.items():
+        layout = {**LOOP_LOG, **{k: cols for k, (_, cols) in _OPTIONAL.items()}}
+        for name, cols in layout.items():
             if name in self.log:
                 header += list(cols)
                 parts.append(self.log[name])
@@ -74,14 +79,18 @@ class LoopResult:
 
 
 def run_pipeline(robot, pipeline, n_cycles: int, *,
-                 on_cycle: Callable | None = None,
+                 on_start: Callable | None = None,
+                 on_cycle: Callable | None = None, warmup: int = 20,
                  progress: Callable[[float], None] | None = None) -> LoopResult:
     """Run ``pipeline`` on ``robot`` (a :class:`~cocarry.robot.rtde_backend.SafeBackend`) for
     ``n_cycles``. Never raises for a safety stop or Ctrl-C: the robot is stopped and the result
     says why (``stop_reason``, ``interrupted``). Other exceptions propagate (robot stopped).
 
-    ``on_cycle(k, state, out)`` is called after each command (extra logging, e.g. the
-    simulated human in a dry run); ``progress(fraction)`` about 50 times.
+    ``on_start(state)`` is called after ``robot.start()`` and before ``pipeline.reset`` (a dry run
+    attaches the simulated human there); ``on_cycle(k, state, out)`` at the end of each cycle,
+    after ``wait_period`` (extra logging, e.g. the simulated human during that period);
+    ``progress(fraction)`` about 50 times. ``warmup`` pipeline steps on the start state (then
+    ``reset``) run before the timed loop.
     """
     n = int(n_cycles)
     log = {name: np.full((n, len(cols)), np.nan) for name, cols in LOOP_LOG.items()}
@@ -94,7 +103,15 @@ def run_pipeline(robot, pipeline, n_cycles: int, *,
     try:
         with robot:
             state = robot.start()
+            if on_start is not None:
+                on_start(state)
+            # warm-up: the first calls of a fresh pipeline pay one-off costs (allocations, lazy
+            # imports, caches) that would otherwise make the first cycles overrun
+            for _ in range(warmup):
+                pipeline.reset(state)
+                pipeline.step(state)
             pipeline.reset(state)
+            robot.restart_timing()
             for k in range(n):
                 state = robot.read()
                 t0 = perf()
@@ -110,8 +127,8 @@ def run_pipeline(robot, pipeline, n_cycles: int, *,
                 log["p_c"][k] = out.p_c
                 log["q_c"][k] = out.q_c
                 log["ctrl_us"][k] = (t1 - t0) * 1e6
-                for name, cols in _OPTIONAL.items():
-                    val = getattr(out, name, None)
+                for name, (attr, cols) in _OPTIONAL.items():
+                    val = getattr(out, attr, None)
                     if val is not None:
                         if name not in log:
                             log[name] = np.full((n, len(cols)), np.nan)
@@ -121,9 +138,9 @@ def run_pipeline(robot, pipeline, n_cycles: int, *,
                     raise SafetyStopError(f"pipeline fault: {fault}")
                 robot.command_pose(out.p_c, out.q_c)
                 log["cmd_p"][k], log["cmd_q"][k] = robot.last_command
+                robot.wait_period()
                 if on_cycle is not None:
                     on_cycle(k, state, out)
-                robot.wait_period()
                 if progress is not None and k % every == 0:
                     progress(k / n)
     except SafetyStopError as exc:

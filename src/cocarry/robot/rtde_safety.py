@@ -198,8 +198,12 @@ class SafetyMonitor:
         self._prev_quat: np.ndarray | None = None
 
     # ------------------------------------------------------------------ readings
-    def check_state(self, state, health: RobotHealth | None = None) -> Fault | None:
-        """Check one reading (:class:`~cocarry.robot.backend.RobotState`) and controller health."""
+    def check_state(self, state, health: RobotHealth | None = None,
+                    check_range: bool = True) -> Fault | None:
+        """Check one reading (:class:`~cocarry.robot.backend.RobotState`) and controller health.
+
+        ``check_range=False`` skips the sensor-range rule (used for the state returned by
+        ``start()``, read right after zeroing the sensor: nothing moves before the next read)."""
         lim = self.limits
         if health is not None:
             if not health.connected:
@@ -219,7 +223,7 @@ class SafetyMonitor:
         t = float(state.t)
         if not math.isfinite(t):
             return Fault("non_finite", "non-finite controller timestamp")
-        w = state.wrench
+        w = state.wrench if check_range else np.zeros(6)
         for i, axis in enumerate(("fx", "fy", "fz")):
             if abs(w[i]) > lim.force_limit:
                 return Fault("wrench", f"force {axis} = {w[i]:.1f} N is outside the sensor "

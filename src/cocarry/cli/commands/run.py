@@ -1,0 +1,264 @@
+"""``cocarry run``: the co-carrying pipeline on the real UR10e (or a dry run in simulation)."""
+
+from __future__ import annotations
+
+import os
+import sys
+import time
+from pathlib import Path
+
+from ...robot.rtde_cli import SAFETY_HELP
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+NAME = "run"
+HELP = "run a co-carrying scenario's controller on the real UR10e over RTDE (or --dry-run)"
+DESCRIPTION = f"""\
+Run the pipeline of a scenario (thesis Fig. 5.1: payload compensation, filter, intention
+predictor, impedance estimator, admittance + energy tank + limits) at 500 Hz on a real UR10e
+with servoL, or with --dry-run on the simulated UR10e through exactly the same loop, timing and
+safety code. On the real robot the scenario's [human] and [trajectory] tables are ignored (the
+human is real) and the robot starts from wherever it is (jog it there with the pendant first);
+the run lasts --duration seconds (default: the scenario's duration).
+
+Payload: the F/T sensor is zeroed at start WITH the object attached, so the object's weight is
+already removed; the scenario's payload compensation is therefore switched off on the real robot
+unless --keep-payload-compensation (use that only if the object was attached after zeroing).
+
+--dry-run paces the loop in real time (PeriodTimer, 2 ms) with all safety rules active, so it
+also tells whether this computer holds the period; --no-realtime runs as fast as possible with
+the two timing rules off (for comparing with `cocarry simulate`).
+
+Before moving the real robot the command asks for confirmation (type 'yes'), unless --yes.
+--out DIR writes signals.csv/.npz (incl. the clamped pose actually sent), metrics.json and
+scenario.json (dry runs: the same run folder and figures as `cocarry simulate`).
+
+Exit status: 0 done, 2 bad arguments or robot not reachable, 3 robot stopped by a safety rule,
+130 interrupted.
+
+{SAFETY_HELP}"""
+
+EXIT_SAFETY_STOP = 3
+
+
+def add_arguments(parser):
+    from ...robot.rtde_cli import add_robot_arguments
+
+    mode = parser.add_mutually_exclusive_group(required=True)
+    mode.add_argument("--robot", metavar="IP", help="the real robot's IP address")
+    mode.add_argument("--dry-run", action="store_true",
+                      help="run the same loop against the simulation backend")
+    parser.add_argument("--scenario", required=True,
+                        help="scenario TOML file (or the name of a shipped scenario)")
+    parser.add_argument("--out", metavar="DIR", help="write the run folder here")
+    parser.add_argument("--duration", type=float, metavar="S",
+                        help="run S seconds (default: the scenario's duration)")
+    parser.add_argument("--no-realtime", action="store_true",
+                        help="dry run only: as fast as possible, timing rules off")
+    parser.add_argument("--keep-payload-compensation", action="store_true",
+                        help="real robot only: keep the scenario's payload compensation")
+    parser.add_argument("--yes", action="store_true",
+                        help="real robot only: do not ask for confirmation before moving")
+    parser.add_argument("--no-plots", action="store_true", help="dry run: skip the figures")
+    parser.add_argument("--quiet", action="store_true", help="no progress bar")
+    add_robot_arguments(parser)
+
+
+def _n_cycles(args, scen) -> int:
+    from ...errors import CocarryError
+
+    duration = scen.duration if args.duration is None else args.duration
+    if not (0 < duration <= 3600):
+        raise CocarryError(f"--duration: must be in (0, 3600] s, got {duration}")
+    return max(1, int(round(duration / scen.dt)))
+
+
+def _loop_metrics(res, limits, mode: str) -> dict:
+    import numpy as np
+
+    m = {"mode": mode, "n_cycles": res.n_cycles, "stopped_by_safety": bool(res.stop_reason),
+         "stop_reason": res.stop_reason, "interrupted": res.interrupted,
+         "n_commands_clamped": res.n_clamped, "timing": res.stats,
+         "safety_limits": {k: getattr(limits, k) for k in limits.__dataclass_fields__}}
+    w = res.log["wrench_raw"]
+    ok = np.isfinite(w).all(axis=1)
+    if ok.any():
+        m["peak_raw_force"] = float(np.linalg.norm(w[ok, :3], axis=1).max())
+    return m
+
+
+def run(args) -> int:
+    from ...errors import CocarryError
+    from ...robot import rtde_cli
+    from ._system_common import resolve_scenario
+
+    if args.out is not None and Path(args.out).exists() and not Path(args.out).is_dir():
+        raise CocarryError(f"--out: {args.out} exists and is not a folder")
+    if args.robot is not None and args.no_realtime:
+        raise CocarryError("--no-realtime: only for --dry-run (the robot sets the pace)")
+    if args.dry_run and (args.keep_payload_compensation or args.yes):
+        raise CocarryError("--keep-payload-compensation/--yes: only with --robot")
+    scen = resolve_scenario(args.scenario)
+    n = _n_cycles(args, scen)
+    limits = rtde_cli.limits_from_args(args)
+    servo = rtde_cli.servo_from_args(args)
+    if args.dry_run:
+        return _dry_run(args, scen, n, limits)
+    return _robot_run(args, scen, n, limits, servo)
+
+
+def _progress(args, desc):
+    from ._system_common import progress_bar
+
+    return progress_bar(desc, not args.quiet)
+
+
+def _robot_run(args, scen, n, limits, servo) -> int:
+    import numpy as np
+
+    from ...errors import CocarryError
+    from ...robot import rtde_cli
+    from ...robot.rtde_loop import run_pipeline
+    from ...system import Pipeline
+    from .._common import write_json
+
+    if not args.keep_payload_compensation and scen["object"]["compensate"]:
+        scen = scen.replace(object={"compensate": False})
+        print("run: payload compensation off (the sensor is zeroed with the object attached)")
+    pipeline = Pipeline(scen)
+    if not args.yes:
+        if not sys.stdin.isatty():
+            raise CocarryError("--yes: needed to move the real robot without a terminal")
+        print(f"run: the robot at {args.robot} will move under admittance control for "
+              f"{n * scen.dt:.1f} s (limits: {limits.max_speed:g} m/s, step "
+              f"{limits.max_step:g} m). Keep the emergency stop at hand.")
+        if input("run: type 'yes' to start: ").strip().lower() != "yes":
+            print("run: not started")
+            return 0
+    robot = rtde_cli.make_rtde_backend(args.robot, limits, servo,
+                                       connect_timeout=args.connect_timeout,
+                                       watchdog_hz=args.watchdog_hz)
+    print(f"run: connecting to {args.robot}; the F/T sensor will be zeroed: hold the object "
+          "still, do not push")
+    cb, close = _progress(args, f"run {scen.name} on {args.robot}")
+    try:
+        with rtde_cli.sigterm_as_interrupt():
+            res = run_pipeline(robot, pipeline, n, progress=cb)
+    finally:
+        close()
+    metrics = _loop_metrics(res, limits, "robot")
+    metrics.update(robot=args.robot, scenario=scen.name,
+                   servo={"lookahead_time": servo.lookahead_time, "gain": servo.gain})
+    if args.out:
+        out = Path(args.out)
+        out.mkdir(parents=True, exist_ok=True)
+        header, data = res.columns()
+        np.savetxt(out / "signals.csv", data, delimiter=",", fmt="%.9g", header=",".join(header),
+                   comments="")
+        np.savez_compressed(out / "signals.npz", **res.log)
+        write_json(out / "metrics.json", metrics)
+        write_json(out / "scenario.json", scen.to_dict())
+        print(f"run: wrote {out}")
+    return _report(res)
+
+
+def _report(res) -> int:
+    s = res.stats
+    if s.get("n_cycles"):
+        print(f"run: {res.n_cycles} cycles, {s['n_overruns']} overruns, period error p99 "
+              f"{s['period_error_p99_s'] * 1e3:.3f} ms, {res.n_clamped} commands clamped")
+    if res.interrupted:
+        print("cocarry run: interrupted, robot stopped", file=sys.stderr)
+        return 130
+    if res.stop_reason:
+        print(f"cocarry run: robot stopped: {res.stop_reason}", file=sys.stderr)
+        return EXIT_SAFETY_STOP
+    print("run: done, robot stopped")
+    return 0
+
+
+def _dry_run(args, scen, n, limits) -> int:
+    """The real-robot loop (:func:`cocarry.robot.rtde_loop.run_pipeline`) with the simulation
+    backend and the simulated human of ``cocarry simulate``, logged like it."""
+    import dataclasses
+
+    import numpy as np
+
+    from ...robot import rtde_cli
+    from ...robot.rtde_backend import SafeBackend
+    from ...robot.rtde_loop import run_pipeline
+    from ...robot.rtde_timing import PeriodTimer
+    from ...system import LOG_LAYOUT, RunResult, compute_metrics, write_run
+    from ...system.runner import _human_for, build_run
+    from ...system.world import HumanCoupling
+    from ._system_common import summary_lines
+
+    model, backend, pipeline, _ = build_run(scen)
+    if args.no_realtime:
+        limits = dataclasses.replace(limits, max_cycle_time=1e9, max_consecutive_overruns=10**9)
+    pacer = None if args.no_realtime else PeriodTimer(scen.dt)
+    # the simulated sensor reads the payload's weight; the UR reports the wrench with the configured
+    # payload removed, so the sensor-range rule checks the payload-compensated wrench here
+    from ...robot.rtde_frames import quat_to_matrix
+    from ...system import PayloadCompensation
+
+    payload = PayloadCompensation(backend.payload_mass, backend.payload_com)
+
+    def checked_wrench(s):
+        # before the first physics step (t = 0) the simulated F/T sensor has not felt the
+        # payload yet (it reads about half its weight), so there is nothing to check yet
+        if s.t <= 0.0:
+            return np.zeros(6)
+        return payload(s.wrench, quat_to_matrix(s.tcp_quat))
+
+    robot = SafeBackend(backend, limits, pacer=pacer, checked_wrench=checked_wrench)
+    sim_log = {k: np.full((n, len(LOG_LAYOUT[k])), np.nan) for k in (
+        "q_ik", "hand", "hand_intended", "human_force", "human_mass", "human_damping",
+        "human_stiffness")}
+    ctx = {}
+
+    def on_start(state):
+        hand0 = backend.data.site_xpos[model.site("hand").id].copy()
+        human, intended = _human_for(scen, hand0, n, scen.dt)
+        coupling = HumanCoupling(model, human)
+        coupling.reset()
+        backend.world_hook = coupling
+        ctx.update(coupling=coupling, intended=intended)
+
+    def on_cycle(k, state, out):
+        c = ctx["coupling"]
+        sim_log["q_ik"][k] = backend.q_desired
+        sim_log["hand"][k] = c.last_x
+        sim_log["hand_intended"][k] = ctx["intended"][k]
+        sim_log["human_force"][k] = c.interaction_force(backend.data)
+        hp = c.last_params
+        sim_log["human_mass"][k], sim_log["human_damping"][k], sim_log["human_stiffness"][k] = hp
+        ctx["n"] = k + 1
+
+    cb, close = _progress(args, f"dry run {scen.name}")
+    wall0 = time.perf_counter()
+    try:
+        with rtde_cli.sigterm_as_interrupt():
+            res = run_pipeline(robot, pipeline, n, on_start=on_start, on_cycle=on_cycle,
+                               progress=cb)
+    finally:
+        close()
+    wall = time.perf_counter() - wall0
+    m = ctx.get("n", 0)  # complete cycles (a stop mid-cycle leaves a partial last row)
+    if m < 2:
+        return _report(res)
+    log = {k: v[:m] for k, v in {**res.log, **sim_log}.items()}
+    metrics = compute_metrics(log, wall_time=wall, fault=res.stop_reason,
+                              v_limit=scen["limits"]["max_tcp_speed"], dt=scen.dt)
+    metrics["ik_failures"] = int(backend.ik_failures)
+    metrics["torque_saturated_steps"] = int(backend.torque_saturated)
+    metrics["dry_run"] = _loop_metrics(res, limits, "dry-run" + (
+        "" if pacer else " (not real time)"))
+    result = RunResult(scenario=scen, log=log, metrics=metrics,
+                       info={"n_planned": n, "model_timestep": model.opt.timestep})
+    folder = None
+    if args.out:
+        folder = write_run(result, args.out, plots=not args.no_plots, log=print)
+    for line in summary_lines(result, folder):
+        print(line)
+    return _report(res)
