@@ -60,3 +60,17 @@ def test_wrench_to_tcp_frame():
     q = rotvec_to_quat([0, 0, np.pi / 2])
     w = wrench_base_to_tcp([1.0, 0, 0, 0, 0, 2.0], q)
     np.testing.assert_allclose(w, [0, -1, 0, 0, 0, 2.0], atol=1e-12)
+
+
+def test_rotvec_near_pi_follows_the_reference():
+    # tool pointing down: rotation of about pi about base y; both signs are the same rotation
+    r_ref = np.array([0.0, -np.pi + 1e-3, 0.0])
+    q = rotvec_to_quat(r_ref)
+    plain = quat_to_rotvec(q)
+    near = quat_to_rotvec(q, near=r_ref)
+    np.testing.assert_allclose(near, r_ref, atol=1e-12)
+    np.testing.assert_allclose(Rotation.from_rotvec(plain).as_matrix(),
+                               Rotation.from_rotvec(near).as_matrix(), atol=1e-12)
+    # far from pi, the reference changes nothing
+    q2 = rotvec_to_quat([0.1, 0.2, 0.3])
+    np.testing.assert_allclose(quat_to_rotvec(q2, near=[0, 0, -3]), [0.1, 0.2, 0.3], atol=1e-12)

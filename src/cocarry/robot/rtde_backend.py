@@ -205,6 +205,7 @@ class RtdeConnection:
         self.rr = None
         self._t_cycle = None
         self._health = RobotHealth()
+        self._last_rotvec = None
         self.free_drive_active = False
 
     # ------------------------------------------------------------------ connect
@@ -266,7 +267,11 @@ class RtdeConnection:
             program_running=bool(rc.isProgramRunning()),
             safety_fault=describe_safety_bits(int(rr.getSafetyStatusBits())),
         )
-        quat = rotvec_to_quat(pose[3:]) if np.all(np.isfinite(pose)) else np.full(4, np.nan)
+        if np.all(np.isfinite(pose)):
+            quat = rotvec_to_quat(pose[3:])
+            self._last_rotvec = pose[3:].copy()
+        else:
+            quat = np.full(4, np.nan)
         return RobotState(t=t, q=q, qd=qd, tcp_position=pose[:3].copy(), tcp_quat=quat,
                           wrench=wrench)
 
@@ -278,7 +283,8 @@ class RtdeConnection:
         if self.free_drive_active:
             raise RuntimeError("command_pose while free drive is on")
         s = self.servo
-        pose = [*map(float, position), *map(float, quat_to_rotvec(quat))]
+        rotvec = quat_to_rotvec(quat, near=self._last_rotvec)
+        pose = [*map(float, position), *map(float, rotvec)]
         ok = self.rc.servoL(pose, s.speed, s.acceleration, self.dt, s.lookahead_time, s.gain)
         if ok is False:
             raise RuntimeError("the robot rejected servoL (connection lost or script stopped)")

@@ -41,8 +41,13 @@ def rotvec_to_quat(rotvec) -> np.ndarray:
     return q
 
 
-def quat_to_rotvec(quat) -> np.ndarray:
-    """Unit quaternion ``[w, x, y, z]`` -> UR rotation vector ``(3,)`` with angle in ``[0, pi]``."""
+def quat_to_rotvec(quat, near=None) -> np.ndarray:
+    """Unit quaternion ``[w, x, y, z]`` -> UR rotation vector ``(3,)`` with angle in ``[0, pi]``.
+
+    ``near``: a reference rotation vector (e.g. the robot's last reported one). Near an angle of
+    pi, ``θ·u`` and ``(θ − 2π)·u`` are the same rotation but far apart as vectors; the one closer
+    to ``near`` is returned, so a tool pointing straight down does not flip its rotation vector
+    between cycles."""
     q = np.asarray(quat, dtype=float)
     n = math.sqrt(float(q @ q))
     w, x, y, z = (q / n) if n > _SMALL else (1.0, 0.0, 0.0, 0.0)
@@ -52,7 +57,13 @@ def quat_to_rotvec(quat) -> np.ndarray:
     angle = 2.0 * math.atan2(s, w)
     # angle/sin(angle/2), with its Taylor series near 0
     k = angle / s if s > 1e-8 else 2.0 + s * s / 3.0
-    return np.array([k * x, k * y, k * z])
+    r = np.array([k * x, k * y, k * z])
+    if near is not None and angle > 1e-8:
+        alt = r * ((angle - 2.0 * math.pi) / angle)
+        ref = np.asarray(near, dtype=float)
+        if np.sum((alt - ref) ** 2) < np.sum((r - ref) ** 2):
+            return alt
+    return r
 
 
 def quat_to_matrix(quat) -> np.ndarray:
