@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import time
 
+import numpy as np
 import pytest
 
 from cocarry.cli import main
@@ -27,6 +28,14 @@ def test_run_on_fake_robot_writes_log(fake_robot, tmp_path, capsys):
     assert traj.n_samples == 100 and "cmd_x" in traj.extras
     m = json.loads((out / "metrics.json").read_text())
     assert m["mode"] == "robot" and m["stop_reason"] == "" and m["timing"]["n_cycles"] == 100
+
+
+def test_run_thesis_ch6_on_fake_robot(fake_robot, capsys):
+    # a preset-trajectory scenario with payload compensation (switched off for the real robot)
+    rc = main(["run", "--robot", "192.0.2.1", "--scenario", "thesis-ch6", "--duration", "0.1",
+               "--yes", "--quiet"])
+    assert rc == 0 and "payload compensation off" in capsys.readouterr().out
+    assert len(fake_robot.calls_named("servoL")) == 50
 
 
 def test_run_fault_exits_3_with_reason(fake_robot, tmp_path, capsys):
@@ -88,7 +97,8 @@ def test_unreachable_robot_fails_within_seconds(capsys):
 
 def test_dry_run_gives_the_metrics_of_simulate(tmp_path):
     """Same scenario, same seed: the safety-wrapped real-robot loop on the simulation backend
-    reproduces `cocarry simulate` (no clamping happens within the default limits)."""
+    reproduces `cocarry simulate` (no clamping happens within the default limits, and unclamped
+    targets pass the safety layer bit for bit)."""
     from cocarry.system import builtin_scenario, run_scenario
 
     scen = builtin_scenario(SCEN).replace(duration=1.0)
@@ -103,7 +113,7 @@ def test_dry_run_gives_the_metrics_of_simulate(tmp_path):
     assert got["dry_run"]["n_cycles"] == 500 and got["dry_run"]["stop_reason"] == ""
     for key in ("rms_interaction_force", "peak_interaction_force", "rms_tracking_error",
                 "max_tcp_speed", "rms_compliant_vs_tcp"):
-        assert got[key] == pytest.approx(ref[key], rel=1e-6, abs=1e-9), key
+        assert got[key] == pytest.approx(ref[key], rel=1e-9, abs=1e-12), key
     assert got["stable"] == ref["stable"]
 
 
@@ -114,3 +124,26 @@ def test_run_help_documents_safety(capsys):
     for phrase in ("servoStop", "stopScript", "protective", "stale", "watchdog", "--dry-run",
                    "payload", "Exit status"):
         assert phrase in text
+
+
+@pytest.mark.slow
+def test_dry_run_of_thesis_ch6_follows_simulate_until_it_stops(tmp_path):
+    """thesis ch. 6: the dry run's log equals `cocarry simulate`'s for every cycle it ran; if it
+    ran to the end, the metrics agree too (at the time of writing it is stopped early by the
+    wrist-torque rule, see docs/real_robot.md)."""
+    from cocarry.system import builtin_scenario, run_scenario
+
+    ref = run_scenario(builtin_scenario("thesis-ch6"))
+    rc = main(["run", "--dry-run", "--no-realtime", "--scenario", "thesis-ch6", "--out",
+               str(tmp_path / "dry"), "--no-plots", "--quiet"])
+    got = np.load(tmp_path / "dry" / "signals.npz")
+    n = len(got["t"])
+    assert n > 100
+    for key in ("tcp", "p_c", "human_force"):
+        np.testing.assert_allclose(got[key], ref.log[key][:n], rtol=0, atol=1e-9)
+    m = json.loads((tmp_path / "dry" / "metrics.json").read_text())
+    if rc == 0:
+        for key in ("rms_interaction_force", "rms_tracking_error", "max_tcp_speed"):
+            assert m[key] == pytest.approx(ref.metrics[key], rel=1e-4), key
+    else:
+        assert rc == 3 and m["dry_run"]["stop_reason"]

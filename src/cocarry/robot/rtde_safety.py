@@ -288,7 +288,8 @@ class SafetyMonitor:
         nq = float(np.linalg.norm(q))
         if not 0.5 < nq < 2.0:
             return None, None, Fault("command", f"pose target quaternion has norm {nq:.3g}")
-        q = q / nq
+        if abs(nq - 1.0) > 1e-12:  # leave unit targets bit-for-bit unchanged
+            q = q / nq
         prev_pos = mpos if self._prev_pos is None else self._prev_pos
         prev_q = mq if self._prev_quat is None else self._prev_quat
         tol = 1e-12

@@ -107,6 +107,17 @@ def run(args) -> int:
     return _robot_run(args, scen, n, limits, servo)
 
 
+def _replace(scen, **tables):
+    """``Scenario.replace`` through ``to_dict`` (which drops unset keys): ``replace`` itself
+    re-validates the unset ``None`` keys and fails for preset trajectories."""
+    from ...system import scenario_from_dict
+
+    raw = scen.to_dict()
+    for table, changes in tables.items():
+        raw.setdefault(table, {}).update(changes)
+    return scenario_from_dict(raw, source=scen.source)
+
+
 def _progress(args, desc):
     from ._system_common import progress_bar
 
@@ -123,7 +134,7 @@ def _robot_run(args, scen, n, limits, servo) -> int:
     from .._common import write_json
 
     if not args.keep_payload_compensation and scen["object"]["compensate"]:
-        scen = scen.replace(object={"compensate": False})
+        scen = _replace(scen, object={"compensate": False})
         print("run: payload compensation off (the sensor is zeroed with the object attached)")
     pipeline = Pipeline(scen)
     if not args.yes:
