@@ -62,7 +62,7 @@ class FakeRobot:
         self.cycle = 0
         self.timestamp = 1000.0
         self._vt = 0.0
-        self.faults: dict[str, tuple[int, float | None]] = {}
+        self.faults: dict[str, tuple[int, float | None, int | None]] = {}
         self.calls: list[tuple[int, str, tuple]] = []
         self.servo_stopped = False
         self.script_stopped = False
@@ -81,14 +81,21 @@ class FakeRobot:
             self._vt += seconds
 
     # ------------------------------------------------------------------ faults
-    def inject(self, fault: str, at_cycle: int, value: float | None = None) -> None:
-        """Fault ``fault`` (one of :data:`FAULTS`) from cycle ``at_cycle`` on."""
+    def inject(self, fault: str, at_cycle: int, value: float | None = None,
+               every: int | None = None) -> None:
+        """Fault ``fault`` (one of :data:`FAULTS`) from cycle ``at_cycle`` on; with ``every``,
+        only in every ``every``-th cycle from then on (intermittent)."""
         if fault not in FAULTS:
             raise ValueError(f"unknown fault {fault!r}")
-        self.faults[fault] = (at_cycle, value)
+        self.faults[fault] = (at_cycle, value, every)
 
     def active(self, fault: str) -> bool:
-        return fault in self.faults and self.cycle >= self.faults[fault][0]
+        if fault not in self.faults:
+            return False
+        at, _, every = self.faults[fault]
+        if self.cycle < at:
+            return False
+        return every is None or (self.cycle - at) % every == 0
 
     def value(self, fault: str, default: float) -> float:
         v = self.faults[fault][1]

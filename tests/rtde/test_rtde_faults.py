@@ -126,6 +126,23 @@ def test_fault_stops_robot_within_one_cycle(fault, value, stop_cycle, words):
         backend.command_pose([0.4, -0.2, 0.5], [0, 0, 1, 0])
 
 
+@pytest.mark.parametrize("fault, value, every", [
+    ("stale", None, 2),      # a repeated timestamp every other cycle (dropped packets)
+    ("delay", 0.003, 3),     # an isolated 3 ms overrun every third cycle
+    ("big_wrench", 99.0, None),   # just inside the sensor range, all the time
+])
+def test_tolerated_conditions_do_not_stop_the_robot(fault, value, every):
+    """No false alarms: isolated stale reads and overruns, and in-range wrenches, run on."""
+    robot = FakeRobot()
+    robot.inject(fault, 10, value, every=every)
+    backend, exc = run_loop(robot, n_cycles=300)
+    assert exc is None, exc
+    assert len(robot.calls_named("servoL")) == 300
+    if fault == "delay":
+        assert backend.monitor.n_overruns >= 90
+    assert_safe_commands(robot)
+
+
 def test_no_fault_runs_to_the_end_with_safe_commands():
     robot = FakeRobot()
     backend, exc = run_loop(robot, n_cycles=300)
