@@ -71,6 +71,9 @@ def test_record_interactive_commands(fake_robot, tmp_path, monkeypatch):
     assert 25 <= traj.n_samples <= 40
     calls = [c[1] for c in fake_robot.calls]
     assert calls.count("teachMode") == 1 and calls.count("endTeachMode") == 1
+    # zeroed at start and again right before free drive
+    assert calls.count("zeroFtSensor") == 2
+    assert calls[calls.index("teachMode") - 1] == "zeroFtSensor"
     assert "servoStop" in calls and "stopScript" in calls
 
 

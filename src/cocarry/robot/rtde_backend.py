@@ -567,10 +567,15 @@ class RtdeBackend(SafeBackend):
         super().__init__(conn, limits=limits, clock=clock)
         self.connection = conn
 
-    def set_free_drive(self, on: bool, free_axes=None) -> None:
-        """Free drive (hand guiding) on/off; while on, :meth:`command_pose` is refused."""
+    def set_free_drive(self, on: bool, free_axes=None, zero_ft: bool = True) -> None:
+        """Free drive (hand guiding) on/off; while on, :meth:`command_pose` is refused.
+
+        Switching it on first zeroes the F/T sensor (``zero_ft``): the sensor drifts, and should
+        be zeroed just before hand guiding, with nobody touching the tool."""
         self._ensure_running()
         try:
+            if on and zero_ft and not self.connection.free_drive_active:
+                self.connection.zero_ft_sensor()
             self.connection.set_free_drive(on, free_axes)
         except BaseException as exc:
             self._fail(f"switching free drive failed: {exc!r}", exc)

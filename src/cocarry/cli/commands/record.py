@@ -20,7 +20,8 @@ in the thesis recorder's format with --format thesis (pose, TCP-frame force, joi
 
 Non-interactive: --duration S turns free drive on, records S seconds, saves, stops.
 Interactive (no --duration): type a command and Enter:
-  f  toggle free drive      r  start / stop recording      s  save the last recording
+  f  toggle free drive (the F/T sensor is zeroed just before: hands off the tool when typing f)
+  r  start / stop recording      s  save the last recording
   q  quit (stops the robot); end of input also quits.
 Each save writes --out; later saves add _2, _3, ... before the suffix. A recording that was
 never saved when the robot stops is written to <out>.partial.csv.
@@ -122,7 +123,7 @@ def run(args) -> int:
             print("record: connected, sensor zeroed")
             if args.duration is not None:
                 n_cycles = max(2, round(args.duration / robot.dt))
-                robot.set_free_drive(True, free_axes)
+                robot.set_free_drive(True, free_axes, zero_ft=False)  # zeroed by start()
                 print(f"record: free drive ON, recording {args.duration:g} s")
                 rec, unsaved = Recording(), True
                 for _ in range(n_cycles):
