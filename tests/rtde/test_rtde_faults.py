@@ -200,6 +200,19 @@ def test_remote_control_disabled_error():
     assert "receive.disconnect" in [c[1] for c in robot.calls]  # nothing left open
 
 
+@pytest.mark.parametrize("fault, words", [("protective_stop", "protective stopped"),
+                                          ("emergency_stop", "emergency stopped"),
+                                          ("safety_fault", "violation")])
+def test_start_refuses_a_robot_that_is_not_ready(fault, words):
+    robot = FakeRobot()
+    robot.inject(fault, 0)
+    with pytest.raises(RobotConnectionError, match=words):
+        fake_backend(robot).start()
+    names = [c[1] for c in robot.calls]
+    assert "zeroFtSensor" not in names and "servoL" not in names
+    assert "control.disconnect" in names
+
+
 def test_probe_fails_fast_on_a_closed_port():
     # loopback only: bind a port, close it, then nobody listens there
     s = socket.socket()

@@ -206,6 +206,7 @@ class RtdeConnection:
         self._t_cycle = None
         self._health = RobotHealth()
         self._last_rotvec = None
+        self._free_axes = None
         self.free_drive_active = False
 
     # ------------------------------------------------------------------ connect
@@ -241,6 +242,14 @@ class RtdeConnection:
         """Connect, arm the watchdog, zero the force/torque sensor, return the first state."""
         if self.rc is None:
             self.connect()
+        self.read()
+        h = self._health
+        bad = ("emergency stopped" if h.emergency_stop else "protective stopped"
+               if h.protective_stop else h.safety_fault)
+        if bad:
+            self.stop()
+            raise RobotConnectionError(f"the robot at {self.host} is not ready ({bad}): clear it "
+                                       "on the teach pendant first")
         if self.zero_ft:
             self.zero_ft_sensor()
         self._t_cycle = self.rc.initPeriod()
