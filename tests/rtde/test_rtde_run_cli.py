@@ -5,7 +5,6 @@ from __future__ import annotations
 import json
 import time
 
-import numpy as np
 import pytest
 
 from cocarry.cli import main
@@ -95,26 +94,47 @@ def test_unreachable_robot_fails_within_seconds(capsys):
         assert "could not reach the robot at 127.0.0.1" in err
 
 
-def test_dry_run_gives_the_metrics_of_simulate(tmp_path):
-    """Same scenario, same seed: the safety-wrapped real-robot loop on the simulation backend
-    reproduces `cocarry simulate` (no clamping happens within the default limits, and unclamped
-    targets pass the safety layer bit for bit)."""
-    from cocarry.system import builtin_scenario, run_scenario
+TIMING_METRICS = {"wall_time", "realtime_factor", "control_step_us_p50", "control_step_us_p99",
+                  "dry_run"}
 
-    scen = builtin_scenario(SCEN).replace(duration=1.0)
-    path = tmp_path / "short.toml"
-    src = (pytest.importorskip("cocarry.system").scenarios_dir() / "push_and_stop.toml")
-    path.write_text("duration = 1.0\n" + src.read_text())
-    ref = run_scenario(scen).metrics
+
+def _compare_dry_run_with_simulate(tmp_path, scenario_file: str, duration: float | None):
+    """Same scenario, same seed: the safety-wrapped real-robot loop on the simulation backend
+    must reproduce `cocarry simulate` (unclamped targets pass the safety layer bit for bit)."""
+    from cocarry.system import load_scenario, run_scenario, scenarios_dir
+
+    path = scenarios_dir() / scenario_file
+    if duration is not None:
+        short = tmp_path / scenario_file
+        short.write_text(f"duration = {duration}\n" + path.read_text())
+        path = short
+    ref = run_scenario(load_scenario(path)).metrics
     rc = main(["run", "--dry-run", "--no-realtime", "--scenario", str(path), "--out",
                str(tmp_path / "dry"), "--no-plots", "--quiet"])
-    assert rc == 0
     got = json.loads((tmp_path / "dry" / "metrics.json").read_text())
-    assert got["dry_run"]["n_cycles"] == 500 and got["dry_run"]["stop_reason"] == ""
-    for key in ("rms_interaction_force", "peak_interaction_force", "rms_tracking_error",
-                "max_tcp_speed", "rms_compliant_vs_tcp"):
-        assert got[key] == pytest.approx(ref[key], rel=1e-9, abs=1e-12), key
-    assert got["stable"] == ref["stable"]
+    assert rc == 0, got["dry_run"]["stop_reason"]
+    assert got["dry_run"]["n_commands_clamped"] == 0
+    compared = 0
+    for key, val in ref.items():
+        if key in TIMING_METRICS:
+            continue
+        if isinstance(val, float):
+            assert got[key] == pytest.approx(val, rel=1e-9, abs=1e-12), key
+        else:
+            assert got[key] == val, key
+        compared += 1
+    assert compared >= 8
+
+
+@pytest.mark.parametrize("scenario_file, duration", [("push_and_stop.toml", 1.0),
+                                                      ("thesis_ch6.toml", 2.0)])
+def test_dry_run_gives_the_metrics_of_simulate(tmp_path, scenario_file, duration):
+    _compare_dry_run_with_simulate(tmp_path, scenario_file, duration)
+
+
+@pytest.mark.slow
+def test_dry_run_of_full_thesis_ch6_gives_the_metrics_of_simulate(tmp_path):
+    _compare_dry_run_with_simulate(tmp_path, "thesis_ch6.toml", None)
 
 
 def test_run_help_documents_safety(capsys):
@@ -124,26 +144,3 @@ def test_run_help_documents_safety(capsys):
     for phrase in ("servoStop", "stopScript", "protective", "stale", "watchdog", "--dry-run",
                    "payload", "Exit status"):
         assert phrase in text
-
-
-@pytest.mark.slow
-def test_dry_run_of_thesis_ch6_follows_simulate_until_it_stops(tmp_path):
-    """thesis ch. 6: the dry run's log equals `cocarry simulate`'s for every cycle it ran; if it
-    ran to the end, the metrics agree too (at the time of writing it is stopped early by the
-    wrist-torque rule, see docs/real_robot.md)."""
-    from cocarry.system import builtin_scenario, run_scenario
-
-    ref = run_scenario(builtin_scenario("thesis-ch6"))
-    rc = main(["run", "--dry-run", "--no-realtime", "--scenario", "thesis-ch6", "--out",
-               str(tmp_path / "dry"), "--no-plots", "--quiet"])
-    got = np.load(tmp_path / "dry" / "signals.npz")
-    n = len(got["t"])
-    assert n > 100
-    for key in ("tcp", "p_c", "human_force"):
-        np.testing.assert_allclose(got[key], ref.log[key][:n], rtol=0, atol=1e-9)
-    m = json.loads((tmp_path / "dry" / "metrics.json").read_text())
-    if rc == 0:
-        for key in ("rms_interaction_force", "rms_tracking_error", "max_tcp_speed"):
-            assert m[key] == pytest.approx(ref.metrics[key], rel=1e-4), key
-    else:
-        assert rc == 3 and m["dry_run"]["stop_reason"]

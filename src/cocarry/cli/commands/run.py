@@ -188,6 +188,26 @@ def _report(res) -> int:
     return 0
 
 
+def _attach_simulated_human(scen, model, backend, n):
+    """The simulated human of ``cocarry simulate``, attached to the simulation backend before it
+    starts. Mirrors the set-up in :func:`cocarry.system.runner.run_scenario` (which has no
+    public function for it yet); ``tests/rtde/test_rtde_run_cli.py`` fails if the two diverge."""
+    import mujoco
+    import numpy as np
+
+    from ...system.runner import _human_for
+    from ...system.world import HumanCoupling
+
+    R0 = np.empty(9)
+    mujoco.mju_quat2Mat(R0, np.asarray(scen["robot"]["home_quat"], float))
+    hand0 = scen.start_position() + R0.reshape(3, 3)[:, 2] * scen["object"]["length"]
+    human, intended = _human_for(scen, hand0, n, scen.dt)
+    coupling = HumanCoupling(model, human)
+    coupling.reset()
+    backend.world_hook = coupling
+    return coupling, intended
+
+
 def _dry_run(args, scen, n, limits) -> int:
     """The real-robot loop (:func:`cocarry.robot.rtde_loop.run_pipeline`) with the simulation
     backend and the simulated human of ``cocarry simulate``, logged like it."""
@@ -200,8 +220,7 @@ def _dry_run(args, scen, n, limits) -> int:
     from ...robot.rtde_loop import run_pipeline
     from ...robot.rtde_timing import PeriodTimer
     from ...system import LOG_LAYOUT, RunResult, compute_metrics, write_run
-    from ...system.runner import _human_for, build_run
-    from ...system.world import HumanCoupling
+    from ...system.runner import build_run
     from ._system_common import summary_lines
 
     model, backend, pipeline, _ = build_run(scen)
@@ -226,21 +245,15 @@ def _dry_run(args, scen, n, limits) -> int:
     sim_log = {k: np.full((n, len(LOG_LAYOUT[k])), np.nan) for k in (
         "q_ik", "hand", "hand_intended", "human_force", "human_mass", "human_damping",
         "human_stiffness")}
+    coupling, intended = _attach_simulated_human(scen, model, backend, n)
+
     ctx = {}
 
-    def on_start(state):
-        hand0 = backend.data.site_xpos[model.site("hand").id].copy()
-        human, intended = _human_for(scen, hand0, n, scen.dt)
-        coupling = HumanCoupling(model, human)
-        coupling.reset()
-        backend.world_hook = coupling
-        ctx.update(coupling=coupling, intended=intended)
-
     def on_cycle(k, state, out):
-        c = ctx["coupling"]
+        c = coupling
         sim_log["q_ik"][k] = backend.q_desired
         sim_log["hand"][k] = c.last_x
-        sim_log["hand_intended"][k] = ctx["intended"][k]
+        sim_log["hand_intended"][k] = intended[k]
         sim_log["human_force"][k] = c.interaction_force(backend.data)
         hp = c.last_params
         sim_log["human_mass"][k], sim_log["human_damping"][k], sim_log["human_stiffness"][k] = hp
@@ -250,8 +263,7 @@ def _dry_run(args, scen, n, limits) -> int:
     wall0 = time.perf_counter()
     try:
         with rtde_cli.sigterm_as_interrupt():
-            res = run_pipeline(robot, pipeline, n, on_start=on_start, on_cycle=on_cycle,
-                               progress=cb)
+            res = run_pipeline(robot, pipeline, n, on_cycle=on_cycle, progress=cb)
     finally:
         close()
     wall = time.perf_counter() - wall0
