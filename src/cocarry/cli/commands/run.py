@@ -90,7 +90,7 @@ def _loop_metrics(res, limits, mode: str) -> dict:
 def run(args) -> int:
     from ...errors import CocarryError
     from ...robot import rtde_cli
-    from ._system_common import resolve_scenario
+    from ...system.cli_support import resolve_scenario
 
     if args.out is not None and Path(args.out).exists() and not Path(args.out).is_dir():
         raise CocarryError(f"--out: {args.out} exists and is not a folder")
@@ -119,7 +119,7 @@ def _replace(scen, **tables):
 
 
 def _progress(args, desc):
-    from ._system_common import progress_bar
+    from ...system.cli_support import progress_bar
 
     return progress_bar(desc, not args.quiet)
 
@@ -220,8 +220,8 @@ def _dry_run(args, scen, n, limits) -> int:
     from ...robot.rtde_loop import run_pipeline
     from ...robot.rtde_timing import PeriodTimer
     from ...system import LOG_LAYOUT, RunResult, compute_metrics, write_run
+    from ...system.cli_support import summary_lines
     from ...system.runner import build_run
-    from ._system_common import summary_lines
 
     model, backend, pipeline, _ = build_run(scen)
     if args.no_realtime:
@@ -243,7 +243,7 @@ def _dry_run(args, scen, n, limits) -> int:
 
     robot = SafeBackend(backend, limits, pacer=pacer, checked_wrench=checked_wrench)
     sim_log = {k: np.full((n, len(LOG_LAYOUT[k])), np.nan) for k in (
-        "q_ik", "hand", "hand_intended", "human_force", "human_mass", "human_damping",
+        "q_ik", "x_hat", "hand", "hand_intended", "human_force", "human_mass", "human_damping",
         "human_stiffness")}
     coupling, intended = _attach_simulated_human(scen, model, backend, n)
 
@@ -252,6 +252,7 @@ def _dry_run(args, scen, n, limits) -> int:
     def on_cycle(k, state, out):
         c = coupling
         sim_log["q_ik"][k] = backend.q_desired
+        sim_log["x_hat"][k] = pipeline.x_hat
         sim_log["hand"][k] = c.last_x
         sim_log["hand_intended"][k] = intended[k]
         sim_log["human_force"][k] = c.interaction_force(backend.data)
