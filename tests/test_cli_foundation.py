@@ -56,6 +56,10 @@ def test_trajectory_waypoint_command(tmp_path):
         (["trajectory", "mjt1", "--mass", "nan", "--out", "x.csv"], "--mass"),
         (["plot", "does-not-exist.csv", "--out", "x.png"], "no such file"),
         (["dataset", "--n", "0", "--out", "x.npz"], "n:"),
+        (["trajectory", "mjt1", "--rate", "0.1", "--out", "x.csv"], "fewer than 2 samples"),
+        (["trajectory", "--waypoints", "0,0,0;1,1,1", "--times", "0,1.0003", "--out", "x.csv"],
+         "whole number of samples"),
+        (["inspect", "x.csv", "--rate", "0"], "--rate"),
     ],
 )
 def test_bad_arguments_exit_nonzero_with_one_line(tmp_path, capsys, monkeypatch, argv, match):

@@ -103,3 +103,14 @@ def test_measured_noise_of_the_real_recordings(physical_recordings):
         m = measure_sensor_noise(f_tcp, tr.position)
         assert np.all((m["std"] > 0.1) & (m["std"] < 0.5))
         assert np.all(np.abs(m["bias"]) < 3.5)
+
+
+def test_pooled_noise_weights_recordings_by_their_samples():
+    from cocarry.trajectories import measure_sensor_noise_pooled
+
+    still = np.zeros((2000, 3))
+    a = SensorNoise(std=(0.1, 0.1, 0.1), ar=0.0, seed=1).sample(2000)
+    b = SensorNoise(std=(0.3, 0.3, 0.3), ar=0.0, seed=2).sample(2000)
+    m = measure_sensor_noise_pooled([(a, still), (b, still)])
+    np.testing.assert_allclose(m["std"], np.sqrt((0.1**2 + 0.3**2) / 2), rtol=0.05)
+    assert m["n_samples"] == 4000 and [s[0] for s in m["segments"]] == [0, 1]

@@ -5,6 +5,7 @@ from .forces import (
     SensorNoise,
     force_from_acceleration,
     measure_sensor_noise,
+    measure_sensor_noise_pooled,
     rest_segments,
 )
 from .minjerk import MinimumJerkTrajectory, SampledMotion, flash_hogan, sample_times
@@ -27,6 +28,7 @@ __all__ = [
     "flash_hogan",
     "force_from_acceleration",
     "measure_sensor_noise",
+    "measure_sensor_noise_pooled",
     "preset",
     "preset_names",
     "read_csv",

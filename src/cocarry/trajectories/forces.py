@@ -96,7 +96,7 @@ class SensorNoise:
 MEASURED_UR10E_NOISE = {"std": (0.35, 0.22, 0.20), "ar": 0.2, "bias_range": (0.4, 3.2)}
 """Noise measured at rest on the thesis' UR10e recordings (``docs/data.md``): standard deviation
 0.35 / 0.22 / 0.20 N (x / y / z of the TCP frame; pooled over the three untouched resting
-segments of both recordings, 122 samples), lag-1 correlation 0.04–0.44 (0.2 used), zero bias
+segments of both recordings, 128 samples), lag-1 correlation 0.05–0.44 (0.2 used), zero bias
 (the bias of an un-zeroed sensor was 0.4–3.2 N per axis; pass it explicitly to simulate one)."""
 
 
@@ -135,31 +135,44 @@ def measure_sensor_noise(force, position, touch_threshold: float = 1.0, **kwargs
     sensor's bias and the deviation from the segment's mean is noise. A segment whose force varies
     by more than ``touch_threshold`` N (standard deviation, any axis) is skipped: the robot stands
     still but a hand is on it (e.g. the grasp before a movement). Returns per-axis ``std``
-    (pooled), ``bias`` (per segment), lag-1 autocorrelation ``lag1`` (pooled) and the segments
-    used.
+    (pooled over segments, one degree of freedom per segment for its mean), ``bias`` (per
+    segment), lag-1 autocorrelation ``lag1`` (pooled), the ``segments`` used and ``n_samples``.
     """
-    f = as_samples(force, "force")
-    segs = [s for s in rest_segments(position, **kwargs)
-            if np.all(f[s].std(axis=0) <= touch_threshold)]
-    if not segs:
+    return measure_sensor_noise_pooled([(force, position)], touch_threshold, **kwargs)
+
+
+def measure_sensor_noise_pooled(recordings, touch_threshold: float = 1.0, **kwargs) -> dict:
+    """:func:`measure_sensor_noise` pooled over several ``(force, position)`` recordings.
+
+    Resting segments are found in each recording separately; ``segments`` lists
+    ``(recording index, start, stop)`` when more than one recording is given.
+    """
+    sum_sq = lag_num = lag_den = None
+    biases, used, n_total, n_segs = [], [], 0, 0
+    for r, (force, position) in enumerate(recordings):
+        f = as_samples(force, f"force[{r}]")
+        segs = [s for s in rest_segments(position, **kwargs)
+                if np.all(f[s].std(axis=0) <= touch_threshold)]
+        for s in segs:
+            seg = f[s]
+            x = seg - seg.mean(axis=0)
+            if sum_sq is None:
+                sum_sq = np.zeros(f.shape[1])
+                lag_num = np.zeros(f.shape[1])
+                lag_den = np.zeros(f.shape[1])
+            sum_sq += np.sum(x * x, axis=0)
+            lag_num += np.sum(x[1:] * x[:-1], axis=0)
+            lag_den += np.sum(x * x, axis=0)
+            biases.append(seg.mean(axis=0))
+            used.append((s.start, s.stop) if len(recordings) == 1 else (r, s.start, s.stop))
+            n_total += seg.shape[0]
+            n_segs += 1
+    if not n_segs:
         raise CocarryError("no untouched resting segment found: cannot measure sensor noise")
-    resid = []
-    lag_num = np.zeros(f.shape[1])
-    lag_den = np.zeros(f.shape[1])
-    biases = []
-    for s in segs:
-        seg = f[s]
-        x = seg - seg.mean(axis=0)
-        resid.append(x)
-        biases.append(seg.mean(axis=0))
-        lag_num += np.sum(x[1:] * x[:-1], axis=0)
-        lag_den += np.sum(x * x, axis=0)
-    allr = np.vstack(resid)
-    dof = allr.shape[0] - len(segs)
     return {
-        "std": np.sqrt(np.sum(allr**2, axis=0) / dof),
+        "std": np.sqrt(sum_sq / (n_total - n_segs)),
         "lag1": lag_num / lag_den,
         "bias": np.array(biases),
-        "segments": [(s.start, s.stop) for s in segs],
-        "n_samples": int(allr.shape[0]),
+        "segments": used,
+        "n_samples": int(n_total),
     }

@@ -10,15 +10,18 @@ implies at candidate sample rates (the thesis recorder stored no timestamps), th
 noise and bias over the untouched resting segments, and the correlation of force with velocity in
 the TCP frame (as recorded) and in the base frame (after conversion).
 
+With several files the sensor noise is also pooled over all of their resting segments.
+
 example:
   cocarry inspect ../shared/data/thesis/physical_traj_1.csv --format thesis
+  cocarry inspect ../shared/data/thesis/physical_traj_*.csv --format thesis
 """
 
 CANDIDATE_RATES = (500.0, 125.0, 100.0, 50.0, 25.0)
 
 
 def add_arguments(parser):
-    parser.add_argument("file", help="trajectory file")
+    parser.add_argument("file", nargs="+", help="trajectory file(s)")
     parser.add_argument("--format", choices=("auto", "project", "thesis"), default="auto")
     parser.add_argument("--rate", type=float, default=None,
                         help="sample rate for thesis files (default: report candidates)")
@@ -67,37 +70,65 @@ def inspect_trajectory(traj, rates=CANDIDATE_RATES) -> dict:
     return report
 
 
+def _fmt(xs) -> str:
+    return "/".join(f"{x:.2f}" for x in xs)
+
+
+def _noise_line(noise: dict) -> str:
+    return (f"sensor noise at rest ({noise['frame']} frame, {noise['n_samples']} samples): "
+            f"std {_fmt(noise['std_N'])} N, lag-1 corr {_fmt(noise['lag1'])}, bias "
+            + "; ".join(_fmt(b) for b in noise["bias_N"]) + " N")
+
+
 def run(args) -> int:
-    from ...trajectories import read_trajectory
+    import numpy as np
+
+    from ..._validation import positive
+    from ...trajectories import measure_sensor_noise_pooled, read_trajectory
     from ...trajectories.trajectory import detect_format
     from .._common import write_json
 
-    fmt = detect_format(args.file) if args.format == "auto" else args.format
-    if fmt == "thesis":
-        # no timestamps: read at a nominal rate, then report every candidate (or the given one)
-        traj = read_trajectory(args.file, "thesis", args.rate or 500.0)
-        rates = (args.rate,) if args.rate else CANDIDATE_RATES
-    else:
-        traj = read_trajectory(args.file, "project", args.rate)
-        rates = (traj.rate,)
-    rep = inspect_trajectory(traj, rates)
-    print(f"{args.file}: {rep['n_samples']} samples, path {rep['path_length_m']:.3f} m, "
-          f"median step while moving {rep['step_median_m'] * 1e3:.2f} mm/sample")
-    for rate, r in rep["rates"].items():
-        print(f"  at {rate:>4} Hz: duration {r['duration_s']:6.1f} s, median speed "
-              f"{r['median_moving_speed_mps']:.3f} m/s, peak {r['peak_speed_mps']:.2f} m/s")
-    noise = rep.get("sensor_noise")
-    if noise and "std_N" in noise:
-        fmt = lambda xs: "/".join(f"{x:.2f}" for x in xs)  # noqa: E731
-        print(f"  sensor noise at rest ({noise['frame']} frame, {noise['n_samples']} samples): "
-              f"std {fmt(noise['std_N'])} N, lag-1 corr {fmt(noise['lag1'])}, bias "
-              + "; ".join(fmt(b) for b in noise["bias_N"]) + " N")
-    elif noise:
-        print(f"  sensor noise: {noise['error']}")
-    if "force_velocity_correlation" in rep:
-        for frame, c in rep["force_velocity_correlation"].items():
-            print(f"  corr(force, velocity) per axis, {frame} frame: "
-                  + ", ".join("n/a" if x is None else f"{x:+.2f}" for x in c))
+    if args.rate is not None:
+        positive(args.rate, "--rate")
+    reports, pool = {}, []
+    for path in args.file:
+        fmt = detect_format(path) if args.format == "auto" else args.format
+        if fmt == "thesis":
+            # no timestamps: read at a nominal rate, then report every candidate (or the given)
+            traj = read_trajectory(path, "thesis", args.rate or 500.0)
+            rates = (args.rate,) if args.rate else CANDIDATE_RATES
+        else:
+            traj = read_trajectory(path, "project", args.rate)
+            rates = (traj.rate,)
+        rep = inspect_trajectory(traj, rates)
+        reports[path] = rep
+        print(f"{path}: {rep['n_samples']} samples, path {rep['path_length_m']:.3f} m, "
+              f"median step while moving {rep['step_median_m'] * 1e3:.2f} mm/sample")
+        for rate, r in rep["rates"].items():
+            print(f"  at {rate:>4} Hz: duration {r['duration_s']:6.1f} s, median speed "
+                  f"{r['median_moving_speed_mps']:.3f} m/s, peak {r['peak_speed_mps']:.2f} m/s")
+        noise = rep.get("sensor_noise")
+        if noise and "std_N" in noise:
+            print("  " + _noise_line(noise))
+            raw = [traj.extras.get(k) for k in ("fx_tcp", "fy_tcp", "fz_tcp")]
+            f = np.column_stack(raw) if all(r is not None for r in raw) else traj.force
+            pool.append((noise["frame"], f, traj.position))
+        elif noise:
+            print(f"  sensor noise: {noise['error']}")
+        if "force_velocity_correlation" in rep:
+            for frame, c in rep["force_velocity_correlation"].items():
+                print(f"  corr(force, velocity) per axis, {frame} frame: "
+                      + ", ".join("n/a" if x is None else f"{x:+.2f}" for x in c))
+    out = reports[args.file[0]] if len(args.file) == 1 else {"files": reports}
+    if len(pool) > 1:
+        frames = {p[0] for p in pool}
+        m = measure_sensor_noise_pooled([(f, x) for _, f, x in pool])
+        pooled = {"frame": frames.pop() if len(frames) == 1 else "mixed",
+                  "std_N": m["std"].tolist(), "lag1": m["lag1"].tolist(),
+                  "bias_N": m["bias"].tolist(), "n_samples": m["n_samples"],
+                  "segments": m["segments"]}
+        print(f"pooled over {len(pool)} files: " + _noise_line(pooled))
+        out["pooled_sensor_noise"] = pooled
     if args.json:
-        write_json(args.json, rep)
+        write_json(args.json, out)
     return 0

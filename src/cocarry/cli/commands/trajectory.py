@@ -52,7 +52,16 @@ def run(args) -> int:
     from ..._validation import positive
 
     mass = positive(args.mass, "--mass")
-    motion = gen.sample(positive(args.rate, "--rate"))
+    rate = positive(args.rate, "--rate")
+    n_intervals = gen.duration * rate
+    if n_intervals < 1 - 1e-9:
+        raise CocarryError(f"--rate {rate:g} Hz gives fewer than 2 samples over the "
+                           f"{gen.duration:g} s trajectory")
+    if abs(n_intervals - round(n_intervals)) > 1e-6:
+        raise CocarryError(f"the trajectory's duration {gen.duration:g} s is not a whole number "
+                           f"of samples at {rate:g} Hz, so the last waypoint time would not be a "
+                           "sample: choose waypoint times on the sample grid")
+    motion = gen.sample(rate)
     traj = Trajectory.from_motion(motion, mass=mass)
     path = traj.to_csv(args.out)
     print(f"wrote {path} ({traj.n_samples} samples, {traj.duration:g} s, mass {mass:g} kg)")
