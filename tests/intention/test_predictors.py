@@ -142,3 +142,53 @@ def test_predict_cli_on_a_thesis_recording(physical_recordings, tmp_path):
     # the sample rate is required for thesis recordings
     assert main(["predict", "--input", str(physical_recordings[0]), "--format", "thesis",
                  "--method", "cv", "--horizon", "10"]) == 2
+
+
+@pytest.fixture(scope="module")
+def _mjt2_csv(tmp_path_factory):
+    tr = thesis_trajectory("mjt2", mass=5.0)
+    return str(Trajectory(t=tr.t, position=tr.position, force=tr.force).to_csv(
+        tmp_path_factory.mktemp("cli") / "m.csv"))
+
+
+@pytest.mark.parametrize("extra, message", [
+    (["--set", "coupled=maybe"], "--set coupled: expected true or false, got 'maybe'"),
+    (["--set", "lam=abc"], "--set lam: expected a number, got 'abc'"),
+    (["--set", "nb=2.5"], "--set nb: expected an integer, got '2.5'"),
+    (["--set", "d_scale=fast"], "--set d_scale: expected a number or none, got 'fast'"),
+    (["--set", "colour=red"], "--set colour: unknown setting for arx-online"),
+    (["--set", "lam"], "--set: expected KEY=VALUE"),
+])
+def test_predict_cli_set_values_are_parsed_by_type(_mjt2_csv, capsys, extra, message):
+    args = ["predict", "--input", _mjt2_csv, "--method", "arx-online", "--horizon", "10"]
+    assert main(args + extra) == 2
+    err = capsys.readouterr().err
+    assert message in err and "Traceback" not in err and len(err.strip().splitlines()) == 1
+
+
+def test_predict_cli_set_values_reach_the_predictor(_mjt2_csv, tmp_path):
+    from cocarry.cli.commands.predict import _settings
+
+    got = _settings(["coupled=true", "nb=3", "lam=0.99", "d_scale=none", "bias=off"],
+                    "arx-online")
+    assert got == {"coupled": True, "nb": 3, "lam": 0.99, "d_scale": None, "bias": False}
+    assert type(got["nb"]) is int and type(got["lam"]) is float
+    assert _settings(["force_gain=5"], "narx", "thesis") == {"force_gain": 5.0}
+    # a valid setting changes the result (coupled RLS differs from the per-axis one)
+    base = ["predict", "--input", _mjt2_csv, "--method", "arx-online", "--horizon", "10"]
+    outs = []
+    for flag in ("false", "true"):
+        out = tmp_path / f"{flag}.json"
+        assert main(base + ["--set", f"coupled={flag}", "--json", str(out)]) == 0
+        outs.append(json.loads(out.read_text())["axes"]["x"]["rmse"])
+    assert outs[0] != outs[1]
+
+
+def test_predict_cli_min_p_is_validated_under_its_own_name(_mjt2_csv, capsys):
+    args = ["predict", "--input", _mjt2_csv, "--method", "arx", "--horizon", "50",
+            "--protocol", "thesis"]
+    for bad in ("-4", "0"):
+        assert main(args + ["--min-p", bad]) == 2
+        err = capsys.readouterr().err
+        assert "min_p" in err and "horizon" not in err
+    assert main(args + ["--min-p", "60"]) == 0

@@ -41,6 +41,7 @@ __all__ = [
     "THESIS_LENGTHS",
     "batch_model",
     "error_stats",
+    "setting_types",
     "fit_arx",
     "load_narx",
     "make_predictor",
@@ -93,6 +94,43 @@ def batch_model(name: str, **settings):
         return NarxBatch(**settings)
     raise CocarryError(f"method {name!r} has no thesis-protocol (batch) form; choose from "
                        f"{', '.join(THESIS_METHODS)}")
+
+
+_ONLINE_CLASSES = {"arx-thesis": WindowedARX, "arx": WindowedARX, "arx-online": ArxOnline,
+                   "narx": NarxPredictor, "sbl": SBLPredictor, "minjerk": MinJerkPredictor,
+                   "hold": HoldPosition, "cv": ConstantVelocity}
+_BATCH_CLASSES = {"arx-thesis": BatchARX, "arx": BatchARX, "narx": NarxBatch}
+# arguments fixed by make_predictor / batch_model, not user settings
+_NOT_SETTINGS = {"self", "horizon", "dt", "name"}
+
+
+def setting_types(name: str, protocol: str = "online") -> dict:
+    """The settings method ``name`` accepts under ``protocol`` (``'online'``:
+    :func:`make_predictor`, ``'thesis'``: :func:`batch_model`) as ``{key: (type, default)}``;
+    ``type`` is the annotated type (``bool``, ``int``, ``float``, ``str``, …; ``float | None``
+    gives ``(float, type(None))``), or ``None`` for an unannotated setting (e.g. a file path)."""
+    import inspect
+    import types
+    import typing
+
+    key = str(name).lower()
+    table = _ONLINE_CLASSES if protocol == "online" else _BATCH_CLASSES
+    if key not in table:
+        choices = METHODS if protocol == "online" else THESIS_METHODS
+        raise CocarryError(f"method {name!r} is not available under the {protocol} protocol; "
+                           f"choose from {', '.join(choices)}")
+    cls = table[key]
+    hints = typing.get_type_hints(cls.__init__)
+    out = {}
+    for pname, par in inspect.signature(cls.__init__).parameters.items():
+        if pname in _NOT_SETTINGS or par.kind in (par.VAR_POSITIONAL, par.VAR_KEYWORD):
+            continue
+        hint = hints.get(pname)
+        if isinstance(hint, types.UnionType) or typing.get_origin(hint) is typing.Union:
+            hint = typing.get_args(hint)
+        default = None if par.default is par.empty else par.default
+        out[pname] = (hint, default)
+    return out
 
 
 def thesis_tables() -> dict:

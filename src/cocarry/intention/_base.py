@@ -11,15 +11,15 @@ from ..errors import CocarryError
 __all__ = ["OnlinePredictor", "Ring", "check_horizon", "check_pair"]
 
 
-def check_horizon(horizon) -> int:
-    """A horizon in samples: an integer >= 1."""
+def check_horizon(horizon, name: str = "horizon") -> int:
+    """A horizon (or other sample count, named ``name`` in errors) in samples: an integer >= 1."""
     try:
         h = int(horizon)
     except (TypeError, ValueError):
         raise CocarryError(
-            f"horizon: expected an integer number of samples, got {horizon!r}") from None
+            f"{name}: expected an integer number of samples, got {horizon!r}") from None
     if h != horizon or h < 1:
-        raise CocarryError(f"horizon: must be an integer >= 1 (samples), got {horizon!r}")
+        raise CocarryError(f"{name}: must be an integer >= 1 (samples), got {horizon!r}")
     return h
 
 

@@ -27,6 +27,10 @@ __all__ = ["error_stats", "online_protocol", "thesis_protocol", "THESIS_LENGTHS"
 THESIS_LENGTHS = (20, 50, 75, 100, 150)
 """Prediction lengths ``L`` (``min_f``) of thesis Tables 3.2–3.4 [samples]."""
 
+BLOWUP_FACTOR = 1e3
+"""A thesis-protocol axis whose |error| exceeds ``BLOWUP_FACTOR · (ptp(position) + 1 m)`` has
+diverged (see :func:`thesis_protocol`)."""
+
 
 def error_stats(error: np.ndarray) -> dict:
     """Per-axis statistics of a signed error ``(n, 3)`` [m]: ``max_abs_error`` (the signed value
@@ -54,11 +58,18 @@ def thesis_protocol(model, position, force, length: int, min_p: int | None = Non
 
     ``length`` is ``L`` (``min_f``), ``min_p`` the number of start samples (default ``L``).
     Returns ``prediction`` ``(n, 3)`` (the first ``min_p`` rows are the given start),
-    ``error`` ``(n − min_p, 3)``, ``stats`` (:func:`error_stats`), ``us_per_sample`` and ``start``.
+    ``error`` ``(n − min_p, 3)``, ``stats`` (:func:`error_stats`), ``us_per_sample``, ``start``,
+    ``diverged`` (any axis) and ``diverged_axes``.
+
+    An axis *diverged* when its forecast overflowed (non-finite) or blew up while staying finite:
+    some ``|error| > BLOWUP_FACTOR · (ptp(position) + 1 m)`` on that axis (an unstable refitted
+    model can reach 1e24 m without overflowing). A diverged axis gets ``inf`` statistics, so no
+    blow-up is ever printed as an ordinary number. The check is evaluation only (it uses the
+    truth, like the errors); the prediction itself never sees a measured position after the start.
     """
     pos, frc = check_pair(position, force)
     L = check_horizon(length)
-    min_p = L if min_p is None else check_horizon(min_p)
+    min_p = L if min_p is None else check_horizon(min_p, "min_p")
     n = pos.shape[0]
     if min_p >= n:
         raise CocarryError(f"min_p: {min_p} start samples leave nothing to predict in {n}")
@@ -78,10 +89,14 @@ def thesis_protocol(model, position, force, length: int, min_p: int | None = Non
         k = e
     elapsed = time.perf_counter() - t0
     err = pos[min_p:] - y[min_p:]
-    diverged = bool(np.isnan(err).any())
-    stats = error_stats(np.nan_to_num(err, nan=np.inf)) if diverged else error_stats(err)
+    bound = BLOWUP_FACTOR * (np.ptp(pos, axis=0) + 1.0)
+    with np.errstate(invalid="ignore"):
+        bad = ~np.isfinite(err).all(axis=0) | ~(np.abs(err) <= bound).all(axis=0)
+    stats = error_stats(np.where(bad, np.inf, err) if bad.any() else err)
     return {"prediction": y, "error": err, "stats": stats, "start": min_p,
-            "diverged": diverged, "us_per_sample": 1e6 * elapsed / (n - min_p)}
+            "diverged": bool(bad.any()),
+            "diverged_axes": ["xyz"[i] for i in np.flatnonzero(bad)],
+            "us_per_sample": 1e6 * elapsed / (n - min_p)}
 
 
 def online_protocol(predictor, position, force) -> dict:

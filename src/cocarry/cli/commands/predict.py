@@ -33,22 +33,59 @@ def add_arguments(parser):
     parser.add_argument("--plot", default=None, help="write a PNG like thesis Fig. 3.6 here")
 
 
-def _settings(items):
+_TRUE = {"true", "1", "yes", "on"}
+_FALSE = {"false", "0", "no", "off"}
+_KIND = {bool: "true or false", int: "an integer", float: "a number", str: "a string"}
+
+
+def _convert(key: str, text: str, hint):
+    """``text`` converted to the type ``hint`` of setting ``key`` (see
+    :func:`cocarry.intention.setting_types`); a one-line CocarryError names the key otherwise."""
     from ...errors import CocarryError
 
+    options = hint if isinstance(hint, tuple) else (hint,)
+    if type(None) in options and text.strip().lower() == "none":
+        return None
+    for opt in options:
+        if opt is None or opt is str:  # unannotated (e.g. a model path) or a string
+            return text
+        if opt is bool:
+            low = text.strip().lower()
+            if low in _TRUE or low in _FALSE:
+                return low in _TRUE
+        elif opt is int:
+            try:
+                return int(text)
+            except ValueError:
+                pass
+        elif opt is float:
+            try:
+                return float(text)
+            except ValueError:
+                pass
+    kinds = [_KIND[o] for o in options if o in _KIND]
+    if not kinds:
+        raise CocarryError(f"--set {key}: cannot be set from the command line")
+    if type(None) in options:
+        kinds.append("none")
+    raise CocarryError(f"--set {key}: expected {' or '.join(kinds)}, got {text!r}")
+
+
+def _settings(items, method: str, protocol: str = "online") -> dict:
+    """Parse ``--set KEY=VALUE`` items by the type of the method's parameter ``KEY``."""
+    from ...errors import CocarryError
+    from ...intention import setting_types
+
+    known = setting_types(method, protocol)
     out = {}
     for item in items:
         if "=" not in item:
             raise CocarryError(f"--set: expected KEY=VALUE, got {item!r}")
-        key, val = item.split("=", 1)
-        for conv in (int, float):
-            try:
-                out[key.strip()] = conv(val)
-                break
-            except ValueError:
-                continue
-        else:
-            out[key.strip()] = {"true": True, "false": False}.get(val.lower(), val)
+        key, val = (part.strip() for part in item.split("=", 1))
+        if key not in known:
+            raise CocarryError(f"--set {key}: unknown setting for {method} ({protocol} protocol);"
+                               f" choose from {', '.join(known) or 'none'}")
+        out[key] = _convert(key, val, known[key][0])
     return out
 
 
@@ -63,7 +100,7 @@ def run(args) -> int:
     traj = read_trajectory(args.input, args.format, args.rate)
     if traj.force is None:
         raise CocarryError(f"{args.input}: has no force columns (fx, fy, fz)")
-    settings = _settings(args.set)
+    settings = _settings(args.set, args.method, args.protocol)
     dt = traj.dt if traj.n_samples > 1 else 0.002
     if args.protocol == "online":
         pred = make_predictor(args.method, args.horizon, dt=dt, **settings)
@@ -85,6 +122,7 @@ def run(args) -> int:
     if args.protocol == "thesis":
         payload["min_p"] = int(res["start"])
         payload["diverged"] = bool(res["diverged"])
+        payload["diverged_axes"] = list(res["diverged_axes"])
     if args.json:
         write_json(args.json, payload)
     if args.plot:
