@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from cocarry.cli import main
-from cocarry.intention import THESIS_ARX, batch_model, thesis_protocol
+from cocarry.intention import THESIS_ARX, batch_model, thesis_protocol, thesis_protocol_literal
 from cocarry.intention.arx import BatchARX, fit_arx
 from cocarry.trajectories import Trajectory, thesis_trajectory
 
@@ -132,3 +132,58 @@ def test_mjt1_z_L75_blowup_is_reported_as_diverged():
     assert res["diverged"] and res["diverged_axes"] == ["z"]
     assert res["stats"]["z"]["max_abs_error"] == np.inf
     assert abs(res["stats"]["x"]["max_abs_error"]) < 1e-5  # x stayed stable
+
+
+def test_literal_algorithm1_bookkeeping_as_printed():
+    # the loop as printed: min_p + 1 start samples; the first forecast is driven by the start
+    # forces again; the force arriving at each forecast iteration is dropped
+    n, L, min_p = 130, 20, 20
+    frc = np.arange(n, dtype=float)[:, None] * np.ones(3)  # force = its own sample index
+    pos = np.random.default_rng(1).normal(size=(n, 3))
+    spy = _Spy(batch_model("arx-thesis"))
+    res = thesis_protocol_literal(spy, pos, frc, L, min_p=min_p)
+    assert res["start"] == min_p + 1 and res["min_p"] == min_p
+    fut = [u[:, 0].astype(int).tolist() for _, u, _ in spy.forecasts]
+    assert fut[0] == list(range(0, L))                      # start forces reused
+    assert fut[1] == list(range(L + 1, 2 * L + 1))          # sample L went to the start lists
+    assert fut[2] == list(range(2 * L + 2, 3 * L + 2))      # sample 2L+1 dropped
+    # the model is refitted on the growing lists: start, then forecasts with their forces
+    (y0, u0), (y1, u1) = spy.fits[:2]
+    np.testing.assert_array_equal(y0, pos[: min_p + 1])
+    np.testing.assert_array_equal(u1[:, 0], np.r_[np.arange(min_p + 1), np.arange(L)])
+    np.testing.assert_array_equal(y1[min_p + 1:], spy.forecasts[0][2])
+    # 130 incoming forces: forecasts at samples 20, 41, 62, 83, 104, 125 (every L + 1); the
+    # list (21 + 6 · 20 = 141 rows) runs ahead of the data and is cut at n for the comparison
+    assert len(spy.forecasts) == 6 and res["prediction"].shape == (n, 3)
+    # the two switches remove the two effects
+    spy2 = _Spy(batch_model("arx-thesis"))
+    thesis_protocol_literal(spy2, pos, frc, L, min_p=min_p, reuse_start_forces=False,
+                            drop_force_at_forecast=False)
+    fut2 = [u[:, 0].astype(int).tolist() for _, u, _ in spy2.forecasts]
+    assert fut2[0] == list(range(min_p + 1, min_p + 1 + L))
+    assert fut2[1] == list(range(min_p + 1 + L, min_p + 1 + 2 * L))
+
+
+def test_literal_loop_reproduces_the_thesis_cells(tmp_path):
+    # with the loop as printed, arx-thesis reproduces the thesis' centimetre errors
+    # (`cocarry experiment thesis-prediction --hypotheses`, row `literal`)
+    from cocarry.intention import thesis_tables
+
+    thesis = thesis_tables()
+    tr = thesis_trajectory("mjt2", mass=1.0)
+    for L in (75, 100):
+        res = thesis_protocol_literal(batch_model("arx-thesis"), tr.position, tr.force, L)
+        for ax in "xz":
+            for kind, key in (("max_error", "max_abs_error"), ("end_error", "end_error")):
+                assert res["stats"][ax][key] == pytest.approx(
+                    thesis[kind]["mjt2"][ax][str(L)], rel=0.05)
+        assert res["stats"]["y"]["max_abs_error"] == 0.0
+    # ... and the command gives the same, e.g. mjt1 x mean error at L = 50 (thesis 0.0122 m)
+    tr1 = thesis_trajectory("mjt1", mass=1.0)
+    csv = Trajectory(t=tr1.t, position=tr1.position, force=tr1.force).to_csv(tmp_path / "m.csv")
+    out = tmp_path / "l.json"
+    assert main(["predict", "--input", str(csv), "--method", "arx-thesis", "--horizon", "50",
+                 "--protocol", "thesis-literal", "--json", str(out)]) == 0
+    data = json.loads(out.read_text())
+    assert data["protocol"] == "thesis-literal" and data["min_p"] == 50
+    assert data["axes"]["x"]["mean_error"] == pytest.approx(0.0122, rel=0.05)

@@ -55,6 +55,9 @@ def add_arguments(parser):
                         help="assumed sample rate of the real recordings [Hz] (default 50)")
     parser.add_argument("--quick", action="store_true",
                         help="online mjt table on mjt1 and mjt2 only (faster)")
+    parser.add_argument("--hypotheses", action="store_true",
+                        help="only the table of hypotheses for the thesis' centimetre ARX "
+                             "errors (writes hypotheses.md, ~20 s)")
 
 
 def _fmt(v: float) -> str:
@@ -67,7 +70,7 @@ def _fmt(v: float) -> str:
 
 def thesis_tables_run(lengths, trajectories=("mjt1", "mjt2", "mjt3", "mjt4")):
     """Run arx-thesis, arx and narx under the thesis protocol; returns nested results."""
-    from ..intention import batch_model, thesis_protocol
+    from ..intention import batch_model, thesis_protocol, thesis_protocol_literal
     from ..trajectories import thesis_trajectory
 
     out = {}
@@ -79,13 +82,155 @@ def thesis_tables_run(lengths, trajectories=("mjt1", "mjt2", "mjt3", "mjt4")):
                 with np.errstate(all="ignore"):
                     res = thesis_protocol(model, tr.position, tr.force, L)
                 out[(name, method, L)] = res
+        for L in lengths:  # the thesis' loop as printed (reproduces its tables)
+            with np.errstate(all="ignore"):
+                out[(name, "arx-thesis-literal", L)] = thesis_protocol_literal(
+                    batch_model("arx-thesis"), tr.position, tr.force, L)
     return out
+
+
+def _agreement(results, thesis, method, lengths):
+    """How well ``method`` reproduces the thesis' non-zero cells of Tables 3.2–3.4: median
+    |log10(ours / thesis)|, fractions within 2× and 10×, sign agreement, largest |ours| on the
+    thesis' zero cells, diverged runs."""
+    logs, signs, zero = [], [], 0.0
+    for kind, key in (("max_error", "max_abs_error"), ("end_error", "end_error"),
+                      ("mean_error", "mean_error")):
+        for name in ("mjt1", "mjt2", "mjt3", "mjt4"):
+            for ax in "xyz":
+                for L in lengths:
+                    th = thesis[kind][name][ax][str(L)]
+                    v = results[(name, method, L)]["stats"][ax][key]
+                    if th == 0:
+                        zero = max(zero, abs(v))
+                        continue
+                    logs.append(abs(np.log10(max(abs(v), 1e-300) / abs(th)))
+                                if np.isfinite(v) else np.inf)
+                    signs.append(np.sign(v) == np.sign(th))
+    logs = np.asarray(logs)
+    n_div = sum(results[(n, method, L)]["diverged"] for n in ("mjt1", "mjt2", "mjt3", "mjt4")
+                for L in lengths)
+    return {"median_log10": float(np.median(logs)), "within_2x": float(np.mean(logs < np.log10(2))),
+            "within_10x": float(np.mean(logs < 1)), "sign": float(np.mean(signs)),
+            "zero_cells": zero, "diverged": int(n_div), "cells": int(len(logs))}
+
+
+def _hypotheses():
+    """Candidate explanations of the thesis' centimetre ARX errors: ``{key: (text, run)}`` with
+    ``run(trajectory, L)`` -> a thesis-protocol result of the na=5, nb=1, nk=1 ARX."""
+    from ..intention import ARXSpec, batch_model, thesis_protocol, thesis_protocol_literal
+    from ..intention.arx import BatchARX, fit_arx
+
+    class ZeroInitialCondition(BatchARX):
+        """MATLAB ``arx`` with ``InitialCondition = 'zero'``: the na (nk) samples before the
+        data are taken as 0, so the first rows of the regression are kept with zero-padded
+        regressors."""
+
+        def fit(self, y, u):
+            pad = max(self.spec.na, self.spec.nk + self.spec.nb - 1)
+            out = []
+            for i in range(y.shape[1]):
+                full = fit_arx(np.r_[np.zeros(pad), y[:, i]], np.r_[np.zeros(pad), u[:, i]],
+                               self.spec)
+                out.append(full)
+            return out
+
+    def clean(tr, L):
+        return thesis_protocol(batch_model("arx-thesis"), tr.position, tr.force, L)
+
+    def zero_ic(tr, L):
+        return thesis_protocol(ZeroInitialCondition(ARXSpec(5, 1, 1)), tr.position, tr.force, L)
+
+    def f_lags_p(tr, L):
+        lagged = np.vstack([tr.force[:1], tr.force[:-1]])  # the force paired with y(t) is f(t−1)
+        return thesis_protocol(batch_model("arx-thesis"), tr.position, lagged, L)
+
+    def constant_start(tr, L):
+        pos = tr.position.copy()
+        pos[:L] = pos[0]  # p = the start position for all min_p start samples
+        res = thesis_protocol(batch_model("arx-thesis"), pos, tr.force, L)
+        return _restat(res, tr.position, L)
+
+    def numeric_acc(tr, L):
+        acc = np.gradient(np.gradient(tr.position, tr.dt, axis=0), tr.dt, axis=0)
+        return thesis_protocol(batch_model("arx-thesis"), tr.position, 1.0 * acc, L)
+
+    def numeric_acc_diff(tr, L):
+        acc = np.vstack([np.zeros((2, 3)), np.diff(tr.position, 2, axis=0) / tr.dt**2])
+        return thesis_protocol(batch_model("arx-thesis"), tr.position, 1.0 * acc, L)
+
+    def literal(tr, L, **kw):
+        return thesis_protocol_literal(batch_model("arx-thesis"), tr.position, tr.force, L, **kw)
+
+    def literal_constant(tr, L):
+        pos = tr.position.copy()
+        pos[: L + 1] = pos[0]
+        res = thesis_protocol_literal(batch_model("arx-thesis"), pos, tr.force, L)
+        return _restat(res, tr.position, L + 1)
+
+    return {
+        "clean": ("Algorithm 1 as intended (our faithful default)", clean),
+        "zero-ic": ("`arx` InitialCondition 'zero' (zero-padded first na rows)", zero_ic),
+        "f-lags-p": ("force list lags the position list by one sample", f_lags_p),
+        "const-start": ("start prediction p = constant start position (min_p samples)",
+                        constant_start),
+        "acc-gradient": ("force = 1 kg × gradient(gradient(x))/dt² (numerical)", numeric_acc),
+        "acc-diff": ("force = 1 kg × [0; 0; diff(x, 2)]/dt² (numerical, lags 1)",
+                     numeric_acc_diff),
+        "literal": ("**Algorithm 1 loop as printed** (start forces reused, 1 force per block "
+                    "dropped)", literal),
+        "literal-no-reuse": ("as printed, but the start forces not reused",
+                             lambda tr, L: literal(tr, L, reuse_start_forces=False)),
+        "literal-no-drop": ("as printed, but no force dropped at a forecast",
+                            lambda tr, L: literal(tr, L, drop_force_at_forecast=False)),
+        "literal-const-start": ("as printed, with p = constant start position",
+                                literal_constant),
+    }
+
+
+def _restat(res, truth, start):
+    """Recompute the errors of ``res`` against the true positions (used when the start was
+    replaced by a constant)."""
+    from ..intention.protocols import _evaluate
+
+    return _evaluate(truth, res["prediction"], start, 0.0, 1)
+
+
+def hypotheses_md(lengths) -> list[str]:
+    """Markdown table: each hypothesis run on mjt1–4 × ``lengths``, scored against the thesis."""
+    from ..intention import thesis_tables
+    from ..trajectories import thesis_trajectory
+
+    thesis = thesis_tables()
+    trs = {n: thesis_trajectory(n, mass=1.0) for n in ("mjt1", "mjt2", "mjt3", "mjt4")}
+    md = ["Hypotheses for the thesis' centimetre ARX errors (na=5, nb=1, nk=1, mjt1–4, 1 kg, "
+          f"L ∈ {{{', '.join(map(str, lengths))}}}). Scored over the "
+          "non-zero cells of Tables 3.2–3.4: median |log10(ours/thesis)| (0 = equal), share of "
+          "cells within 2× and 10×, sign agreement; largest |error| on the thesis' zero cells; "
+          "diverged runs (of 20). Last columns: mjt1 x max error, thesis "
+          + " / ".join(_fmt(thesis["max_error"]["mjt1"]["x"][str(L)]) for L in lengths) + ".",
+          "", r"| hypothesis | median \|log10\| | ≤2× | ≤10× | sign | zero cells | diverged | "
+          "mjt1 x max [m] |", "|---|---|---|---|---|---|---|---|"]
+    for key, (text, fn) in _hypotheses().items():
+        res = {}
+        for name, tr in trs.items():
+            for L in lengths:
+                with np.errstate(all="ignore"):
+                    res[(name, key, L)] = fn(tr, L)
+        a = _agreement(res, thesis, key, lengths)
+        mjt1 = " / ".join(_fmt(res[("mjt1", key, L)]["stats"]["x"]["max_abs_error"])
+                          for L in lengths)
+        md.append(f"| `{key}`: {text} | {a['median_log10']:.2f} | {100 * a['within_2x']:.0f} % | "
+                  f"{100 * a['within_10x']:.0f} % | {100 * a['sign']:.0f} % | "
+                  f"{_fmt(a['zero_cells'])} | {a['diverged']} | {mjt1} |")
+    md.append("")
+    return md
 
 
 def _table_md(kind, key, results, thesis, lengths):
     lines = [f"### Table 3.{ {'max_error': 2, 'end_error': 3, 'mean_error': 4}[kind] } — "
              f"{kind.replace('_', ' ')} [m], thesis protocol (L = prediction length)", "",
-             "| traj | axis | " + " | ".join(f"L={L}: thesis / arx-thesis / **arx**"
+             "| traj | axis | " + " | ".join(f"L={L}: thesis / literal / clean / **arx**"
                                              for L in lengths) + " |",
              "|---|---|" + "---|" * len(lengths)]
     worst_ratio = np.inf
@@ -94,9 +239,11 @@ def _table_md(kind, key, results, thesis, lengths):
             cells = []
             for L in lengths:
                 th = thesis[kind][name][ax][str(L)]
+                ours_l = results[(name, "arx-thesis-literal", L)]["stats"][ax][key]
                 ours_t = results[(name, "arx-thesis", L)]["stats"][ax][key]
                 ours = results[(name, "arx", L)]["stats"][ax][key]
-                cells.append(f"{_fmt(th)} / {_fmt(ours_t)} / **{_fmt(ours)}**")
+                cells.append(f"{_fmt(th)} / {_fmt(ours_l)} / {_fmt(ours_t)} / "
+                             f"**{_fmt(ours)}**")
                 if th != 0:
                     worst_ratio = min(worst_ratio, abs(th) / max(abs(ours), 1e-300))
             lines.append(f"| {name} | {ax} | " + " | ".join(cells) + " |")
@@ -131,6 +278,14 @@ def run(args) -> int:
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     t_start = time.perf_counter()
+    if args.hypotheses:
+        text = "\n".join(["# Hypotheses for the thesis' ARX errors", "",
+                          "Generated by `cocarry experiment thesis-prediction --hypotheses`.", ""]
+                         + hypotheses_md(THESIS_LENGTHS))
+        (out / "hypotheses.md").write_text(text + "\n")
+        print(text)
+        print(f"thesis-prediction: wrote {out / 'hypotheses.md'}")
+        return 0
     md = ["# Motion-intention prediction: thesis Tables 3.2–3.4 and the online protocol", "",
           "Generated by `cocarry experiment thesis-prediction"
           + (" --quick" if args.quick else "") + "`. Errors are truth − prediction [m].", ""]
@@ -140,9 +295,12 @@ def run(args) -> int:
     lengths = THESIS_LENGTHS
     res = thesis_tables_run(lengths)
     md += ["## 1. Thesis protocol (Algorithm 1), mjt1–4, force = 1 kg × a, 500 Hz", "",
-           "Each cell: the thesis' value / our faithful `arx-thesis` / our improved `arx`. "
-           "min_p = L start samples. `diverged`: the refitted na=5 model was unstable and the "
-           "forecast overflowed.", ""]
+           "Each cell: the thesis' value / `arx-thesis` under Algorithm 1's loop *as printed* "
+           "(`thesis_protocol_literal`: start forces reused, one force per block dropped — this "
+           "reproduces the thesis) / `arx-thesis` under Algorithm 1 as intended "
+           "(`thesis_protocol`) / our improved `arx` (as intended). min_p = L start samples. "
+           "`diverged`: the refitted na=5 model was unstable and the forecast overflowed or "
+           "blew up (|error| > 1e3 · (ptp + 1 m)).", ""]
     ratios = []
     for kind, key in (("max_error", "max_abs_error"), ("end_error", "end_error"),
                       ("mean_error", "mean_error")):
@@ -159,6 +317,13 @@ def run(args) -> int:
            f"{min(ratios):.0f}× (goal ≥ 10×); largest |error| of `arx` on the axes that do not "
            f"move: {zero_axes:.1e} m (goal ≤ 1e-4). `arx-thesis` diverged in {n_div} of "
            f"{4 * len(lengths)} runs.", ""]
+    ag = _agreement(res, thesis, "arx-thesis-literal", lengths)
+    md += [f"**Reproduction:** `arx-thesis` under the loop as printed vs the thesis over "
+           f"{ag['cells']} non-zero cells: median |log10(ours/thesis)| {ag['median_log10']:.2f}, "
+           f"{100 * ag['within_2x']:.0f} % within 2×, {100 * ag['within_10x']:.0f} % within 10×, "
+           f"sign agrees in {100 * ag['sign']:.0f} %, zero cells {_fmt(ag['zero_cells'])}, "
+           f"diverged {ag['diverged']} of {4 * len(lengths)}.", ""]
+    md += hypotheses_md(lengths)
     # arx-thesis: is the start length (min_p, not given in the thesis) the reason?
     from ..intention import batch_model, thesis_protocol
 

@@ -29,7 +29,13 @@ from .arx import IMPROVED_ARX, THESIS_ARX, ArxOnline, ARXSpec, BatchARX, Windowe
 from .baselines import ConstantVelocity, HoldPosition
 from .minjerk import MinJerkPredictor
 from .narx import NarxBatch, NarxNet, NarxPredictor, load_narx, train_narx
-from .protocols import THESIS_LENGTHS, error_stats, online_protocol, thesis_protocol
+from .protocols import (
+    THESIS_LENGTHS,
+    error_stats,
+    online_protocol,
+    thesis_protocol,
+    thesis_protocol_literal,
+)
 from .sbl import SBLPredictor, sparse_bayes
 
 __all__ = [
@@ -48,6 +54,7 @@ __all__ = [
     "online_protocol",
     "sparse_bayes",
     "thesis_protocol",
+    "thesis_protocol_literal",
     "thesis_tables",
     "train_narx",
 ]

@@ -22,7 +22,8 @@ import numpy as np
 from ..errors import CocarryError
 from ._base import check_horizon, check_pair
 
-__all__ = ["error_stats", "online_protocol", "thesis_protocol", "THESIS_LENGTHS"]
+__all__ = ["error_stats", "online_protocol", "thesis_protocol", "thesis_protocol_literal",
+           "THESIS_LENGTHS"]
 
 THESIS_LENGTHS = (20, 50, 75, 100, 150)
 """Prediction lengths ``L`` (``min_f``) of thesis Tables 3.2–3.4 [samples]."""
@@ -88,15 +89,82 @@ def thesis_protocol(model, position, force, length: int, min_p: int | None = Non
             break
         k = e
     elapsed = time.perf_counter() - t0
-    err = pos[min_p:] - y[min_p:]
+    return {**_evaluate(pos, y, min_p, elapsed, n - min_p), "min_p": min_p}
+
+
+def _evaluate(pos, y, start, elapsed, n_pred) -> dict:
+    """Errors, per-axis divergence flags and statistics of a thesis-protocol run."""
+    err = pos[start: len(y)] - y[start:]
     bound = BLOWUP_FACTOR * (np.ptp(pos, axis=0) + 1.0)
     with np.errstate(invalid="ignore"):
         bad = ~np.isfinite(err).all(axis=0) | ~(np.abs(err) <= bound).all(axis=0)
     stats = error_stats(np.where(bad, np.inf, err) if bad.any() else err)
-    return {"prediction": y, "error": err, "stats": stats, "start": min_p,
+    return {"prediction": y, "error": err, "stats": stats, "start": start,
             "diverged": bool(bad.any()),
             "diverged_axes": ["xyz"[i] for i in np.flatnonzero(bad)],
-            "us_per_sample": 1e6 * elapsed / (n - min_p)}
+            "us_per_sample": 1e6 * elapsed / max(n_pred, 1)}
+
+
+def thesis_protocol_literal(model, position, force, length: int, min_p: int | None = None,
+                            reuse_start_forces: bool = True,
+                            drop_force_at_forecast: bool = True) -> dict:
+    """Thesis Algorithm 1 transcribed line by line as the streaming loop it is printed as.
+
+    One force sample arrives per loop iteration. While ``len(p_list) <= min_p`` the measured
+    position and the force are appended to ``p_list``/``f_list`` (so ``min_p + 1`` start
+    samples). Every iteration that does not forecast appends its force to ``f_list,future`` —
+    *also during the start*, so the first forecast is driven by the start forces again
+    (``reuse_start_forces``); and the iteration that forecasts does not keep its own force
+    (``drop_force_at_forecast``: one force in every ``L + 1`` is lost). The predictions and the
+    future forces are appended to the lists and the model is refitted on the lists. This
+    reproduces the thesis' Tables 3.2–3.4 (see docs/intention.md); :func:`thesis_protocol` is
+    the algorithm as intended (no lost or repeated forces). The two flags switch the two
+    bookkeeping effects off, for the attribution in the experiment.
+
+    The output list is compared with the truth index by index, as the lists are what the
+    thesis plotted: ``prediction`` is ``p_list`` cut to ``min(len(p_list), n)`` rows,
+    ``error = position[start:m] − prediction[start:]`` with ``start = min_p + 1``; the other
+    keys as :func:`thesis_protocol`. Forecasts happen every ``L + 1`` incoming samples; since
+    the first block re-uses the start forces ``p_list`` can run ahead of the data (it is cut at
+    ``n``), and the last, incomplete block of future forces is never forecast.
+    """
+    pos, frc = check_pair(position, force)
+    L = check_horizon(length)
+    min_p = L if min_p is None else check_horizon(min_p, "min_p")
+    n = pos.shape[0]
+    if min_p + 1 >= n:
+        raise CocarryError(f"min_p: {min_p} start samples leave nothing to predict in {n}")
+    p_list, f_list, f_future = [], [], []
+    t0 = time.perf_counter()
+    broke = False
+    for i in range(n):
+        f = frc[i]
+        starting = len(p_list) <= min_p
+        if starting:
+            p_list.append(pos[i])
+            f_list.append(f)
+        if len(f_future) == L:
+            y = np.asarray(p_list)
+            u = np.asarray(f_list)
+            u_fut = np.asarray(f_future)
+            fitted = model.fit(y, u)
+            pred = model.forecast(fitted, y, u, u_fut)
+            p_list.extend(pred)
+            f_list.extend(u_fut)
+            f_future = [] if drop_force_at_forecast else [f]
+            if not np.isfinite(pred).all():
+                broke = True  # diverged: as in thesis_protocol, every axis is marked
+                break
+        elif reuse_start_forces or not starting:
+            f_future.append(f)
+    elapsed = time.perf_counter() - t0
+    if broke:
+        p_list.extend(np.full(3, np.nan) for _ in range(n - len(p_list)))
+    m = min(len(p_list), n)
+    y = np.asarray(p_list[:m], dtype=float)
+    if m <= min_p + 1:
+        raise CocarryError(f"length: L = {L} leaves no complete prediction block in {n} samples")
+    return {**_evaluate(pos, y, min_p + 1, elapsed, m - min_p - 1), "min_p": min_p}
 
 
 def online_protocol(predictor, position, force) -> dict:

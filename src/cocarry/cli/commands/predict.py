@@ -10,6 +10,9 @@ DESCRIPTION = """Run one predictor over a trajectory file and report its errors.
 --protocol thesis: thesis Algorithm 1 with L = --horizon (refit every L samples, forecast the
 next L from their forces; no measured position after the first --min-p samples); for
 arx-thesis, arx and narx.
+--protocol thesis-literal: Algorithm 1's loop exactly as printed in the thesis (the start
+forces are reused for the first forecast and one force per block is dropped); with arx-thesis
+this reproduces the thesis' Tables 3.2-3.4.
 Errors are truth - prediction, in metres. Horizons are in samples."""
 
 
@@ -24,7 +27,8 @@ def add_arguments(parser):
     parser.add_argument("--method", required=True, choices=list(METHODS))
     parser.add_argument("--horizon", type=int, required=True,
                         help="samples ahead (online) or prediction length L (thesis)")
-    parser.add_argument("--protocol", default="online", choices=["online", "thesis"])
+    parser.add_argument("--protocol", default="online",
+                        choices=["online", "thesis", "thesis-literal"])
     parser.add_argument("--min-p", type=int, default=None,
                         help="thesis protocol: start samples (default: = horizon)")
     parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
@@ -93,7 +97,13 @@ def run(args) -> int:
     import numpy as np
 
     from ...errors import CocarryError
-    from ...intention import batch_model, make_predictor, online_protocol, thesis_protocol
+    from ...intention import (
+        batch_model,
+        make_predictor,
+        online_protocol,
+        thesis_protocol,
+        thesis_protocol_literal,
+    )
     from ...trajectories import read_trajectory
     from .._common import write_json
 
@@ -110,17 +120,20 @@ def run(args) -> int:
         truth = res["target"]
     else:
         model = batch_model(args.method, **settings)
-        res = thesis_protocol(model, traj.position, traj.force, args.horizon, args.min_p)
-        t_pred = traj.t[res["start"]:]
-        shown = res["prediction"][res["start"]:]
-        truth = traj.position[res["start"]:]
+        proto = thesis_protocol if args.protocol == "thesis" else thesis_protocol_literal
+        with np.errstate(all="ignore"):  # a diverging model is reported, not warned about
+            res = proto(model, traj.position, traj.force, args.horizon, args.min_p)
+        start, stop = res["start"], len(res["prediction"])
+        t_pred = traj.t[start:stop]
+        shown = res["prediction"][start:]
+        truth = traj.position[start:stop]
     axes = {ax: {k: res["stats"][ax][k] for k in ("max_abs_error", "end_error", "mean_error",
                                                   "rmse")} for ax in "xyz"}
     payload = {"method": args.method, "protocol": args.protocol, "horizon": args.horizon,
                "n_samples": int(traj.n_samples), "axes": axes,
                "us_per_sample": float(res["us_per_sample"])}
-    if args.protocol == "thesis":
-        payload["min_p"] = int(res["start"])
+    if args.protocol != "online":
+        payload["min_p"] = int(res["min_p"])
         payload["diverged"] = bool(res["diverged"])
         payload["diverged_axes"] = list(res["diverged_axes"])
     if args.json:
@@ -130,7 +143,6 @@ def run(args) -> int:
     rm = "  ".join(f"{ax}: rmse {1e3 * axes[ax]['rmse']:.3f} mm" for ax in "xyz")
     print(f"{args.method} ({args.protocol}, H/L = {args.horizon}): {rm}; "
           f"{payload['us_per_sample']:.1f} us/sample")
-    _ = np
     return 0
 
 
