@@ -367,8 +367,10 @@ def run(args) -> int:
     fig, axs = plt.subplots(3, 2, figsize=(11, 7), sharex=True)
     for i, ax in enumerate("xyz"):
         axs[i, 0].plot(tr4.t, tr4.position[:, i], "k", lw=1.2, label="ground truth")
-        for m, ls in (("arx-thesis", ":"), ("arx", "--")):
-            p = res[("mjt4", m, 50)]["prediction"].copy()
+        for m, ls in (("arx-thesis-literal", "-."), ("arx-thesis", ":"), ("arx", "--")):
+            p = np.full_like(tr4.position, np.nan)
+            pm = res[("mjt4", m, 50)]["prediction"]
+            p[: len(pm)] = pm  # the printed loop's list may end before the data
             p[~(np.abs(p - tr4.position) < 1.0)] = np.nan  # diverged: not drawn
             axs[i, 0].plot(tr4.t, p[:, i], ls=ls, color=AXIS_COLORS[i], label=m)
             axs[i, 1].plot(tr4.t, tr4.position[:, i] - p[:, i], ls=ls, color=AXIS_COLORS[i],
@@ -383,8 +385,8 @@ def run(args) -> int:
     axs[0, 1].legend(fontsize=8)
     axs[-1, 0].set_xlabel("time [s]")
     axs[-1, 1].set_xlabel("time [s]")
-    fig.suptitle("Thesis protocol, mjt4, L = 50 (cf. thesis Fig. 3.6); gaps: arx-thesis "
-                 "diverged (|error| > 1 m)")
+    fig.suptitle("Thesis protocol, mjt4, L = 50 (cf. thesis Fig. 3.6); -literal: loop as "
+                 "printed; gaps: diverged (|error| > 1 m)")
     fig.tight_layout()
     save(fig, out / "thesis_protocol_mjt4_L50.png")
     md += ["![thesis protocol mjt4](thesis_protocol_mjt4_L50.png)", ""]
