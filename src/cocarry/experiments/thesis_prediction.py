@@ -3,7 +3,10 @@
 1. **Thesis protocol** (Algorithm 1) on mjt1–4, force = 1 kg × acceleration, L ∈ {20, 50, 75,
    100, 150}: the thesis' published errors (package data) beside our ``arx-thesis`` and our best
    thesis-protocol predictor ``arx`` (and ``narx``, the shipped network, force × 5 since it was
-   trained at 5 kg). Max / end / mean error per axis, as Tables 3.2 / 3.3 / 3.4.
+   trained at 5 kg). Max / end / mean error per axis, as Tables 3.2 / 3.3 / 3.4. ``arx-thesis``
+   is shown under Algorithm 1's loop as printed (``thesis_protocol_literal``, which reproduces
+   the thesis) and as intended (``thesis_protocol``), followed by a table scoring hypotheses
+   for the thesis' centimetre errors (``--hypotheses`` writes only that table).
 2. **NARX closed loop** on mjt1–4 at 5 kg (the thesis' NARX test): RMSE per axis.
 3. **Online H-step protocol**, H ∈ {10, 20, 50} samples, every method:
    a. mjt1–4 at 500 Hz, force = 5 kg × a + the measured UR10e sensor noise (seeded);

@@ -17,7 +17,9 @@ Methods (docs/intention.md has the equations, assumptions and measured numbers):
 ``hold``, ``cv`` baselines: hold position, constant velocity
 
 The thesis' offline protocol (Algorithm 1, Tables 3.2–3.4) is :func:`thesis_protocol` with a
-model from :func:`batch_model`; the online H-step protocol is :func:`online_protocol`.
+model from :func:`batch_model` (the algorithm as intended); :func:`thesis_protocol_literal` is
+the loop exactly as the thesis prints it, which reproduces its tables. The online H-step
+protocol is :func:`online_protocol`.
 """
 
 from __future__ import annotations
