@@ -155,5 +155,9 @@ def test_without_a_probe_iefd_sees_the_robot_not_the_arm():
     assert np.isnan(track.final.stiffness).all()
     assert all("negative mass" in w for w in track.info["warnings"])
     online = estimate(tr, "online")
-    np.testing.assert_allclose(online.final.stiffness, 600.0)      # the prior, and a warning
-    assert all("no motion in the estimation band" in w for w in online.info["warnings"])
+    # nothing excites the arm: the prior is not reported as an estimate, but refused with reasons
+    assert np.isnan(online.final.stiffness).all() and np.isnan(online.final.mass).all()
+    for ax in "xyz":
+        mine = [w for w in online.info["warnings"] if w.startswith(f"axis {ax}")]
+        assert any("no motion in the estimation band" in w for w in mine)
+        assert "no power above 2.5 Hz" in online.info["undetermined"][ax]["stiffness"]

@@ -139,15 +139,23 @@ def run_sweep() -> list[dict]:
         for amp in (0.002, 0.005):
             for kind in ("multisine", "chirp"):
                 errs = {"online": [], "iefd": []}
+                nulls = {"online": [0, 0, 0], "iefd": [0, 0, 0]}
                 for h, (M, D, K) in enumerate(humans):
                     tr = simulate(M, D, K, 50 + h, probe_kw={"band": band, "amplitude": amp,
                                                             "kind": kind})
                     for m in errs:
                         fin = estimate(tr, m, **({"track": False} if m == "iefd" else {})).final
-                        errs[m].append((_rel(fin.stiffness, K), _rel(fin.damping, D),
-                                        _rel(fin.mass, M)))
+                        e = []
+                        for q, (v, tv) in enumerate(((fin.stiffness, K), (fin.damping, D),
+                                                     (fin.mass, M))):
+                            ok = np.isfinite(v)
+                            nulls[m][q] += int((~ok).sum())
+                            # error over the reported (determined) axes; nulls counted apart
+                            e.append(float(np.max(np.abs(v[ok] / tv - 1))) if ok.any() else 0.0)
+                        errs[m].append(e)
                 out.append({"band": list(band), "amplitude": amp, "kind": kind,
-                            **{m: np.array(v).tolist() for m, v in errs.items()}})
+                            **{m: np.array(v).tolist() for m, v in errs.items()},
+                            "nulls": nulls})
     return out
 
 
@@ -310,16 +318,22 @@ def write_report(out: Path, results: dict, command: str) -> Path:
     sweep = results.get("sweep")
     if sweep:
         lines += ["## Probe band and amplitude not told to the estimators", "",
-                  "Three humans (1 kg/20/500, 2.5 kg/10/150, 0.6 kg/50/1400); worst relative "
-                  "error over the humans and axes, whole record.", "",
+                  "Three humans (1 kg/20/500, 2.5 kg/10/150, 0.6 kg/50/1400); default settings; "
+                  "worst relative error over the humans and the axes whose value is reported, "
+                  "whole record; (n) = number of the 9 human-axes refused as undetermined "
+                  "(null + reason: std > 10 % of the value, including a 0.5 % systematic "
+                  "error of |Z| propagated through the term's share).", "",
                   "| band [Hz] | amplitude | kind | online K | online D | online M | iefd K | "
                   "iefd D | iefd M |", "|---|---|---|---|---|---|---|---|---|"]
         for s in sweep:
-            on, ie = np.array(s["online"]), np.array(s["iefd"])
+            cells = []
+            for m in ("online", "iefd"):
+                a = np.array(s[m])
+                for q in range(3):
+                    nn = s["nulls"][m][q]
+                    cells.append(_pct(a[:, q].max()) + (f" ({nn})" if nn else ""))
             lines.append(f"| {s['band'][0]}–{s['band'][1]} | {1000 * s['amplitude']:.0f} mm | "
-                         f"{s['kind']} | {_pct(on[:, 0].max())} | {_pct(on[:, 1].max())} | "
-                         f"{_pct(on[:, 2].max())} | {_pct(ie[:, 0].max())} | "
-                         f"{_pct(ie[:, 1].max())} | {_pct(ie[:, 2].max())} |")
+                         f"{s['kind']} | " + " | ".join(cells) + " |")
         lines.append("")
     p = out / "report.md"
     p.write_text("\n".join(lines) + "\n")

@@ -97,6 +97,7 @@ def estimate(traj, method: str, **settings) -> ImpedanceTrack:
         model = "3" if method == "iefd" else "5"
         win = {k: settings.pop(k) for k in ("window", "hop") if k in settings}
         want_track = settings.pop("track", True)
+        rel_std = settings.pop("rel_std", 0.10)
         fits = iefd(traj, model=model, **settings)
         final = fits_to_estimate(fits)
         if want_track and traj.duration >= 1.5 * win.get("window", 4.0):
@@ -118,6 +119,8 @@ def estimate(traj, method: str, **settings) -> ImpedanceTrack:
                 warn.append(f"axis {ax}: a parameter is at its lower bound 0 — the data do not "
                             "support the arm model there")
         track.info["warnings"] = warn
+        if model == "3":
+            _judge(track, x, dt, rel_std)
         return track
     est = make_estimator(method, dt=dt, **settings)
     steps = [est.step(xk, fk) for xk, fk in zip(x, f, strict=True)]
@@ -126,7 +129,23 @@ def estimate(traj, method: str, **settings) -> ImpedanceTrack:
         track.info["changes_detected"] = est.changes
         raw, raw_std = est.raw()
         track.info["warnings"] = _online_warnings(raw, raw_std, est.excited())
+        _judge(track, x, dt, 0.10)
     return track
+
+
+def _judge(track, x, dt, rel_std) -> None:
+    """Final estimate: null (with reason) the parameters the data do not determine."""
+    from .determinability import judge
+
+    if len(x) < 64:
+        return
+    final, undetermined, bands = judge(track.final, x, dt, rel_std)
+    track.final = final
+    track.info["undetermined"] = undetermined
+    track.info["excited_band"] = {ax: None if b is None else list(b["band"])
+                                  for ax, b in zip("xyz", bands, strict=True)}
+    for ax, d in undetermined.items():
+        track.info.setdefault("warnings", []).extend(f"axis {ax}: {r}" for r in d.values())
 
 
 def _online_warnings(raw, raw_std, excited) -> list[str]:

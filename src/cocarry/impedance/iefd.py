@@ -102,6 +102,7 @@ class IEFDFit:
     response: np.ndarray = field(default=None, repr=False)   # Z (relative) or H (thesis)
     coh: np.ndarray = field(default=None, repr=False)
     info: dict = field(default_factory=dict)   # optimiser diagnostics (thesis fit)
+    std: np.ndarray | None = None      # (M, D, K) standard deviations (relative fit, model '3')
 
     @property
     def ok(self) -> bool:
@@ -186,9 +187,24 @@ def fit_axis(x, f, fs: float, *, model: str = "3", cost: str = "relative", f_min
         zm = (theta[2] - theta[0] * om**2) + 1j * theta[1] * om
         mag = np.maximum(np.abs(zm), 1e-9)
     M, D, K = theta
+    # covariance of the weighted linear fit from its residuals, σ² (JᵀJ)⁻¹: the weights are
+    # only relative, the residual scale makes them absolute. Neighbouring bins of one Hamming
+    # window are correlated over its equivalent noise bandwidth (1.36 · fs/L, i.e.
+    # 1.36 · nfft/L bins), so the number of independent bins is that much smaller.
+    J = (A * sw[:, None]) / scale
+    r = J @ (theta * scale) - b * sw
+    dof = max(2 * int(sel.sum()) - 3, 1)
+    kw_sp = spectral_args(len(xb), segments)
+    corr = 1.36 * kw_sp["nfft"] / kw_sp["nperseg"]
+    try:
+        cov = np.linalg.inv(J.T @ J) * (np.sum(r**2) / dof) * corr
+        std = np.sqrt(np.maximum(np.diag(cov), 0.0)) / scale
+    except np.linalg.LinAlgError:
+        std = np.full(3, np.inf)
     out = IEFDFit(M, D, K, model="3", n_bins=int(sel.sum()),
                   coherence=float(np.sum(coh[sel] * w) / np.sum(w)), freqs=freqs,
-                  response=Z, coh=coh)
+                  response=Z, coh=coh, std=std)
+    out.info["band"] = (float(freqs[sel].min()), float(freqs[sel].max()))
     if model == "5":
         out = _fit5(out, om, z, w)
     return out
@@ -338,6 +354,10 @@ def fits_to_estimate(fits) -> ImpedanceEstimate:
     """Per-axis fits → :class:`ImpedanceEstimate` (NaN where an axis was not fitted)."""
     get = {k: np.array([np.nan if ft is None else getattr(ft, k) for ft in fits])
            for k in ("mass", "damping", "stiffness")}
+    if any(ft is not None and ft.std is not None for ft in fits):
+        for i, k in enumerate(("mass", "damping", "stiffness")):
+            get[k + "_std"] = np.array([np.nan if ft is None or ft.std is None else ft.std[i]
+                                        for ft in fits])
     return ImpedanceEstimate(**get)
 
 

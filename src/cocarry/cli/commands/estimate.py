@@ -3,8 +3,10 @@
 The input is a project CSV with at least ``t,x,y,z,fx,fy,fz`` (or a thesis recording with
 ``--rate``); positions are differentiated by the estimators themselves. Writes a JSON with
 ``method`` and ``axes`` → ``x``/``y``/``z`` → ``mass``, ``damping``, ``stiffness`` (null where
-the method does not estimate one) and ``*_std`` when the method gives one; ``--plot`` draws the
-estimates over time.
+the method does not estimate one, or — ``online``/``iefd`` — where the data do not determine it:
+then ``undetermined`` gives the reason, with the probe band found in the data in
+``excited_band_hz``) and ``*_std`` when the method gives one; ``--plot`` draws the estimates over
+time.
 """
 
 from __future__ import annotations
@@ -45,6 +47,10 @@ def run(args) -> int:
     if "fits" in track.info:
         payload["coherence"] = {ax: (None if ft is None else ft.coherence)
                                 for ax, ft in zip("xyz", track.info["fits"], strict=True)}
+    if "undetermined" in track.info:
+        # parameters refused (null) because the data do not determine them, with the reason
+        payload["undetermined"] = track.info["undetermined"]
+        payload["excited_band_hz"] = track.info["excited_band"]
     payload["warnings"] = track.info.get("warnings", [])
     write_json(args.json, payload)
     print(f"{args.method}: wrote {args.json}")
