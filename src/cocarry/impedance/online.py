@@ -66,6 +66,9 @@ class OnlineRLS:
         split of the last ``changepoint_window`` seconds (default 2 s) at ``block``-second
         resolution (default 25 ms), and the refit includes the band-pass filter's transient
         (see :meth:`_refit_since_change`). ``None`` disables it.
+    carry_mass: in that refit, keep the mass estimate from before the change as a prior (with
+        four times its variance): the limb's mass does not change when the human stiffens
+        (default True).
     prior: ``(M, D, K)`` starting estimate (default mid-range 1.5 kg, 30 N·s/m, 600 N/m).
     prior_std: its standard deviation (default 2 kg, 40 N·s/m, 800 N/m): RLS starts from it.
     min_excitation: band-passed position RMS [m] below which no update is made (default 0.1 mm).
@@ -78,7 +81,7 @@ class OnlineRLS:
                  threshold: float = 3.5, confirm: float = 0.05, residual_ratio: float = 2.5,
                  residual_tau: float = 0.2, restart: str = "prior", inflation: float = 4.0,
                  test: str = "mahalanobis", changepoint_window: float | None = 2.0,
-                 block: float = 0.025,
+                 block: float = 0.025, carry_mass: bool = True,
                  prior=(1.5, 30.0, 600.0),
                  prior_std=(2.0, 40.0, 800.0), min_excitation: float = 1e-4):
         self.dt = check_dt(dt)
@@ -142,6 +145,7 @@ class OnlineRLS:
         self._confirm_n = max(1, int(round(self.confirm / self.dt)))
         self._didx = np.arange(3)
         self._wl_min = 1 - np.exp(-1.0 / self.tau)
+        self.carry_mass = bool(carry_mass)
         if changepoint_window is None:
             self._nbuf = 0
         else:
@@ -402,9 +406,18 @@ class OnlineRLS:
         w = np.exp(-np.arange(m)[::-1] * self.dt / self.tau)       # slow bank's forgetting
         G = R.T @ (R * w[:, None])
         rhs = R.T @ (w * Y[k_best:])
-        P0i = np.linalg.inv(self._P0)
+        # prior of the refit: the fast bank's K and D with the prior's (wide) variance, but the
+        # mass carried over from before the change with the slow bank's own variance — the
+        # limb's mass does not change when the human co-contracts (K, D are neural), and for
+        # a soft, heavy arm the K–M correlation of a short window is what limits K
+        th0 = self.theta[a + 3].copy()
+        p0 = np.diag(self._P0).copy()
+        if self.carry_mass:
+            th0[2] = self.theta[a, 2]
+            p0[2] = min(p0[2], 4.0 * self.P[a, 2, 2])
+        P0i = np.diag(1.0 / p0)
         G[:3, :3] += P0i
-        rhs[:3] += P0i @ self.theta[a + 3]
+        rhs[:3] += P0i @ th0
         G[3:, 3:] += 1e-9 * np.trace(G[3:, 3:]) * np.eye(npsi) / npsi + 1e-300 * np.eye(npsi)
         try:
             Ginv = np.linalg.inv(G)
