@@ -66,3 +66,13 @@ def test_contract_and_bad_input():
     noforce = Trajectory(t=np.arange(50) * 0.002, position=np.zeros((50, 3)))
     with pytest.raises(CocarryError, match="force"):
         estimate(noforce, "online")
+
+
+def test_step_refit_is_unbiased_on_clean_data(sim, rel):
+    """Noise-free soft arm, K doubles: the change-point refit (with the band-pass transient as
+    nuisance terms) is unbiased one second after the step; without the refit it is not."""
+    tr = sim(1.2, 12.0, 110.0, False, duration=6.0, stiffen=(4.0, 220.0))
+    track = estimate(tr, "online")
+    assert rel(track.at(5.0).stiffness, 220) < 0.02
+    old = estimate(tr, "online", changepoint_window=None)
+    assert rel(old.at(5.0).stiffness, 220) > 0.03

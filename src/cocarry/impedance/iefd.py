@@ -187,20 +187,11 @@ def fit_axis(x, f, fs: float, *, model: str = "3", cost: str = "relative", f_min
         zm = (theta[2] - theta[0] * om**2) + 1j * theta[1] * om
         mag = np.maximum(np.abs(zm), 1e-9)
     M, D, K = theta
-    # covariance of the weighted linear fit from its residuals, σ² (JᵀJ)⁻¹: the weights are
-    # only relative, the residual scale makes them absolute. Neighbouring bins of one Hamming
-    # window are correlated over its equivalent noise bandwidth (1.36 · fs/L, i.e.
-    # 1.36 · nfft/L bins), so the number of independent bins is that much smaller.
-    J = (A * sw[:, None]) / scale
-    r = J @ (theta * scale) - b * sw
-    dof = max(2 * int(sel.sum()) - 3, 1)
-    kw_sp = spectral_args(len(xb), segments)
-    corr = 1.36 * kw_sp["nfft"] / kw_sp["nperseg"]
-    try:
-        cov = np.linalg.inv(J.T @ J) * (np.sum(r**2) / dof) * corr
-        std = np.sqrt(np.maximum(np.diag(cov), 0.0)) / scale
-    except np.linalg.LinAlgError:
-        std = np.full(3, np.inf)
+    # covariance of the weighted fit (sandwich form, the weights are not inverse variances):
+    # the per-bin variance of the H1 estimate is S_nn/S_xx, with S_nn the spectrum of the
+    # fitted model's *time-domain* force residual (noise only: unlike the residual in Z it
+    # does not contain the leakage mismatch of bins beside a tone), smoothed over ±0.5 Hz.
+    std = _fit_std(xb, -fb if sign == "human" else fb, fs, segments, theta, A, sw, scale, sel)
     out = IEFDFit(M, D, K, model="3", n_bins=int(sel.sum()),
                   coherence=float(np.sum(coh[sel] * w) / np.sum(w)), freqs=freqs,
                   response=Z, coh=coh, std=std)
@@ -208,6 +199,40 @@ def fit_axis(x, f, fs: float, *, model: str = "3", cost: str = "relative", f_min
     if model == "5":
         out = _fit5(out, om, z, w)
     return out
+
+
+def _fit_std(xb, yb, fs, segments, theta, A, sw, scale, sel) -> np.ndarray:
+    """Standard deviations of ``(M, D, K)`` of the relative fit (see :func:`fit_axis`)."""
+    M, D, K = theta
+    dt = 1.0 / fs
+    vb = np.gradient(xb, dt)
+    ab = np.gradient(vb, dt)
+    resid = yb - (K * xb + D * vb + M * ab)
+    kw = spectral_args(len(xb), segments)
+    win, nfft = kw["window"], kw["nfft"]
+    L = len(win)
+    # the same (last) segment layout as the transfer function: with one segment, the record
+    R = np.fft.rfft(win * resid[:L], nfft)
+    X = np.fft.rfft(win * xb[:L], nfft)
+    half = max(1, int(round(0.5 * nfft / fs)))
+    snn = np.convolve(np.abs(R) ** 2, np.ones(2 * half + 1) / (2 * half + 1), mode="same")
+    # noise of bins k, l of one window is correlated: E[N_k N_l*] = S · ρ(k − l) Σw², with
+    # ρ the normalised DFT of w² — so the full covariance of the selected bins is used
+    k = np.flatnonzero(sel)
+    C = np.fft.fft(win**2, nfft)
+    rho = C[(k[:, None] - k[None, :]) % nfft] / C[0]
+    Xs = X[k]
+    c = np.sqrt(snn[k][:, None] * snn[k][None, :]) * rho / (Xs[:, None] * np.conj(Xs)[None, :])
+    Sig = 0.5 * np.block([[c.real, -c.imag], [c.imag, c.real]])
+    W = sw**2                      # sw: per row (real rows, then imaginary rows)
+    As = A / scale
+    try:
+        G = np.linalg.inv(As.T @ (As * W[:, None]))
+    except np.linalg.LinAlgError:
+        return np.full(3, np.inf)
+    AW = As * W[:, None]
+    cov = G @ (AW.T @ Sig @ AW) @ G
+    return np.sqrt(np.maximum(np.diag(cov), 0.0)) / scale
 
 
 def _fit5(fit3: IEFDFit, om, z, w) -> IEFDFit:
