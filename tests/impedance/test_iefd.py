@@ -161,3 +161,18 @@ def test_without_a_probe_iefd_sees_the_robot_not_the_arm():
         mine = [w for w in online.info["warnings"] if w.startswith(f"axis {ax}")]
         assert any("no motion in the estimation band" in w for w in mine)
         assert "no power above 2.5 Hz" in online.info["undetermined"][ax]["stiffness"]
+
+
+def test_iefd_std_is_calibrated(sim):
+    """Over noise realisations the IEFD error divided by its reported std has RMS ≈ 1 (the
+    refusal rule of cocarry.impedance.determinability relies on it)."""
+    from cocarry.impedance import iefd
+
+    M, D, K = 1.2, 12.0, 120.0          # a soft arm: K's std is ~5 % here
+    z = []
+    for seed in range(4):
+        for fit in iefd(sim(M, D, K, True, seed=seed)):
+            z += [(fit.stiffness - K) / fit.std[2], (fit.mass - M) / fit.std[0],
+                  (fit.damping - D) / fit.std[1]]
+    rms = float(np.sqrt(np.mean(np.square(z))))
+    assert 0.5 < rms < 1.8, rms

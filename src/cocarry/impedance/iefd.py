@@ -161,14 +161,22 @@ def fit_axis(x, f, fs: float, *, model: str = "3", cost: str = "relative", f_min
     w = w / (1 - w) * pxx[sel] / pxx[sel].max()
     om = 2 * np.pi * freqs[sel]
     z = Z[sel]
-    # Z = K − M ω² + j D ω  (linear in [M, D, K])
-    A = np.vstack([np.column_stack([-(om**2), np.zeros_like(om), np.ones_like(om)]),
-                   np.column_stack([np.zeros_like(om), om, np.zeros_like(om)])])
-    b = np.concatenate([z.real, z.imag])
+    # Fit in the frequency domain on *windowed time-domain regressors*: with the window w,
+    # FFT(w·(−f)) = K·FFT(w·x) + D·FFT(w·ẋ) + M·FFT(w·ẍ) holds exactly at every bin, whereas
+    # Z_k = FFT(w·(−f))_k / FFT(w·x)_k = K − Mω_k² + jDω_k only holds at a tone's own frequency:
+    # the bins beside a tone (its main lobe) carry that tone's impedance at the wrong ω, which
+    # biased K low by ~ the lobe width (−4…−9 % for a soft arm on a 6-s record, noise-free).
+    # ẋ, ẍ: five-point central differences (error (ωΔt)⁴/30: < 1e-4 at 20 Hz and 500 Hz).
+    yb = -fb if sign == "human" else fb
+    regs, Fw, win, nfft = _windowed_regressors(xb, yb, fs, segments)
+    Ac = regs[sel]                                   # (bins, [M, D, K]) complex
+    A = np.vstack([Ac.real, Ac.imag])
+    b = np.concatenate([Fw[sel].real, Fw[sel].imag])
     lo = [BOUNDS3[k][0] for k in ("mass", "damping", "stiffness")]
     hi = [BOUNDS3[k][1] for k in ("mass", "damping", "stiffness")]
-    scale = np.array([1.0 / np.median(om) ** 2, 1.0 / np.median(om), 1.0])
-    mag = np.abs(z)
+    scale = np.array([1.0 / np.median(om) ** 2, 1.0 / np.median(om), 1.0]) / np.median(
+        np.abs(Ac[:, 2]))
+    mag = np.abs(Fw[sel])
     sw = np.sqrt(np.concatenate([w, w])) / np.concatenate([mag, mag])
     free = np.linalg.lstsq((A * sw[:, None]) / scale, b * sw, rcond=None)[0] / scale
     if free[0] < 0:
@@ -179,19 +187,18 @@ def fit_axis(x, f, fs: float, *, model: str = "3", cost: str = "relative", f_min
                               "motion follows the force (robot admittance), no arm excitation")
         return out
     theta = None
-    for _ in range(2):  # IRLS: relative to |Z_exp|, then to |Z_model|
+    for _ in range(2):  # IRLS: relative to |F_exp|, then to |F_model|
         sw = np.sqrt(np.concatenate([w, w])) / np.concatenate([mag, mag])
         res = optimize.lsq_linear((A * sw[:, None]) / scale, b * sw,
                                   bounds=(np.array(lo) * scale, np.array(hi) * scale))
         theta = res.x / scale
-        zm = (theta[2] - theta[0] * om**2) + 1j * theta[1] * om
-        mag = np.maximum(np.abs(zm), 1e-9)
+        mag = np.maximum(np.abs(Ac @ theta), 1e-12 * np.max(np.abs(Fw[sel])))
     M, D, K = theta
     # covariance of the weighted fit (sandwich form, the weights are not inverse variances):
     # the per-bin variance of the H1 estimate is S_nn/S_xx, with S_nn the spectrum of the
     # fitted model's *time-domain* force residual (noise only: unlike the residual in Z it
     # does not contain the leakage mismatch of bins beside a tone), smoothed over ±0.5 Hz.
-    std = _fit_std(xb, -fb if sign == "human" else fb, fs, segments, theta, A, sw, scale, sel)
+    std = _fit_std(regs, Fw, win, nfft, fs, theta, A, sw, scale, sel)
     out = IEFDFit(M, D, K, model="3", n_bins=int(sel.sum()),
                   coherence=float(np.sum(coh[sel] * w) / np.sum(w)), freqs=freqs,
                   response=Z, coh=coh, std=std)
@@ -201,19 +208,26 @@ def fit_axis(x, f, fs: float, *, model: str = "3", cost: str = "relative", f_min
     return out
 
 
-def _fit_std(xb, yb, fs, segments, theta, A, sw, scale, sel) -> np.ndarray:
-    """Standard deviations of ``(M, D, K)`` of the relative fit (see :func:`fit_axis`)."""
-    M, D, K = theta
+def _windowed_regressors(xb, yb, fs, segments):
+    """``(regs, F, window, nfft)``: FFTs of the windowed ``[ẍ, ẋ, x]`` (``regs``, (bins, 3))
+    and of the windowed output ``yb`` — one window over the record (``segments=1``) or the last
+    segment of the layout of :func:`spectral_args`."""
     dt = 1.0 / fs
-    vb = np.gradient(xb, dt)
-    ab = np.gradient(vb, dt)
-    resid = yb - (K * xb + D * vb + M * ab)
+    v = np.gradient(xb, dt)
+    a = np.gradient(v, dt)
+    v[2:-2] = (-xb[4:] + 8 * xb[3:-1] - 8 * xb[1:-3] + xb[:-4]) / (12 * dt)
+    a[2:-2] = (-xb[4:] + 16 * xb[3:-1] - 30 * xb[2:-2] + 16 * xb[1:-3] - xb[:-4]) / (12 * dt**2)
     kw = spectral_args(len(xb), segments)
     win, nfft = kw["window"], kw["nfft"]
     L = len(win)
-    # the same (last) segment layout as the transfer function: with one segment, the record
-    R = np.fft.rfft(win * resid[:L], nfft)
-    X = np.fft.rfft(win * xb[:L], nfft)
+    regs = np.stack([np.fft.rfft(win * s[-L:], nfft) for s in (a, v, xb)], axis=1)
+    return regs, np.fft.rfft(win * yb[-L:], nfft), win, nfft
+
+
+def _fit_std(regs, Fw, win, nfft, fs, theta, A, sw, scale, sel) -> np.ndarray:
+    """Standard deviations of ``(M, D, K)`` of the relative fit (see :func:`fit_axis`)."""
+    # residual spectrum of the fitted model (noise only), smoothed over ±0.5 Hz → S_nn·Σw²
+    R = Fw - regs @ theta
     half = max(1, int(round(0.5 * nfft / fs)))
     snn = np.convolve(np.abs(R) ** 2, np.ones(2 * half + 1) / (2 * half + 1), mode="same")
     # noise of bins k, l of one window is correlated: E[N_k N_l*] = S · ρ(k − l) Σw², with
@@ -221,8 +235,7 @@ def _fit_std(xb, yb, fs, segments, theta, A, sw, scale, sel) -> np.ndarray:
     k = np.flatnonzero(sel)
     C = np.fft.fft(win**2, nfft)
     rho = C[(k[:, None] - k[None, :]) % nfft] / C[0]
-    Xs = X[k]
-    c = np.sqrt(snn[k][:, None] * snn[k][None, :]) * rho / (Xs[:, None] * np.conj(Xs)[None, :])
+    c = np.sqrt(snn[k][:, None] * snn[k][None, :]) * rho
     Sig = 0.5 * np.block([[c.real, -c.imag], [c.imag, c.real]])
     W = sw**2                      # sw: per row (real rows, then imaginary rows)
     As = A / scale
