@@ -176,3 +176,13 @@ def test_iefd_std_is_calibrated(sim):
                   (fit.damping - D) / fit.std[1]]
     rms = float(np.sqrt(np.mean(np.square(z))))
     assert 0.5 < rms < 1.8, rms
+
+
+def test_no_leakage_bias_on_a_soft_arm(sim, rel):
+    """Noise-free soft arm on a short record: the windowed-regressor fit has no main-lobe
+    leakage bias on K (fitting the Z bins as if exact at their own frequency had several %)."""
+    from cocarry.impedance import iefd
+
+    fits = iefd(sim(1.2, 12.0, 120.0, False))
+    assert rel([f.stiffness for f in fits], 120.0) < 0.03
+    assert rel([f.mass for f in fits], 1.2) < 0.01

@@ -101,6 +101,7 @@ def run_grid(n: int) -> dict:
         trs = simulate(M, D, K, i, step=True)
         ons = estimate(trs, "online")
         row["step"] = {"K_1s_after": ons.at(STEP_AT + 1.0).stiffness.tolist(),
+                       "K_std_1s_after": ons.at(STEP_AT + 1.0).stiffness_std.tolist(),
                        "K_before": ons.at(STEP_AT - 0.01).stiffness.tolist(),
                        "settle_time": _settle_time(ons, 2 * K, 0.10)}
         for key in ("online_2s", "online", "iefd", "iefd5"):
@@ -306,6 +307,12 @@ def write_report(out: Path, results: dict, command: str) -> Path:
     lines.append(f"| bayes | K | {_pct(np.median(e))} | {_pct(e.max())} |")
     e = np.array([r["step"]["errK"] for r in rows])
     lines.append(f"| online, 1 s after K doubles | K | {_pct(np.median(e))} | {_pct(e.max())} |")
+    worst = int(np.argmax(e))
+    sd = np.array([r["step"]["K_std_1s_after"] for r in rows]) / np.array(
+        [2 * r["K"] for r in rows])[:, None]
+    lines += ["", f"Reported std of K 1 s after the step, relative to the new K: median "
+                  f"{_pct(np.median(sd))}; for the worst human (#{worst + 1}) "
+                  f"{', '.join(_pct(v) for v in sd[worst])} (x, y, z)."]
     st = [r["step"]["settle_time"] for r in rows]
     st_ok = [s for s in st if s is not None]
     lines += ["", f"Settling (every axis within 10 % of the new K for good): median "
