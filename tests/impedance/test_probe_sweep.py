@@ -15,8 +15,8 @@ CASES = [  # (human, band Hz, amplitude m, kind)
     (HEAVY_SOFT, (15.0, 20.0), 0.005, "multisine"),
     (MID, (10.0, 20.0), 0.002, "chirp"),
     (STIFF, (3.0, 20.0), 0.003, "multisine"),
+    (MID, (8.0, 8.0), 0.004, "sine"),
 ]
-# not claimed: a single sine (K and M are then not separable; docs/impedance.md, open problems)
 
 
 @pytest.mark.parametrize("human, band, amp, kind", CASES)
@@ -37,10 +37,16 @@ def test_reported_or_refused_with_reason(sim, human, band, amp, kind):
                     assert abs(v / truth - 1) <= 0.25, (method, ax, name, v, truth)
                 else:
                     assert "% of |Z|" in und[ax][name], und
-        # mass is always determined by a probe in 3-20 Hz
-        assert np.all(np.isfinite(fin.mass)), und
+        if kind != "sine":
+            # mass is always determined by a probe with more than one frequency in 3-20 Hz
+            assert np.all(np.isfinite(fin.mass)), und
     if human == HEAVY_SOFT and band[0] >= 15:
         # physically undetermined: K is < 1 % of |Z| at 15-20 Hz on this arm
         for method in ("online", "iefd"):
             track = estimate(tr, method, **({"track": False} if method == "iefd" else {}))
             assert np.all(np.isnan(track.final.stiffness))
+    if kind == "sine":
+        # one frequency cannot separate K from M (both in Re Z): refused, not guessed
+        for method in ("online", "iefd"):
+            fin = estimate(tr, method, **({"track": False} if method == "iefd" else {})).final
+            assert np.all(np.isnan(fin.stiffness) | np.isnan(fin.mass)), method

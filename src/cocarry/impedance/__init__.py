@@ -126,6 +126,7 @@ def estimate(traj, method: str, **settings) -> ImpedanceTrack:
     steps = [est.step(xk, fk) for xk, fk in zip(x, f, strict=True)]
     track = ImpedanceTrack.from_steps(method, t, steps)
     if method == "online":
+        track.final = est.estimate(fresh=True)
         track.info["changes_detected"] = est.changes
         raw, raw_std = est.raw()
         track.info["warnings"] = _online_warnings(raw, raw_std, est.excited())

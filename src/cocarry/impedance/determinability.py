@@ -120,9 +120,11 @@ def judge(est, x, dt: float, rel_std: float = 0.10, systematic: float = 0.005):
             where = (f"the motion excites {b['band'][0]:.1f}–{b['band'][1]:.1f} Hz, where the "
                      f"{n} term is {100 * shares[n]:.2g} % of |Z|" if b else
                      "the motion has no power above 2.5 Hz (no probe)")
+            ratio = s[n] / abs(v[n]) if abs(v[n]) > 0 else np.inf
+            size = (f"std {100 * ratio:.0f} % of the value" if ratio < 10 else
+                    "std more than ten times the value")
             undetermined.setdefault(ax, {})[n] = (
-                f"{n} not determined by the data: {v[n]:.3g} ± {s[n]:.2g} (std "
-                f"{100 * s[n] / max(abs(v[n]), 1e-12):.0f} % of the value > "
+                f"{n} not determined by the data: {v[n]:.3g} ± {s[n]:.2g} ({size} > "
                 f"{100 * rel_std:.0f} %); {where}")
             vals[n][j] = np.nan
     out = ImpedanceEstimate(**vals, **{n + "_std": stds[n] for n in _NAMES})

@@ -178,6 +178,7 @@ class OnlineRLS:
         self.theta = np.tile(self._prior_theta / self._scale, (r, 1))       # (rows, 3)
         p0 = (self._prior_std / self._scale) ** 2
         self._P0 = np.diag(p0)
+        self._P0i = np.diag(1.0 / p0)
         self.P = np.tile(self._P0, (r, 1, 1))
         self._pmax = 10 * p0
         self._s2 = np.zeros(r)           # residual variance (EWMA)
@@ -190,6 +191,9 @@ class OnlineRLS:
         self._wl = np.zeros(3)
         self.changes = 0                 # detected parameter changes (all axes)
         self._stdc = None                # std cache (invalidated by every update)
+        self._std_last = None            # std reported by estimate() (refreshed every 10 ms)
+        self._std_age = 0
+        self._std_every = max(1, int(round(0.01 / self.dt)))
         self._first = True
         self.last_change_delay = None    # s from the estimated change time to its detection
         if self._nbuf:
@@ -304,8 +308,24 @@ class OnlineRLS:
         var = np.maximum(np.einsum("aii->ai", self.P), 0.0) * self._scale**2
         s2 = self._s2 / np.maximum(self._wsum, 1e-12)
         # weighted-LS covariance ≈ σ² P / (1 + λ), × κ for the band-passed noise's correlation
-        # time; the prior's variance bounds it while no data has arrived
-        std = np.sqrt(var * s2[:, None] * self._kappa / (1 + self._lam[:, None]))
+        # time. RLS carries the prior in σ²-normalised units (P⁻¹ = P0⁻¹ + Σφφᵀ), so σ² P
+        # would shrink the prior too: in a direction the data never excite (one sine cannot
+        # separate K from M) the std would be far too small. The data's information
+        # I = P⁻¹ − P0⁻¹ (clipped at 0) is therefore combined with the prior in absolute units,
+        # C = (I/σ̃² + P0⁻¹)⁻¹ with σ̃² = σ² κ/(1 + λ): the same as σ̃² P where the data dominate,
+        # the prior's variance where they are silent.
+        # (Only for the reported slow bank; the fast bank's std, used by the non-default
+        # marginal change test, keeps σ̃² P.)
+        s2k = np.maximum(s2 * self._kappa / (1 + self._lam), 1e-300)
+        std = np.sqrt(var * s2k[:, None])
+        try:
+            info = np.linalg.inv(self.P[:3]) - self._P0i
+            w, V = np.linalg.eigh(0.5 * (info + info.transpose(0, 2, 1)))
+            info = np.einsum("aij,aj,akj->aik", V, np.maximum(w, 0.0), V)
+            C = np.linalg.inv(info / s2k[:3, None, None] + self._P0i)
+            std[:3] = np.sqrt(np.maximum(np.einsum("aii->ai", C), 0.0)) * self._scale
+        except np.linalg.LinAlgError:
+            pass
         prior_std = np.sqrt(var)
         self._stdc = np.where(self._wsum[:, None] > 0.05, std, prior_std)
         return self._stdc
@@ -356,6 +376,7 @@ class OnlineRLS:
             self._over[a] = 0
             self.changes += 1
             self._stdc = None
+            self._std_last = None
 
     def _refit_since_change(self, a: int) -> bool:
         """Slow bank of axis ``a`` ← least squares on the data since the estimated change.
@@ -448,10 +469,22 @@ class OnlineRLS:
         """Per axis: has there been motion in the estimation band (above ``min_excitation``)?"""
         return self._wsum[:3] > 0.05
 
-    def estimate(self) -> ImpedanceEstimate:
-        """The current (slow-bank) estimate, clipped at zero, with its standard deviations."""
-        th = np.maximum(self.theta[:3] * self._scale, 0.0)             # (3, [K, D, M])
-        std = self._std()[:3]
+    def _theta_now(self) -> np.ndarray:
+        return self.theta[:3] * self._scale
+
+    def estimate(self, fresh: bool = False) -> ImpedanceEstimate:
+        """The current (slow-bank) estimate, clipped at zero, with its standard deviations
+        (refreshed every 10 ms on the per-sample path; ``fresh=True`` recomputes them now)."""
+        if fresh:
+            self._std_last = None
+        th = np.maximum(self._theta_now(), 0.0)                          # (3, [K, D, M])
+        # the std costs about half a step: on the per-sample path it is refreshed every
+        # 10 ms (and at once after a detected change); raw() always gives the current one
+        if self._std_last is None or self._std_age >= self._std_every:
+            self._std_last = self._std()[:3].copy()
+            self._std_age = 0
+        self._std_age += 1
+        std = self._std_last
         return ImpedanceEstimate(mass=th[:, 2], damping=th[:, 1], stiffness=th[:, 0],
                                  mass_std=std[:, 2], damping_std=std[:, 1],
                                  stiffness_std=std[:, 0])
