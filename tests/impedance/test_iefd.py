@@ -155,5 +155,34 @@ def test_without_a_probe_iefd_sees_the_robot_not_the_arm():
     assert np.isnan(track.final.stiffness).all()
     assert all("negative mass" in w for w in track.info["warnings"])
     online = estimate(tr, "online")
-    np.testing.assert_allclose(online.final.stiffness, 600.0)      # the prior, and a warning
-    assert all("no motion in the estimation band" in w for w in online.info["warnings"])
+    # nothing excites the arm: the prior is not reported as an estimate, but refused with reasons
+    assert np.isnan(online.final.stiffness).all() and np.isnan(online.final.mass).all()
+    for ax in "xyz":
+        mine = [w for w in online.info["warnings"] if w.startswith(f"axis {ax}")]
+        assert any("no motion in the estimation band" in w for w in mine)
+        assert "no power above 2.5 Hz" in online.info["undetermined"][ax]["stiffness"]
+
+
+def test_iefd_std_is_calibrated(sim):
+    """Over noise realisations the IEFD error divided by its reported std has RMS ≈ 1 (the
+    refusal rule of cocarry.impedance.determinability relies on it)."""
+    from cocarry.impedance import iefd
+
+    M, D, K = 1.2, 12.0, 120.0          # a soft arm: K's std is ~5 % here
+    z = []
+    for seed in range(4):
+        for fit in iefd(sim(M, D, K, True, seed=seed)):
+            z += [(fit.stiffness - K) / fit.std[2], (fit.mass - M) / fit.std[0],
+                  (fit.damping - D) / fit.std[1]]
+    rms = float(np.sqrt(np.mean(np.square(z))))
+    assert 0.5 < rms < 1.8, rms
+
+
+def test_no_leakage_bias_on_a_soft_arm(sim, rel):
+    """Noise-free soft arm on a short record: the windowed-regressor fit has no main-lobe
+    leakage bias on K (fitting the Z bins as if exact at their own frequency had several %)."""
+    from cocarry.impedance import iefd
+
+    fits = iefd(sim(1.2, 12.0, 120.0, False))
+    assert rel([f.stiffness for f in fits], 120.0) < 0.03
+    assert rel([f.mass for f in fits], 1.2) < 0.01
