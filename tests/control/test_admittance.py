@@ -84,24 +84,33 @@ def test_critically_damped_returns_without_overshoot():
     assert np.all(np.diff(x[ip:]) <= 1e-12)
 
 
-def test_large_rotation_matches_quaternion_ode():
-    # thesis' nonlinear rotational law, integrated accurately by scipy for comparison
-    mo, do, ko = 1.5, 6.4807, 7.0
-    ctrl = AdmittanceController(mass=3, damping=13.4, stiffness=15, rot_mass=mo,
-                                rot_damping=do, rot_stiffness=ko, dt=DT)
-    tdir = np.array([1.0, 1.0, 0.0]) / np.sqrt(2)
-    _, qs = run(ctrl, np.zeros(3), tdir, PD, QD, 0.0, 8.0)
+def _rotational_ode(mo, do, Ko, torque_of_t):
+    """Right-hand side of M_o dw + D_o w + 2 E^T K_o eps = tau, dq = 1/2 [0, w] * q (base-frame
+    w, q = q_cd). E^T = eta I + S(eps) is written out independently of the controller; with it
+    the elastic torque is the gradient of V = 2 eps^T K_o eps (dV/dt = (2 E^T K_o eps) . w)."""
+    Mi = np.linalg.inv(np.atleast_2d(mo) * np.eye(3))
 
     def rhs(t, y):
         q, w = y[:4], y[4:]
         eta, eps = q[0], q[1:]
         S = np.array([[0, -eps[2], eps[1]], [eps[2], 0, -eps[0]], [-eps[1], eps[0], 0]])
-        E = eta * np.eye(3) - S
-        tau = 8.0 * tdir if 1.0 <= t < 2.0 else np.zeros(3)
-        wd = (tau - do * w - 2 * E @ (ko * eps)) / mo
+        Et = eta * np.eye(3) + S
+        wd = Mi @ (torque_of_t(t) - do * w - 2 * Et @ (Ko @ eps))
         qd = 0.5 * np.concatenate([[-eps @ w], eta * w + np.cross(w, eps)])
         return np.concatenate([qd, wd])
 
+    return rhs
+
+
+def test_large_rotation_matches_quaternion_ode_anisotropic():
+    # nonlinear rotational law with an anisotropic K_o (where E and E^T differ), integrated
+    # accurately by scipy for comparison
+    mo, do, Ko = 1.5, 6.4807, np.diag([3.0, 7.0, 20.0])
+    ctrl = AdmittanceController(mass=3, damping=13.4, stiffness=15, rot_mass=mo,
+                                rot_damping=do, rot_stiffness=Ko, dt=DT)
+    tdir = np.array([1.0, 1.0, 0.3]) / np.linalg.norm([1.0, 1.0, 0.3])
+    _, qs = run(ctrl, np.zeros(3), tdir, PD, QD, 0.0, 8.0)
+    rhs = _rotational_ode(mo, do, Ko, lambda t: 8.0 * tdir if 1.0 <= t < 2.0 else np.zeros(3))
     t_eval = (np.arange(N) + 1) * DT
     sol = solve_ivp(rhs, (0, t_eval[-1]), [1, 0, 0, 0, 0, 0, 0], t_eval=t_eval, rtol=1e-10,
                     atol=1e-12, max_step=DT / 2)
@@ -109,6 +118,42 @@ def test_large_rotation_matches_quaternion_ode():
     rv = np.array([quat_to_rotvec(quat_mul(q, quat_conj(QD))) for q in qs])
     assert np.linalg.norm(rv_ref, axis=1).max() > 0.5          # genuinely large angle
     assert np.abs(rv - rv_ref).max() <= 1e-3 * np.abs(rv_ref).max()
+
+
+@pytest.mark.parametrize("Ko", [np.diag([1.0, 10.0, 50.0]),
+                                np.array([[10.0, 4.0, 0.0], [4.0, 6.0, -2.0], [0.0, -2.0, 30.0]])])
+def test_undamped_rotation_conserves_energy_for_anisotropic_stiffness(Ko):
+    # D_o = 0, no torque, 1 rad initial offset about a skew axis: the stored energy
+    # 1/2 w^T M_o w + 2 eps^T K_o eps must stay constant. With the thesis' printed 2 E K_o
+    # (instead of 2 E^T K_o) it grows from 9.35 J to ~1e5 J in 10 s for K_o = diag(1, 10, 50).
+    ax = np.array([1.0, 1.0, 1.0]) / np.sqrt(3)
+    q0 = np.r_[np.cos(0.5), np.sin(0.5) * ax]
+    ctrl = AdmittanceController(np.eye(3), 10, 15, 0.05, 0.0, Ko, tank=None)
+    ctrl.reset(position=np.zeros(3), quat=q0, desired_position=np.zeros(3),
+               desired_quat=[1, 0, 0, 0])
+    e0 = ctrl.energy()
+    energies = []
+    for _ in range(5000):                                          # 10 s
+        ctrl.step(np.zeros(3), np.zeros(3), np.zeros(3), [1, 0, 0, 0])
+        energies.append(ctrl.energy())
+    assert e0 > 1.0 and np.abs(ctrl.dw).max() > 1.0               # it oscillates
+    assert np.abs(np.array(energies) - e0).max() <= 1e-4 * e0
+
+
+def test_anisotropic_rotation_with_default_tank_stays_bounded():
+    # review evidence: D_o = 0.2 with the default tank went 9.35 J -> 220 J (29 rad/s)
+    ax = np.array([1.0, 1.0, 1.0]) / np.sqrt(3)
+    q0 = np.r_[np.cos(0.5), np.sin(0.5) * ax]
+    ctrl = AdmittanceController(np.eye(3), 10, 15, 0.05, 0.2, np.diag([1.0, 10.0, 50.0]))
+    ctrl.reset(position=np.zeros(3), quat=q0, desired_position=np.zeros(3),
+               desired_quat=[1, 0, 0, 0])
+    e0 = ctrl.energy()
+    emax = e0
+    for _ in range(5000):
+        ctrl.step(np.zeros(3), np.zeros(3), np.zeros(3), [1, 0, 0, 0])
+        emax = max(emax, ctrl.energy())
+    assert emax <= e0 * (1 + 1e-6)
+    assert ctrl.energy() < 0.1 * e0                                # damped out
 
 
 def test_parameters_replaceable_and_desired_pose_moving():

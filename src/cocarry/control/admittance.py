@@ -5,15 +5,26 @@ Offsets of the compliant frame ``c`` from the desired frame ``d`` (base frame):
 * translation (4.1): ``M_p dv + D_p v + K_p x = f``, ``x = p_c - p_d``, ``v = dx/dt``;
 * rotation (4.2–4.3): ``M_o dw + D_o w + K_o* eps_cd = tau`` with ``q_cd = q_c * q_d^-1``,
   ``eps_cd = eta_d eps_c - eta_c eps_d - S(eps_c) eps_d`` (its vector part, the thesis' formula),
-  ``K_o* = 2 E(eta_cd, eps_cd) K_o``, ``E = eta I - S(eps)``; ``w = w_c - w_d`` in the base frame;
+  ``w = w_c - w_d`` in the base frame;
 * the orientation offset is integrated by the exponential map (4.4),
   ``q_cd(t+dt) = exp(dt/2 w) * q_cd(t)``.
+
+**Departure from eq. 4.3 as printed.** The thesis writes ``K_o* = 2 E(eta, eps) K_o`` with
+``E = eta I - S(eps)``. With this code's conventions (base-frame ``w``, left update
+``dq_cd/dt = 1/2 [0, w] * q_cd``) the quaternion kinematics are ``d eps/dt = 1/2 E w``, so the
+potential the energy tank books, ``V = 2 eps^T K_o eps``, changes at
+``dV/dt = 4 eps^T K_o d eps/dt = (2 E^T K_o eps) . w``. The spring torque that derives from ``V``
+(and so is passive) is therefore ``2 E^T K_o eps`` (Siciliano et al., *Robotics*, §9.4 /
+Caccavale et al. 1999). Both agree for isotropic ``K_o`` (``E^T eps = E eps = eta eps``); for an
+anisotropic ``K_o`` the printed ``2 E K_o eps`` is not a gradient and pumps energy (an undamped
+offset with ``K_o = diag(1, 10, 50)`` grows from 9.35 J to ~1e5 J in 10 s; tested).
 
 Discretisation: implicit midpoint (trapezoidal) rule with the wrench held over the step. For the
 linear translational part this is second-order accurate, unconditionally stable for any positive
 parameters and conserves/dissipates the stored energy exactly, which the energy tank relies on.
-The rotational elastic torque is linearised about the start of the step with
-``d(K_o* eps)/dt ~ E K_o E w`` (exact to first order in the angle).
+The rotational part uses the same midpoint rule with a discrete gradient of ``V`` in place of the
+spring torque (see :meth:`AdmittanceController._rotation_midpoint`), so it too dissipates exactly
+``dt w_m^T D_o w_m`` per step and conserves energy when undamped (to ~1e-12 relative).
 """
 
 from __future__ import annotations
@@ -43,6 +54,13 @@ from .tank import EnergyTank, RateLimiter, passive_projection
 __all__ = ["AdmittanceController", "AdmittanceState", "critically_damped"]
 
 _PARAMS = ("mass", "damping", "stiffness", "rot_mass", "rot_damping", "rot_stiffness")
+
+
+def _quad(K, x) -> float:
+    """x^T K x for a nested-list 3x3 K and a 3-float x."""
+    return (x[0] * (K[0][0] * x[0] + K[0][1] * x[1] + K[0][2] * x[2])
+            + x[1] * (K[1][0] * x[0] + K[1][1] * x[1] + K[1][2] * x[2])
+            + x[2] * (K[2][0] * x[0] + K[2][1] * x[1] + K[2][2] * x[2]))
 
 
 def critically_damped(mass=None, damping=None, stiffness=None, zeta: float = 1.0):
@@ -427,29 +445,87 @@ class AdmittanceController:
         if vm is None:
             A = c2 * M + D + hh * K + sdt * self._eye
             vm = solve3(A, np.array(f_ext) - K @ np.array(dp) + c2 * (M @ np.array(dv))).tolist()
-        # rotation: E = eta I - S(eps), elastic torque 2 E K_o eps, its rate ~ E K_o E w
-        Mo, Do, Ko = par["rot_mass"], par["rot_damping"], par["rot_stiffness"]
-        mo, do, ko = self._diag("rot_mass", Mo), self._diag("rot_damping", Do), \
-            self._diag("rot_stiffness", Ko)
-        eta, e0, e1, e2 = qcd
-        wm = None
-        if mo is not None and do is not None and ko is not None:
-            E = ((eta, e2, -e1), (-e2, eta, e0), (e1, -e0, eta))
-            EK = [[E[i][0] * ko[0], E[i][1] * ko[1], E[i][2] * ko[2]] for i in range(3)]
-            A = [[hh * (EK[i][0] * E[0][j] + EK[i][1] * E[1][j] + EK[i][2] * E[2][j])
-                  for j in range(3)] for i in range(3)]
-            for i in range(3):
-                A[i][i] += c2 * mo[i] + do[i] + sdr
-            r = [tl[i] - 2.0 * (EK[i][0] * e0 + EK[i][1] * e1 + EK[i][2] * e2)
-                 + c2 * mo[i] * dw[i] for i in range(3)]
-            wm = solve3_f(*A[0], *A[1], *A[2], *r)
-        if wm is None:
-            E = np.array([[eta, e2, -e1], [-e2, eta, e0], [e1, -e0, eta]])
-            EK = E @ Ko
-            Ao = c2 * Mo + Do + hh * (EK @ E) + sdr * self._eye
-            wm = solve3(Ao, np.array(tl) - 2.0 * (EK @ np.array([e0, e1, e2]))
-                        + c2 * (Mo @ np.array(dw))).tolist()
+        wm = self._rotation_midpoint(par, tl, sdr, qcd, dw)
         return vm, wm
+
+    def _mat_f(self, name, M):
+        """A parameter matrix as nested float lists, cached per matrix object."""
+        key = name + "/f"
+        c = self._dg.get(key)
+        if c is not None and c[0] is M:
+            return c[1]
+        L = M.tolist()
+        self._dg[key] = (M, L)
+        return L
+
+    def _rotation_midpoint(self, par, tl, sdr, qcd, dw):
+        """Midpoint angular velocity of one rotational step (floats).
+
+        Solves ``(2 M_o / h + D_o) w_m + tau_el(w_m) = tau + 2 M_o w_0 / h`` (implicit midpoint,
+        ``w_1 = 2 w_m - w_0``, ``q_1 = exp(h/2 w_m) * q_0``) where ``tau_el`` is a *discrete
+        gradient* of ``V = 2 eps^T K_o eps``: the midpoint-pose torque ``2 E^T K_o eps`` plus the
+        correction along ``delta = h w_m`` that makes ``tau_el . delta = V(q_1) - V(q_0)``
+        exactly. Then ``H_1 - H_0 = h w_m . (tau - D_o w_m)`` to round-off: undamped motion
+        conserves energy and the tank's dissipation term is exact. Newton iterations with the
+        linearised Jacobian ``2 M_o / h + D_o + h/2 E^T K_o E`` (2–3 iterations at 2 ms).
+        """
+        h = self.dt
+        c2, hh = 2.0 / h, 0.5 * h
+        Mo = self._mat_f("rot_mass", par["rot_mass"])
+        Do = self._mat_f("rot_damping", par["rot_damping"])
+        Ko = self._mat_f("rot_stiffness", par["rot_stiffness"])
+        eta, e0, e1, e2 = qcd
+        eps0 = (e0, e1, e2)
+        Et = ((eta, -e2, e1), (e2, eta, -e0), (-e1, e0, eta))       # E^T = eta I + S(eps)
+        EtK = [[Et[i][0] * Ko[0][j] + Et[i][1] * Ko[1][j] + Et[i][2] * Ko[2][j]
+                for j in range(3)] for i in range(3)]
+        B = [[c2 * Mo[i][j] + Do[i][j] for j in range(3)] for i in range(3)]
+        for i in range(3):
+            B[i][i] += sdr
+        # Jacobian estimate: B + h/2 E^T K_o E (E = (E^T)^T)
+        A = [[B[i][j] + hh * (EtK[i][0] * Et[j][0] + EtK[i][1] * Et[j][1]
+                              + EtK[i][2] * Et[j][2]) for j in range(3)] for i in range(3)]
+        rhs = [tl[i] + c2 * (Mo[i][0] * dw[0] + Mo[i][1] * dw[1] + Mo[i][2] * dw[2])
+               for i in range(3)]
+        g0 = [2.0 * (EtK[i][0] * e0 + EtK[i][1] * e1 + EtK[i][2] * e2) for i in range(3)]
+        # first iterate: the torque linearised about q_0
+        wm = self._solve_f(A, [rhs[i] - g0[i] for i in range(3)])
+        if not any(Ko[i][j] for i in range(3) for j in range(3)):
+            return wm                                        # no spring: linear, solved exactly
+        v0 = 2.0 * _quad(Ko, eps0)
+        for _ in range(8):
+            tau = self._discrete_gradient(Ko, qcd, v0, wm, h)
+            res = [B[i][0] * wm[0] + B[i][1] * wm[1] + B[i][2] * wm[2] + tau[i] - rhs[i]
+                   for i in range(3)]
+            dwm = self._solve_f(A, res)
+            wm = [wm[0] - dwm[0], wm[1] - dwm[1], wm[2] - dwm[2]]
+            if max(abs(dwm[0]), abs(dwm[1]), abs(dwm[2])) <= 1e-13 * (
+                    1.0 + abs(wm[0]) + abs(wm[1]) + abs(wm[2])):
+                break
+        return wm
+
+    @staticmethod
+    def _discrete_gradient(Ko, qcd, v0, wm, h):
+        """Elastic torque over a step with midpoint velocity ``wm`` (see _rotation_midpoint)."""
+        qm = qmul_f(qexp_f(wm, 0.5 * h), qcd)
+        eta, e0, e1, e2 = qm
+        Et = ((eta, -e2, e1), (e2, eta, -e0), (-e1, e0, eta))
+        ke = [Ko[i][0] * e0 + Ko[i][1] * e1 + Ko[i][2] * e2 for i in range(3)]
+        g = [2.0 * (Et[i][0] * ke[0] + Et[i][1] * ke[1] + Et[i][2] * ke[2]) for i in range(3)]
+        dx, dy, dz = h * wm[0], h * wm[1], h * wm[2]
+        n2 = dx * dx + dy * dy + dz * dz
+        if n2 <= 1e-16:          # |delta| < 1e-8 rad: midpoint rule (energy error ~1e-24 J);
+            return g             # the correction would only amplify round-off
+        q1 = qmul_f(qexp_f(wm, h), qcd)
+        c = (2.0 * _quad(Ko, q1[1:]) - v0 - (g[0] * dx + g[1] * dy + g[2] * dz)) / n2
+        return [g[0] + c * dx, g[1] + c * dy, g[2] + c * dz]
+
+    @staticmethod
+    def _solve_f(A, r):
+        x = solve3_f(*A[0], *A[1], *A[2], *r)
+        if x is None:                                        # singular: least squares
+            x = np.linalg.lstsq(np.array(A), np.array(r), rcond=None)[0].tolist()
+        return x
 
     def _exchange(self, vm, wm, par, sd, st) -> float:
         """Energy the step gives to the tank (> 0) or takes from it (< 0) [J] (see tank.py)."""
