@@ -169,13 +169,46 @@ def test_parameters_replaceable_and_desired_pose_moving():
         # the offset dynamics do not depend on where the desired frame is
         np.testing.assert_allclose(p - p_d, p0 - PD, atol=1e-12)
     assert abs(ctrl.state().offset_position[1] - 6.0 / 15.0) < 1e-3
-    # new stiffness (and damping) every cycle for a second: settles at F / K_new
-    for i in range(1500):
-        ctrl.stiffness = np.diag([15.0, 30.0 + 0.0 * i, 15.0])
-        ctrl.damping = [13.4, 2 * np.sqrt(3 * 30.0), 13.4]
-        p, _ = ctrl.step(f, np.zeros(3), PD, QD)
-    assert abs((p - PD)[1] - 6.0 / 30.0) < 1e-3
-    np.testing.assert_allclose(ctrl.used_parameters["stiffness"][1, 1], 30.0)
+    # new stiffness and damping every cycle (an estimator's output), checked against an
+    # independent exact solution of the same zero-order-hold schedule below
+    y0, v0 = ctrl.dp[1], ctrl.dv[1]
+    ks, ds, ys = _schedule_run(ctrl, f[1], PD, QD)
+    y_ref = _zoh_reference(3.0, ks, ds, f[1], y0, v0)
+    err = np.abs(ys - y_ref).max()
+    assert err <= 1e-4 * np.abs(ys - ys[0]).max()      # measured 2e-6 (midpoint vs exact)
+    lag = np.abs(ys[1:] - y_ref[:-1]).max()       # a one-cycle delay would be detected
+    assert lag > 100 * err
+    assert ctrl.tank.n_fallback == 0 and ctrl.state().fault is None
+    np.testing.assert_allclose(np.diag(ctrl.used_parameters["stiffness"]),
+                               [15.0, ks[-1], 15.0], rtol=0, atol=0)
+
+
+def _schedule_run(ctrl, fy, p_d, q_d, n=1500):
+    """Step ``ctrl`` with a force ``fy`` on y while replacing K_p[1,1] and D_p[1,1] every cycle."""
+    t = np.arange(n) * DT
+    ks = 30.0 + 10.0 * np.sin(2 * np.pi * 1.5 * t)                  # 20..40 N/m
+    ds = 2 * np.sqrt(3.0 * ks) * (0.7 + 0.4 * np.cos(2 * np.pi * 0.7 * t))   # zeta 0.3..1.1
+    ys = np.empty(n)
+    for i in range(n):
+        ctrl.stiffness = np.diag([15.0, ks[i], 15.0])
+        ctrl.damping = [13.4164, ds[i], 13.4164]
+        p, _ = ctrl.step([0.0, fy, 0.0], np.zeros(3), p_d, q_d)
+        ys[i] = p[1] - p_d[1]
+    return ks, ds, ys
+
+
+def _zoh_reference(m, ks, ds, f, y0, v0):
+    """Exact solution of m y'' + d_i y' + k_i y = f with (k_i, d_i) held over step i
+    (matrix exponential of the augmented system) from ``y(0) = y0, y'(0) = v0``."""
+    from scipy.linalg import expm
+
+    x = np.array([y0, v0, 1.0])
+    out = np.empty(len(ks))
+    for i, (k, d) in enumerate(zip(ks, ds, strict=True)):
+        A = np.array([[0.0, 1.0, 0.0], [-k / m, -d / m, f / m], [0.0, 0.0, 0.0]])
+        x = expm(A * DT) @ x
+        out[i] = x[0]
+    return out
 
 
 def test_critically_damped_helper_eq_4_6():
