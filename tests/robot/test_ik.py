@@ -75,3 +75,31 @@ def test_joint_steps_bounded_when_driven_through_wrist_singularity():
     # and it still tracks: ends at the final pose
     np.testing.assert_allclose(robot.forward_kinematics(q)[:3, 3],
                                robot.forward_kinematics(qb)[:3, 3], atol=1e-3)
+
+
+def test_inverse_kinematics_validates_tol_and_iterations():
+    T = ur10e.forward_kinematics(ur10e.HOME + 0.3)
+    # tol=10 used to "succeed" at the seed, 0.3 m from the target, with no error
+    for bad in (10.0, 0.05, 0.0, -1e-9, float("nan"), float("inf"), "x"):
+        with pytest.raises(CocarryError, match="tol"):
+            ur10e.inverse_kinematics(T, ur10e.HOME, tol=bad)
+    for bad in (0, -3, 2.5, float("nan"), True):
+        with pytest.raises(CocarryError, match="max_iterations"):
+            ur10e.inverse_kinematics(T, ur10e.HOME, max_iterations=bad)
+
+
+def test_inverse_kinematics_tol_is_per_call_and_honoured():
+    T = ur10e.forward_kinematics(ur10e.HOME + 0.3)
+    ur10e.default_robot()
+    solver = ur10e._IK
+    before = (solver.tol_position, solver.tol_orientation)
+    q = ur10e.inverse_kinematics(T, ur10e.HOME, tol=1e-3)
+    assert (solver.tol_position, solver.tol_orientation) == before     # shared state untouched
+    Tq = ur10e.forward_kinematics(q)
+    assert np.linalg.norm(Tq[:3, 3] - T[:3, 3]) <= 1e-3
+    q = ur10e.inverse_kinematics(T, ur10e.HOME)                        # default 1e-9 still
+    assert np.abs(ur10e.forward_kinematics(q) - T).max() < 1e-8
+    # one iteration is a legal budget: the seed's own pose is solved in zero steps
+    q0 = ur10e.inverse_kinematics(ur10e.forward_kinematics(ur10e.HOME), ur10e.HOME,
+                                  max_iterations=1)
+    np.testing.assert_allclose(q0, ur10e.HOME, atol=1e-9)

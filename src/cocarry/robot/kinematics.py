@@ -230,9 +230,14 @@ class IKSolver:
         self._eye6 = np.eye(6)
 
     def solve(self, position, rotation, q_seed, max_iterations: int = 100,
-              max_joint_step: np.ndarray | float | None = None, *, quat=None) -> IKResult:
+              max_joint_step: np.ndarray | float | None = None, *, quat=None,
+              tol_position: float | None = None,
+              tol_orientation: float | None = None) -> IKResult:
         """Iterate from ``q_seed`` towards the site pose (``position`` (3,), ``rotation`` (3, 3)
         or, with ``rotation=None``, the unit quaternion ``quat`` [w, x, y, z]).
+
+        ``tol_position`` / ``tol_orientation`` override the solver's tolerances for this call
+        only (the solver is not modified, so a shared solver stays consistent).
 
         ``max_joint_step`` bounds the *total* change from ``q_seed`` per joint (use
         ``qd_max * dt`` in a control loop). No input validation here (hot path); see
@@ -254,7 +259,9 @@ class IKSolver:
         qcur, qinv, qerr = np.empty(4), np.empty(4), np.empty(4)
         e = np.empty(6)
         er = e[3:]
-        tp2, to2 = self.tol_position ** 2, self.tol_orientation ** 2
+        tp = self.tol_position if tol_position is None else tol_position
+        to = self.tol_orientation if tol_orientation is None else tol_orientation
+        tp2, to2 = tp * tp, to * to
         lam = self.lambda_min
         it = 0
         w_seed = None

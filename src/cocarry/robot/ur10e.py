@@ -14,7 +14,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from .._validation import as_vector
+from .._validation import as_vector, positive
+from ..errors import CocarryError
 from . import ur10e_model as model_builder
 from .kinematics import IKSolver, RobotModel, check_pose
 
@@ -33,6 +34,8 @@ __all__ = [
 MAX_TORQUE = model_builder.MAX_TORQUE
 MAX_JOINT_SPEED = model_builder.MAX_JOINT_SPEED
 REACH = 1.3
+MAX_IK_TOL = 1e-2
+"""Loosest accepted :func:`inverse_kinematics` tolerance [m and rad]."""
 """Nominal reach [m] (shoulder to flange)."""
 HOME = np.array([0.0, -np.pi / 2, -np.pi / 2, -np.pi / 2, np.pi / 2, 0.0])
 """A well-conditioned joint configuration [rad] (the cross-check pose of ur10e.md)."""
@@ -84,19 +87,25 @@ def inverse_kinematics(pose, q_seed, *, tol: float = 1e-9, max_iterations: int =
 
     Damped least squares from ``q_seed`` (the solution nearest the seed's basin is returned);
     when that fails, a fixed set of other seeds is tried. Joint limits are respected.
+    ``tol`` (m and rad, in ``(0, 1e-2]``) is the accepted residual; ``max_iterations`` (>= 1)
+    the DLS budget per seed.
 
     Raises
     ------
     ValueError (:class:`~cocarry.errors.CocarryError`) for a malformed pose/seed, or when no
     solution within ``tol`` (m and rad) is found (pose unreachable).
     """
-    from ..errors import CocarryError
-
     p, R = check_pose(pose)
     seed = as_vector(q_seed, "q_seed", 6)
+    tol = positive(tol, "tol")
+    if tol > MAX_IK_TOL:
+        raise CocarryError(f"tol: must be <= {MAX_IK_TOL:g} (m and rad), got {tol!r}; a looser "
+                           "tolerance would report poses far from the target as solved")
+    if isinstance(max_iterations, bool) or not isinstance(max_iterations, (int, np.integer)) \
+            or max_iterations < 1:
+        raise CocarryError(f"max_iterations: must be an integer >= 1, got {max_iterations!r}")
     default_robot()
     assert _IK is not None
-    _IK.tol_position = _IK.tol_orientation = tol
     # cheap reachability pre-check: the wrist centre must lie within the arm's reach
     wrist = p - R[:, 2] * model_builder.DH_D[5]
     shoulder = np.array([0.0, 0.0, model_builder.DH_D[0]])
@@ -105,7 +114,8 @@ def inverse_kinematics(pose, q_seed, *, tol: float = 1e-9, max_iterations: int =
         raise CocarryError(f"pose: position {np.round(p, 4).tolist()} is out of reach")
     best = None
     for s in (seed, *_RESTART_SEEDS):
-        res = _IK.solve(p, R, s, max_iterations=max_iterations)
+        res = _IK.solve(p, R, s, max_iterations=int(max_iterations), tol_position=tol,
+                        tol_orientation=tol)
         if res.success:
             return res.q.copy()
         if best is None or res.position_error + res.orientation_error < best:
