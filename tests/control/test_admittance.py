@@ -258,3 +258,46 @@ def test_full_matrices_equal_rotated_diagonal_case():
         np.testing.assert_allclose(b.dp, R @ a.dp, atol=1e-12)
         np.testing.assert_allclose(b.q_cd[1:], R @ a.q_cd[1:], atol=1e-12)
     assert np.abs(a.q_cd[1:]).max() > 1e-3
+
+
+def test_reset_validates_every_input():
+    ctrl = AdmittanceController(mass=3, damping=13, stiffness=15, rot_mass=1.5, rot_damping=6,
+                                rot_stiffness=7)
+    z = np.zeros(3)
+    q1 = [1.0, 0.0, 0.0, 0.0]
+    bad = [dict(position=z, desired_position=[np.inf, 0, 0]),       # used to give p_c = nan
+           dict(position=[np.nan, 0, 0]),
+           dict(position=[0.0, 0.0]),                               # used to raise IndexError
+           dict(position=z, desired_position=[1.0, 2.0]),
+           dict(quat=[0.0, 0.0, 0.0, 0.0]),                         # used to store nan
+           dict(quat=[1.0, 0.0, 0.0]),
+           dict(quat=q1, desired_quat=[0.0, 0.0, 0.0, 0.0]),
+           dict(quat=q1, desired_quat=[np.nan, 0, 0, 1]),
+           dict(desired_position=z),                                 # offset to what?
+           dict(desired_quat=q1)]
+    for kw in bad:
+        with pytest.raises(CocarryError, match="position|quat"):
+            ctrl.reset(**kw)
+    ctrl.reset(position=[0.1, 0.0, 0.0], quat=[2.0, 0.0, 0.0, 0.0], desired_position=z,
+               desired_quat=[0.0, 0.0, 0.0, 3.0])                   # normalised
+    np.testing.assert_allclose(ctrl.state().quat, q1)
+    np.testing.assert_allclose(ctrl.q_cd, [0.0, 0.0, 0.0, -1.0], atol=1e-15)
+    p, q = ctrl.step(z, z, z, [0.0, 0.0, 0.0, 1.0])
+    assert np.all(np.isfinite(p)) and np.all(np.isfinite(q)) and ctrl.fault is None
+
+
+def test_step_never_returns_a_non_finite_command():
+    ctrl = AdmittanceController(mass=3, damping=13, stiffness=15, rot_mass=1.5, rot_damping=6,
+                                rot_stiffness=7)
+    z = np.zeros(3)
+    p0, q0 = ctrl.step([1.0, 0, 0], [0, 0, 0.1], PD, QD)
+    for corrupt in ("dv", "dw", "dp", "q_cd", "p_c", "q_c"):    # corrupted state
+        getattr(ctrl, corrupt)[0] = np.nan
+        tank0 = ctrl.tank_level
+        p, q = ctrl.step(z, z, PD, QD)
+        assert np.all(np.isfinite(p)) and np.all(np.isfinite(q)), corrupt
+        assert ctrl.fault is not None and "non-finite" in ctrl.fault
+        assert np.isfinite(ctrl.tank_level) and ctrl.tank_level == tank0
+        p, q = ctrl.step(z, z, PD, QD)                  # recovers on the next valid sample
+        assert ctrl.fault is None and np.all(np.isfinite(p)) and np.all(np.isfinite(q))
+        assert np.all(np.isfinite(ctrl.dp)) and np.all(np.isfinite(ctrl.q_cd))

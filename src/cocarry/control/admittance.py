@@ -34,7 +34,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .._validation import positive
+from .._validation import as_vector, positive
 from ..errors import CocarryError
 from ._math import (
     as_matrix3,
@@ -54,6 +54,21 @@ from .tank import EnergyTank, RateLimiter, passive_projection
 __all__ = ["AdmittanceController", "AdmittanceState", "critically_damped"]
 
 _PARAMS = ("mass", "damping", "stiffness", "rot_mass", "rot_damping", "rot_stiffness")
+
+
+def _unit_quat(q, name: str) -> np.ndarray:
+    """A finite (4,) quaternion normalised to unit length; zero norm is an error."""
+    q = as_vector(q, name, 4)
+    n = float(np.linalg.norm(q))
+    if not n > 1e-9:
+        raise CocarryError(f"{name}: zero-norm quaternion {q.tolist()}")
+    return q / n
+
+
+def _finite(xs) -> bool:
+    """All floats finite. One sum instead of a test per value: the sum is non-finite iff a
+    term is or it overflows (values near 1e308 are a fault too)."""
+    return math.isfinite(sum(xs))
 
 
 def _quad(K, x) -> float:
@@ -196,25 +211,33 @@ class AdmittanceController:
     def reset(self, position=None, quat=None, desired_position=None, desired_quat=None) -> None:
         """Zero the offsets (compliant frame = desired frame) and refill the tank.
 
-        Optionally start from a given compliant pose (e.g. the measured TCP) with offsets taken
-        relative to a given desired pose.
+        Optionally start from a given compliant pose ``position`` (3,) [m], ``quat`` (4,)
+        [w, x, y, z] (e.g. the measured TCP) with offsets taken relative to a given desired pose
+        ``desired_position`` / ``desired_quat`` (these need the matching compliant pose).
+        Quaternions are normalised; non-finite values, wrong shapes and zero-norm quaternions
+        raise :class:`~cocarry.errors.CocarryError`.
         """
+        p_c = None if position is None else as_vector(position, "position", 3).copy()
+        q_c = None if quat is None else _unit_quat(quat, "quat")
+        p_d = None if desired_position is None else as_vector(desired_position,
+                                                              "desired_position", 3)
+        q_d = None if desired_quat is None else _unit_quat(desired_quat, "desired_quat")
+        if p_d is not None and p_c is None:
+            raise CocarryError("desired_position: given without position (offset to what?)")
+        if q_d is not None and q_c is None:
+            raise CocarryError("desired_quat: given without quat (offset to what?)")
         self.t = 0.0
-        self.dp = np.zeros(3)
+        self.dp = np.zeros(3) if p_d is None else p_c - p_d
         self.dv = np.zeros(3)
-        self.q_cd = np.array([1.0, 0.0, 0.0, 0.0])
+        self.q_cd = np.array([1.0, 0.0, 0.0, 0.0]) if q_d is None else quat_mul(q_c,
+                                                                                quat_conj(q_d))
         self.dw = np.zeros(3)
-        self.p_c = None if position is None else np.array(position, float)
-        self.q_c = None if quat is None else np.array(quat, float) / np.linalg.norm(quat)
+        self.p_c = p_c
+        self.q_c = q_c
         self.v_c = np.zeros(3)
         self.w_c = np.zeros(3)
         self._p_d_prev = None
         self._q_d_prev = None
-        if self.p_c is not None and desired_position is not None:
-            self.dp = self.p_c - np.asarray(desired_position, float)
-        if self.q_c is not None and desired_quat is not None:
-            qd = np.asarray(desired_quat, float)
-            self.q_cd = quat_mul(self.q_c, quat_conj(qd / np.linalg.norm(qd)))
         self.fault: str | None = None
         self.last_fault: str | None = None
         self.n_faults = 0
@@ -284,7 +307,8 @@ class AdmittanceController:
     def _hold(self, fault, pd, qd, pd_ok, qd_ok):
         self.fault = self.last_fault = fault
         self.n_faults += 1
-        if self.p_c is None or self.q_c is None:
+        if self.p_c is None or self.q_c is None or not _finite(self.p_c.tolist()
+                                                               + self.q_c.tolist()):
             if not (pd_ok and qd_ok):
                 raise CocarryError(f"step: {fault} before any valid command (nothing to hold)")
             self.p_c, self.q_c = pd.copy(), qd.copy()
@@ -296,6 +320,9 @@ class AdmittanceController:
             self.dp = self.p_c - pd
         if qd_ok:
             self.q_cd = quat_mul(self.q_c, quat_conj(qd))
+        if not _finite(self.dp.tolist() + self.q_cd.tolist()):    # corrupted offsets
+            self.dp = np.zeros(3)
+            self.q_cd = np.array([1.0, 0.0, 0.0, 0.0])
         self.t += self.dt
         return self.p_c.copy(), self.q_c.copy()
 
@@ -342,9 +369,12 @@ class AdmittanceController:
         st = (self.dp.tolist(), self.dv.tolist(), self.q_cd.tolist(), self.dw.tolist())
 
         vm, wm = self._trial(par, f_ext, tl, sd, st)
+        if not math.isfinite(vm[0] + vm[1] + vm[2] + wm[0] + wm[1] + wm[2]):
+            return self._hold("non-finite admittance state (numerical fault)", pd, qd, True, True)
         tank = self.tank
         fallback = False
         if tank is not None:
+            tank_before = (tank.level, tank.passive, tank.n_fallback)
             e_step = self._exchange(vm, wm, par, sd, st)
             if not tank.can_pay(e_step):
                 fallback = True
@@ -402,6 +432,10 @@ class AdmittanceController:
             v_c = [(p_c[0] - pc_prev[0]) * inv, (p_c[1] - pc_prev[1]) * inv,
                    (p_c[2] - pc_prev[2]) * inv]
             w_c = [x * inv for x in rotvec_f(qmul_f(q_c, qconj_f(q_prev)))]
+        if not _finite(p_c + q_c + dv_new + dw_new + q_new + v_c + w_c):
+            if tank is not None:                          # the step did not happen
+                tank.level, tank.passive, tank.n_fallback = tank_before
+            return self._hold("non-finite command (numerical fault)", pd, qd, True, True)
         arr = np.array
         d["dp"], d["dv"], d["q_cd"], d["dw"] = arr(dp_new), arr(dv_new), arr(q_new), arr(dw_new)
         d["p_c"], d["q_c"], d["v_c"], d["w_c"] = arr(p_c), arr(q_c), arr(v_c), arr(w_c)
