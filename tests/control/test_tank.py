@@ -118,3 +118,46 @@ def test_tank_settings_validated():
         EnergyTank(t_min=1.0, t_enable=0.5)
     with pytest.raises(CocarryError):
         EnergyTank(fill_fraction=2.0)
+
+
+def test_rate_limiter_rejects_bad_rates():
+    for bad in (-100.0, 0.0, float("nan"), float("inf"), "fast"):
+        with pytest.raises(CocarryError, match="mass"):
+            RateLimiter(mass=bad)
+    with pytest.raises(CocarryError, match="rot_stiffness"):
+        RateLimiter(rot_stiffness=-1.0)
+    assert RateLimiter(mass=None).limit("mass", np.eye(3), 5 * np.eye(3), DT) is not None
+    # review evidence: RateLimiter(mass=-100) drove the used mass to -7 kg in 50 steps
+    ctrl = _ctrl("default", mass=3.0)
+    ctrl.rate_limiter = RateLimiter(mass=100.0)
+    ctrl.mass = 3.0001
+    for _ in range(50):
+        ctrl.step([1.0, 0, 0], np.zeros(3), PD, QD)
+    np.testing.assert_allclose(np.diag(ctrl.used_parameters["mass"]), 3.0001)
+
+
+def test_rate_limited_full_matrices_stay_positive_definite():
+    # both endpoints positive definite, but clamping every element by the same step gives an
+    # indefinite matrix (eigenvalue -0.064): the limiter must stay on the segment between them
+    cur = np.array([[6.349, 2.553, -3.646], [2.553, 1.908, -2.218], [-3.646, -2.218, 2.753]])
+    req = np.array([[6.395, -2.67, 3.51], [-2.67, 1.72, -2.221], [3.51, -2.221, 2.895]])
+    rate = 2.67 / DT
+    assert np.linalg.eigvalsh(cur)[0] > 0 and np.linalg.eigvalsh(req)[0] > 0
+    assert np.linalg.eigvalsh(cur + np.clip(req - cur, -2.67, 2.67))[0] < 0   # the trap
+    lim = RateLimiter(mass=rate, stiffness=rate)
+    for name in ("mass", "stiffness"):
+        m, n = cur.copy(), 0
+        while not np.array_equal(m, req):
+            new = lim.limit(name, m, req, DT)
+            assert np.abs(new - m).max() <= rate * DT * (1 + 1e-12)          # rate respected
+            assert np.linalg.eigvalsh(new)[0] > 0
+            np.testing.assert_allclose(new, new.T)
+            m, n = new, n + 1
+            assert n < 10
+    # through the controller: the used rotational stiffness stays PSD every cycle
+    ctrl = _ctrl("default", rot_stiffness=cur, rate_limiter=RateLimiter(rot_stiffness=rate))
+    ctrl.rot_stiffness = req
+    for _ in range(5):
+        ctrl.step(np.zeros(3), [0.1, 0, 0], PD, QD)
+        assert np.linalg.eigvalsh(ctrl.used_parameters["rot_stiffness"])[0] >= 0
+    np.testing.assert_allclose(ctrl.used_parameters["rot_stiffness"], req)

@@ -98,8 +98,15 @@ def passive_projection(D: np.ndarray, floor: float) -> np.ndarray:
 class RateLimiter:
     """Bound how fast parameter matrices may change (element-wise, units per second).
 
-    ``None`` disables a limit. Defaults are generous (a full range change in ~0.1 s) and remove
-    single-sample jumps of online estimators.
+    ``None`` disables a limit; a rate must otherwise be finite and > 0. Defaults are generous
+    (a full range change in ~0.1 s) and remove single-sample jumps of online estimators.
+
+    Diagonal matrices are limited element by element (each axis moves at its own pace).
+    Otherwise the whole change is scaled by one factor so that no element exceeds its rate:
+    clamping elements independently can leave the set of positive (semi)definite matrices even
+    when both ends are inside it (tested), while a point on the segment between two definite
+    matrices is definite (the set is convex). Limited parameters therefore keep the
+    definiteness of the current and requested ones.
     """
 
     mass: float | None = 100.0           # kg/s
@@ -109,9 +116,28 @@ class RateLimiter:
     rot_damping: float | None = 200.0
     rot_stiffness: float | None = 500.0
 
+    def __post_init__(self):
+        for name in ("mass", "damping", "stiffness", "rot_mass", "rot_damping",
+                     "rot_stiffness"):
+            v = getattr(self, name)
+            if v is not None:
+                setattr(self, name, positive(v, name))
+
     def limit(self, name: str, current: np.ndarray, requested: np.ndarray, dt: float):
+        """The (3, 3) matrix one step of ``dt`` from ``current`` towards ``requested``."""
         rate = getattr(self, name)
         if rate is None:
             return requested
         step = rate * dt
-        return current + np.minimum(np.maximum(requested - current, -step), step)
+        delta = requested - current
+        big = float(np.abs(delta).max())
+        if big <= step:
+            return requested
+        if _is_diagonal(current) and _is_diagonal(requested):
+            return current + np.minimum(np.maximum(delta, -step), step)
+        return current + (step / big) * delta
+
+
+def _is_diagonal(M: np.ndarray) -> bool:
+    return M[0, 1] == 0 and M[0, 2] == 0 and M[1, 2] == 0 and M[1, 0] == 0 and \
+        M[2, 0] == 0 and M[2, 1] == 0
