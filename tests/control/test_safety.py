@@ -69,7 +69,7 @@ def test_angular_speed_and_acceleration_limits():
                        max_acceleration=None, workspace_min=None, workspace_max=None,
                        reach_start=None)
     ctrl = _ctrl(lim, rot_stiffness=0.0, rot_damping=1.0, rot_mass=0.05)
-    _, qs = _run(ctrl, np.zeros(3), np.array([0.0, 0.0, 20.0]), 800)
+    _, qs = _run(ctrl, np.zeros(3), np.array([0.0, 0.0, 9.0]), 800)
     w = np.array([quat_to_rotvec(quat_mul(b, quat_conj(a))) for a, b in zip(qs[:-1], qs[1:],
                                                                                strict=True)]) / DT
     sp = np.linalg.norm(w, axis=1)
@@ -208,3 +208,17 @@ def test_nothing_to_hold_raises():
         ctrl.step([0, 0, 0], [0, 0, 0], [np.nan, 0, 0], QD)
     with pytest.raises(CocarryError):
         SafetyLimits(workspace_min=[0, 0, 0], workspace_max=[0, 1, 1])
+
+
+def test_default_wrench_limits_are_the_ur10e_sensor_range():
+    # ur10e.md: wrist F/T sensor range about +-100 N, +-10 N m. A reading at the range end is
+    # saturated (the true wrench may be larger) and must not pass; 150 N / 30 N m used to.
+    ctrl = _ctrl(None)
+    assert (ctrl.max_force, ctrl.max_torque) == (100.0, 10.0)
+    z = np.zeros(3)
+    for f, tq in (([120.0, 0, 0], z), ([0, -100.0, 0], z), (z, [0, 0, 10.0]), (z, [25.0, 0, 0])):
+        n = ctrl.n_faults
+        ctrl.step(f, tq, PD, QD)
+        assert ctrl.n_faults == n + 1 and "range" in ctrl.fault
+    ctrl.step([99.9, 0, 0], [0, 9.99, 0], PD, QD)
+    assert ctrl.fault is None

@@ -36,6 +36,7 @@ import numpy as np
 
 from .._validation import as_vector, positive
 from ..errors import CocarryError
+from ..robot import ur10e_model as um
 from ._math import (
     as_matrix3,
     diag_or_none,
@@ -146,9 +147,12 @@ class AdmittanceController:
         :class:`SafetyLimits`, or ``None`` (default: no motion limits; the control stack
         :class:`~cocarry.control.ControlStack` enables them by default).
     max_force, max_torque:
-        Wrench input beyond these magnitudes per component [N], [N m] is treated as a sensor
-        fault, like NaN/inf: the step returns the last safe command, zeroes the offset
+        Wrench input at or beyond these magnitudes per component [N], [N m] is treated as a
+        sensor fault, like NaN/inf: the step returns the last safe command, zeroes the offset
         velocities and records the fault (``fault``, ``n_faults``); the next valid sample resumes.
+        Defaults: the UR10e wrist sensor's range (100 N, 10 N m, as
+        :class:`cocarry.robot.rtde_safety.SafetyLimits`); a reading at the range end is
+        saturated, so it is rejected too.
 
     Parameters may be replaced between steps with :meth:`set_parameters` or by assigning the
     attributes (``ctrl.damping = D``); the desired pose may change every step.
@@ -157,7 +161,7 @@ class AdmittanceController:
     def __init__(self, mass, damping, stiffness, rot_mass, rot_damping, rot_stiffness,
                  dt: float = 0.002, *, tank: EnergyTank | None | str = "default",
                  rate_limiter: RateLimiter | None = None, limits: SafetyLimits | None = None,
-                 max_force: float = 150.0, max_torque: float = 30.0):
+                 max_force: float = um.FT_FORCE_RANGE, max_torque: float = um.FT_TORQUE_RANGE):
         self.dt = positive(dt, "dt")
         self.tank = EnergyTank() if isinstance(tank, str) and tank == "default" else tank
         if self.tank is not None and not isinstance(self.tank, EnergyTank):
@@ -286,9 +290,9 @@ class AdmittanceController:
         fault = None
         fm, tm = self.max_force, self.max_torque
         # NaN fails every comparison, inf fails the range: both end up in the first branch
-        if not all(-fm <= x <= fm for x in fl) or not all(-tm <= x <= tm for x in tl):
+        if not all(-fm < x < fm for x in fl) or not all(-tm < x < tm for x in tl):
             if all(map(math.isfinite, fl)) and all(map(math.isfinite, tl)):
-                fault = (f"wrench out of range (|f| <= {fm:g} N, |tau| <= {tm:g} N m)")
+                fault = (f"wrench out of range (|f| < {fm:g} N, |tau| < {tm:g} N m)")
             else:
                 fault = "non-finite wrench"
         pd_ok = all(map(math.isfinite, pl))

@@ -52,7 +52,9 @@ __all__ = [
     "DH_D",
     "FLANGE_BODY",
     "FLANGE_SITE",
+    "FT_FORCE_RANGE",
     "FT_FORCE_SENSOR",
+    "FT_TORQUE_RANGE",
     "FT_TORQUE_SENSOR",
     "JOINT_NAMES",
     "JOINT_RANGE",
@@ -101,6 +103,10 @@ JOINT_NAMES = tuple(f"{n}_joint" for n in
 ACTUATOR_NAMES = ("shoulder_pan", "shoulder_lift", "elbow", "wrist_1", "wrist_2", "wrist_3")
 MAX_TORQUE = np.array([330.0, 330.0, 150.0, 56.0, 56.0, 56.0])
 MAX_JOINT_SPEED = np.deg2rad([120.0, 120.0, 180.0, 180.0, 180.0, 180.0])
+FT_FORCE_RANGE = 100.0
+"""Per-axis range of the e-Series wrist force/torque sensor [N] (ur10e.md)."""
+FT_TORQUE_RANGE = 10.0
+"""Per-axis range of the wrist torque channels [N m] (ur10e.md)."""
 # +-2 pi on every joint; the elbow restricted to +-pi as in practice (self-collision).
 JOINT_RANGE = np.array([[-2 * np.pi, 2 * np.pi]] * 6)
 JOINT_RANGE[2] = [-np.pi, np.pi]
