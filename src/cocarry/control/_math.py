@@ -1,5 +1,8 @@
 """Small quaternion / matrix helpers for the 500 Hz path (numpy + MuJoCo's C quaternion ops).
 
+The project's one home of these helpers; :mod:`cocarry.geometry` re-exports the public ones
+(quaternions are [w, x, y, z], Hamilton convention, active rotations).
+
 Hand-written on purpose: scipy's ``Rotation`` costs tens of microseconds per call, these cost a
 few; MuJoCo's ``mju_*`` functions are used where they exist.
 """
@@ -23,30 +26,19 @@ def quat_mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 
 def quat_conj(q: np.ndarray) -> np.ndarray:
+    """Conjugate (the inverse of a unit quaternion)."""
     return np.array([q[0], -q[1], -q[2], -q[3]])
 
 
-def quat_exp_half(omega: np.ndarray, dt: float) -> np.ndarray:
-    """Eq. 4.4: exp(dt/2 * omega) = (cos|r|, r/|r| sin|r|), r = dt/2 omega (rotation dt*|omega|)."""
-    r = 0.5 * dt * omega
-    n = float(np.sqrt(r[0] * r[0] + r[1] * r[1] + r[2] * r[2]))
-    out = np.empty(4)
-    if n < 1e-12:
-        out[0] = 1.0
-        out[1:] = r
-    else:
-        out[0] = np.cos(n)
-        out[1:] = r * (np.sin(n) / n)
-    return out
-
-
 def quat_to_mat(q: np.ndarray) -> np.ndarray:
+    """(3, 3) rotation matrix of a unit quaternion [w, x, y, z]."""
     m = np.empty(9)
     mujoco.mju_quat2Mat(m, q)
     return m.reshape(3, 3)
 
 
 def mat_to_quat(R: np.ndarray) -> np.ndarray:
+    """Unit quaternion [w, x, y, z] of a (3, 3) rotation matrix."""
     q = np.empty(4)
     mujoco.mju_mat2Quat(q, np.ascontiguousarray(R).reshape(9))
     return q
@@ -58,6 +50,11 @@ def quat_to_rotvec(q: np.ndarray) -> np.ndarray:
     qq = q if q[0] >= 0 else -q
     mujoco.mju_quat2Vel(v, qq, 1.0)
     return v
+
+
+def rotvec_to_quat(r: np.ndarray) -> np.ndarray:
+    """Unit quaternion [w, x, y, z] of a rotation vector ``r`` (axis * angle) [rad]."""
+    return np.array(qexp_f(np.asarray(r, dtype=float).tolist(), 1.0))   # angle dt*|r|
 
 
 # --- plain-float versions (lists/tuples of floats) for the 500 Hz path -----------------------
@@ -119,27 +116,13 @@ def diag_or_none(M: np.ndarray):
 
 
 def solve3(A: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Solve a 3x3 system by Cramer's rule in plain floats (LAPACK's call overhead is ~10x the
-    arithmetic here). Falls back to least squares when ``A`` is (nearly) singular."""
-    a, b_, c, d, e, f, g, h, i = A.ravel().tolist()
-    x, y, z = b.tolist()
-    c0 = e * i - f * h
-    c1 = f * g - d * i
-    c2 = d * h - e * g
-    det = a * c0 + b_ * c1 + c * c2
-    scale = abs(a) + abs(e) + abs(i)
-    if abs(det) <= 1e-12 * scale * scale * scale:
+    """Solve a 3x3 system by Cramer's rule in plain floats (:func:`solve3_f`; LAPACK's call
+    overhead is ~10x the arithmetic here). Falls back to least squares when ``A`` is (nearly)
+    singular."""
+    x = solve3_f(*A.ravel().tolist(), *b.tolist())
+    if x is None:
         return np.linalg.lstsq(A, b, rcond=None)[0]
-    inv = 1.0 / det
-    return np.array([
-        (c0 * x + (c * h - b_ * i) * y + (b_ * f - c * e) * z) * inv,
-        (c1 * x + (a * i - c * g) * y + (c * d - a * f) * z) * inv,
-        (c2 * x + (b_ * g - a * h) * y + (a * e - b_ * d) * z) * inv,
-    ])
-
-
-def skew(v: np.ndarray) -> np.ndarray:
-    return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
+    return np.array(x)
 
 
 def quat_to_euler_xyz(q) -> np.ndarray:

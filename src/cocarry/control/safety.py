@@ -143,6 +143,30 @@ class SafetyLimits:
         return s * s
 
     # -- limits on the command ----------------------------------------------------------------
+    def _clamp_rate(self, vx, vy, vz, v_prev, dt, max_acc, max_speed, acc_name, speed_name):
+        """Clamp the change of a velocity (3 floats) from ``v_prev`` to ``max_acc * dt`` and
+        then its norm to ``max_speed`` (either may be None). Returns (vx, vy, vz, limited);
+        the names of the limits that acted go to ``self.active``."""
+        limited = False
+        if max_acc is not None:
+            ux, uy, uz = v_prev
+            dx, dy, dz = vx - ux, vy - uy, vz - uz
+            n = math.sqrt(dx * dx + dy * dy + dz * dz)
+            amax = max_acc * dt
+            if n > amax:
+                g = amax / n
+                vx, vy, vz = ux + dx * g, uy + dy * g, uz + dz * g
+                limited = True
+                self.active.add(acc_name)
+        if max_speed is not None:
+            n = math.sqrt(vx * vx + vy * vy + vz * vz)
+            if n > max_speed:
+                g = max_speed / n
+                vx, vy, vz = vx * g, vy * g, vz * g
+                limited = True
+                self.active.add(speed_name)
+        return vx, vy, vz, limited
+
     def limit_translation(self, p_new, p_prev, v_prev, dt):
         """Clamp the command (acceleration, speed, workspace, reach). Returns (p, v, limited).
 
@@ -152,25 +176,9 @@ class SafetyLimits:
         inv = 1.0 / dt
         px, py, pz = p_new
         ox, oy, oz = p_prev
-        vx, vy, vz = (px - ox) * inv, (py - oy) * inv, (pz - oz) * inv
-        limited = False
-        if self.max_acceleration is not None:
-            ux, uy, uz = v_prev
-            dx, dy, dz = vx - ux, vy - uy, vz - uz
-            n = math.sqrt(dx * dx + dy * dy + dz * dz)
-            amax = self.max_acceleration * dt
-            if n > amax:
-                g = amax / n
-                vx, vy, vz = ux + dx * g, uy + dy * g, uz + dz * g
-                limited = True
-                self.active.add("acceleration")
-        if self.max_speed is not None:
-            n = math.sqrt(vx * vx + vy * vy + vz * vz)
-            if n > self.max_speed:
-                g = self.max_speed / n
-                vx, vy, vz = vx * g, vy * g, vz * g
-                limited = True
-                self.active.add("speed")
+        vx, vy, vz, limited = self._clamp_rate(
+            (px - ox) * inv, (py - oy) * inv, (pz - oz) * inv, v_prev, dt,
+            self.max_acceleration, self.max_speed, "acceleration", "speed")
         if limited:
             px, py, pz = ox + vx * dt, oy + vy * dt, oz + vz * dt
         if self.workspace_min is not None:
@@ -212,25 +220,9 @@ class SafetyLimits:
         w = [x / dt for x in rotvec_f(qmul_f(q_new, qconj_f(q_prev)))]
         if self.max_angular_speed is None and self.max_angular_acceleration is None:
             return q_new, w, False
-        wx, wy, wz = w
-        limited = False
-        if self.max_angular_acceleration is not None:
-            ux, uy, uz = w_prev
-            dx, dy, dz = wx - ux, wy - uy, wz - uz
-            n = math.sqrt(dx * dx + dy * dy + dz * dz)
-            amax = self.max_angular_acceleration * dt
-            if n > amax:
-                g = amax / n
-                wx, wy, wz = ux + dx * g, uy + dy * g, uz + dz * g
-                limited = True
-                self.active.add("angular_acceleration")
-        if self.max_angular_speed is not None:
-            n = math.sqrt(wx * wx + wy * wy + wz * wz)
-            if n > self.max_angular_speed:
-                g = self.max_angular_speed / n
-                wx, wy, wz = wx * g, wy * g, wz * g
-                limited = True
-                self.active.add("angular_speed")
+        wx, wy, wz, limited = self._clamp_rate(
+            w[0], w[1], w[2], w_prev, dt, self.max_angular_acceleration,
+            self.max_angular_speed, "angular_acceleration", "angular_speed")
         if not limited:
             return q_new, w, False
         w = [wx, wy, wz]
