@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from cocarry.control.pd import THESIS_KD, THESIS_KP, JointPD
+from cocarry.control.pd import JointPD
 from cocarry.errors import CocarryError
 from cocarry.robot import ur10e
 from cocarry.robot import ur10e_model as um
@@ -43,8 +43,9 @@ def test_zero_error_drift_below_1mm_in_10s_in_20_poses():
 def test_thesis_gains_converge_to_step_targets_within_torque_limits(joint_step):
     plant = Plant()
     pd = JointPD()
-    np.testing.assert_allclose(pd.kp, THESIS_KP)
-    np.testing.assert_allclose(pd.kd, THESIS_KD)
+    # issue 5 / thesis ch. 4, written out here (not the code's own constants)
+    np.testing.assert_array_equal(pd.kp, [400.0, 400.0, 150.0, 100.0, 80.0, 40.0])
+    np.testing.assert_array_equal(pd.kd, [23.125, 23.125, 20.125, 7.625, 4.0625, 0.5])
     q_target = ur10e.HOME + joint_step
     plant.reset(ur10e.HOME)
     peak = np.zeros(6)
