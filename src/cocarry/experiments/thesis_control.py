@@ -166,6 +166,19 @@ def acceptance_checks(seed: int = 0) -> list[str]:
         if zeta == 1.0:
             rows.append(f"| critically damped: min offset after release (< 0 = overshoot) "
                         f"[m] / [rad] | {x[n_off:].min():.1e} / {th[n_off:].min():.1e} |")
+    # rotational spring 2 E^T K_o eps (not eq. 4.3's printed 2 E K_o eps): passive for an
+    # anisotropic K_o; undamped it must conserve 1/2 w^T M_o w + 2 eps^T K_o eps
+    ax = np.ones(3) / np.sqrt(3)
+    c = AdmittanceController(np.eye(3), 10, 15, 0.05, 0.0, np.diag([1.0, 10.0, 50.0]), dt=dt,
+                             tank=None)
+    c.reset(position=np.zeros(3), quat=np.r_[np.cos(0.5), np.sin(0.5) * ax],
+            desired_position=np.zeros(3), desired_quat=[1, 0, 0, 0])
+    e0, dev = c.energy(), 0.0
+    for _ in range(5000):
+        c.step(np.zeros(3), np.zeros(3), np.zeros(3), [1, 0, 0, 0])
+        dev = max(dev, abs(c.energy() - e0))
+    rows.append(f"| undamped rotation, K_o = diag(1, 10, 50), 1 rad start, 10 s: energy "
+                f"{e0:.2f} J, max rel. deviation | {dev / e0:.1e} |")
     for label, tank in (("without tank", None), ("with tank", EnergyTank())):
         c = AdmittanceController(**EQ46, dt=dt, tank=tank)
         c.damping = -20.0
