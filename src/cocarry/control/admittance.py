@@ -512,51 +512,93 @@ class AdmittanceController:
         Mo = self._mat_f("rot_mass", par["rot_mass"])
         Do = self._mat_f("rot_damping", par["rot_damping"])
         Ko = self._mat_f("rot_stiffness", par["rot_stiffness"])
+        # written out element by element: list comprehensions / numpy cost several times more
+        # on 3x3 (this runs every 2 ms)
+        (m00, m01, m02), (m10, m11, m12), (m20, m21, m22) = Mo
+        (d00, d01, d02), (d10, d11, d12), (d20, d21, d22) = Do
+        (k00, k01, k02), (k10, k11, k12), (k20, k21, k22) = Ko
         eta, e0, e1, e2 = qcd
-        eps0 = (e0, e1, e2)
-        Et = ((eta, -e2, e1), (e2, eta, -e0), (-e1, e0, eta))       # E^T = eta I + S(eps)
-        EtK = [[Et[i][0] * Ko[0][j] + Et[i][1] * Ko[1][j] + Et[i][2] * Ko[2][j]
-                for j in range(3)] for i in range(3)]
-        B = [[c2 * Mo[i][j] + Do[i][j] for j in range(3)] for i in range(3)]
-        for i in range(3):
-            B[i][i] += sdr
-        # Jacobian estimate: B + h/2 E^T K_o E (E = (E^T)^T)
-        A = [[B[i][j] + hh * (EtK[i][0] * Et[j][0] + EtK[i][1] * Et[j][1]
-                              + EtK[i][2] * Et[j][2]) for j in range(3)] for i in range(3)]
-        rhs = [tl[i] + c2 * (Mo[i][0] * dw[0] + Mo[i][1] * dw[1] + Mo[i][2] * dw[2])
-               for i in range(3)]
-        g0 = [2.0 * (EtK[i][0] * e0 + EtK[i][1] * e1 + EtK[i][2] * e2) for i in range(3)]
-        # first iterate: the torque linearised about q_0
-        wm = self._solve_f(A, [rhs[i] - g0[i] for i in range(3)])
-        if not any(Ko[i][j] for i in range(3) for j in range(3)):
-            return wm                                        # no spring: linear, solved exactly
-        v0 = 2.0 * _quad(Ko, eps0)
+        w0, w1, w2 = dw
+        # B = 2 M_o / h + D_o + sdr I (the linear part)
+        b00, b01, b02 = c2 * m00 + d00 + sdr, c2 * m01 + d01, c2 * m02 + d02
+        b10, b11, b12 = c2 * m10 + d10, c2 * m11 + d11 + sdr, c2 * m12 + d12
+        b20, b21, b22 = c2 * m20 + d20, c2 * m21 + d21, c2 * m22 + d22 + sdr
+        r0 = tl[0] + c2 * (m00 * w0 + m01 * w1 + m02 * w2)
+        r1 = tl[1] + c2 * (m10 * w0 + m11 * w1 + m12 * w2)
+        r2 = tl[2] + c2 * (m20 * w0 + m21 * w1 + m22 * w2)
+        if not (k00 or k01 or k02 or k11 or k12 or k22):          # no spring: linear, exact
+            return self._solve_f(((b00, b01, b02), (b10, b11, b12), (b20, b21, b22)),
+                                 [r0, r1, r2])
+        # E^T = eta I + S(eps) = [[eta, -e2, e1], [e2, eta, -e0], [-e1, e0, eta]]; P = E^T K_o
+        p00 = eta * k00 - e2 * k10 + e1 * k20
+        p01 = eta * k01 - e2 * k11 + e1 * k21
+        p02 = eta * k02 - e2 * k12 + e1 * k22
+        p10 = e2 * k00 + eta * k10 - e0 * k20
+        p11 = e2 * k01 + eta * k11 - e0 * k21
+        p12 = e2 * k02 + eta * k12 - e0 * k22
+        p20 = -e1 * k00 + e0 * k10 + eta * k20
+        p21 = -e1 * k01 + e0 * k11 + eta * k21
+        p22 = -e1 * k02 + e0 * k12 + eta * k22
+        # Jacobian estimate A = B + h/2 P E, E = (E^T)^T = [[eta, e2, -e1], [-e2, eta, e0], ...]
+        A = ((b00 + hh * (p00 * eta - p01 * e2 + p02 * e1),
+              b01 + hh * (p00 * e2 + p01 * eta - p02 * e0),
+              b02 + hh * (-p00 * e1 + p01 * e0 + p02 * eta)),
+             (b10 + hh * (p10 * eta - p11 * e2 + p12 * e1),
+              b11 + hh * (p10 * e2 + p11 * eta - p12 * e0),
+              b12 + hh * (-p10 * e1 + p11 * e0 + p12 * eta)),
+             (b20 + hh * (p20 * eta - p21 * e2 + p22 * e1),
+              b21 + hh * (p20 * e2 + p21 * eta - p22 * e0),
+              b22 + hh * (-p20 * e1 + p21 * e0 + p22 * eta)))
+        # first iterate: the spring torque 2 P eps linearised about q_0
+        wm = self._solve_f(A, [r0 - 2.0 * (p00 * e0 + p01 * e1 + p02 * e2),
+                               r1 - 2.0 * (p10 * e0 + p11 * e1 + p12 * e2),
+                               r2 - 2.0 * (p20 * e0 + p21 * e1 + p22 * e2)])
+        v0 = 2.0 * _quad(Ko, (e0, e1, e2))
         for _ in range(8):
-            tau = self._discrete_gradient(Ko, qcd, v0, wm, h)
-            res = [B[i][0] * wm[0] + B[i][1] * wm[1] + B[i][2] * wm[2] + tau[i] - rhs[i]
-                   for i in range(3)]
-            dwm = self._solve_f(A, res)
-            wm = [wm[0] - dwm[0], wm[1] - dwm[1], wm[2] - dwm[2]]
-            if max(abs(dwm[0]), abs(dwm[1]), abs(dwm[2])) <= 1e-13 * (
-                    1.0 + abs(wm[0]) + abs(wm[1]) + abs(wm[2])):
+            t0, t1, t2 = self._discrete_gradient(Ko, qcd, v0, wm, h)
+            x0, x1, x2 = wm
+            dx0, dx1, dx2 = self._solve_f(A, [b00 * x0 + b01 * x1 + b02 * x2 + t0 - r0,
+                                              b10 * x0 + b11 * x1 + b12 * x2 + t1 - r1,
+                                              b20 * x0 + b21 * x1 + b22 * x2 + t2 - r2])
+            wm = [x0 - dx0, x1 - dx1, x2 - dx2]
+            # A differs from the true Jacobian by O(h^2 K_o / M_o * |w| h): the next
+            # correction would be ~1e-3 of this one or less, i.e. below 1e-13 relative
+            if abs(dx0) + abs(dx1) + abs(dx2) <= 1e-10 * (1.0 + abs(x0) + abs(x1) + abs(x2)):
                 break
         return wm
 
     @staticmethod
     def _discrete_gradient(Ko, qcd, v0, wm, h):
         """Elastic torque over a step with midpoint velocity ``wm`` (see _rotation_midpoint)."""
-        qm = qmul_f(qexp_f(wm, 0.5 * h), qcd)
-        eta, e0, e1, e2 = qm
-        Et = ((eta, -e2, e1), (e2, eta, -e0), (-e1, e0, eta))
-        ke = [Ko[i][0] * e0 + Ko[i][1] * e1 + Ko[i][2] * e2 for i in range(3)]
-        g = [2.0 * (Et[i][0] * ke[0] + Et[i][1] * ke[1] + Et[i][2] * ke[2]) for i in range(3)]
         dx, dy, dz = h * wm[0], h * wm[1], h * wm[2]
         n2 = dx * dx + dy * dy + dz * dz
+        # half step u = exp(delta/4) (rotation by |delta|/2), full step u^2 (double angle)
+        n = 0.25 * math.sqrt(n2)
+        sn = 0.25 * (math.sin(n) / n if n > 1e-12 else 1.0)
+        c = math.cos(n)
+        ux, uy, uz = dx * sn, dy * sn, dz * sn
+        eta, ex, ey, ez = qcd
+        # q_m = u * q_cd (only its vector part and scalar are needed)
+        mw = c * eta - ux * ex - uy * ey - uz * ez
+        mx = c * ex + eta * ux + uy * ez - uz * ey
+        my = c * ey + eta * uy + uz * ex - ux * ez
+        mz = c * ez + eta * uz + ux * ey - uy * ex
+        (k00, k01, k02), (k10, k11, k12), (k20, k21, k22) = Ko
+        kx = k00 * mx + k01 * my + k02 * mz
+        ky = k10 * mx + k11 * my + k12 * mz
+        kz = k20 * mx + k21 * my + k22 * mz
+        # 2 E^T(q_m) K_o eps_m = 2 (eta_m k + eps_m x k)
+        gx = 2.0 * (mw * kx + my * kz - mz * ky)
+        gy = 2.0 * (mw * ky + mz * kx - mx * kz)
+        gz = 2.0 * (mw * kz + mx * ky - my * kx)
         if n2 <= 1e-16:          # |delta| < 1e-8 rad: midpoint rule (energy error ~1e-24 J);
-            return g             # the correction would only amplify round-off
-        q1 = qmul_f(qexp_f(wm, h), qcd)
-        c = (2.0 * _quad(Ko, q1[1:]) - v0 - (g[0] * dx + g[1] * dy + g[2] * dz)) / n2
-        return [g[0] + c * dx, g[1] + c * dy, g[2] + c * dz]
+            return gx, gy, gz    # the correction would only amplify round-off
+        # q_1 = u * q_m
+        fx = c * mx + mw * ux + uy * mz - uz * my
+        fy = c * my + mw * uy + uz * mx - ux * mz
+        fz = c * mz + mw * uz + ux * my - uy * mx
+        cc = (2.0 * _quad(Ko, (fx, fy, fz)) - v0 - (gx * dx + gy * dy + gz * dz)) / n2
+        return gx + cc * dx, gy + cc * dy, gz + cc * dz
 
     @staticmethod
     def _solve_f(A, r):
