@@ -172,12 +172,11 @@ def pose_error(p_target, R_target, p, R) -> np.ndarray:
 
 
 def _rotvec(R) -> np.ndarray:
-    """Rotation vector of a rotation matrix (via MuJoCo's quaternion functions)."""
-    quat = np.empty(4)
-    mujoco.mju_mat2Quat(quat, R.reshape(9))
-    v = np.empty(3)
-    mujoco.mju_quat2Vel(v, quat, 1.0)
-    return v
+    """Rotation vector of a rotation matrix (the project's quaternion helpers)."""
+    # lazy import: cocarry.control imports cocarry.robot
+    from ..control._math import mat_to_quat, quat_to_rotvec
+
+    return quat_to_rotvec(mat_to_quat(R))
 
 
 @dataclass
