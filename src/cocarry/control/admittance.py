@@ -505,7 +505,8 @@ class AdmittanceController:
         correction along ``delta = h w_m`` that makes ``tau_el . delta = V(q_1) - V(q_0)``
         exactly. Then ``H_1 - H_0 = h w_m . (tau - D_o w_m)`` to round-off: undamped motion
         conserves energy and the tank's dissipation term is exact. Newton iterations with the
-        linearised Jacobian ``2 M_o / h + D_o + h/2 E^T K_o E`` (2–3 iterations at 2 ms).
+        linearised Jacobian ``2 M_o / h + D_o + h/2 E^T K_o E`` (typically one correction after
+        the linearised first iterate at 2 ms).
         """
         h = self.dt
         c2, hh = 2.0 / h, 0.5 * h
