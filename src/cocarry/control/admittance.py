@@ -5,15 +5,26 @@ Offsets of the compliant frame ``c`` from the desired frame ``d`` (base frame):
 * translation (4.1): ``M_p dv + D_p v + K_p x = f``, ``x = p_c - p_d``, ``v = dx/dt``;
 * rotation (4.2–4.3): ``M_o dw + D_o w + K_o* eps_cd = tau`` with ``q_cd = q_c * q_d^-1``,
   ``eps_cd = eta_d eps_c - eta_c eps_d - S(eps_c) eps_d`` (its vector part, the thesis' formula),
-  ``K_o* = 2 E(eta_cd, eps_cd) K_o``, ``E = eta I - S(eps)``; ``w = w_c - w_d`` in the base frame;
+  ``w = w_c - w_d`` in the base frame;
 * the orientation offset is integrated by the exponential map (4.4),
   ``q_cd(t+dt) = exp(dt/2 w) * q_cd(t)``.
+
+**Departure from eq. 4.3 as printed.** The thesis writes ``K_o* = 2 E(eta, eps) K_o`` with
+``E = eta I - S(eps)``. With this code's conventions (base-frame ``w``, left update
+``dq_cd/dt = 1/2 [0, w] * q_cd``) the quaternion kinematics are ``d eps/dt = 1/2 E w``, so the
+potential the energy tank books, ``V = 2 eps^T K_o eps``, changes at
+``dV/dt = 4 eps^T K_o d eps/dt = (2 E^T K_o eps) . w``. The spring torque that derives from ``V``
+(and so is passive) is therefore ``2 E^T K_o eps`` (Siciliano et al., *Robotics*, §9.4 /
+Caccavale et al. 1999). Both agree for isotropic ``K_o`` (``E^T eps = E eps = eta eps``); for an
+anisotropic ``K_o`` the printed ``2 E K_o eps`` is not a gradient and pumps energy (an undamped
+offset with ``K_o = diag(1, 10, 50)`` grows from 9.35 J to ~1e5 J in 10 s; tested).
 
 Discretisation: implicit midpoint (trapezoidal) rule with the wrench held over the step. For the
 linear translational part this is second-order accurate, unconditionally stable for any positive
 parameters and conserves/dissipates the stored energy exactly, which the energy tank relies on.
-The rotational elastic torque is linearised about the start of the step with
-``d(K_o* eps)/dt ~ E K_o E w`` (exact to first order in the angle).
+The rotational part uses the same midpoint rule with a discrete gradient of ``V`` in place of the
+spring torque (see :meth:`AdmittanceController._rotation_midpoint`), so it too dissipates exactly
+``dt w_m^T D_o w_m`` per step and conserves energy when undamped (to ~1e-12 relative).
 """
 
 from __future__ import annotations
@@ -23,8 +34,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .._validation import positive
+from .._validation import as_vector, positive
 from ..errors import CocarryError
+from ..robot import ur10e_model as um
 from ._math import (
     as_matrix3,
     diag_or_none,
@@ -43,6 +55,28 @@ from .tank import EnergyTank, RateLimiter, passive_projection
 __all__ = ["AdmittanceController", "AdmittanceState", "critically_damped"]
 
 _PARAMS = ("mass", "damping", "stiffness", "rot_mass", "rot_damping", "rot_stiffness")
+
+
+def _unit_quat(q, name: str) -> np.ndarray:
+    """A finite (4,) quaternion normalised to unit length; zero norm is an error."""
+    q = as_vector(q, name, 4)
+    n = float(np.linalg.norm(q))
+    if not n > 1e-9:
+        raise CocarryError(f"{name}: zero-norm quaternion {q.tolist()}")
+    return q / n
+
+
+def _finite(xs) -> bool:
+    """All floats finite. One sum instead of a test per value: the sum is non-finite iff a
+    term is or it overflows (values near 1e308 are a fault too)."""
+    return math.isfinite(sum(xs))
+
+
+def _quad(K, x) -> float:
+    """x^T K x for a nested-list 3x3 K and a 3-float x."""
+    return (x[0] * (K[0][0] * x[0] + K[0][1] * x[1] + K[0][2] * x[2])
+            + x[1] * (K[1][0] * x[0] + K[1][1] * x[1] + K[1][2] * x[2])
+            + x[2] * (K[2][0] * x[0] + K[2][1] * x[1] + K[2][2] * x[2]))
 
 
 def critically_damped(mass=None, damping=None, stiffness=None, zeta: float = 1.0):
@@ -113,9 +147,12 @@ class AdmittanceController:
         :class:`SafetyLimits`, or ``None`` (default: no motion limits; the control stack
         :class:`~cocarry.control.ControlStack` enables them by default).
     max_force, max_torque:
-        Wrench input beyond these magnitudes per component [N], [N m] is treated as a sensor
-        fault, like NaN/inf: the step returns the last safe command, zeroes the offset
+        Wrench input at or beyond these magnitudes per component [N], [N m] is treated as a
+        sensor fault, like NaN/inf: the step returns the last safe command, zeroes the offset
         velocities and records the fault (``fault``, ``n_faults``); the next valid sample resumes.
+        Defaults: the UR10e wrist sensor's range (100 N, 10 N m, as
+        :class:`cocarry.robot.rtde_safety.SafetyLimits`); a reading at the range end is
+        saturated, so it is rejected too.
 
     Parameters may be replaced between steps with :meth:`set_parameters` or by assigning the
     attributes (``ctrl.damping = D``); the desired pose may change every step.
@@ -124,7 +161,7 @@ class AdmittanceController:
     def __init__(self, mass, damping, stiffness, rot_mass, rot_damping, rot_stiffness,
                  dt: float = 0.002, *, tank: EnergyTank | None | str = "default",
                  rate_limiter: RateLimiter | None = None, limits: SafetyLimits | None = None,
-                 max_force: float = 150.0, max_torque: float = 30.0):
+                 max_force: float = um.FT_FORCE_RANGE, max_torque: float = um.FT_TORQUE_RANGE):
         self.dt = positive(dt, "dt")
         self.tank = EnergyTank() if isinstance(tank, str) and tank == "default" else tank
         if self.tank is not None and not isinstance(self.tank, EnergyTank):
@@ -178,25 +215,33 @@ class AdmittanceController:
     def reset(self, position=None, quat=None, desired_position=None, desired_quat=None) -> None:
         """Zero the offsets (compliant frame = desired frame) and refill the tank.
 
-        Optionally start from a given compliant pose (e.g. the measured TCP) with offsets taken
-        relative to a given desired pose.
+        Optionally start from a given compliant pose ``position`` (3,) [m], ``quat`` (4,)
+        [w, x, y, z] (e.g. the measured TCP) with offsets taken relative to a given desired pose
+        ``desired_position`` / ``desired_quat`` (these need the matching compliant pose).
+        Quaternions are normalised; non-finite values, wrong shapes and zero-norm quaternions
+        raise :class:`~cocarry.errors.CocarryError`.
         """
+        p_c = None if position is None else as_vector(position, "position", 3).copy()
+        q_c = None if quat is None else _unit_quat(quat, "quat")
+        p_d = None if desired_position is None else as_vector(desired_position,
+                                                              "desired_position", 3)
+        q_d = None if desired_quat is None else _unit_quat(desired_quat, "desired_quat")
+        if p_d is not None and p_c is None:
+            raise CocarryError("desired_position: given without position (offset to what?)")
+        if q_d is not None and q_c is None:
+            raise CocarryError("desired_quat: given without quat (offset to what?)")
         self.t = 0.0
-        self.dp = np.zeros(3)
+        self.dp = np.zeros(3) if p_d is None else p_c - p_d
         self.dv = np.zeros(3)
-        self.q_cd = np.array([1.0, 0.0, 0.0, 0.0])
+        self.q_cd = np.array([1.0, 0.0, 0.0, 0.0]) if q_d is None else quat_mul(q_c,
+                                                                                quat_conj(q_d))
         self.dw = np.zeros(3)
-        self.p_c = None if position is None else np.array(position, float)
-        self.q_c = None if quat is None else np.array(quat, float) / np.linalg.norm(quat)
+        self.p_c = p_c
+        self.q_c = q_c
         self.v_c = np.zeros(3)
         self.w_c = np.zeros(3)
         self._p_d_prev = None
         self._q_d_prev = None
-        if self.p_c is not None and desired_position is not None:
-            self.dp = self.p_c - np.asarray(desired_position, float)
-        if self.q_c is not None and desired_quat is not None:
-            qd = np.asarray(desired_quat, float)
-            self.q_cd = quat_mul(self.q_c, quat_conj(qd / np.linalg.norm(qd)))
         self.fault: str | None = None
         self.last_fault: str | None = None
         self.n_faults = 0
@@ -245,9 +290,9 @@ class AdmittanceController:
         fault = None
         fm, tm = self.max_force, self.max_torque
         # NaN fails every comparison, inf fails the range: both end up in the first branch
-        if not all(-fm <= x <= fm for x in fl) or not all(-tm <= x <= tm for x in tl):
+        if not all(-fm < x < fm for x in fl) or not all(-tm < x < tm for x in tl):
             if all(map(math.isfinite, fl)) and all(map(math.isfinite, tl)):
-                fault = (f"wrench out of range (|f| <= {fm:g} N, |tau| <= {tm:g} N m)")
+                fault = (f"wrench out of range (|f| < {fm:g} N, |tau| < {tm:g} N m)")
             else:
                 fault = "non-finite wrench"
         pd_ok = all(map(math.isfinite, pl))
@@ -266,7 +311,8 @@ class AdmittanceController:
     def _hold(self, fault, pd, qd, pd_ok, qd_ok):
         self.fault = self.last_fault = fault
         self.n_faults += 1
-        if self.p_c is None or self.q_c is None:
+        if self.p_c is None or self.q_c is None or not _finite(self.p_c.tolist()
+                                                               + self.q_c.tolist()):
             if not (pd_ok and qd_ok):
                 raise CocarryError(f"step: {fault} before any valid command (nothing to hold)")
             self.p_c, self.q_c = pd.copy(), qd.copy()
@@ -278,6 +324,9 @@ class AdmittanceController:
             self.dp = self.p_c - pd
         if qd_ok:
             self.q_cd = quat_mul(self.q_c, quat_conj(qd))
+        if not _finite(self.dp.tolist() + self.q_cd.tolist()):    # corrupted offsets
+            self.dp = np.zeros(3)
+            self.q_cd = np.array([1.0, 0.0, 0.0, 0.0])
         self.t += self.dt
         return self.p_c.copy(), self.q_c.copy()
 
@@ -324,9 +373,12 @@ class AdmittanceController:
         st = (self.dp.tolist(), self.dv.tolist(), self.q_cd.tolist(), self.dw.tolist())
 
         vm, wm = self._trial(par, f_ext, tl, sd, st)
+        if not math.isfinite(vm[0] + vm[1] + vm[2] + wm[0] + wm[1] + wm[2]):
+            return self._hold("non-finite admittance state (numerical fault)", pd, qd, True, True)
         tank = self.tank
         fallback = False
         if tank is not None:
+            tank_before = (tank.level, tank.passive, tank.n_fallback)
             e_step = self._exchange(vm, wm, par, sd, st)
             if not tank.can_pay(e_step):
                 fallback = True
@@ -384,6 +436,10 @@ class AdmittanceController:
             v_c = [(p_c[0] - pc_prev[0]) * inv, (p_c[1] - pc_prev[1]) * inv,
                    (p_c[2] - pc_prev[2]) * inv]
             w_c = [x * inv for x in rotvec_f(qmul_f(q_c, qconj_f(q_prev)))]
+        if not _finite(p_c + q_c + dv_new + dw_new + q_new + v_c + w_c):
+            if tank is not None:                          # the step did not happen
+                tank.level, tank.passive, tank.n_fallback = tank_before
+            return self._hold("non-finite command (numerical fault)", pd, qd, True, True)
         arr = np.array
         d["dp"], d["dv"], d["q_cd"], d["dw"] = arr(dp_new), arr(dv_new), arr(q_new), arr(dw_new)
         d["p_c"], d["q_c"], d["v_c"], d["w_c"] = arr(p_c), arr(q_c), arr(v_c), arr(w_c)
@@ -427,29 +483,130 @@ class AdmittanceController:
         if vm is None:
             A = c2 * M + D + hh * K + sdt * self._eye
             vm = solve3(A, np.array(f_ext) - K @ np.array(dp) + c2 * (M @ np.array(dv))).tolist()
-        # rotation: E = eta I - S(eps), elastic torque 2 E K_o eps, its rate ~ E K_o E w
-        Mo, Do, Ko = par["rot_mass"], par["rot_damping"], par["rot_stiffness"]
-        mo, do, ko = self._diag("rot_mass", Mo), self._diag("rot_damping", Do), \
-            self._diag("rot_stiffness", Ko)
-        eta, e0, e1, e2 = qcd
-        wm = None
-        if mo is not None and do is not None and ko is not None:
-            E = ((eta, e2, -e1), (-e2, eta, e0), (e1, -e0, eta))
-            EK = [[E[i][0] * ko[0], E[i][1] * ko[1], E[i][2] * ko[2]] for i in range(3)]
-            A = [[hh * (EK[i][0] * E[0][j] + EK[i][1] * E[1][j] + EK[i][2] * E[2][j])
-                  for j in range(3)] for i in range(3)]
-            for i in range(3):
-                A[i][i] += c2 * mo[i] + do[i] + sdr
-            r = [tl[i] - 2.0 * (EK[i][0] * e0 + EK[i][1] * e1 + EK[i][2] * e2)
-                 + c2 * mo[i] * dw[i] for i in range(3)]
-            wm = solve3_f(*A[0], *A[1], *A[2], *r)
-        if wm is None:
-            E = np.array([[eta, e2, -e1], [-e2, eta, e0], [e1, -e0, eta]])
-            EK = E @ Ko
-            Ao = c2 * Mo + Do + hh * (EK @ E) + sdr * self._eye
-            wm = solve3(Ao, np.array(tl) - 2.0 * (EK @ np.array([e0, e1, e2]))
-                        + c2 * (Mo @ np.array(dw))).tolist()
+        wm = self._rotation_midpoint(par, tl, sdr, qcd, dw)
         return vm, wm
+
+    def _mat_f(self, name, M):
+        """A parameter matrix as nested float lists, cached per matrix object."""
+        key = name + "/f"
+        c = self._dg.get(key)
+        if c is not None and c[0] is M:
+            return c[1]
+        L = M.tolist()
+        self._dg[key] = (M, L)
+        return L
+
+    def _rotation_midpoint(self, par, tl, sdr, qcd, dw):
+        """Midpoint angular velocity of one rotational step (floats).
+
+        Solves ``(2 M_o / h + D_o) w_m + tau_el(w_m) = tau + 2 M_o w_0 / h`` (implicit midpoint,
+        ``w_1 = 2 w_m - w_0``, ``q_1 = exp(h/2 w_m) * q_0``) where ``tau_el`` is a *discrete
+        gradient* of ``V = 2 eps^T K_o eps``: the midpoint-pose torque ``2 E^T K_o eps`` plus the
+        correction along ``delta = h w_m`` that makes ``tau_el . delta = V(q_1) - V(q_0)``
+        exactly. Then ``H_1 - H_0 = h w_m . (tau - D_o w_m)`` to round-off: undamped motion
+        conserves energy and the tank's dissipation term is exact. Newton iterations with the
+        linearised Jacobian ``2 M_o / h + D_o + h/2 E^T K_o E`` (typically one correction after
+        the linearised first iterate at 2 ms).
+        """
+        h = self.dt
+        c2, hh = 2.0 / h, 0.5 * h
+        Mo = self._mat_f("rot_mass", par["rot_mass"])
+        Do = self._mat_f("rot_damping", par["rot_damping"])
+        Ko = self._mat_f("rot_stiffness", par["rot_stiffness"])
+        # written out element by element: list comprehensions / numpy cost several times more
+        # on 3x3 (this runs every 2 ms)
+        (m00, m01, m02), (m10, m11, m12), (m20, m21, m22) = Mo
+        (d00, d01, d02), (d10, d11, d12), (d20, d21, d22) = Do
+        (k00, k01, k02), (k10, k11, k12), (k20, k21, k22) = Ko
+        eta, e0, e1, e2 = qcd
+        w0, w1, w2 = dw
+        # B = 2 M_o / h + D_o + sdr I (the linear part)
+        b00, b01, b02 = c2 * m00 + d00 + sdr, c2 * m01 + d01, c2 * m02 + d02
+        b10, b11, b12 = c2 * m10 + d10, c2 * m11 + d11 + sdr, c2 * m12 + d12
+        b20, b21, b22 = c2 * m20 + d20, c2 * m21 + d21, c2 * m22 + d22 + sdr
+        r0 = tl[0] + c2 * (m00 * w0 + m01 * w1 + m02 * w2)
+        r1 = tl[1] + c2 * (m10 * w0 + m11 * w1 + m12 * w2)
+        r2 = tl[2] + c2 * (m20 * w0 + m21 * w1 + m22 * w2)
+        if not (k00 or k01 or k02 or k11 or k12 or k22):          # no spring: linear, exact
+            return self._solve_f(((b00, b01, b02), (b10, b11, b12), (b20, b21, b22)),
+                                 [r0, r1, r2])
+        # E^T = eta I + S(eps) = [[eta, -e2, e1], [e2, eta, -e0], [-e1, e0, eta]]; P = E^T K_o
+        p00 = eta * k00 - e2 * k10 + e1 * k20
+        p01 = eta * k01 - e2 * k11 + e1 * k21
+        p02 = eta * k02 - e2 * k12 + e1 * k22
+        p10 = e2 * k00 + eta * k10 - e0 * k20
+        p11 = e2 * k01 + eta * k11 - e0 * k21
+        p12 = e2 * k02 + eta * k12 - e0 * k22
+        p20 = -e1 * k00 + e0 * k10 + eta * k20
+        p21 = -e1 * k01 + e0 * k11 + eta * k21
+        p22 = -e1 * k02 + e0 * k12 + eta * k22
+        # Jacobian estimate A = B + h/2 P E, E = (E^T)^T = [[eta, e2, -e1], [-e2, eta, e0], ...]
+        A = ((b00 + hh * (p00 * eta - p01 * e2 + p02 * e1),
+              b01 + hh * (p00 * e2 + p01 * eta - p02 * e0),
+              b02 + hh * (-p00 * e1 + p01 * e0 + p02 * eta)),
+             (b10 + hh * (p10 * eta - p11 * e2 + p12 * e1),
+              b11 + hh * (p10 * e2 + p11 * eta - p12 * e0),
+              b12 + hh * (-p10 * e1 + p11 * e0 + p12 * eta)),
+             (b20 + hh * (p20 * eta - p21 * e2 + p22 * e1),
+              b21 + hh * (p20 * e2 + p21 * eta - p22 * e0),
+              b22 + hh * (-p20 * e1 + p21 * e0 + p22 * eta)))
+        # first iterate: the spring torque 2 P eps linearised about q_0
+        wm = self._solve_f(A, [r0 - 2.0 * (p00 * e0 + p01 * e1 + p02 * e2),
+                               r1 - 2.0 * (p10 * e0 + p11 * e1 + p12 * e2),
+                               r2 - 2.0 * (p20 * e0 + p21 * e1 + p22 * e2)])
+        v0 = 2.0 * _quad(Ko, (e0, e1, e2))
+        for _ in range(8):
+            t0, t1, t2 = self._discrete_gradient(Ko, qcd, v0, wm, h)
+            x0, x1, x2 = wm
+            dx0, dx1, dx2 = self._solve_f(A, [b00 * x0 + b01 * x1 + b02 * x2 + t0 - r0,
+                                              b10 * x0 + b11 * x1 + b12 * x2 + t1 - r1,
+                                              b20 * x0 + b21 * x1 + b22 * x2 + t2 - r2])
+            wm = [x0 - dx0, x1 - dx1, x2 - dx2]
+            # A differs from the true Jacobian by O(h^2 K_o / M_o * |w| h): the next
+            # correction would be ~1e-3 of this one or less, i.e. below 1e-13 relative
+            if abs(dx0) + abs(dx1) + abs(dx2) <= 1e-10 * (1.0 + abs(x0) + abs(x1) + abs(x2)):
+                break
+        return wm
+
+    @staticmethod
+    def _discrete_gradient(Ko, qcd, v0, wm, h):
+        """Elastic torque over a step with midpoint velocity ``wm`` (see _rotation_midpoint)."""
+        dx, dy, dz = h * wm[0], h * wm[1], h * wm[2]
+        n2 = dx * dx + dy * dy + dz * dz
+        # half step u = exp(delta/4) (rotation by |delta|/2), full step u^2 (double angle)
+        n = 0.25 * math.sqrt(n2)
+        sn = 0.25 * (math.sin(n) / n if n > 1e-12 else 1.0)
+        c = math.cos(n)
+        ux, uy, uz = dx * sn, dy * sn, dz * sn
+        eta, ex, ey, ez = qcd
+        # q_m = u * q_cd (only its vector part and scalar are needed)
+        mw = c * eta - ux * ex - uy * ey - uz * ez
+        mx = c * ex + eta * ux + uy * ez - uz * ey
+        my = c * ey + eta * uy + uz * ex - ux * ez
+        mz = c * ez + eta * uz + ux * ey - uy * ex
+        (k00, k01, k02), (k10, k11, k12), (k20, k21, k22) = Ko
+        kx = k00 * mx + k01 * my + k02 * mz
+        ky = k10 * mx + k11 * my + k12 * mz
+        kz = k20 * mx + k21 * my + k22 * mz
+        # 2 E^T(q_m) K_o eps_m = 2 (eta_m k + eps_m x k)
+        gx = 2.0 * (mw * kx + my * kz - mz * ky)
+        gy = 2.0 * (mw * ky + mz * kx - mx * kz)
+        gz = 2.0 * (mw * kz + mx * ky - my * kx)
+        if n2 <= 1e-16:          # |delta| < 1e-8 rad: midpoint rule (energy error ~1e-24 J);
+            return gx, gy, gz    # the correction would only amplify round-off
+        # q_1 = u * q_m
+        fx = c * mx + mw * ux + uy * mz - uz * my
+        fy = c * my + mw * uy + uz * mx - ux * mz
+        fz = c * mz + mw * uz + ux * my - uy * mx
+        cc = (2.0 * _quad(Ko, (fx, fy, fz)) - v0 - (gx * dx + gy * dy + gz * dz)) / n2
+        return gx + cc * dx, gy + cc * dy, gz + cc * dz
+
+    @staticmethod
+    def _solve_f(A, r):
+        x = solve3_f(*A[0], *A[1], *A[2], *r)
+        if x is None:                                        # singular: least squares
+            x = np.linalg.lstsq(np.array(A), np.array(r), rcond=None)[0].tolist()
+        return x
 
     def _exchange(self, vm, wm, par, sd, st) -> float:
         """Energy the step gives to the tank (> 0) or takes from it (< 0) [J] (see tank.py)."""
