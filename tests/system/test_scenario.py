@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from cocarry.errors import CocarryError
@@ -116,3 +117,48 @@ def test_every_key_is_documented():
         assert f"`[{table}]`" in doc, table
         for key in keys:
             assert f"`{key}`" in doc, f"{table}.{key}"
+
+
+def test_replace_works_for_preset_trajectory_scenarios():
+    # regression: replace() used to re-validate the unset waypoints of a preset trajectory
+    from cocarry.system import builtin_scenario
+
+    sc = builtin_scenario("thesis-ch6")
+    sc2 = sc.replace(object={"compensate": False}, trajectory={"scale": 0.5})
+    assert sc2["object"]["compensate"] is False and sc["object"]["compensate"] is True
+    assert sc2["trajectory"]["preset"] == "mjt1" and sc2["trajectory"]["scale"] == 0.5
+
+
+def test_log_layout_is_split_into_controller_and_world_entries():
+    from cocarry.system import CONTROLLER_KEYS, LOG_LAYOUT, WORLD_KEYS, CycleRecorder
+
+    assert set(CONTROLLER_KEYS) | set(WORLD_KEYS) == set(LOG_LAYOUT)
+    assert not set(CONTROLLER_KEYS) & set(WORLD_KEYS)
+    rec = CycleRecorder(4, keys=WORLD_KEYS)
+    assert set(rec.rows(2)) == set(WORLD_KEYS) | {"t"}
+    assert rec.rows(2)["hand"].shape == (2, 3)
+    with pytest.raises(CocarryError, match="nope"):
+        CycleRecorder(3, keys=["nope"])
+
+
+def test_human_inverse_recovers_the_intended_offset():
+    # K_h e + D_h de/dt = f: a constant force f at rest means the human intends x + f / K_h
+    from cocarry.system.components import make_predictor_or_none
+
+    pred = make_predictor_or_none("human-inverse", 1, 0.002,
+                                  {"stiffness": [400.0, 200.0, 100.0], "damping": 40.0})
+    x = np.array([0.5, 0.1, 0.3])
+    f = np.array([2.0, -1.0, 0.5])
+    pred.reset(x)
+    for _ in range(500):        # 1 s = 10 time constants D/K of the stiffest axis
+        out = pred.step(x, f)
+    np.testing.assert_allclose(out, x + f / np.array([400.0, 200.0, 100.0]), atol=1e-5)
+    # first-order lag: after one time constant D/K (0.1 s on x), 63 % of the offset
+    pred.reset(x)
+    for _ in range(50):
+        out = pred.step(x, f)
+    assert (out[0] - x[0]) / (f[0] / 400.0) == pytest.approx(1 - np.exp(-1), abs=0.02)
+    with pytest.raises(CocarryError, match="positive"):
+        make_predictor_or_none("human-inverse", 1, 0.002, {"stiffness": -1.0})
+    with pytest.raises(CocarryError, match="bad settings"):
+        make_predictor_or_none("human-inverse", 1, 0.002, {"stifness": 1.0})

@@ -11,8 +11,12 @@ K 400 N/m) and the UR10e with a 1 m / 3 kg bar, under
     the latter is the "variable damping" of (c);
 (c) variable damping + each online intention predictor in :data:`PREDICTORS`; the best one
     (lowest mean RMS force over the stable runs) is reported as (c);
-(d) the best combination we built: the ``minjerk`` predictor moving the desired position with
-    the full predicted velocity (no leak), a lighter admittance (M 1 kg) and D 30 N·s/m.
+(d) the best combination we built: each configuration in :data:`BEST_CANDIDATES` runs on every
+    trajectory (one configuration for all four) and the one with the lowest mean ratio of its
+    RMS force to the trajectory's best fixed damping (stable runs only) is reported as (d).
+    One candidate, ``human-inverse``, inverts the human arm model with the simulated human's
+    **true** ``K_h, D_h`` (ground truth, an upper bound for an online impedance estimate; see
+    docs/system.md for why it does not help).
 
 (c) uses the pipeline's default prediction settings (gain 1, leak 2/s).
 
@@ -78,10 +82,24 @@ def conditions(preset: str) -> dict[str, dict]:
     for p in PREDICTORS:
         out[f"variable damping + {p}"] = {
             "estimator": vd, "predictor": {"name": p, "horizon": 50, "gain": 1.0}}
-    out["best: minjerk, M 1 kg, D 30"] = {
-        "predictor": {"name": "minjerk", "horizon": 50, "gain": 1.0, "leak": 0.0},
-        "admittance": {"mass": 1.0, "damping": 30.0}}
+    for label, tables in BEST_CANDIDATES.items():
+        out[label] = tables
     return out
+
+
+BEST_CANDIDATES: dict[str, dict] = {
+    "cand: minjerk, M 1 kg, D 30": {
+        "predictor": {"name": "minjerk", "horizon": 50, "gain": 1.0, "leak": 0.0},
+        "admittance": {"mass": 1.0, "damping": 30.0}},
+    "cand: minjerk, M 3 kg, D 2": {
+        "predictor": {"name": "minjerk", "horizon": 50, "gain": 1.0, "leak": 0.0},
+        "admittance": {"mass": 3.0, "damping": 2.0}},
+    "cand: human-inverse (TRUE K_h, D_h), M 1 kg, D 10, K 400": {
+        "predictor": {"name": "human-inverse", "horizon": 1, "use": "position",
+                      "max_lead": 0.05, "settings": {"stiffness": 400.0, "damping": 40.0}},
+        "admittance": {"mass": 1.0, "damping": 10.0, "stiffness": 400.0}},
+}
+"""Candidates for (d); the assistance table marks the chosen one."""
 
 
 def _scenario(preset: str, label: str, tables: dict):
@@ -122,12 +140,28 @@ def summarise(res: dict) -> dict:
         unstable[p] = sum(not v["stable"] for v in vals)
     # fewest unstable runs first, then the lowest mean RMS force
     best_pred = min(PREDICTORS, key=lambda p: (unstable[p], preds[p]))
-    best_label = next(k for k in res[trajs[0]] if k.startswith("best"))
-    out = {"best_predictor": best_pred, "predictor_mean_rms": preds,
-           "predictor_unstable_runs": unstable, "per_trajectory": {}}
+    best_fixed = {}
     for t in trajs:
         fixed = {k: v for k, v in res[t].items() if k.startswith("fixed") and v["stable"]}
-        bf = min(fixed, key=lambda k: fixed[k]["rms_interaction_force"]) if fixed else None
+        best_fixed[t] = (min(fixed, key=lambda k: fixed[k]["rms_interaction_force"])
+                         if fixed else None)
+
+    def score(label):   # mean force ratio vs best fixed; an unstable run counts as inf
+        r = []
+        for t in trajs:
+            m, bf = res[t][label], best_fixed[t]
+            if not m["stable"] or bf is None:
+                return (1, float("inf"))
+            r.append(m["rms_interaction_force"] / res[t][bf]["rms_interaction_force"])
+        return (0, float(np.mean(r)))
+
+    cands = [k for k in res[trajs[0]] if k.startswith("cand")]
+    best_label = min(cands, key=score)
+    out = {"best_predictor": best_pred, "predictor_mean_rms": preds,
+           "predictor_unstable_runs": unstable, "best_combination": best_label,
+           "candidate_mean_ratio": {c: score(c)[1] for c in cands}, "per_trajectory": {}}
+    for t in trajs:
+        bf = best_fixed[t]
         best = res[t][best_label]
         red = (1 - best["rms_interaction_force"] / fixed[bf]["rms_interaction_force"]
                if bf else float("nan"))
@@ -148,7 +182,7 @@ def table_markdown(res: dict, summ: dict) -> str:
             tag = ""
             if label == f"variable damping + {bp}":
                 tag = " **(c)**"
-            elif label.startswith("best"):
+            elif label == summ["best_combination"]:
                 tag = " **(d)**"
             elif label == summ["per_trajectory"][t]["best_fixed"]:
                 tag = " (best fixed)"
@@ -167,7 +201,10 @@ def table_markdown(res: dict, summ: dict) -> str:
     lines += ["", "(c) uses the predictor with the fewest unstable runs and then the lowest mean "
               f"RMS force under variable damping: **{bp}** (" + ", ".join(
                   f"{p}: mean {v:.2f} N, {uns[p]} unstable"
-                  for p, v in summ["predictor_mean_rms"].items()) + ")."]
+                  for p, v in summ["predictor_mean_rms"].items()) + ").",
+              "", "(d) is the candidate with the lowest mean ratio of RMS force to the best fixed "
+              "damping over the four trajectories (inf = unstable on one): " + ", ".join(
+                  f"{c[6:]}: {v:.2f}" for c, v in summ["candidate_mean_ratio"].items()) + "."]
     return "\n".join(lines) + "\n"
 
 

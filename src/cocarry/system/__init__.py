@@ -5,6 +5,8 @@
 ``write_run(result, folder)``     metrics.json, signals.csv/.npz, figures (and an animation)
 ``Pipeline``                      the controller alone, against any ``RobotBackend``
 ``builtin_scenario(name)``        the scenarios shipped in ``scenarios/`` (e.g. ``thesis-ch6``)
+``build_run`` / ``attach_human`` / ``CycleRecorder``  the pieces of ``run_scenario``, for other
+                                  loops over the same simulation (``cocarry run --dry-run``)
 
 See ``docs/system.md``.
 """
@@ -12,11 +14,28 @@ See ``docs/system.md``.
 from .builtin import builtin_names, builtin_scenario, scenarios_dir
 from .metrics import METRIC_KEYS, compute_metrics
 from .pipeline import PayloadCompensation, Pipeline
-from .runner import LOG_LAYOUT, RunResult, run_scenario, write_run
+from .runner import (
+    CONTROLLER_KEYS,
+    LOG_LAYOUT,
+    WORLD_KEYS,
+    CycleRecorder,
+    RunResult,
+    SimulatedHuman,
+    attach_human,
+    build_run,
+    run_scenario,
+    write_run,
+)
 from .scenario import SCHEMA, Scenario, load_scenario, scenario_from_dict
 
 __all__ = [
+    "CONTROLLER_KEYS",
     "LOG_LAYOUT",
+    "WORLD_KEYS",
+    "CycleRecorder",
+    "SimulatedHuman",
+    "attach_human",
+    "build_run",
     "METRIC_KEYS",
     "SCHEMA",
     "PayloadCompensation",

@@ -15,6 +15,7 @@ from ..errors import CocarryError
 
 __all__ = [
     "ConstantImpedance",
+    "HumanModelInverse",
     "make_estimator_or_constant",
     "make_predictor_or_none",
 ]
@@ -33,6 +34,82 @@ class ConstantImpedance:
         return None
 
 
+class HumanModelInverse:
+    """``human-inverse``: the human's intended position from the arm model, inverted.
+
+    The human's force on the object is ``f_h = K_h (x_h − x) + D_h (ẋ_h − ẋ) − M_h ẍ``
+    (thesis eq. 3.1, hand at the object's end, rigidly translated to the TCP). With the lag
+    ``e = x_h − x`` this is the first-order system ``K_h e + D_h ė = f_h + M_h ẍ``, so ``e`` is
+    ``(f_h + M_h ẍ) / K_h`` through the low-pass ``1 / (1 + s D_h / K_h)``, integrated exactly
+    per sample. The robot does not measure ``f_h`` but the force the object passes to the
+    flange, ``f ≈ f_h − m_o ẍ``; ``acc_mass`` (``M_h + m_o``) times a measured acceleration
+    (twice differentiated TCP position, low-passed at ``acc_cutoff``) is added back, scaled by
+    ``acc_gain`` (0 = static inversion: ``K_h e + D_h ė = f``).
+
+    ``step(x, f)`` returns ``x̂_h(t + H dt) = x + e + (ẋ + ė) H dt``: the TCP position the human
+    intends, ``horizon`` samples ahead along its current velocity.
+
+    ``stiffness``, ``damping``: the human's ``K_h``, ``D_h`` (per axis). These are the
+    *ground-truth* values of the simulated human unless an estimate is supplied — rows of the
+    assistance table that use it say so. Written here (not in ``cocarry.intention``) because it
+    needs the impedance, which the intention predictors' interface does not carry.
+    """
+
+    name = "human-inverse"
+
+    def __init__(self, horizon: int = 1, dt: float = 0.002, stiffness=400.0, damping=40.0,
+                 acc_mass=0.0, acc_gain: float = 1.0, acc_cutoff: float = 10.0):
+        from .._validation import positive
+
+        self.h = int(horizon)
+        self.dt = positive(dt, "dt")
+        self.K = np.broadcast_to(np.asarray(stiffness, float), (3,)).copy()
+        self.D = np.broadcast_to(np.asarray(damping, float), (3,)).copy()
+        if not (np.all(np.isfinite(self.K)) and np.all(self.K > 0)
+                and np.all(np.isfinite(self.D)) and np.all(self.D > 0)):
+            raise CocarryError(f"human-inverse: stiffness and damping must be positive, got "
+                               f"{self.K.tolist()}, {self.D.tolist()}")
+        self.acc_mass = float(acc_mass) * float(acc_gain)
+        if not np.isfinite(self.acc_mass) or self.acc_mass < 0:
+            raise CocarryError(f"human-inverse: acc_mass x acc_gain must be >= 0, got "
+                               f"{self.acc_mass}")
+        self._c = (1.0 - np.exp(-self.K * self.dt / self.D)).tolist()
+        self._iK = (1.0 / self.K).tolist()
+        self._beta = 1.0 - float(np.exp(-2 * np.pi * positive(acc_cutoff, "acc_cutoff") * dt))
+        self.reset()
+
+    def reset(self, x0=None) -> None:
+        """Forget the state (``x0``: the TCP start position)."""
+        self._e = [0.0, 0.0, 0.0]
+        self._x1 = None if x0 is None else [float(v) for v in x0]
+        self._v1 = [0.0, 0.0, 0.0]
+        self._a = [0.0, 0.0, 0.0]
+        self.e = np.zeros(3)
+        self.e_dot = np.zeros(3)
+
+    def step(self, x, f) -> np.ndarray:
+        """One sample: TCP position ``x`` (3,) [m] and the compensated force ``f`` (3,) [N]."""
+        # plain floats: numpy calls on 3-vectors cost more than the arithmetic
+        xs = [float(x[0]), float(x[1]), float(x[2])]
+        inv = 1.0 / self.dt
+        if self._x1 is None:
+            self._x1 = xs
+        v = [(xs[i] - self._x1[i]) * inv for i in range(3)]
+        b = self._beta
+        a = self._a
+        for i in range(3):
+            a[i] += b * ((v[i] - self._v1[i]) * inv - a[i])
+        self._x1, self._v1 = xs, v
+        e, c, iK, m = self._e, self._c, self._iK, self.acc_mass
+        e_old = list(e)
+        for i in range(3):
+            e[i] += c[i] * ((float(f[i]) + m * a[i]) * iK[i] - e[i])
+        H = self.h * self.dt
+        out = [xs[i] + e[i] + (v[i] + (e[i] - e_old[i]) * inv) * H for i in range(3)]
+        self.e = np.array(e)
+        return np.array(out)
+
+
 def _kwargs(settings: dict, what: str) -> dict:
     if not isinstance(settings, dict):
         raise CocarryError(f"{what} settings: expected a table, got {settings!r}")
@@ -49,6 +126,11 @@ def make_predictor_or_none(name: str, horizon: int, dt: float, settings: dict | 
         if settings:
             raise CocarryError(f"predictor 'none' takes no settings, got {sorted(settings)}")
         return None
+    if name == HumanModelInverse.name:
+        try:
+            return HumanModelInverse(horizon, dt, **_kwargs(settings or {}, "predictor"))
+        except TypeError as exc:
+            raise CocarryError(f"predictor {name!r}: bad settings ({exc})") from None
     try:
         from ..intention import make_predictor
     except ImportError:

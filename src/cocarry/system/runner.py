@@ -20,7 +20,8 @@ from ..errors import CocarryError
 from .metrics import compute_metrics
 from .scenario import Scenario
 
-__all__ = ["LOG_LAYOUT", "RunResult", "build_run", "run_scenario", "write_run"]
+__all__ = ["CONTROLLER_KEYS", "LOG_LAYOUT", "WORLD_KEYS", "CycleRecorder", "RunResult",
+           "SimulatedHuman", "attach_human", "build_run", "run_scenario", "write_run"]
 
 # name -> column names in signals.csv (project CSV: t,x,y,z,fx..,qw..,tx..,q1..q6 then extras)
 LOG_LAYOUT: dict[str, tuple[str, ...]] = {
@@ -48,6 +49,102 @@ LOG_LAYOUT: dict[str, tuple[str, ...]] = {
     "speed_limited": ("speed_limited",),                  # 1 when the safety clamp acted
     "ctrl_us": ("ctrl_us",),                              # controller time this cycle [µs]
 }
+
+
+# which LOG_LAYOUT entries come from the controller side (state + pipeline output, what the real
+# robot's loop logs too) and which from the simulated world (IK target, prediction, human)
+CONTROLLER_KEYS = ("tcp", "force", "tcp_quat", "torque", "q", "wrench_raw", "p_c", "q_c", "p_d",
+                   "adm_mass", "adm_damping", "adm_stiffness", "tank", "speed_limited", "ctrl_us")
+WORLD_KEYS = ("x_hat", "q_ik", "hand", "hand_intended", "human_force", "human_mass",
+              "human_damping", "human_stiffness")
+
+
+@dataclass
+class SimulatedHuman:
+    """The simulated human attached to a :class:`~cocarry.robot.sim_backend.SimBackend`:
+    ``coupling`` (its ``world_hook``) and ``intended`` ``(n + 1, 3)``, the human's intended hand
+    position at every cycle [m, base frame]."""
+
+    coupling: object
+    intended: np.ndarray
+
+
+def attach_human(scen: Scenario, model, backend, n: int) -> SimulatedHuman:
+    """Build the scenario's simulated human (:class:`cocarry.human.HumanArm` following its
+    intended path, with the ``[human]`` table's impedance and changes) and install it as the
+    backend's ``world_hook``. Call before ``backend.start()``; ``n`` is the number of cycles.
+
+    The one place that sets the human up: :func:`run_scenario` and ``cocarry run --dry-run``
+    both use it, so the two runs are the same simulation."""
+    from .world import HumanCoupling
+
+    # the human's hand starts at the far end of the object, along the tool z axis
+    R0 = np.empty(9)
+    mujoco.mju_quat2Mat(R0, np.asarray(scen["robot"]["home_quat"], float))
+    hand0 = scen.start_position() + R0.reshape(3, 3)[:, 2] * scen["object"]["length"]
+    human, intended = _human_for(scen, hand0, n, scen.dt)
+    coupling = HumanCoupling(model, human, constant_parameters=not scen["human"]["changes"])
+    coupling.reset()
+    backend.world_hook = coupling
+    return SimulatedHuman(coupling=coupling, intended=intended)
+
+
+class CycleRecorder:
+    """The per-cycle log of a run (:data:`LOG_LAYOUT`), one row per cycle.
+
+    ``keys`` chooses the entries to allocate (default: all, plus ``t``).
+    :meth:`controller` fills :data:`CONTROLLER_KEYS` from the state and the pipeline's output,
+    :meth:`world` fills :data:`WORLD_KEYS` from the pipeline, the sim backend and the simulated
+    human; call it after ``wait_period`` (row ``k`` holds the human during ``[t_k, t_k+1)``).
+    Unfilled rows stay NaN.
+    """
+
+    def __init__(self, n: int, keys=None):
+        keys = tuple(LOG_LAYOUT) if keys is None else tuple(keys)
+        unknown = [k for k in keys if k not in LOG_LAYOUT]
+        if unknown:
+            raise CocarryError(f"CycleRecorder: unknown log entries {unknown}")
+        self.log = {k: np.full((n, len(LOG_LAYOUT[k])), np.nan) for k in keys}
+        self.log["t"] = np.full(n, np.nan)
+
+    def controller(self, k: int, state, out, ctrl_us: float) -> None:
+        """Row ``k`` of the controller-side entries."""
+        log = self.log
+        log["t"][k] = state.t
+        log["tcp"][k] = state.tcp_position
+        log["tcp_quat"][k] = state.tcp_quat
+        log["q"][k] = state.q
+        log["wrench_raw"][k] = state.wrench
+        log["force"][k] = out.force
+        log["torque"][k] = out.torque
+        log["p_c"][k] = out.p_c
+        log["q_c"][k] = out.q_c
+        log["p_d"][k] = out.p_d
+        log["adm_mass"][k] = out.mass
+        log["adm_damping"][k] = out.damping
+        log["adm_stiffness"][k] = out.stiffness
+        log["tank"][k] = out.tank
+        log["speed_limited"][k] = out.speed_limited
+        log["ctrl_us"][k] = ctrl_us
+
+    def world(self, k: int, pipeline, backend, human: SimulatedHuman) -> None:
+        """Row ``k`` of the simulation-side entries."""
+        log = self.log
+        c = human.coupling
+        log["x_hat"][k] = pipeline.x_hat
+        log["q_ik"][k] = backend.q_desired
+        log["hand"][k] = c.last_x
+        log["hand_intended"][k] = human.intended[k]
+        log["human_force"][k] = c.interaction_force(backend.data)
+        hp = c.last_params
+        log["human_mass"][k] = hp[0]
+        log["human_damping"][k] = hp[1]
+        log["human_stiffness"][k] = hp[2]
+
+    def rows(self, m: int, keys=None) -> dict[str, np.ndarray]:
+        """The first ``m`` rows of the chosen entries (default: all allocated)."""
+        keys = self.log if keys is None else keys
+        return {k: self.log[k][:m] for k in keys}
 
 
 @dataclass
@@ -121,23 +218,11 @@ def run_scenario(scen: Scenario, progress: Callable[[float], None] | None = None
 
     ``progress(fraction)`` is called about 50 times during the run.
     """
-    from .world import HumanCoupling
-
     model, backend, pipeline, n = build_run(scen)
-    dt = scen.dt
-    # the human's hand starts at the far end of the object, along the tool z axis
-    R0 = np.empty(9)
-    mujoco.mju_quat2Mat(R0, np.asarray(scen["robot"]["home_quat"], float))
-    hand0 = scen.start_position() + R0.reshape(3, 3)[:, 2] * scen["object"]["length"]
-    human, intended = _human_for(scen, hand0, n, dt)
-    coupling = HumanCoupling(model, human, constant_parameters=not scen["human"]["changes"])
-    coupling.reset()
-    backend.world_hook = coupling
+    human = attach_human(scen, model, backend, n)
     state = backend.start()
     pipeline.reset(state)
-    cols = {k: len(v) for k, v in LOG_LAYOUT.items()}
-    log = {k: np.zeros((n, c)) for k, c in cols.items()}
-    log["t"] = np.zeros(n)
+    rec = CycleRecorder(n)
     fault = ""
     every = max(1, n // 50)
     perf = time.perf_counter
@@ -151,31 +236,8 @@ def run_scenario(scen: Scenario, progress: Callable[[float], None] | None = None
         backend.command_pose(out.p_c, out.q_c)
         backend.wait_period()
         # log row k: state at t_k, the controller's output, the human during [t_k, t_k+1)
-        log["t"][k] = state.t
-        log["tcp"][k] = state.tcp_position
-        log["tcp_quat"][k] = state.tcp_quat
-        log["q"][k] = state.q
-        log["wrench_raw"][k] = state.wrench
-        log["force"][k] = out.force
-        log["torque"][k] = out.torque
-        log["p_c"][k] = out.p_c
-        log["q_c"][k] = out.q_c
-        log["p_d"][k] = out.p_d
-        log["x_hat"][k] = pipeline.x_hat
-        log["q_ik"][k] = backend.q_desired
-        log["hand"][k] = coupling.last_x
-        log["hand_intended"][k] = intended[k]
-        log["human_force"][k] = coupling.interaction_force(backend.data)
-        log["adm_mass"][k] = out.mass
-        log["adm_damping"][k] = out.damping
-        log["adm_stiffness"][k] = out.stiffness
-        hp = coupling.last_params
-        log["human_mass"][k] = hp[0]
-        log["human_damping"][k] = hp[1]
-        log["human_stiffness"][k] = hp[2]
-        log["tank"][k] = out.tank
-        log["speed_limited"][k] = out.speed_limited
-        log["ctrl_us"][k] = (t1 - t0) * 1e6
+        rec.controller(k, state, out, (t1 - t0) * 1e6)
+        rec.world(k, pipeline, backend, human)
         if out.fault:
             fault = out.fault
             break
@@ -189,9 +251,9 @@ def run_scenario(scen: Scenario, progress: Callable[[float], None] | None = None
     if progress is not None:
         progress(1.0)
     m = k + 1
-    log = {key: val[:m] for key, val in log.items()}
+    log = rec.rows(m)
     metrics = compute_metrics(log, wall_time=wall, fault=fault,
-                              v_limit=scen["limits"]["max_tcp_speed"], dt=dt)
+                              v_limit=scen["limits"]["max_tcp_speed"], dt=scen.dt)
     metrics["ik_failures"] = int(backend.ik_failures)
     metrics["torque_saturated_steps"] = int(backend.torque_saturated)
     if backend.ik_failures > 0.01 * m and not fault:

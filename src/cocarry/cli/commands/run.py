@@ -107,17 +107,6 @@ def run(args) -> int:
     return _robot_run(args, scen, n, limits, servo)
 
 
-def _replace(scen, **tables):
-    """``Scenario.replace`` through ``to_dict`` (which drops unset keys): ``replace`` itself
-    re-validates the unset ``None`` keys and fails for preset trajectories."""
-    from ...system import scenario_from_dict
-
-    raw = scen.to_dict()
-    for table, changes in tables.items():
-        raw.setdefault(table, {}).update(changes)
-    return scenario_from_dict(raw, source=scen.source)
-
-
 def _progress(args, desc):
     from ...system.cli_support import progress_bar
 
@@ -134,7 +123,7 @@ def _robot_run(args, scen, n, limits, servo) -> int:
     from .._common import write_json
 
     if not args.keep_payload_compensation and scen["object"]["compensate"]:
-        scen = _replace(scen, object={"compensate": False})
+        scen = scen.replace(object={"compensate": False})
         print("run: payload compensation off (the sensor is zeroed with the object attached)")
     pipeline = Pipeline(scen)
     if not args.yes:
@@ -188,26 +177,6 @@ def _report(res) -> int:
     return 0
 
 
-def _attach_simulated_human(scen, model, backend, n):
-    """The simulated human of ``cocarry simulate``, attached to the simulation backend before it
-    starts. Mirrors the set-up in :func:`cocarry.system.runner.run_scenario` (which has no
-    public function for it yet); ``tests/rtde/test_rtde_run_cli.py`` fails if the two diverge."""
-    import mujoco
-    import numpy as np
-
-    from ...system.runner import _human_for
-    from ...system.world import HumanCoupling
-
-    R0 = np.empty(9)
-    mujoco.mju_quat2Mat(R0, np.asarray(scen["robot"]["home_quat"], float))
-    hand0 = scen.start_position() + R0.reshape(3, 3)[:, 2] * scen["object"]["length"]
-    human, intended = _human_for(scen, hand0, n, scen.dt)
-    coupling = HumanCoupling(model, human)
-    coupling.reset()
-    backend.world_hook = coupling
-    return coupling, intended
-
-
 def _dry_run(args, scen, n, limits) -> int:
     """The real-robot loop (:func:`cocarry.robot.rtde_loop.run_pipeline`) with the simulation
     backend and the simulated human of ``cocarry simulate``, logged like it."""
@@ -219,9 +188,16 @@ def _dry_run(args, scen, n, limits) -> int:
     from ...robot.rtde_backend import SafeBackend
     from ...robot.rtde_loop import run_pipeline
     from ...robot.rtde_timing import PeriodTimer
-    from ...system import LOG_LAYOUT, RunResult, compute_metrics, write_run
+    from ...system import (
+        WORLD_KEYS,
+        CycleRecorder,
+        RunResult,
+        attach_human,
+        build_run,
+        compute_metrics,
+        write_run,
+    )
     from ...system.cli_support import summary_lines
-    from ...system.runner import build_run
 
     model, backend, pipeline, _ = build_run(scen)
     if args.no_realtime:
@@ -242,22 +218,14 @@ def _dry_run(args, scen, n, limits) -> int:
         return payload(s.wrench, quat_to_matrix(s.tcp_quat))
 
     robot = SafeBackend(backend, limits, pacer=pacer, checked_wrench=checked_wrench)
-    sim_log = {k: np.full((n, len(LOG_LAYOUT[k])), np.nan) for k in (
-        "q_ik", "x_hat", "hand", "hand_intended", "human_force", "human_mass", "human_damping",
-        "human_stiffness")}
-    coupling, intended = _attach_simulated_human(scen, model, backend, n)
-
+    # the simulated human and the world-side log of `cocarry simulate` (one shared set-up, so
+    # the dry run and the simulation cannot drift apart); the loop logs the controller side
+    human = attach_human(scen, model, backend, n)
+    rec = CycleRecorder(n, keys=WORLD_KEYS)
     ctx = {}
 
     def on_cycle(k, state, out):
-        c = coupling
-        sim_log["q_ik"][k] = backend.q_desired
-        sim_log["x_hat"][k] = pipeline.x_hat
-        sim_log["hand"][k] = c.last_x
-        sim_log["hand_intended"][k] = intended[k]
-        sim_log["human_force"][k] = c.interaction_force(backend.data)
-        hp = c.last_params
-        sim_log["human_mass"][k], sim_log["human_damping"][k], sim_log["human_stiffness"][k] = hp
+        rec.world(k, pipeline, backend, human)
         ctx["n"] = k + 1
 
     cb, close = _progress(args, f"dry run {scen.name}")
@@ -271,7 +239,7 @@ def _dry_run(args, scen, n, limits) -> int:
     m = ctx.get("n", 0)  # complete cycles (a stop mid-cycle leaves a partial last row)
     if m < 2:
         return _report(res)
-    log = {k: v[:m] for k, v in {**res.log, **sim_log}.items()}
+    log = {**{k: v[:m] for k, v in res.log.items()}, **rec.rows(m, WORLD_KEYS)}
     metrics = compute_metrics(log, wall_time=wall, fault=res.stop_reason,
                               v_limit=scen["limits"]["max_tcp_speed"], dt=scen.dt)
     metrics["ik_failures"] = int(backend.ik_failures)
