@@ -150,7 +150,7 @@ def test_human_inverse_recovers_the_intended_offset():
     x = np.array([0.5, 0.1, 0.3])
     f = np.array([2.0, -1.0, 0.5])
     pred.reset(x)
-    for _ in range(500):        # 1 s = 10 time constants D/K of the stiffest axis
+    for _ in range(2500):       # 5 s = 12 time constants D/K of the softest axis
         out = pred.step(x, f)
     np.testing.assert_allclose(out, x + f / np.array([400.0, 200.0, 100.0]), atol=1e-5)
     # first-order lag: after one time constant D/K (0.1 s on x), 63 % of the offset
