@@ -192,8 +192,9 @@ class WindowedARX(OnlinePredictor):
     """Online H-step prediction with a batch ARX refitted every ``refit`` samples on the last
     ``window`` samples; the future force is held at its last value over the horizon.
 
-    Cost per sample: one ``H``-step recursion (the model is simulated from the newest data every
-    sample) plus, every ``refit`` samples, a least-squares fit of ``window`` rows. With
+    Cost per sample: the ``H``-step forecast, reduced to three dot products by precomputing its
+    linear map once per refit (:meth:`_forecast_gain`), plus, every ``refit`` samples, a
+    least-squares fit of ``window`` rows. With
     ``stable_only`` a refit whose ``A(q)`` has a mode growing more than 2× over the horizon
     is discarded (the previous model is kept). ``arx-thesis`` runs without the guard (faithful).
     """
@@ -208,16 +209,53 @@ class WindowedARX(OnlinePredictor):
         self.name = name
 
     def _reset(self, x0):
-        self._y = np.tile(x0, (self.window, 1))
-        self._u = np.zeros((self.window, 3))
+        # the window as a view into a buffer of twice its length: every sample is written at
+        # i and i + window, so buf[i + 1 : i + 1 + window] is the window, oldest first, without
+        # the copy of np.roll (hand-written: numpy has no ring buffer)
+        w = self.window
+        self._ybuf = np.tile(x0, (2 * w, 1))
+        self._ubuf = np.zeros((2 * w, 3))
+        self._i = w - 1
+        self._y = self._ybuf[w:]
+        self._u = self._ubuf[w:]
         self._n = 0
         self._models = None
+        self._gain = None
+
+    def _forecast_gain(self, models):
+        """The H-step forecast with the force held is linear in the last samples: with the state
+        ``z = [y_t .. y_{t-p+1}, u_t .. u_{t-q+1}, f]`` one step is ``z' = T z`` and
+        ``x̂(t + H) = (T^H)[0] · z``. Returns the first rows of ``T^H`` per axis, split into
+        the y, u and f parts; computed once per refit, so a sample costs three dot products
+        instead of three H-step Python recursions (:meth:`ARXModel.forecast`, same result to
+        rounding)."""
+        nk, nb = self.spec.nk, self.spec.nb
+        p = max(len(m.a) for m in models)
+        q = max(nk + nb - 1, 1)
+        n = p + q + 1
+        T = np.zeros((len(models), n, n))
+        for i, m in enumerate(models):
+            T[i, 0, : len(m.a)] = -m.a
+            for j in range(nb):
+                d = nk + j - 1          # u_{t+1-nk-j}: lag d of u, or the held force if d < 0
+                T[i, 0, p + d if d >= 0 else n - 1] += m.b[j]
+        for k in range(1, p):
+            T[:, k, k - 1] = 1.0
+        T[:, p, n - 1] = 1.0           # the new input is the held force
+        for k in range(1, q):
+            T[:, p + k, p + k - 1] = 1.0
+        T[:, n - 1, n - 1] = 1.0
+        g = np.linalg.matrix_power(T, self.horizon)[:, 0, :]
+        return p, q, g[:, :p].T.copy(), g[:, p:p + q].T.copy(), g[:, n - 1].copy()
 
     def _step(self, x, f):
-        self._y = np.roll(self._y, -1, axis=0)
-        self._u = np.roll(self._u, -1, axis=0)
-        self._y[-1] = x
-        self._u[-1] = f
+        w = self.window
+        i = self._i = (self._i + 1) % w
+        yb, ub = self._ybuf, self._ubuf
+        yb[i] = yb[i + w] = x
+        ub[i] = ub[i + w] = f
+        self._y = yb[i + 1: i + 1 + w]
+        self._u = ub[i + 1: i + 1 + w]
         self._n += 1
         if self._n >= 2 * (self.spec.na + self.spec.nb + self.spec.lag) and (
             self._models is None or self._n % self.refit == 0
@@ -237,13 +275,13 @@ class WindowedARX(OnlinePredictor):
                     new = None
             if new is not None:
                 self._models = new
+                self._gain = self._forecast_gain(new)
         if self._models is None:
             return x.copy()
-        lag = self.spec.lag + 1
-        fut = np.tile(f, (self.horizon, 1))
-        out = np.empty(3)
-        for i, m in enumerate(self._models):
-            out[i] = m.forecast(self._y[-lag:, i], self._u[-lag:, i], fut[:, i])[-1]
+        p, q, gy, gu, gf = self._gain
+        # newest sample first; the window's last row is the newest (= x, f)
+        out = ((gy * self._y[: -p - 1: -1]).sum(axis=0) + (gu * self._u[: -q - 1: -1]).sum(axis=0)
+               + gf * f)
         if not np.isfinite(out).all() or np.abs(out - x).max() > 10.0:
             return x.copy()  # an unstable refit must not send the robot away
         return out
