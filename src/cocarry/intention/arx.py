@@ -221,6 +221,37 @@ class WindowedARX(OnlinePredictor):
         self._n = 0
         self._models = None
         self._gain = None
+        self._lapack = None
+
+    def _fit_qr(self, m: int) -> list[ARXModel]:
+        """:func:`fit_arx` of the last ``m`` samples of each axis for the ``qr`` solver without
+        integrators, bit for bit: the same regressors and the same LAPACK ``gelsy`` call as
+        ``scipy.linalg.lstsq(..., lapack_driver="gelsy")`` (same ``cond`` and work size), minus
+        the wrapper's per-call checks and work-size query (about 10 µs of its 27 µs per axis)."""
+        sp = self.spec
+        na, nb, nk = sp.na, sp.nb, sp.nk
+        models = []
+        for i in range(3):
+            X, target = _regressors(self._y[-m:, i], self._u[-m:, i], na, nb, nk)
+            n_par = na + nb
+            if X is None or X.shape[0] < n_par:
+                raise CocarryError(f"fit_arx: need more than {n_par + sp.lag} samples, got {m}")
+            key = X.shape
+            if self._lapack is None or self._lapack[0] != key:
+                from scipy.linalg import lapack
+                from scipy.linalg._basic import _compute_lwork
+
+                fn, fn_lw = lapack.get_lapack_funcs(("gelsy", "gelsy_lwork"), (X, target))
+                eps = float(np.finfo(float).eps)
+                self._lapack = (key, fn, eps, _compute_lwork(fn_lw, key[0], key[1], 1, eps))
+            _, fn, eps, lwork = self._lapack
+            jptv = np.zeros((n_par, 1), dtype=np.int32)
+            _, x, _, _, info = fn(X, target, jptv, eps, lwork, False, False)
+            if info < 0:
+                raise np.linalg.LinAlgError(f"gelsy: illegal argument {-info}")
+            theta = x[:n_par]
+            models.append(ARXModel(a=theta[:na].copy(), b=theta[na:].copy(), nk=nk))
+        return models
 
     def _forecast_gain(self, models):
         """The H-step forecast with the force held is linear in the last samples: with the state
@@ -262,7 +293,11 @@ class WindowedARX(OnlinePredictor):
         ):
             m = min(self._n, self.window)
             try:
-                new = [fit_arx(self._y[-m:, i], self._u[-m:, i], self.spec) for i in range(3)]
+                if self.spec.solver == "qr" and self.spec.integrators == 0:
+                    new = self._fit_qr(m)
+                else:
+                    new = [fit_arx(self._y[-m:, i], self._u[-m:, i], self.spec)
+                           for i in range(3)]
             except (CocarryError, np.linalg.LinAlgError):
                 new = None
             if new is not None and self.stable_only:
