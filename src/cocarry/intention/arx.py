@@ -197,15 +197,24 @@ class WindowedARX(OnlinePredictor):
     least-squares fit of ``window`` rows. With
     ``stable_only`` a refit whose ``A(q)`` has a mode growing more than 2× over the horizon
     is discarded (the previous model is kept). ``arx-thesis`` runs without the guard (faithful).
+
+    ``stagger`` (default off) spreads a refit over three samples, one axis per sample (axis
+    ``i`` is refitted ``i`` samples after the refit instant, on its window at that sample), so
+    that no control cycle pays for three least-squares fits; the models of axes 1 and 2 are
+    then one and two samples newer than without it, otherwise the predictions are the same.
     """
 
     def __init__(self, horizon, dt=DEFAULT_DT, spec: ARXSpec = THESIS_ARX, window: int = 500,
-                 refit: int = 20, name: str = "arx", stable_only: bool = True):
+                 refit: int = 20, name: str = "arx", stable_only: bool = True,
+                 stagger: bool = False):
         super().__init__(horizon, dt)
         self.stable_only = bool(stable_only)
+        self.stagger = bool(stagger)
         self.spec = spec
         self.window = _int(window, "window", 4 * (spec.na + spec.nb) + spec.lag + 2)
         self.refit = _int(refit, "refit", 1)
+        if self.stagger and self.refit < 3:
+            raise CocarryError(f"refit: must be >= 3 samples with stagger, got {refit}")
         self.name = name
 
     def _reset(self, x0):
@@ -223,7 +232,37 @@ class WindowedARX(OnlinePredictor):
         self._gain = None
         self._lapack = None
 
-    def _fit_qr(self, m: int) -> list[ARXModel]:
+    def _refit(self, axes) -> None:
+        """Refit the models of ``axes`` on their current windows (all of them at once, or kept
+        if a fit fails or, with ``stable_only``, is unstable)."""
+        m = min(self._n, self.window)
+        try:
+            if self.spec.solver == "qr" and self.spec.integrators == 0:
+                new = self._fit_qr(m, axes)
+            else:
+                new = [fit_arx(self._y[-m:, i], self._u[-m:, i], self.spec) for i in axes]
+        except (CocarryError, np.linalg.LinAlgError):
+            return
+        if self.stable_only:
+            # an H-step forecast of an unstable A(q) explodes: keep the previous model.
+            # Allowed: modes that at most double over the horizon (integrator-like roots
+            # slightly above 1 are harmless; chosen from 1.01, 1.1, 2 and no guard on
+            # mjt1/2 and the recordings, docs/intention.md).
+            limit = 2.0 ** (1.0 / self.horizon)
+            if any(np.abs(np.roots(np.r_[1.0, mdl.a])).max() > limit for mdl in new):
+                return
+        if self._models is None:
+            if len(new) != 3:
+                return
+            models = new
+        else:
+            models = list(self._models)
+            for i, mdl in zip(axes, new, strict=True):
+                models[i] = mdl
+        self._models = models
+        self._gain = self._forecast_gain(models)
+
+    def _fit_qr(self, m: int, axes=(0, 1, 2)) -> list[ARXModel]:
         """:func:`fit_arx` of the last ``m`` samples of each axis for the ``qr`` solver without
         integrators, bit for bit: the same regressors and the same LAPACK ``gelsy`` call as
         ``scipy.linalg.lstsq(..., lapack_driver="gelsy")`` (same ``cond`` and work size), minus
@@ -231,7 +270,7 @@ class WindowedARX(OnlinePredictor):
         sp = self.spec
         na, nb, nk = sp.na, sp.nb, sp.nk
         models = []
-        for i in range(3):
+        for i in axes:
             X, target = _regressors(self._y[-m:, i], self._u[-m:, i], na, nb, nk)
             n_par = na + nb
             if X is None or X.shape[0] < n_par:
@@ -288,29 +327,15 @@ class WindowedARX(OnlinePredictor):
         self._y = yb[i + 1: i + 1 + w]
         self._u = ub[i + 1: i + 1 + w]
         self._n += 1
-        if self._n >= 2 * (self.spec.na + self.spec.nb + self.spec.lag) and (
-            self._models is None or self._n % self.refit == 0
-        ):
-            m = min(self._n, self.window)
-            try:
-                if self.spec.solver == "qr" and self.spec.integrators == 0:
-                    new = self._fit_qr(m)
-                else:
-                    new = [fit_arx(self._y[-m:, i], self._u[-m:, i], self.spec)
-                           for i in range(3)]
-            except (CocarryError, np.linalg.LinAlgError):
-                new = None
-            if new is not None and self.stable_only:
-                # an H-step forecast of an unstable A(q) explodes: keep the previous model.
-                # Allowed: modes that at most double over the horizon (integrator-like roots
-                # slightly above 1 are harmless; chosen from 1.01, 1.1, 2 and no guard on
-                # mjt1/2 and the recordings, docs/intention.md).
-                limit = 2.0 ** (1.0 / self.horizon)
-                if any(np.abs(np.roots(np.r_[1.0, mdl.a])).max() > limit for mdl in new):
-                    new = None
-            if new is not None:
-                self._models = new
-                self._gain = self._forecast_gain(new)
+        if self._n >= 2 * (self.spec.na + self.spec.nb + self.spec.lag):
+            if self._models is None:
+                self._refit((0, 1, 2))
+            elif self.stagger:
+                phase = self._n % self.refit
+                if phase < 3:
+                    self._refit((phase,))
+            elif self._n % self.refit == 0:
+                self._refit((0, 1, 2))
         if self._models is None:
             return x.copy()
         p, q, gy, gu, gf = self._gain
