@@ -270,11 +270,21 @@ class WindowedARX(OnlinePredictor):
         sp = self.spec
         na, nb, nk = sp.na, sp.nb, sp.nk
         models = []
+        n_par = na + nb
+        start = max(na, nk + nb - 1)
+        rows = m - start
+        if rows < n_par:
+            raise CocarryError(f"fit_arx: need more than {n_par + sp.lag} samples, got {m}")
         for i in axes:
-            X, target = _regressors(self._y[-m:, i], self._u[-m:, i], na, nb, nk)
-            n_par = na + nb
-            if X is None or X.shape[0] < n_par:
-                raise CocarryError(f"fit_arx: need more than {n_par + sp.lag} samples, got {m}")
+            # the regressors of _regressors(), written straight into a Fortran-ordered array
+            # (LAPACK's layout: saves the copy the wrapper would make)
+            w, u = self._y[-m:, i], self._u[-m:, i]
+            X = np.empty((rows, n_par), order="F")
+            for j in range(1, na + 1):
+                np.negative(w[start - j: m - j], out=X[:, j - 1])
+            for j in range(nb):
+                X[:, na + j] = u[start - nk - j: m - nk - j]
+            target = w[start:].copy()
             key = X.shape
             if self._lapack is None or self._lapack[0] != key:
                 from scipy.linalg import lapack

@@ -61,6 +61,33 @@ def _components(scen, log, n: int = 1500) -> dict:
     return out
 
 
+def _replay_cpu(scen, log) -> dict:
+    """Replay the run's measured states through a fresh :class:`Pipeline` (same inputs, so the
+    same outputs) and time each step in wall-clock and in this thread's CPU time [µs]. The CPU
+    time leaves out the time the operating system gave to other processes (on a shared machine
+    a preempted cycle shows up as a multi-millisecond wall-clock step)."""
+    from ..robot.backend import RobotState
+    from .pipeline import Pipeline
+
+    pipe = Pipeline(scen)
+    n = len(log["t"])
+    zeros = np.zeros(6)
+    states = [RobotState(t=float(log["t"][k]), q=log["q"][k], qd=zeros,
+                         tcp_position=log["tcp"][k], tcp_quat=log["tcp_quat"][k],
+                         wrench=log["wrench_raw"][k]) for k in range(n)]
+    pipe.reset(states[0])
+    wall, cpu = np.empty(n), np.empty(n)
+    perf, tt = time.perf_counter_ns, time.thread_time_ns
+    for k, st in enumerate(states):
+        c0, w0 = tt(), perf()
+        pipe.step(st)
+        w1, c1 = perf(), tt()
+        wall[k], cpu[k] = w1 - w0, c1 - c0
+    wall, cpu = wall / 1e3, cpu / 1e3
+    return {"wall_us_p50": _pct(wall, 50), "wall_us_p99": _pct(wall, 99),
+            "cpu_us_p50": _pct(cpu, 50), "cpu_us_p99": _pct(cpu, 99)}
+
+
 def bench(scenario=None, *, plant_cycles: int = 2000) -> dict:
     """Run the benchmark; returns the dict written by ``cocarry bench --json``."""
     import mujoco
@@ -80,6 +107,10 @@ def bench(scenario=None, *, plant_cycles: int = 2000) -> dict:
         "stable": res.metrics["stable"],
     }
     out["components_us_p50"] = _components(scen, res.log)
+    rp = _replay_cpu(scen, res.log)
+    out["replay"] = rp
+    out["control_step_cpu_us_p50"] = rp["cpu_us_p50"]
+    out["control_step_cpu_us_p99"] = rp["cpu_us_p99"]
     # the simulated robot alone: hold the start pose (IK + PD + gravity + physics per cycle)
     model, backend, _pipeline, _n = build_run(scen)
     st = backend.start()

@@ -25,7 +25,7 @@ THESIS_CH6: dict = {
     "object": {"kind": "bar", "length": 1.0, "mass": 3.0, "compensate": True},
     "sensor": {"noise": True, "filter_cutoff": 20.0},
     "predictor": {"name": "arx-thesis", "horizon": 50, "gain": 0.3, "max_lead": 0.02,
-                  "leak": 2.0},
+                  "leak": 2.0, "settings": {"stagger": True}},
     "estimator": {"name": "variable-damping", "use_stiffness": False,
                   "settings": {"mass": 3.0, "b_c": 0.0, "p_max": 0.02, "p_min": -0.02}},
     "admittance": {"mass": 3.0, "damping": 30.0, "stiffness": 15.0},

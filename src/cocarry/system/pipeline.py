@@ -32,6 +32,7 @@ human.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import mujoco
@@ -190,6 +191,7 @@ class Pipeline:
         self.ctrl.set_parameters(mass=self.M0, damping=self.D0, stiffness=self.K0)
         self._sent = {"mass": self.M0.copy(), "damping": self.D0.copy(),
                       "stiffness": self.K0.copy()}
+        self._sent_f = {k: np.broadcast_to(v, (3,)).tolist() for k, v in self._sent.items()}
         self.ctrl.reset(self.p_c, self.q_c, self.p_c, self.q_d)
         self._p_d_prev = self.p_c.copy()
         self._p_start = self.p_c.copy()
@@ -204,21 +206,33 @@ class Pipeline:
         ``AdmittanceController.set_parameters`` validates its matrices (about 45 µs a call on
         this machine), a quarter of the cycle budget; changes this small do not matter to the
         controller, so they are not sent."""
-        d = np.asarray(est.damping, float)
+        # plain-float comparisons: numpy reductions on 3-vectors cost ~3 µs each
+        sent = self._sent_f
         upd = {}
-        if np.max(np.abs(d - self._sent["damping"])) > 0.25:
-            upd["damping"] = d
+        d = est.damping
+        dl = [float(d[0]), float(d[1]), float(d[2])]
+        s = sent["damping"]
+        if max(abs(dl[0] - s[0]), abs(dl[1] - s[1]), abs(dl[2] - s[2])) > 0.25:
+            upd["damping"] = np.array(dl)
         if self._use_k:
-            k = np.asarray(est.stiffness, float)
-            if np.max(np.abs(k - self._sent["stiffness"])) > 0.01 * (1.0 + np.max(np.abs(k))):
-                upd["stiffness"] = k
+            k = est.stiffness
+            kl = [float(k[0]), float(k[1]), float(k[2])]
+            s = sent["stiffness"]
+            tol = 0.01 * (1.0 + max(abs(kl[0]), abs(kl[1]), abs(kl[2])))
+            if max(abs(kl[0] - s[0]), abs(kl[1] - s[1]), abs(kl[2] - s[2])) > tol:
+                upd["stiffness"] = np.array(kl)
         if self._use_m:
-            m = np.asarray(est.mass, float)
-            if np.max(np.abs(m - self._sent["mass"])) > 0.01 * np.max(np.abs(m)):
-                upd["mass"] = m
+            m = est.mass
+            ml = [float(m[0]), float(m[1]), float(m[2])]
+            s = sent["mass"]
+            tol = 0.01 * max(abs(ml[0]), abs(ml[1]), abs(ml[2]))
+            if max(abs(ml[0] - s[0]), abs(ml[1] - s[1]), abs(ml[2] - s[2])) > tol:
+                upd["mass"] = np.array(ml)
         if upd:
             self.ctrl.set_parameters(**upd)
             self._sent.update(upd)
+            for key, val in upd.items():
+                sent[key] = val.tolist()
 
     def step(self, state) -> CycleOutput:
         """Compute the compliant pose for this cycle from the measured state."""
@@ -288,11 +302,13 @@ class Pipeline:
         if p_c[0] * p_c[0] + p_c[1] * p_c[1] < self.r_min ** 2:
             fault = fault or (f"TCP within {np.hypot(p_c[0], p_c[1]):.2f} m of the base axis "
                               f"(limits.min_radius {self.r_min:g} m)")
-        if not (np.isfinite(p_c).all() and np.isfinite(q_c).all()):
+        # one float sum is finite iff every element is (inf - inf and nan propagate)
+        if not math.isfinite(p_c[0] + p_c[1] + p_c[2] + q_c[0] + q_c[1] + q_c[2] + q_c[3]):
             fault = "admittance output is not finite"
-        v = ctrl.v_c
-        self.a_c = (v - self._v_prev) * self._inv_dt
-        self._v_prev = v.copy()
+        if mode == "commanded":     # the commanded acceleration is only needed for this
+            v = ctrl.v_c
+            self.a_c = (v - self._v_prev) * self._inv_dt
+            self._v_prev = v.copy()
         self.p_c, self.q_c = p_c, q_c
         self._p_d_prev = p_d
         return CycleOutput(p_c, q_c, p_d, f, tau, ctrl.used_parameters, ctrl.tank_level,

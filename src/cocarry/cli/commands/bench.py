@@ -28,6 +28,10 @@ def run(args) -> int:
           f"on {res['machine']['cpus']} CPUs)")
     print(f"  controller step     p50 {res['control_step_us_p50']:7.1f} µs   p99 "
           f"{res['control_step_us_p99']:7.1f} µs   max {res['control_step_us_max']:7.1f} µs")
+    r = res["replay"]
+    print(f"    replayed, CPU time p50 {r['cpu_us_p50']:7.1f} µs   p99 {r['cpu_us_p99']:7.1f} µs"
+          f"   (wall p50 {r['wall_us_p50']:.1f}, p99 {r['wall_us_p99']:.1f}: the rest is "
+          "time given to other processes)")
     c = res["components_us_p50"]
     print(f"    of which (p50)    predictor {c['predictor']:.1f} µs, estimator "
           f"{c['estimator']:.1f} µs, admittance+tank+limits {c['admittance']:.1f} µs")
