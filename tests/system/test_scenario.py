@@ -162,3 +162,33 @@ def test_human_inverse_recovers_the_intended_offset():
         make_predictor_or_none("human-inverse", 1, 0.002, {"stiffness": -1.0})
     with pytest.raises(CocarryError, match="bad settings"):
         make_predictor_or_none("human-inverse", 1, 0.002, {"stifness": 1.0})
+
+
+def test_minjerk_rates_reports_the_movement_velocity_and_acceleration():
+    from cocarry.system.components import make_predictor_or_none
+
+    dt, T = 0.002, 1.0
+    pred = make_predictor_or_none("minjerk-rates", 50, dt, {})
+    delta = np.array([0.3, -0.1, 0.0])
+    t = np.arange(int(1.2 / dt)) * dt
+    tau = np.clip(t / T, 0, 1)
+    pos = delta * (tau**3 * (10 - 15 * tau + 6 * tau**2))[:, None]
+    vel = delta * (30 * tau**2 * (1 - tau) ** 2 / T)[:, None]
+    acc = delta * (60 * tau * (1 - tau) * (1 - 2 * tau) / T**2)[:, None]
+    pred.reset(pos[0])
+    k_mid = int(0.6 / dt)
+    for k in range(k_mid + 1):
+        pred.step(pos[k], np.zeros(3))
+    np.testing.assert_allclose(pred.velocity, vel[k_mid], atol=0.02 * np.abs(vel).max())
+    np.testing.assert_allclose(pred.acceleration, acc[k_mid], atol=0.05 * np.abs(acc).max())
+    for k in range(k_mid + 1, len(t)):      # the movement is over: no velocity
+        pred.step(pos[k], np.zeros(3))
+    np.testing.assert_allclose(pred.velocity, 0.0, atol=1e-3)
+
+
+def test_rates_mode_needs_a_predictor_that_reports_rates():
+    from cocarry.system import Pipeline
+
+    sc = builtin_scenario("thesis-ch6").replace(predictor={"use": "rates"})
+    with pytest.raises(CocarryError, match="minjerk-rates"):
+        Pipeline(sc)

@@ -4,7 +4,7 @@ The comparison the thesis could not make (it never closed the loop with a human)
 four minimum-jerk trajectories carried by a nominal simulated human (M 2 kg, D 40 N·s/m,
 K 400 N/m) and the UR10e with a 1 m / 3 kg bar, under
 
-(a) fixed damping, 10 / 20 / 40 N·s/m (admittance mass 3 kg, no predictor);
+(a) fixed damping, 2 / 5 / 10 / 20 / 40 N·s/m (admittance mass 3 kg, no predictor);
 (b) variable damping (Bitz et al., thesis eq. 3.31 with Table 3.8's bounds b_ub 60,
     b_lb −20; ``(ẋẍ)max/min`` calibrated on the trajectory's own intent; admittance stiffness
     kept at 15 N/m), no predictor: with Table 3.8's centre ``b_c = 0`` and with ``b_c = 30``;
@@ -40,7 +40,7 @@ DESCRIPTION = __doc__
 
 TRAJECTORIES = ("mjt1", "mjt2", "mjt3", "mjt4")
 PREDICTORS = ("arx-thesis", "arx-online", "minjerk")
-FIXED_DAMPING = (10.0, 20.0, 40.0)
+FIXED_DAMPING = (2.0, 5.0, 10.0, 20.0, 40.0)
 SCALE = {"mjt3": 0.25}
 KEYS = ("rms_interaction_force", "peak_interaction_force", "rms_tracking_error",
         "max_tcp_speed", "min_energy_tank", "stable")
@@ -91,9 +91,10 @@ BEST_CANDIDATES: dict[str, dict] = {
     "cand: minjerk, M 1 kg, D 30": {
         "predictor": {"name": "minjerk", "horizon": 50, "gain": 1.0, "leak": 0.0},
         "admittance": {"mass": 1.0, "damping": 30.0}},
-    "cand: minjerk, M 3 kg, D 2": {
-        "predictor": {"name": "minjerk", "horizon": 50, "gain": 1.0, "leak": 0.0},
-        "admittance": {"mass": 3.0, "damping": 2.0}},
+    "cand: minjerk-rates (0.5 s window), M 3 kg, D 10, K 0": {
+        "predictor": {"name": "minjerk-rates", "horizon": 50, "gain": 1.0, "leak": 0.0,
+                      "use": "rates", "settings": {"window": 0.5, "points": 25}},
+        "admittance": {"mass": 3.0, "damping": 10.0, "stiffness": 0.0}},
     "cand: human-inverse (TRUE K_h, D_h), M 1 kg, D 10, K 400": {
         "predictor": {"name": "human-inverse", "horizon": 1, "use": "position",
                       "max_lead": 0.05, "settings": {"stiffness": 400.0, "damping": 40.0}},

@@ -110,6 +110,50 @@ class HumanModelInverse:
         return np.array(out)
 
 
+def _minjerk_rates_class():
+    from ..intention.minjerk import MinJerkPredictor
+
+    class MinJerkRates(MinJerkPredictor):
+        """``minjerk-rates``: the ``minjerk`` predictor that also reports the fitted movement's
+        velocity and acceleration *now* (``velocity``, ``acceleration``, (3,) each, base frame),
+        ``Δ s'(τ) / T`` and ``Δ s''(τ) / T²``, zero while no movement is fitted. With
+        ``predictor.use = "rates"`` the pipeline moves ``p_d`` with this velocity (instead of
+        the mean velocity over the horizon) and ``object.compensate_inertia = "predicted"``
+        uses this acceleration: feedforward from the movement model, not from the robot's own
+        measured motion."""
+
+        name = "minjerk-rates"
+        reports_rates = True
+
+        def _reset(self, x0):
+            super()._reset(x0)
+            self.velocity = np.zeros(3)
+            self.acceleration = np.zeros(3)
+
+        def _step(self, x, f):
+            out = super()._step(x, f)
+            v = a = None
+            if self._fit is not None:
+                delta, T, tau_now = self._fit
+                tau = tau_now + (self._k % self.refit) * self.dt / T
+                if np.linalg.norm(delta) >= self.min_motion and 0.0 <= tau < 1.0:
+                    # derivatives of s(τ) = 10τ³ − 15τ⁴ + 6τ⁵
+                    s1 = 30.0 * tau * tau * (1.0 - tau) ** 2
+                    s2 = 60.0 * tau * (1.0 - tau) * (1.0 - 2.0 * tau)
+                    v, a = delta * (s1 / T), delta * (s2 / (T * T))
+            self.velocity = np.zeros(3) if v is None else v
+            self.acceleration = np.zeros(3) if a is None else a
+            return out
+
+    return MinJerkRates
+
+
+def __getattr__(name):          # MinJerkRates is built lazily (cocarry.intention is optional)
+    if name == "MinJerkRates":
+        return _minjerk_rates_class()
+    raise AttributeError(name)
+
+
 def _kwargs(settings: dict, what: str) -> dict:
     if not isinstance(settings, dict):
         raise CocarryError(f"{what} settings: expected a table, got {settings!r}")
@@ -126,6 +170,13 @@ def make_predictor_or_none(name: str, horizon: int, dt: float, settings: dict | 
         if settings:
             raise CocarryError(f"predictor 'none' takes no settings, got {sorted(settings)}")
         return None
+    if name == "minjerk-rates":
+        if horizon < 1:
+            raise CocarryError(f"predictor {name!r}: horizon must be >= 1 sample, got {horizon}")
+        try:
+            return _minjerk_rates_class()(horizon, dt, **_kwargs(settings or {}, "predictor"))
+        except TypeError as exc:
+            raise CocarryError(f"predictor {name!r}: bad settings ({exc})") from None
     if name == HumanModelInverse.name:
         try:
             return HumanModelInverse(horizon, dt, **_kwargs(settings or {}, "predictor"))

@@ -142,6 +142,12 @@ class Pipeline:
         self._inv_T = 1.0 / (max(p["horizon"], 1) * self.dt)
         self._leak = min(1.0, p["leak"] * self.dt)
         self._use_position = p["use"] == "position"
+        self._use_rates = p["use"] == "rates"
+        if self._use_rates and not getattr(self.predictor, "reports_rates", False):
+            from ..errors import CocarryError
+
+            raise CocarryError(f"{sc.source}: predictor.use = \"rates\" needs a predictor that "
+                               f"reports its velocity (minjerk-rates), not {p['name']!r}")
         a = sc["admittance"]
         self.M0 = np.asarray(a["mass"], float)
         self.D0 = np.asarray(a["damping"], float)
@@ -277,11 +283,15 @@ class Pipeline:
                     lead *= self._max_lead / n2 ** 0.5
                 if self._use_position:      # the thesis: p_d = x̂ (clamped)
                     p_d = x + lead
+                elif self._use_rates:       # the predictor's own current velocity
+                    p_d = self._p_d_prev + (self._gain * self.dt) * self.predictor.velocity
                 else:
                     p_d = self._p_d_prev + self._vgain * lead
                 if self._leak and not self._use_position:
                     p_d = p_d + self._leak * (self.p_c - p_d)
-                if self._inertia_mode == "predicted":
+                if self._inertia_mode == "predicted" and self._use_rates:
+                    self._a_hat = self._gain * self.predictor.acceleration
+                elif self._inertia_mode == "predicted":
                     # expected acceleration: derivative of the predicted velocity, low-passed
                     v_hat = lead * self._inv_T
                     a_raw = (v_hat - self._vhat_prev) * self._inv_dt

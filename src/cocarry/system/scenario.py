@@ -217,8 +217,10 @@ SCHEMA: dict[str, dict[str, Key]] = {
         "max_lead": Key("number+", 0.05, "safety clamp on the predicted displacement |x̂ − x| "
                         "(a refit on noise must not yank the robot)", "m"),
         "use": Key("choice", "velocity", "how the prediction sets p_d: velocity (p_d moves with "
-                    "the predicted velocity, the default) or position (p_d = x̂, the thesis; runs "
-                    "away in closed loop, docs/system.md)", choices=("velocity", "position")),
+                    "the predicted velocity, the default), position (p_d = x̂, the thesis; runs "
+                    "away in closed loop, docs/system.md) or rates (p_d moves with the "
+                    "predictor's own current velocity estimate; minjerk-rates)",
+                    choices=("velocity", "position", "rates")),
         "leak": Key("number0+", 2.0, "rate at which p_d relaxes towards the compliant position "
                     "(so the spring K holds no steady force once the motion is over; 0 = off)",
                     "1/s"),
