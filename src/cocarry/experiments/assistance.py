@@ -95,6 +95,13 @@ BEST_CANDIDATES: dict[str, dict] = {
         "predictor": {"name": "minjerk-rates", "horizon": 50, "gain": 1.0, "leak": 0.0,
                       "use": "rates", "settings": {"window": 0.5, "points": 25}},
         "admittance": {"mass": 3.0, "damping": 10.0, "stiffness": 0.0}},
+    "cand: minjerk-rates + predicted inertia feedforward, M 3 kg, D 10, K 0": {
+        "predictor": {"name": "minjerk-rates", "horizon": 50, "gain": 1.0, "leak": 0.0,
+                      "use": "rates", "settings": {"window": 0.5, "points": 25}},
+        "object": {"compensate_inertia": "predicted"},
+        "admittance": {"mass": 3.0, "damping": 10.0, "stiffness": 0.0}},
+    "cand: lighter admittance M 1 kg, D 5 (no predictor)": {
+        "admittance": {"mass": 1.0, "damping": 5.0}},
     "cand: human-inverse (TRUE K_h, D_h), M 1 kg, D 10, K 400": {
         "predictor": {"name": "human-inverse", "horizon": 1, "use": "position",
                       "max_lead": 0.05, "settings": {"stiffness": 400.0, "damping": 40.0}},

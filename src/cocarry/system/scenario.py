@@ -211,7 +211,8 @@ SCHEMA: dict[str, dict[str, Key]] = {
     },
     "predictor": {
         "name": Key("str", "none", "intention predictor from cocarry.intention (e.g. "
-                    "arx-thesis, arx, arx-online, minjerk, hold, cv) or none"),
+                    "arx-thesis, arx, arx-online, minjerk, hold, cv), one of the system's "
+                    "minjerk-rates / human-inverse (cocarry.system.components), or none"),
         "horizon": Key("int0+", 50, "prediction length in samples (thesis: 50)", "samples"),
         "settings": Key("table", {}, "keyword settings passed to make_predictor"),
         "max_lead": Key("number+", 0.05, "safety clamp on the predicted displacement |x̂ − x| "
