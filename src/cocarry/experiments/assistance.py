@@ -171,7 +171,7 @@ def summarise(res: dict) -> dict:
     for t in trajs:
         bf = best_fixed[t]
         best = res[t][best_label]
-        red = (1 - best["rms_interaction_force"] / fixed[bf]["rms_interaction_force"]
+        red = (1 - best["rms_interaction_force"] / res[t][bf]["rms_interaction_force"]
                if bf else float("nan"))
         out["per_trajectory"][t] = {
             "best_fixed": bf, "reduction_vs_best_fixed": red,
