@@ -1,10 +1,13 @@
 """Benchmark of the co-carrying loop (same numbers as ``cocarry bench``), for several scenarios.
 
-    PYTHONPATH=src python benchmarks/bench_system.py [--json FILE] [SCENARIO ...]
+    PYTHONPATH=src python benchmarks/bench_system.py [--json FILE] [--parts] [SCENARIO ...]
 
 Default scenarios: ``thesis-ch6`` (the demo) and ``push-and-stop`` (no predictor, constant
 impedance: the pipeline's floor). Prints one line per scenario; ``--json`` writes all results.
 Wall-clock numbers depend on the machine and its load (recorded in the output).
+``--parts`` also prints the loop's thread CPU time per cycle split into backend read, pipeline,
+IK (``command_pose``), PD + human + physics (``wait_period``) and logging: the evidence for
+what bounds the real-time factor.
 """
 
 from __future__ import annotations
@@ -14,6 +17,41 @@ import json
 import sys
 
 
+def loop_parts(scen) -> dict:
+    """Median thread CPU time [µs] of each part of one loop cycle, and the mean total."""
+    import time
+
+    import numpy as np
+
+    from cocarry.system import CycleRecorder, attach_human, build_run
+
+    model, backend, pipeline, n = build_run(scen)
+    human = attach_human(scen, model, backend, n)
+    pipeline.reset(backend.start())
+    rec = CycleRecorder(n)
+    t = np.zeros((n, 5))
+    tt = time.thread_time_ns
+    for k in range(n):
+        a = tt()
+        st = backend.read()
+        b = tt()
+        out = pipeline.step(st)
+        c = tt()
+        backend.command_pose(out.p_c, out.q_c)
+        d = tt()
+        backend.wait_period()
+        e = tt()
+        rec.controller(k, st, out, 0.0)
+        rec.world(k, pipeline, backend, human)
+        t[k] = [b - a, c - b, d - c, e - d, tt() - e]
+    t /= 1e3
+    names = ("read", "pipeline", "ik", "pd_human_physics", "log")
+    med = np.median(t, axis=0)
+    total = float(t.sum(axis=1).mean())
+    return {**{f"{k}_us_p50": float(v) for k, v in zip(names, med, strict=True)},
+            "cycle_cpu_us_mean": total, "realtime_factor_cpu": scen.dt * 1e6 / total}
+
+
 def main(argv=None) -> int:
     from cocarry.system import builtin_scenario, load_scenario
     from cocarry.system.bench import bench
@@ -21,6 +59,7 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("scenarios", nargs="*", default=["thesis-ch6", "push-and-stop"])
     ap.add_argument("--json", default=None)
+    ap.add_argument("--parts", action="store_true", help="per-part CPU time of the loop")
     args = ap.parse_args(argv)
     out = {}
     for name in args.scenarios:
@@ -34,6 +73,16 @@ def main(argv=None) -> int:
               f"{r['realtime_factor']:5.1f}  robot {r['backend_step_us_p50']:.0f} µs  plant "
               f"{r['plant_step_us_p50']:.1f} µs (RTF {r['plant_realtime_factor']:.0f})  load "
               f"{r['machine']['load_average_1min']:.2f}")
+        print(f"{'':16s} replayed controller, thread CPU time p50 "
+              f"{r['control_step_cpu_us_p50']:.1f} µs  p99 {r['control_step_cpu_us_p99']:.1f} µs")
+        if args.parts:
+            p = loop_parts(scen)
+            r["loop_parts"] = p
+            print(f"{'':16s} loop CPU per cycle (p50): read {p['read_us_p50']:.0f}, pipeline "
+                  f"{p['pipeline_us_p50']:.0f}, IK {p['ik_us_p50']:.0f}, PD+human+physics "
+                  f"{p['pd_human_physics_us_p50']:.0f}, log {p['log_us_p50']:.0f} µs; mean "
+                  f"{p['cycle_cpu_us_mean']:.0f} µs -> real-time factor "
+                  f"{p['realtime_factor_cpu']:.1f} on CPU time")
     if args.json:
         with open(args.json, "w") as fh:
             json.dump(out, fh, indent=2)
