@@ -48,8 +48,18 @@ def loop_parts(scen) -> dict:
     names = ("read", "pipeline", "ik", "pd_human_physics", "log")
     med = np.median(t, axis=0)
     total = float(t.sum(axis=1).mean())
-    return {**{f"{k}_us_p50": float(v) for k, v in zip(names, med, strict=True)},
-            "cycle_cpu_us_mean": total, "realtime_factor_cpu": scen.dt * 1e6 / total}
+    out = {**{f"{k}_us_p50": float(v) for k, v in zip(names, med, strict=True)},
+           "cycle_cpu_us_mean": total, "realtime_factor_cpu": scen.dt * 1e6 / total}
+    if scen["predictor"]["name"] == "arx-thesis":
+        # conditioning of the thesis ARX's least squares on this closed-loop run (why the refit
+        # stays a QR and is not replaced by accumulated normal equations, cond^2)
+        from cocarry.intention.arx import _regressors
+
+        x, f = rec.log["tcp"], rec.log["force"]
+        conds = [float(np.linalg.cond(_regressors(x[k - 500:k, i], f[k - 500:k, i], 5, 1, 1)[0]))
+                 for k in range(1000, n + 1, 500) for i in range(3)]
+        out["arx_log10_cond_min_max"] = [float(np.log10(min(conds))), float(np.log10(max(conds)))]
+    return out
 
 
 def main(argv=None) -> int:
@@ -83,6 +93,10 @@ def main(argv=None) -> int:
                   f"{p['pd_human_physics_us_p50']:.0f}, log {p['log_us_p50']:.0f} µs; mean "
                   f"{p['cycle_cpu_us_mean']:.0f} µs -> real-time factor "
                   f"{p['realtime_factor_cpu']:.1f} on CPU time")
+            if "arx_log10_cond_min_max" in p:
+                lo, hi = p["arx_log10_cond_min_max"]
+                print(f"{'':16s} thesis-ARX regressors (500-sample windows of this run): "
+                      f"condition number 1e{lo:.1f} .. 1e{hi:.1f}")
     if args.json:
         with open(args.json, "w") as fh:
             json.dump(out, fh, indent=2)
