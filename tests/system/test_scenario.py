@@ -192,3 +192,24 @@ def test_rates_mode_needs_a_predictor_that_reports_rates():
     sc = builtin_scenario("thesis-ch6").replace(predictor={"use": "rates"})
     with pytest.raises(CocarryError, match="minjerk-rates"):
         Pipeline(sc)
+
+
+def test_oracle_reports_the_true_intended_velocity():
+    from cocarry.system.components import make_predictor_or_none
+
+    sc = builtin_scenario("push-and-stop")
+    path, t0 = sc.intended_path(), sc["trajectory"]["start_delay"]
+    pred = make_predictor_or_none("oracle", 10, sc.dt, {}, scenario=sc)
+    pred.reset()
+    x = np.zeros(3)
+    k_mid = int(round((t0 + 0.5 * float(path.times[-1])) / sc.dt))
+    for _ in range(k_mid + 1):
+        out = pred.step(x, np.zeros(3))
+    tau = k_mid * sc.dt - t0
+    np.testing.assert_allclose(pred.velocity, path.evaluate(np.array([tau]), order=1)[0],
+                               atol=1e-12)
+    assert np.linalg.norm(pred.velocity) > 0.01
+    expected = path.evaluate(np.array([tau + 10 * sc.dt]))[0] - path.evaluate(np.array([tau]))[0]
+    np.testing.assert_allclose(out, expected, atol=1e-12)
+    with pytest.raises(CocarryError, match="scenario"):
+        make_predictor_or_none("oracle", 10, sc.dt, {})

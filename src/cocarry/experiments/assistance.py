@@ -17,6 +17,9 @@ K 400 N/m) and the UR10e with a 1 m / 3 kg bar, under
     One candidate, ``human-inverse``, inverts the human arm model with the simulated human's
     **true** ``K_h, D_h`` (ground truth, an upper bound for an online impedance estimate; see
     docs/system.md for why it does not help).
+(bounds) :data:`BOUNDS`: the simulated human's *true* intended motion fed to the admittance
+    (the ``oracle`` predictor) — what a perfect intention predictor could reach; ground truth,
+    never a candidate for (d).
 
 (c) uses the pipeline's default prediction settings (gain 1, leak 2/s).
 
@@ -84,7 +87,21 @@ def conditions(preset: str) -> dict[str, dict]:
             "estimator": vd, "predictor": {"name": p, "horizon": 50, "gain": 1.0}}
     for label, tables in BEST_CANDIDATES.items():
         out[label] = tables
+    for label, tables in BOUNDS.items():
+        out[label] = tables
     return out
+
+
+BOUNDS: dict[str, dict] = {
+    "bound: oracle (TRUE intention), M 3 kg, D 10, K 0": {
+        "predictor": {"name": "oracle", "horizon": 50, "gain": 1.0, "leak": 0.0, "use": "rates"},
+        "admittance": {"mass": 3.0, "damping": 10.0, "stiffness": 0.0}},
+    "bound: oracle (TRUE intention) + inertia feedforward, M 3 kg, D 10, K 100": {
+        "predictor": {"name": "oracle", "horizon": 50, "gain": 1.0, "leak": 0.0, "use": "rates"},
+        "object": {"compensate_inertia": "predicted"},
+        "admittance": {"mass": 3.0, "damping": 10.0, "stiffness": 100.0}},
+}
+"""Ground-truth upper bounds (the human's true intended motion; not candidates for (d))."""
 
 
 BEST_CANDIDATES: dict[str, dict] = {

@@ -16,6 +16,7 @@ from ..errors import CocarryError
 __all__ = [
     "ConstantImpedance",
     "HumanModelInverse",
+    "IntentionOracle",
     "make_estimator_or_constant",
     "make_predictor_or_none",
 ]
@@ -110,6 +111,49 @@ class HumanModelInverse:
         return np.array(out)
 
 
+class IntentionOracle:
+    """``oracle``: the simulated human's *true* intended motion (ground truth, an upper bound for
+    any intention predictor; never available on a real robot).
+
+    Built from the scenario (:meth:`Scenario.intended_path`, ``trajectory.start_delay``); the
+    intended hand and the TCP move by the same offsets while the bar keeps its orientation, so
+    the path's velocity and acceleration at the time of the state are the TCP's intended ones.
+    Reports them as ``velocity`` / ``acceleration`` (for ``predictor.use = "rates"``) and
+    returns ``x`` moved by the intended displacement over the horizon.
+    """
+
+    name = "oracle"
+    reports_rates = True
+
+    def __init__(self, horizon: int, dt: float, scenario):
+        self.h, self.dt = int(horizon), float(dt)
+        self._path = scenario.intended_path()
+        self._t0 = float(scenario["trajectory"]["start_delay"])
+        self._T = float(self._path.times[-1])
+        self._t = 0.0
+        self.reset()
+
+    def reset(self, x0=None) -> None:
+        """Back to the start of the run (time 0)."""
+        self._t = 0.0
+        self.velocity = np.zeros(3)
+        self.acceleration = np.zeros(3)
+
+    def _eval(self, t, order):
+        tau = min(max(t - self._t0, 0.0), self._T)
+        if order and not (self._t0 < t < self._t0 + self._T):
+            return np.zeros(3)
+        return self._path.evaluate(np.array([tau]), order=order)[0]
+
+    def step(self, x, f) -> np.ndarray:
+        """The intended state at this sample's time (samples counted from :meth:`reset`)."""
+        t = self._t
+        self._t += self.dt
+        self.velocity = self._eval(t, 1)
+        self.acceleration = self._eval(t, 2)
+        return np.asarray(x, float) + self._eval(t + self.h * self.dt, 0) - self._eval(t, 0)
+
+
 def _minjerk_rates_class():
     from ..intention.minjerk import MinJerkPredictor
 
@@ -163,13 +207,22 @@ def _kwargs(settings: dict, what: str) -> dict:
     return out
 
 
-def make_predictor_or_none(name: str, horizon: int, dt: float, settings: dict | None = None):
+def make_predictor_or_none(name: str, horizon: int, dt: float, settings: dict | None = None,
+                           scenario=None):
     """``None`` for ``"none"``, else ``cocarry.intention.make_predictor(name, horizon, dt,
-    **settings)``. Errors (unknown name, bad settings) are :class:`CocarryError` naming them."""
+    **settings)`` (or one of this module's ``minjerk-rates``, ``human-inverse``, ``oracle``;
+    ``oracle`` needs the ``scenario``). Errors (unknown name, bad settings) are
+    :class:`CocarryError` naming them."""
     if name == "none":
         if settings:
             raise CocarryError(f"predictor 'none' takes no settings, got {sorted(settings)}")
         return None
+    if name == IntentionOracle.name:
+        if settings:
+            raise CocarryError(f"predictor 'oracle' takes no settings, got {sorted(settings)}")
+        if scenario is None:
+            raise CocarryError("predictor 'oracle' needs the scenario (its intended path)")
+        return IntentionOracle(max(int(horizon), 1), dt, scenario)
     if name == "minjerk-rates":
         if horizon < 1:
             raise CocarryError(f"predictor {name!r}: horizon must be >= 1 sample, got {horizon}")

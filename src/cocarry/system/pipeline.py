@@ -131,7 +131,8 @@ class Pipeline:
         self._alpha = 1.0 if cutoff <= 0 else 1.0 - np.exp(-2 * np.pi * cutoff * self.dt)
         self._deadband = sc["sensor"]["deadband"]
         p, e = sc["predictor"], sc["estimator"]
-        self.predictor = make_predictor_or_none(p["name"], p["horizon"], self.dt, p["settings"])
+        self.predictor = make_predictor_or_none(p["name"], p["horizon"], self.dt, p["settings"],
+                                                scenario=sc)
         self.estimator = make_estimator_or_constant(e["name"], self.dt, e["settings"])
         self._use_k, self._use_m = e["use_stiffness"], e["use_mass"]
         self._gain = p["gain"]

@@ -212,7 +212,8 @@ SCHEMA: dict[str, dict[str, Key]] = {
     "predictor": {
         "name": Key("str", "none", "intention predictor from cocarry.intention (e.g. "
                     "arx-thesis, arx, arx-online, minjerk, hold, cv), one of the system's "
-                    "minjerk-rates / human-inverse (cocarry.system.components), or none"),
+                    "minjerk-rates / human-inverse / oracle (ground truth) "
+                    "(cocarry.system.components), or none"),
         "horizon": Key("int0+", 50, "prediction length in samples (thesis: 50)", "samples"),
         "settings": Key("table", {}, "keyword settings passed to make_predictor"),
         "max_lead": Key("number+", 0.05, "safety clamp on the predicted displacement |x̂ − x| "
@@ -440,7 +441,7 @@ def _check_components(scen: Scenario) -> None:
     src = scen.source
     p = scen["predictor"]
     try:
-        make_predictor_or_none(p["name"], p["horizon"], scen.dt, p["settings"])
+        make_predictor_or_none(p["name"], p["horizon"], scen.dt, p["settings"], scenario=scen)
     except CocarryError as exc:
         raise CocarryError(f"{src}: [predictor]: {exc}") from None
     e = scen["estimator"]
