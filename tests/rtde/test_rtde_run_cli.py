@@ -144,3 +144,16 @@ def test_run_help_documents_safety(capsys):
     for phrase in ("servoStop", "stopScript", "protective", "stale", "watchdog", "--dry-run",
                    "payload", "Exit status"):
         assert phrase in text
+
+
+def test_run_refuses_the_ground_truth_oracle_on_the_robot(fake_robot, tmp_path, capsys):
+    from cocarry.system import scenarios_dir
+
+    text = (scenarios_dir() / "push_and_stop.toml").read_text()
+    scen = tmp_path / "oracle.toml"
+    scen.write_text(text.replace("[predictor]", '[predictor]\nuse = "rates"', 1)
+                    .replace('name = "none"', 'name = "oracle"'))
+    rc = main(["run", "--robot", "192.0.2.1", "--scenario", str(scen), "--duration", "0.1",
+               "--yes", "--quiet"])
+    assert rc == 2 and "oracle" in capsys.readouterr().err
+    assert fake_robot.calls == []

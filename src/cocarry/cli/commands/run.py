@@ -122,6 +122,9 @@ def _robot_run(args, scen, n, limits, servo) -> int:
     from ...system import Pipeline
     from .._common import write_json
 
+    if scen["predictor"]["name"] == "oracle":
+        raise CocarryError("predictor 'oracle' is the simulated human's true intention (ground "
+                           "truth): it does not exist on the real robot; use --dry-run")
     if not args.keep_payload_compensation and scen["object"]["compensate"]:
         scen = scen.replace(object={"compensate": False})
         print("run: payload compensation off (the sensor is zeroed with the object attached)")
