@@ -260,7 +260,16 @@ class WindowedARX(OnlinePredictor):
             for i, mdl in zip(axes, new, strict=True):
                 models[i] = mdl
         self._models = models
-        self._gain = self._forecast_gain(models)
+        if self._gain is None or len(axes) == 3:
+            self._gain = self._forecast_gain(models)
+        else:                       # only the refitted axes' forecast maps change
+            p, q, gy, gu, gf = self._forecast_gain(new)
+            if p != self._gain[0] or q != self._gain[1]:
+                self._gain = self._forecast_gain(models)
+            else:
+                _, _, GY, GU, GF = self._gain
+                for j, i in enumerate(axes):
+                    GY[:, i], GU[:, i], GF[i] = gy[:, j], gu[:, j], gf[j]
 
     def _fit_qr(self, m: int, axes=(0, 1, 2)) -> list[ARXModel]:
         """:func:`fit_arx` of the last ``m`` samples of each axis for the ``qr`` solver without
