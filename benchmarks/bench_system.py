@@ -87,6 +87,17 @@ def main(argv=None) -> int:
               f"{r['control_step_cpu_us_p50']:.1f} µs  p99 {r['control_step_cpu_us_p99']:.1f} µs")
         if args.parts:
             p = loop_parts(scen)
+            if scen["estimator"]["name"] != "constant":
+                # ablation: the same inputs through the pipeline with a constant impedance
+                from cocarry.system import run_scenario
+                from cocarry.system.bench import _replay_cpu
+
+                log = run_scenario(scen).log
+                abl = _replay_cpu(scen.replace(estimator={"name": "constant", "settings": {}}),
+                                  log)
+                p["replay_cpu_without_estimator"] = abl
+                print(f"{'':16s} replayed with the estimator replaced by constants: CPU p50 "
+                      f"{abl['cpu_us_p50']:.1f} µs  p99 {abl['cpu_us_p99']:.1f} µs")
             r["loop_parts"] = p
             print(f"{'':16s} loop CPU per cycle (p50): read {p['read_us_p50']:.0f}, pipeline "
                   f"{p['pipeline_us_p50']:.0f}, IK {p['ik_us_p50']:.0f}, PD+human+physics "
