@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from cocarry.errors import CocarryError
@@ -116,3 +117,99 @@ def test_every_key_is_documented():
         assert f"`[{table}]`" in doc, table
         for key in keys:
             assert f"`{key}`" in doc, f"{table}.{key}"
+
+
+def test_replace_works_for_preset_trajectory_scenarios():
+    # regression: replace() used to re-validate the unset waypoints of a preset trajectory
+    from cocarry.system import builtin_scenario
+
+    sc = builtin_scenario("thesis-ch6")
+    sc2 = sc.replace(object={"compensate": False}, trajectory={"scale": 0.5})
+    assert sc2["object"]["compensate"] is False and sc["object"]["compensate"] is True
+    assert sc2["trajectory"]["preset"] == "mjt1" and sc2["trajectory"]["scale"] == 0.5
+
+
+def test_log_layout_is_split_into_controller_and_world_entries():
+    from cocarry.system import CONTROLLER_KEYS, LOG_LAYOUT, WORLD_KEYS, CycleRecorder
+
+    assert set(CONTROLLER_KEYS) | set(WORLD_KEYS) == set(LOG_LAYOUT)
+    assert not set(CONTROLLER_KEYS) & set(WORLD_KEYS)
+    rec = CycleRecorder(4, keys=WORLD_KEYS)
+    assert set(rec.rows(2)) == set(WORLD_KEYS) | {"t"}
+    assert rec.rows(2)["hand"].shape == (2, 3)
+    with pytest.raises(CocarryError, match="nope"):
+        CycleRecorder(3, keys=["nope"])
+
+
+def test_human_inverse_recovers_the_intended_offset():
+    # K_h e + D_h de/dt = f: a constant force f at rest means the human intends x + f / K_h
+    from cocarry.system.components import make_predictor_or_none
+
+    pred = make_predictor_or_none("human-inverse", 1, 0.002,
+                                  {"stiffness": [400.0, 200.0, 100.0], "damping": 40.0})
+    x = np.array([0.5, 0.1, 0.3])
+    f = np.array([2.0, -1.0, 0.5])
+    pred.reset(x)
+    for _ in range(2500):       # 5 s = 12 time constants D/K of the softest axis
+        out = pred.step(x, f)
+    np.testing.assert_allclose(out, x + f / np.array([400.0, 200.0, 100.0]), atol=1e-5)
+    # first-order lag: after one time constant D/K (0.1 s on x), 63 % of the offset
+    pred.reset(x)
+    for _ in range(50):
+        out = pred.step(x, f)
+    assert (out[0] - x[0]) / (f[0] / 400.0) == pytest.approx(1 - np.exp(-1), abs=0.02)
+    with pytest.raises(CocarryError, match="positive"):
+        make_predictor_or_none("human-inverse", 1, 0.002, {"stiffness": -1.0})
+    with pytest.raises(CocarryError, match="bad settings"):
+        make_predictor_or_none("human-inverse", 1, 0.002, {"stifness": 1.0})
+
+
+def test_minjerk_rates_reports_the_movement_velocity_and_acceleration():
+    from cocarry.system.components import make_predictor_or_none
+
+    dt, T = 0.002, 1.0
+    pred = make_predictor_or_none("minjerk-rates", 50, dt, {})
+    delta = np.array([0.3, -0.1, 0.0])
+    t = np.arange(int(1.2 / dt)) * dt
+    tau = np.clip(t / T, 0, 1)
+    pos = delta * (tau**3 * (10 - 15 * tau + 6 * tau**2))[:, None]
+    vel = delta * (30 * tau**2 * (1 - tau) ** 2 / T)[:, None]
+    acc = delta * (60 * tau * (1 - tau) * (1 - 2 * tau) / T**2)[:, None]
+    pred.reset(pos[0])
+    k_mid = int(0.6 / dt)
+    for k in range(k_mid + 1):
+        pred.step(pos[k], np.zeros(3))
+    np.testing.assert_allclose(pred.velocity, vel[k_mid], atol=0.02 * np.abs(vel).max())
+    np.testing.assert_allclose(pred.acceleration, acc[k_mid], atol=0.05 * np.abs(acc).max())
+    for k in range(k_mid + 1, len(t)):      # the movement is over: no velocity
+        pred.step(pos[k], np.zeros(3))
+    np.testing.assert_allclose(pred.velocity, 0.0, atol=1e-3)
+
+
+def test_rates_mode_needs_a_predictor_that_reports_rates():
+    from cocarry.system import Pipeline
+
+    sc = builtin_scenario("thesis-ch6").replace(predictor={"use": "rates"})
+    with pytest.raises(CocarryError, match="minjerk-rates"):
+        Pipeline(sc)
+
+
+def test_oracle_reports_the_true_intended_velocity():
+    from cocarry.system.components import make_predictor_or_none
+
+    sc = builtin_scenario("push-and-stop")
+    path, t0 = sc.intended_path(), sc["trajectory"]["start_delay"]
+    pred = make_predictor_or_none("oracle", 10, sc.dt, {}, scenario=sc)
+    pred.reset()
+    x = np.zeros(3)
+    k_mid = int(round((t0 + 0.5 * float(path.times[-1])) / sc.dt))
+    for _ in range(k_mid + 1):
+        out = pred.step(x, np.zeros(3))
+    tau = k_mid * sc.dt - t0
+    np.testing.assert_allclose(pred.velocity, path.evaluate(np.array([tau]), order=1)[0],
+                               atol=1e-12)
+    assert np.linalg.norm(pred.velocity) > 0.01
+    expected = path.evaluate(np.array([tau + 10 * sc.dt]))[0] - path.evaluate(np.array([tau]))[0]
+    np.testing.assert_allclose(out, expected, atol=1e-12)
+    with pytest.raises(CocarryError, match="scenario"):
+        make_predictor_or_none("oracle", 10, sc.dt, {})

@@ -192,58 +192,175 @@ class WindowedARX(OnlinePredictor):
     """Online H-step prediction with a batch ARX refitted every ``refit`` samples on the last
     ``window`` samples; the future force is held at its last value over the horizon.
 
-    Cost per sample: one ``H``-step recursion (the model is simulated from the newest data every
-    sample) plus, every ``refit`` samples, a least-squares fit of ``window`` rows. With
+    Cost per sample: the ``H``-step forecast, reduced to three dot products by precomputing its
+    linear map once per refit (:meth:`_forecast_gain`), plus, every ``refit`` samples, a
+    least-squares fit of ``window`` rows. With
     ``stable_only`` a refit whose ``A(q)`` has a mode growing more than 2× over the horizon
     is discarded (the previous model is kept). ``arx-thesis`` runs without the guard (faithful).
+
+    ``stagger`` (default off) spreads a refit over three samples, one axis per sample (axis
+    ``i`` is refitted ``i`` samples after the refit instant, on its window at that sample), so
+    that no control cycle pays for three least-squares fits; the models of axes 1 and 2 are
+    then one and two samples newer than without it, otherwise the predictions are the same.
     """
 
     def __init__(self, horizon, dt=DEFAULT_DT, spec: ARXSpec = THESIS_ARX, window: int = 500,
-                 refit: int = 20, name: str = "arx", stable_only: bool = True):
+                 refit: int = 20, name: str = "arx", stable_only: bool = True,
+                 stagger: bool = False):
         super().__init__(horizon, dt)
         self.stable_only = bool(stable_only)
+        self.stagger = bool(stagger)
         self.spec = spec
         self.window = _int(window, "window", 4 * (spec.na + spec.nb) + spec.lag + 2)
         self.refit = _int(refit, "refit", 1)
+        if self.stagger and self.refit < 3:
+            raise CocarryError(f"refit: must be >= 3 samples with stagger, got {refit}")
         self.name = name
 
     def _reset(self, x0):
-        self._y = np.tile(x0, (self.window, 1))
-        self._u = np.zeros((self.window, 3))
+        # the window as a view into a buffer of twice its length: every sample is written at
+        # i and i + window, so buf[i + 1 : i + 1 + window] is the window, oldest first, without
+        # the copy of np.roll (hand-written: numpy has no ring buffer)
+        w = self.window
+        self._ybuf = np.tile(x0, (2 * w, 1))
+        self._ubuf = np.zeros((2 * w, 3))
+        self._i = w - 1
+        self._y = self._ybuf[w:]
+        self._u = self._ubuf[w:]
         self._n = 0
         self._models = None
+        self._gain = None
+        self._lapack = None
+
+    def _refit(self, axes) -> None:
+        """Refit the models of ``axes`` on their current windows (all of them at once, or kept
+        if a fit fails or, with ``stable_only``, is unstable)."""
+        m = min(self._n, self.window)
+        try:
+            if self.spec.solver == "qr" and self.spec.integrators == 0:
+                new = self._fit_qr(m, axes)
+            else:
+                new = [fit_arx(self._y[-m:, i], self._u[-m:, i], self.spec) for i in axes]
+        except (CocarryError, np.linalg.LinAlgError):
+            return
+        if self.stable_only:
+            # an H-step forecast of an unstable A(q) explodes: keep the previous model.
+            # Allowed: modes that at most double over the horizon (integrator-like roots
+            # slightly above 1 are harmless; chosen from 1.01, 1.1, 2 and no guard on
+            # mjt1/2 and the recordings, docs/intention.md).
+            limit = 2.0 ** (1.0 / self.horizon)
+            if any(np.abs(np.roots(np.r_[1.0, mdl.a])).max() > limit for mdl in new):
+                return
+        if self._models is None:
+            if len(new) != 3:
+                return
+            models = new
+        else:
+            models = list(self._models)
+            for i, mdl in zip(axes, new, strict=True):
+                models[i] = mdl
+        self._models = models
+        if self._gain is None or len(axes) == 3:
+            self._gain = self._forecast_gain(models)
+        else:                       # only the refitted axes' forecast maps change
+            p, q, gy, gu, gf = self._forecast_gain(new)
+            if p != self._gain[0] or q != self._gain[1]:
+                self._gain = self._forecast_gain(models)
+            else:
+                _, _, GY, GU, GF = self._gain
+                for j, i in enumerate(axes):
+                    GY[:, i], GU[:, i], GF[i] = gy[:, j], gu[:, j], gf[j]
+
+    def _fit_qr(self, m: int, axes=(0, 1, 2)) -> list[ARXModel]:
+        """:func:`fit_arx` of the last ``m`` samples of each axis for the ``qr`` solver without
+        integrators, bit for bit: the same regressors and the same LAPACK ``gelsy`` call as
+        ``scipy.linalg.lstsq(..., lapack_driver="gelsy")`` (same ``cond`` and work size), minus
+        the wrapper's per-call checks and work-size query (about 10 µs of its 27 µs per axis)."""
+        sp = self.spec
+        na, nb, nk = sp.na, sp.nb, sp.nk
+        models = []
+        n_par = na + nb
+        start = max(na, nk + nb - 1)
+        rows = m - start
+        if rows < n_par:
+            raise CocarryError(f"fit_arx: need more than {n_par + sp.lag} samples, got {m}")
+        for i in axes:
+            # the regressors of _regressors(), written straight into a Fortran-ordered array
+            # (LAPACK's layout: saves the copy the wrapper would make)
+            w, u = self._y[-m:, i], self._u[-m:, i]
+            X = np.empty((rows, n_par), order="F")
+            for j in range(1, na + 1):
+                np.negative(w[start - j: m - j], out=X[:, j - 1])
+            for j in range(nb):
+                X[:, na + j] = u[start - nk - j: m - nk - j]
+            target = w[start:].copy()
+            key = X.shape
+            if self._lapack is None or self._lapack[0] != key:
+                from scipy.linalg import lapack
+                from scipy.linalg._basic import _compute_lwork
+
+                fn, fn_lw = lapack.get_lapack_funcs(("gelsy", "gelsy_lwork"), (X, target))
+                eps = float(np.finfo(float).eps)
+                self._lapack = (key, fn, eps, _compute_lwork(fn_lw, key[0], key[1], 1, eps))
+            _, fn, eps, lwork = self._lapack
+            jptv = np.zeros((n_par, 1), dtype=np.int32)
+            _, x, _, _, info = fn(X, target, jptv, eps, lwork, False, False)
+            if info < 0:
+                raise np.linalg.LinAlgError(f"gelsy: illegal argument {-info}")
+            theta = x[:n_par]
+            models.append(ARXModel(a=theta[:na].copy(), b=theta[na:].copy(), nk=nk))
+        return models
+
+    def _forecast_gain(self, models):
+        """The H-step forecast with the force held is linear in the last samples: with the state
+        ``z = [y_t .. y_{t-p+1}, u_t .. u_{t-q+1}, f]`` one step is ``z' = T z`` and
+        ``x̂(t + H) = (T^H)[0] · z``. Returns the first rows of ``T^H`` per axis, split into
+        the y, u and f parts; computed once per refit, so a sample costs three dot products
+        instead of three H-step Python recursions (:meth:`ARXModel.forecast`, same result to
+        rounding)."""
+        nk, nb = self.spec.nk, self.spec.nb
+        p = max(len(m.a) for m in models)
+        q = max(nk + nb - 1, 1)
+        n = p + q + 1
+        T = np.zeros((len(models), n, n))
+        for i, m in enumerate(models):
+            T[i, 0, : len(m.a)] = -m.a
+            for j in range(nb):
+                d = nk + j - 1          # u_{t+1-nk-j}: lag d of u, or the held force if d < 0
+                T[i, 0, p + d if d >= 0 else n - 1] += m.b[j]
+        for k in range(1, p):
+            T[:, k, k - 1] = 1.0
+        T[:, p, n - 1] = 1.0           # the new input is the held force
+        for k in range(1, q):
+            T[:, p + k, p + k - 1] = 1.0
+        T[:, n - 1, n - 1] = 1.0
+        g = np.linalg.matrix_power(T, self.horizon)[:, 0, :]
+        return p, q, g[:, :p].T.copy(), g[:, p:p + q].T.copy(), g[:, n - 1].copy()
 
     def _step(self, x, f):
-        self._y = np.roll(self._y, -1, axis=0)
-        self._u = np.roll(self._u, -1, axis=0)
-        self._y[-1] = x
-        self._u[-1] = f
+        w = self.window
+        i = self._i = (self._i + 1) % w
+        yb, ub = self._ybuf, self._ubuf
+        yb[i] = yb[i + w] = x
+        ub[i] = ub[i + w] = f
+        self._y = yb[i + 1: i + 1 + w]
+        self._u = ub[i + 1: i + 1 + w]
         self._n += 1
-        if self._n >= 2 * (self.spec.na + self.spec.nb + self.spec.lag) and (
-            self._models is None or self._n % self.refit == 0
-        ):
-            m = min(self._n, self.window)
-            try:
-                new = [fit_arx(self._y[-m:, i], self._u[-m:, i], self.spec) for i in range(3)]
-            except (CocarryError, np.linalg.LinAlgError):
-                new = None
-            if new is not None and self.stable_only:
-                # an H-step forecast of an unstable A(q) explodes: keep the previous model.
-                # Allowed: modes that at most double over the horizon (integrator-like roots
-                # slightly above 1 are harmless; chosen from 1.01, 1.1, 2 and no guard on
-                # mjt1/2 and the recordings, docs/intention.md).
-                limit = 2.0 ** (1.0 / self.horizon)
-                if any(np.abs(np.roots(np.r_[1.0, mdl.a])).max() > limit for mdl in new):
-                    new = None
-            if new is not None:
-                self._models = new
+        if self._n >= 2 * (self.spec.na + self.spec.nb + self.spec.lag):
+            if self._models is None:
+                self._refit((0, 1, 2))
+            elif self.stagger:
+                phase = self._n % self.refit
+                if phase < 3:
+                    self._refit((phase,))
+            elif self._n % self.refit == 0:
+                self._refit((0, 1, 2))
         if self._models is None:
             return x.copy()
-        lag = self.spec.lag + 1
-        fut = np.tile(f, (self.horizon, 1))
-        out = np.empty(3)
-        for i, m in enumerate(self._models):
-            out[i] = m.forecast(self._y[-lag:, i], self._u[-lag:, i], fut[:, i])[-1]
+        p, q, gy, gu, gf = self._gain
+        # newest sample first; the window's last row is the newest (= x, f)
+        out = ((gy * self._y[: -p - 1: -1]).sum(axis=0) + (gu * self._u[: -q - 1: -1]).sum(axis=0)
+               + gf * f)
         if not np.isfinite(out).all() or np.abs(out - x).max() > 10.0:
             return x.copy()  # an unstable refit must not send the robot away
         return out

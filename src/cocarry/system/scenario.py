@@ -211,14 +211,18 @@ SCHEMA: dict[str, dict[str, Key]] = {
     },
     "predictor": {
         "name": Key("str", "none", "intention predictor from cocarry.intention (e.g. "
-                    "arx-thesis, arx, arx-online, minjerk, hold, cv) or none"),
+                    "arx-thesis, arx, arx-online, minjerk, hold, cv), one of the system's "
+                    "minjerk-rates / human-inverse / oracle (ground truth) "
+                    "(cocarry.system.components), or none"),
         "horizon": Key("int0+", 50, "prediction length in samples (thesis: 50)", "samples"),
         "settings": Key("table", {}, "keyword settings passed to make_predictor"),
         "max_lead": Key("number+", 0.05, "safety clamp on the predicted displacement |x̂ − x| "
                         "(a refit on noise must not yank the robot)", "m"),
         "use": Key("choice", "velocity", "how the prediction sets p_d: velocity (p_d moves with "
-                    "the predicted velocity, the default) or position (p_d = x̂, the thesis; runs "
-                    "away in closed loop, docs/system.md)", choices=("velocity", "position")),
+                    "the predicted velocity, the default), position (p_d = x̂, the thesis; runs "
+                    "away in closed loop, docs/system.md) or rates (p_d moves with the "
+                    "predictor's own current velocity estimate; minjerk-rates)",
+                    choices=("velocity", "position", "rates")),
         "leak": Key("number0+", 2.0, "rate at which p_d relaxes towards the compliant position "
                     "(so the spring K holds no steady force once the motion is over; 0 = off)",
                     "1/s"),
@@ -437,7 +441,7 @@ def _check_components(scen: Scenario) -> None:
     src = scen.source
     p = scen["predictor"]
     try:
-        make_predictor_or_none(p["name"], p["horizon"], scen.dt, p["settings"])
+        make_predictor_or_none(p["name"], p["horizon"], scen.dt, p["settings"], scenario=scen)
     except CocarryError as exc:
         raise CocarryError(f"{src}: [predictor]: {exc}") from None
     e = scen["estimator"]
