@@ -16,6 +16,9 @@ import math
 
 import numpy as np
 
+from ..geometry import quat_to_mat as _quat_to_mat
+from ..geometry import rotvec_to_quat as _rotvec_to_quat
+
 __all__ = [
     "quat_angle",
     "quat_slerp",
@@ -29,16 +32,12 @@ _SMALL = 1e-12
 
 
 def rotvec_to_quat(rotvec) -> np.ndarray:
-    """UR rotation vector ``(3,)`` [rad] -> unit quaternion ``[w, x, y, z]`` (``w >= 0``)."""
-    r = np.asarray(rotvec, dtype=float)
-    angle = math.sqrt(float(r[0] * r[0] + r[1] * r[1] + r[2] * r[2]))
-    half = 0.5 * angle
-    # sin(a/2)/a, with its Taylor series near 0 to avoid 0/0
-    k = math.sin(half) / angle if angle > 1e-8 else 0.5 - angle * angle / 48.0
-    q = np.array([math.cos(half), k * r[0], k * r[1], k * r[2]])
-    if q[0] < 0:
-        q = -q
-    return q
+    """UR rotation vector ``(3,)`` [rad] -> unit quaternion ``[w, x, y, z]`` (``w >= 0``).
+
+    The project's one conversion (:func:`cocarry.geometry.rotvec_to_quat`), with the sign fixed so
+    that ``w >= 0`` for rotation vectors longer than pi."""
+    q = _rotvec_to_quat(np.asarray(rotvec, dtype=float))
+    return -q if q[0] < 0 else q
 
 
 def quat_to_rotvec(quat, near=None) -> np.ndarray:
@@ -67,13 +66,10 @@ def quat_to_rotvec(quat, near=None) -> np.ndarray:
 
 
 def quat_to_matrix(quat) -> np.ndarray:
-    """Rotation matrix ``(3, 3)`` of a quaternion ``[w, x, y, z]`` (TCP to base coordinates)."""
-    w, x, y, z = np.asarray(quat, dtype=float) / np.linalg.norm(quat)
-    return np.array([
-        [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-        [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-        [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
-    ])
+    """Rotation matrix ``(3, 3)`` of a quaternion ``[w, x, y, z]`` (TCP to base coordinates);
+    the quaternion is normalised first (:func:`cocarry.geometry.quat_to_mat`)."""
+    q = np.asarray(quat, dtype=float)
+    return _quat_to_mat(q / np.linalg.norm(q))
 
 
 def quat_angle(qa, qb) -> float:
