@@ -35,15 +35,53 @@ def test_recovers_a_pure_spring_with_a_still_intention():
     assert np.all(np.diff([est.sigma / np.sqrt(n) for n in (10, 100, 1000)]) < 0)
 
 
-def test_bayes_on_a_moving_human_is_reported_not_tuned(sim):
-    """With damping, mass and a moving intention, Δf/Δx is not K: the estimate is biased."""
+def test_bayes_on_a_moving_human_is_overconfident_and_flagged(sim):
+    """With damping, mass and a moving intention, Δf/Δx is not K: the estimate is biased
+    (measured: K = −343…−591 ± 43 N/m for a true 600), the interval is overconfident — the truth
+    lies far outside μ ± 3σ on every axis — and ``estimate`` says so in its warnings."""
     tr = sim(1.2, 25.0, 600.0, False)
-    fin = estimate(tr, "bayes").final
-    assert fin.stiffness.shape == (3,) and np.all(np.isfinite(fin.stiffness))
+    track = estimate(tr, "bayes")
+    fin = track.final
+    assert np.all(np.abs(fin.stiffness - 600.0) > 3 * fin.stiffness_std)   # overconfident
+    assert np.all(fin.stiffness < 0)                                       # and wrong in sign
+    warn = track.info["warnings"]
+    for ax in "xyz":
+        assert any(w.startswith(f"axis {ax}: bayes stiffness") and "R²" in w for w in warn)
+        assert any(w.startswith(f"axis {ax}:") and "negative stiffness" in w for w in warn)
     with pytest.raises(CocarryError):
         BayesStiffness(sigma=0.0)
     with pytest.raises(CocarryError):
         BayesStiffness(cutoff=300.0)
+
+
+def test_bayes_warnings_stay_quiet_on_a_spring_it_recovers():
+    from cocarry.trajectories import Trajectory
+
+    K = np.array([200.0, 600.0, 1200.0])
+    t = np.arange(5000) * 0.002
+    x = 0.02 * np.sin(2 * np.pi * 1.0 * t)[:, None] * np.ones(3)
+    f = K * (0.05 - x) + 0.2 * np.random.default_rng(1).standard_normal(x.shape)
+    track = estimate(Trajectory(t=t, position=x, force=f), "bayes", cutoff=5.0)
+    np.testing.assert_allclose(track.final.stiffness, K, rtol=0.01)
+    assert track.info["warnings"] == []
+
+
+def test_bayes_warns_when_the_halves_of_the_record_disagree():
+    from cocarry.trajectories import Trajectory
+
+    t = np.arange(6000) * 0.002
+    x = 0.02 * np.sin(2 * np.pi * 1.0 * t)[:, None] * np.ones(3)
+    K = np.where(t < 6.0, 300.0, 900.0)[:, None]            # the arm stiffens half-way
+    track = estimate(Trajectory(t=t, position=x, force=K * (0.05 - x)), "bayes", sigma=100.0)
+    assert sum("two halves" in w for w in track.info["warnings"]) == 3
+
+
+@pytest.mark.parametrize("kw", [{"mu0": -500.0}, {"mu0": float("nan")}, {"mu0": "a"},
+                                {"sigma0": 0.0}, {"sigma": -1.0}, {"v_min": -0.1},
+                                {"memory": 0.0}])
+def test_bayes_rejects_impossible_settings(kw):
+    with pytest.raises(CocarryError, match=next(iter(kw))):
+        BayesStiffness(**kw)
 
 
 @pytest.mark.parametrize("kind", ["multisine", "noise", "chirp", "sine"])

@@ -51,8 +51,17 @@ def test_estimate_json_nulls_and_errors(human_run, capsys):
     js = human_run / "bayes.json"
     assert main(["estimate", "--input", str(human_run / "human.csv"), "--method", "bayes",
                  "--json", str(js)]) == 0
-    d = json.loads(js.read_text())["axes"]["x"]
+    res = json.loads(js.read_text())
+    d = res["axes"]["x"]
     assert d["mass"] is None and d["damping"] is None and d["stiffness_std"] > 0
+    # Δf/Δx on a moving human with mass and damping is not K: the CLI must not hand out a
+    # confident interval with an empty warning list
+    truth = json.loads((human_run / "truth.json").read_text())["truth_start"]
+    for ax in "xyz":
+        k, s = res["axes"][ax]["stiffness"], res["axes"][ax]["stiffness_std"]
+        assert abs(k - truth["stiffness"]["xyz".index(ax)]) > 3 * s
+        assert any(w.startswith(f"axis {ax}: bayes stiffness") for w in res["warnings"])
+    assert "not credible" in capsys.readouterr().out
     js = human_run / "vd.json"
     assert main(["estimate", "--input", str(human_run / "human.csv"), "--method",
                  "variable-damping", "--json", str(js)]) == 0

@@ -53,8 +53,9 @@ def test_probe_band_need_not_be_given(sim, rel):
     for band in ((3.0, 5.0), (12.0, 18.0)):
         fits = iefd(sim(1.0, 30.0, 900.0, True, band=band, amplitude=0.003))
         assert rel([f.damping for f in fits], 30) < 0.10
-        assert rel([f.mass for f in fits], 1.0) < 0.15
-        assert rel([f.stiffness for f in fits], 900) < 0.30
+        # measured (seed 0): D 1.1 %, M 7.1 %, K 5.1 % at 3–5 Hz; < 1 % at 12–18 Hz
+        assert rel([f.mass for f in fits], 1.0) < 0.12
+        assert rel([f.stiffness for f in fits], 900) < 0.15
 
 
 def test_five_parameter_fit_recovers_a_grip():

@@ -60,6 +60,14 @@ def test_contract_and_bad_input():
             OnlineRLS(**kw)
     with pytest.raises(CocarryError, match="method"):
         make_estimator("kalman")
+    # unknown settings: CocarryError naming the key and the valid ones, for every method
+    with pytest.raises(CocarryError, match=r"bad settings for online: 'lam'.*valid: .*tau"):
+        make_estimator("online", lam=2)
+    for name in ("variable-damping", "iefd", "iefd5", "bayes"):
+        with pytest.raises(CocarryError, match=f"bad settings for {name}: 'nonsense'"):
+            make_estimator(name, nonsense=1)
+    with pytest.raises(CocarryError, match="bad settings for iefd: 'model'"):
+        make_estimator("iefd", model="5")
     short = Trajectory(t=np.arange(5) * 0.002, position=np.zeros((5, 3)), force=np.zeros((5, 3)))
     with pytest.raises(CocarryError, match="too few"):
         estimate(short, "online")

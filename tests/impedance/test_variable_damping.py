@@ -41,6 +41,25 @@ def test_critically_damped_stiffness_gives_zeta_one():
     np.testing.assert_allclose(k[0], 15.0, rtol=1e-4)                  # thesis eq. 4.6
     with pytest.raises(CocarryError):
         critically_damped_stiffness(1.0, 0.0)
+    # negative damping: no stiffness gives ζ = 1 (d²/4m would be ζ = −1, an unstable pole)
+    with pytest.raises(CocarryError, match="energy tank"):
+        critically_damped_stiffness(-20.0, 1.0)
+    assert critically_damped_stiffness(0.0, 1.0) == 0.0
+
+
+def test_variable_damping_stiffness_is_never_that_of_negative_damping():
+    vd = VariableDamping()
+    b = vd.damping(np.array([10.0, 0.0, -10.0]))       # strong acceleration on x: b ≈ −20
+    assert b[0] < -19
+    vd.reset()
+    t = np.arange(400) * 0.002
+    x = (0.5 * (t / t[-1]) ** 3)[:, None] * np.ones(3)   # accelerating: p = ẋẍ > 0
+    ests = [vd.step(xk) for xk in x]
+    d = np.array([e.damping for e in ests])
+    k = np.array([e.stiffness for e in ests])
+    assert d.min() < 0                                   # the law does go negative here
+    np.testing.assert_allclose(k, np.maximum(d, 0) ** 2 / 4.0)
+    assert np.all(k[d < 0] == 0)
 
 
 def test_online_object_on_a_thesis_trajectory():
@@ -54,14 +73,15 @@ def test_online_object_on_a_thesis_trajectory():
     intent = tr.velocity * tr.acceleration
     moving = np.abs(intent) > 0.2 * np.abs(intent).max()
     assert np.mean(b[moving & (intent > 0)]) < 0 < np.mean(b[moving & (intent < 0)])
-    np.testing.assert_allclose(track.stiffness, b**2 / 4.0)
+    np.testing.assert_allclose(track.stiffness, np.maximum(b, 0) ** 2 / 4.0)   # eq. 3.35, b ≥ 0
     assert track.info["damping_lower_bound"] == [-20.0] * 3
     assert estimate(tr, "variable-damping").final.mass.tolist() == [1.0] * 3
 
 
 @pytest.mark.parametrize("kw", [{"b_lb": 5.0}, {"b_ub": -1.0}, {"s": 1.0}, {"s": 0.0},
                                 {"p_max": -0.1}, {"p_min": 0.1}, {"mass": 0.0},
-                                {"b_c": float("nan")}, {"dt": 0.5}])
+                                {"b_c": float("nan")}, {"dt": 0.5}, {"b_c": -100.0},
+                                {"b_ub": 0.0}, {"b_lb": 0.0}, {"mass": -1.0}])
 def test_impossible_parameters_are_rejected(kw):
     with pytest.raises(CocarryError):
         VariableDamping(**kw)

@@ -63,18 +63,28 @@ METHODS = ("variable-damping", "iefd", "iefd5", "bayes", "online")
 
 
 def make_estimator(name: str, dt: float = DEFAULT_DT, **settings):
-    """An online estimator by name (see the module docstring); ``settings`` go to its class."""
-    if name == "variable-damping":
-        return VariableDamping(dt=dt, **settings)
-    if name == "iefd":
-        return IEFDWindowed(dt=dt, model="3", **settings)
-    if name == "iefd5":
-        return IEFDWindowed(dt=dt, model="5", **settings)
-    if name == "bayes":
-        return BayesStiffness(dt=dt, **settings)
-    if name == "online":
-        return OnlineRLS(dt=dt, **settings)
-    raise CocarryError(f"method: expected one of {', '.join(METHODS)}, got {name!r}")
+    """An online estimator by name (see the module docstring); ``settings`` go to its class.
+
+    Unknown settings raise :class:`CocarryError` naming the key and listing the valid ones.
+    """
+    import inspect
+
+    classes = {"variable-damping": (VariableDamping, {}), "iefd": (IEFDWindowed, {"model": "3"}),
+               "iefd5": (IEFDWindowed, {"model": "5"}), "bayes": (BayesStiffness, {}),
+               "online": (OnlineRLS, {})}
+    if name not in classes:
+        raise CocarryError(f"method: expected one of {', '.join(METHODS)}, got {name!r}")
+    cls, fixed = classes[name]
+    valid = [p for p in inspect.signature(cls.__init__).parameters
+             if p not in ("self", "dt", *fixed)]
+    bad = sorted(set(settings) - set(valid))
+    if bad:
+        raise CocarryError(f"bad settings for {name}: {', '.join(map(repr, bad))} not accepted; "
+                           f"valid: {', '.join(valid)}")
+    try:
+        return cls(dt=dt, **fixed, **settings)
+    except TypeError as exc:     # e.g. a wrong-typed value the class did not validate itself
+        raise CocarryError(f"bad settings for {name}: {exc}; valid: {', '.join(valid)}") from None
 
 
 def estimate(traj, method: str, **settings) -> ImpedanceTrack:
@@ -125,6 +135,13 @@ def estimate(traj, method: str, **settings) -> ImpedanceTrack:
     est = make_estimator(method, dt=dt, **settings)
     steps = [est.step(xk, fk) for xk, fk in zip(x, f, strict=True)]
     track = ImpedanceTrack.from_steps(method, t, steps)
+    if method == "bayes":
+        half = len(x) // 2
+        second = make_estimator(method, dt=dt, **settings)
+        for xk, fk in zip(x[half:], f[half:], strict=True):
+            second.step(xk, fk)
+        first = steps[half - 1] if half >= 1 else None
+        track.info["warnings"] = _bayes_warnings(x, f, track.final, first, second.estimate())
     if method == "online":
         track.final = est.estimate(fresh=True)
         track.info["changes_detected"] = est.changes
@@ -147,6 +164,42 @@ def _judge(track, x, dt, rel_std) -> None:
                                   for ax, b in zip("xyz", bands, strict=True)}
     for ax, d in undetermined.items():
         track.info.setdefault("warnings", []).extend(f"axis {ax}: {r}" for r in d.values())
+
+
+def _bayes_warnings(x, f, final, first, second, min_r2: float = 0.5) -> list[str]:
+    """Is the Bayes interval ``μ ± σ`` credible on these data?
+
+    The posterior is conditioned on the model ``f = K (x_h − x)`` with a still intention and
+    Gaussian observations of known ``sigma``; on a moving human with damping and mass that model
+    is wrong and ``σ`` still shrinks like ``1/√n`` (``docs/impedance.md``). Three checks, per
+    axis: (1) the model's share of the force variance, ``R² = 1 − var(f + μ x) / var(f)`` (≈ 1 for
+    a spring at a still intention, negative on the simulated moving humans even with the true
+    K), below ``min_r2``; (2) a negative stiffness beyond 3σ; (3) the two halves of the record
+    giving intervals more than 3σ apart.
+    """
+    import numpy as np
+
+    out = []
+    mu, sd = final.stiffness, final.stiffness_std
+    with np.errstate(invalid="ignore", divide="ignore"):
+        r2 = 1.0 - np.var(f + mu * x, axis=0) / np.var(f, axis=0)
+    for j, ax in enumerate("xyz"):
+        head = f"axis {ax}: bayes stiffness {mu[j]:.4g} ± {sd[j]:.2g} N/m is not credible"
+        if np.isfinite(r2[j]) and r2[j] < min_r2:
+            out.append(f"{head}: its model f = K (x_h − x) with a still intention explains "
+                       f"R² = {r2[j]:.2g} of the force variance (< {min_r2}); with damping, mass "
+                       "or a moving intention Δf/Δx is not K and the interval only reflects the "
+                       "number of samples — use 'online' or 'iefd' with a probe")
+        if mu[j] + 3 * sd[j] < 0:
+            out.append(f"{head}: negative stiffness")
+        if first is not None:
+            d = abs(first.stiffness[j] - second.stiffness[j])
+            s = np.hypot(first.stiffness_std[j], second.stiffness_std[j])
+            if d > 3 * s:
+                out.append(f"{head}: the two halves of the record give "
+                           f"{first.stiffness[j]:.4g} ± {first.stiffness_std[j]:.2g} and "
+                           f"{second.stiffness[j]:.4g} ± {second.stiffness_std[j]:.2g}")
+    return out
 
 
 def _online_warnings(raw, raw_std, excited) -> list[str]:

@@ -17,7 +17,10 @@ is the paper's cumulative one.
 What to expect (measured in ``cocarry experiment impedance``): the observation is really
 ``K + (D ẍ + M x⃛ − K ẋ_h − D ẍ_h)/ẋ``, a ratio whose denominator crosses zero, so its
 distribution is heavy-tailed and its mean is dominated by samples near velocity reversals. The
-method is reported honestly, not tuned to pass.
+method is reported honestly, not tuned to pass. The interval is then overconfident (the truth far
+outside ``μ ± 3σ``); the batch :func:`cocarry.impedance.estimate` (and ``cocarry estimate``) warns
+per axis when the data contradict the model (``_bayes_warnings``: model R², negative stiffness,
+disagreeing halves of the record).
 """
 
 from __future__ import annotations
@@ -53,9 +56,13 @@ class BayesStiffness:
                  sigma: float = 2000.0, v_min: float = 0.01, memory: float | None = None,
                  cutoff: float = 20.0):
         self.dt = check_dt(dt)
-        self.mu0 = float(mu0)
-        if not np.isfinite(self.mu0):
-            raise CocarryError(f"mu0: must be finite, got {mu0}")
+        try:
+            self.mu0 = float(mu0)
+        except (TypeError, ValueError):
+            raise CocarryError(f"mu0: must be a number, got {mu0!r}") from None
+        if not np.isfinite(self.mu0) or self.mu0 < 0:
+            raise CocarryError(f"mu0: the prior stiffness must be finite and >= 0 N/m (a human "
+                               f"arm is not a negative spring), got {mu0}")
         self.sigma0 = positive(sigma0, "sigma0")
         self.sigma = positive(sigma, "sigma")
         self.v_min = positive(v_min, "v_min", allow_zero=True)
@@ -73,6 +80,7 @@ class BayesStiffness:
         self._prev = None
         self.n = np.zeros(3)        # (discounted) number of observations
         self.total = np.zeros(3)    # (discounted) sum of observations
+        self.total_sq = np.zeros(3)  # (discounted) sum of squared observations (consistency)
 
     def step(self, x, f) -> ImpedanceEstimate:
         """One sample of position ``x`` (3,) [m] and force ``f`` (3,) [N] → posterior."""
@@ -90,7 +98,19 @@ class BayesStiffness:
         k = np.where(use, -df / np.where(use, dx, 1.0), 0.0)
         self.n = self._lam * self.n + use
         self.total = self._lam * self.total + k
+        self.total_sq = self._lam * self.total_sq + k * k
         return self.estimate()
+
+    def observation_std(self) -> np.ndarray:
+        """Empirical standard deviation of the stiffness observations per axis [N/m] (NaN with
+        fewer than two). The posterior assumes ``sigma``; if this is much larger, the interval
+        ``μ_n ± σ_n`` is too narrow by about the ratio."""
+        n = self.n
+        with np.errstate(invalid="ignore", divide="ignore"):
+            mean = self.total / n
+            var = self.total_sq / n - mean**2
+        return np.where(n >= 2, np.sqrt(np.maximum(var, 0.0) * n / np.maximum(n - 1, 1e-12)),
+                        np.nan)
 
     def estimate(self) -> ImpedanceEstimate:
         """Posterior mean and standard deviation (eq. 3.28) per axis; mass/damping ``None``."""

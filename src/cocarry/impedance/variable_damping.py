@@ -39,11 +39,24 @@ TABLE_3_8 = {"b_ub": 60.0, "b_lb": -20.0, "b_c": 0.0, "s": 0.95}
 
 
 def critically_damped_stiffness(damping, mass):
-    """``k = d² / (4 m)`` (thesis eq. 3.35): the stiffness giving damping ratio 1 (eq. 4.5)."""
+    """``k = d² / (4 m)`` (thesis eq. 3.35): the stiffness giving damping ratio 1 in eq. 4.5.
+
+    Only defined for ``d >= 0``: with negative damping (Table 3.8's ``b_lb = −20`` allows it) the
+    admittance ``m ẍ + d ẋ + k x`` has poles with positive real part for every ``k >= 0`` — no
+    stiffness makes it critically damped (``d²/(4m)`` would give ζ = −1, a repeated unstable
+    pole). Negative ``d`` raises :class:`CocarryError`; a controller scheduling negative damping
+    must keep the admittance passive by other means (energy tank, or clipping ``d`` at 0, for
+    which ``k = 0``). :meth:`VariableDamping.step` reports the stiffness of ``max(d, 0)``.
+    """
     d = as_array(damping, "damping")
     m = as_array(mass, "mass")
     if np.any(m <= 0):
         raise CocarryError("mass: must be > 0")
+    if np.any(d < 0):
+        raise CocarryError(f"damping: must be >= 0 for a critically damped stiffness, got "
+                           f"{d.min():.4g} N·s/m — no stiffness gives damping ratio 1 with "
+                           "negative damping (non-passive admittance: use an energy tank, or "
+                           "clip the damping at 0)")
     return d**2 / (4.0 * m)
 
 
@@ -84,6 +97,9 @@ def _check_law(b_ub, b_lb, b_c, s):
         raise CocarryError(f"b_ub: the upper bound must be > 0, got {b_ub}")
     if b_lb >= 0:
         raise CocarryError(f"b_lb: the lower bound must be < 0 (eq. 3.31), got {b_lb}")
+    if b_c < 0:
+        raise CocarryError(f"b_c: the constant (resting) damping must be >= 0 N·s/m, got {b_c}: "
+                           "b(0) = b_c would be a non-passive admittance at rest")
     if not (0 < s < 1):
         raise CocarryError(f"s: the sensitivity must be in (0, 1), got {s}")
 
@@ -194,8 +210,11 @@ class VariableDamping:
             f = np.zeros(3)
         x, _ = check_xf_step(x, f)
         b = self.damping(self._intent(x))
+        # stiffness of the damping clipped at 0: eq. 3.35 has no solution for b < 0 (see
+        # critically_damped_stiffness); the damping itself is reported unclipped
         return ImpedanceEstimate(mass=self.mass.copy(), damping=b,
-                                 stiffness=critically_damped_stiffness(b, self.mass))
+                                 stiffness=critically_damped_stiffness(np.maximum(b, 0.0),
+                                                                       self.mass))
 
     def run(self, traj, calibrate: bool = False) -> ImpedanceTrack:
         """Apply to a whole trajectory (optionally calibrating ``p_max``/``p_min`` on it)."""
