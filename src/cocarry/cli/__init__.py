@@ -24,17 +24,24 @@ from .. import __version__
 __all__ = ["build_parser", "main"]
 
 
-def _command_modules():
-    from . import commands
-
+def discover(package) -> list:
+    """Modules of ``package`` (not starting with ``_``) that define ``NAME`` and ``run``, sorted
+    by module name: the sub-commands in :mod:`cocarry.cli.commands` and the experiments in
+    :mod:`cocarry.experiments`."""
     mods = []
-    for info in sorted(pkgutil.iter_modules(commands.__path__), key=lambda i: i.name):
+    for info in sorted(pkgutil.iter_modules(package.__path__), key=lambda i: i.name):
         if info.name.startswith("_"):
             continue
-        mod = importlib.import_module(f"{commands.__name__}.{info.name}")
+        mod = importlib.import_module(f"{package.__name__}.{info.name}")
         if hasattr(mod, "NAME") and hasattr(mod, "run"):
             mods.append(mod)
     return mods
+
+
+def _command_modules():
+    from . import commands
+
+    return discover(commands)
 
 
 class _Parser(argparse.ArgumentParser):

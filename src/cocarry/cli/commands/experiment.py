@@ -7,8 +7,6 @@ Every module in :mod:`cocarry.experiments` that defines ``NAME``, ``HELP``,
 from __future__ import annotations
 
 import argparse
-import importlib
-import pkgutil
 
 NAME = "experiment"
 HELP = "run a thesis reproduction or comparison experiment (writes Markdown and PNG figures)"
@@ -16,15 +14,9 @@ HELP = "run a thesis reproduction or comparison experiment (writes Markdown and 
 
 def _experiments():
     from ... import experiments
+    from .. import discover
 
-    mods = []
-    for info in sorted(pkgutil.iter_modules(experiments.__path__), key=lambda i: i.name):
-        if info.name.startswith("_"):
-            continue
-        mod = importlib.import_module(f"{experiments.__name__}.{info.name}")
-        if hasattr(mod, "NAME") and hasattr(mod, "run"):
-            mods.append(mod)
-    return mods
+    return discover(experiments)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
