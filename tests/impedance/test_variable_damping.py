@@ -85,3 +85,27 @@ def test_online_object_on_a_thesis_trajectory():
 def test_impossible_parameters_are_rejected(kw):
     with pytest.raises(CocarryError):
         VariableDamping(**kw)
+
+
+def test_fast_step_equals_the_reference_filter_and_damping_law():
+    # step() is hand-written in floats for the 500 Hz loop; it must equal the vectorised
+    # reference path (CausalFilter differentiator + damping_law, eq. 3.31) to rounding.
+    import numpy as np
+
+    from cocarry.impedance.variable_damping import VariableDamping, critically_damped_stiffness
+
+    rng = np.random.default_rng(5)
+    t = np.arange(3000) * 0.002
+    x = np.column_stack([0.3 * np.sin(1.3 * t), 0.2 * np.cos(0.7 * t), 0.05 * t]) \
+        + rng.normal(0, 1e-4, (t.size, 3))
+    fast = VariableDamping(p_max=[0.05, 0.1, 0.02], p_min=[-0.04, -0.1, -0.03], mass=[1, 2, 3])
+    ref = VariableDamping(p_max=[0.05, 0.1, 0.02], p_min=[-0.04, -0.1, -0.03], mass=[1, 2, 3])
+    for xk in x:
+        est = fast.step(xk)
+        b = ref.damping(ref._intent(xk))
+        np.testing.assert_allclose(fast.intent, ref.intent, rtol=1e-9, atol=1e-12)
+        np.testing.assert_allclose(est.damping, b, rtol=1e-12, atol=1e-9)
+        np.testing.assert_allclose(
+            est.stiffness, critically_damped_stiffness(np.maximum(b, 0), ref.mass),
+            rtol=1e-12, atol=1e-9)
+    assert est.damping.min() >= -20 - 1e-9 and est.damping.max() <= 60 + 1e-9

@@ -24,6 +24,8 @@ pass on position, then backward differences).
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from scipy import signal
 
@@ -58,6 +60,17 @@ def critically_damped_stiffness(damping, mass):
                            "negative damping (non-passive admittance: use an energy tank, or "
                            "clip the damping at 0)")
     return d**2 / (4.0 * m)
+
+
+_ZERO3 = np.zeros(3)
+
+
+def _expit(u: float) -> float:
+    """Logistic 1 / (1 + exp(-u)) for one float without overflow."""
+    if u >= 0:
+        return 1.0 / (1.0 + math.exp(-u))
+    e = math.exp(u)
+    return e / (1.0 + e)
 
 
 def _gains(s, p_max, p_min):
@@ -162,6 +175,8 @@ class VariableDamping:
         if np.any(pmax <= 0) or np.any(pmin >= 0):
             raise CocarryError(f"p_max must be > 0 and p_min < 0, got {p_max}, {p_min}")
         self.p_max, self.p_min = pmax, pmin
+        k_p, k_n = _gains(self.s, pmax, pmin)
+        self._k_f = (k_p.tolist(), k_n.tolist())  # plain floats for the 500 Hz step
 
     def calibrate(self, traj, quantile: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
         """Set ``p_max``/``p_min`` per axis from the intent of a recorded normal movement (its
@@ -185,6 +200,7 @@ class VariableDamping:
         self._xf = None
         self._vf = None
         self.intent = np.zeros(3)
+        self._fast = None  # float state of step(): (filter state, last x_f, last v)
 
     def _intent(self, x) -> np.ndarray:
         if self._xf is None:
@@ -205,16 +221,52 @@ class VariableDamping:
 
     def step(self, x, f=None) -> ImpedanceEstimate:
         """One sample of position ``x`` (3,) [m] (the force is not used) → damping, the
-        critically damped stiffness (eq. 3.35) and the admittance mass."""
+        critically damped stiffness (eq. 3.35) and the admittance mass.
+
+        Runs every 2 ms in the controller, so it is written in plain floats (the same filter,
+        differentiator and eq. 3.31 as :meth:`_intent` / :func:`damping_law`, which ``run`` and
+        the tests compare it with); numpy calls on 3-vectors cost ~1 µs each.
+        """
         if f is None:
-            f = np.zeros(3)
+            f = _ZERO3
         x, _ = check_xf_step(x, f)
-        b = self.damping(self._intent(x))
+        xs = x.tolist()
+        dt = self.dt
+        if self._fast is None:
+            zi = signal.sosfilt_zi(self._sos)
+            state = [[[float(zi[i, j]) * xs[c] for c in range(3)] for j in range(2)]
+                     for i in range(len(self._sos))]
+            self._fast = (state, list(xs), [0.0, 0.0, 0.0], self._sos.tolist())
+        state, x_prev, v_prev, sos = self._fast
+        k_p, k_n = self._k_f
+        b_ub, b_lb, b_c = self.b_ub, self.b_lb, self.b_c
+        b = [0.0, 0.0, 0.0]
+        intent = [0.0, 0.0, 0.0]
+        for c in range(3):
+            y = xs[c]
+            for i, (b0, b1, b2, _a0, a1, a2) in enumerate(sos):  # DF-II transposed
+                z = state[i]
+                out = b0 * y + z[0][c]
+                z[0][c] = b1 * y - a1 * out + z[1][c]
+                z[1][c] = b2 * y - a2 * out
+                y = out
+            v = (y - x_prev[c]) / dt
+            p = v * (v - v_prev[c]) / dt
+            x_prev[c], v_prev[c] = y, v
+            intent[c] = p
+            # eq. 3.31 with a logistic that cannot overflow (as scipy's expit)
+            if p >= 0:
+                b[c] = -b_lb + 2.0 * b_lb * _expit(k_p[c] * p) + b_c
+            else:
+                b[c] = b_ub - 2.0 * b_ub * _expit(k_n[c] * p) + b_c
+        self.intent = np.array(intent)
+        m = self.mass
+        damping = np.array(b)
         # stiffness of the damping clipped at 0: eq. 3.35 has no solution for b < 0 (see
         # critically_damped_stiffness); the damping itself is reported unclipped
-        return ImpedanceEstimate(mass=self.mass.copy(), damping=b,
-                                 stiffness=critically_damped_stiffness(np.maximum(b, 0.0),
-                                                                       self.mass))
+        stiffness = np.array([(bb * bb / (4.0 * m[c]) if bb > 0 else 0.0)
+                              for c, bb in enumerate(b)])
+        return ImpedanceEstimate(mass=m.copy(), damping=damping, stiffness=stiffness)
 
     def run(self, traj, calibrate: bool = False) -> ImpedanceTrack:
         """Apply to a whole trajectory (optionally calibrating ``p_max``/``p_min`` on it)."""
