@@ -14,12 +14,10 @@ K 400 N/m) and the UR10e with a 1 m / 3 kg bar, under
 (d) the best combination we built: each configuration in :data:`BEST_CANDIDATES` runs on every
     trajectory (one configuration for all four) and the one with the lowest mean ratio of its
     RMS force to the trajectory's best fixed damping (stable runs only) is reported as (d).
-    One candidate, ``human-inverse``, inverts the human arm model with the simulated human's
-    **true** ``K_h, D_h`` (ground truth, an upper bound for an online impedance estimate; see
-    docs/system.md for why it does not help).
-(bounds) :data:`BOUNDS`: the simulated human's *true* intended motion fed to the admittance
-    (the ``oracle`` predictor) — what a perfect intention predictor could reach; ground truth,
-    never a candidate for (d).
+(bounds) :data:`BOUNDS`: ground truth, never a candidate for (d): the human's *true* intended
+    path ``x_h`` (``oracle``) and the *free-hand* motion ``x_f`` (``oracle-freehand``, along
+    which the arm model's force on the object is zero) fed to the admittance with the bar's
+    inertia fed forward — the floor a perfect predictor could reach.
 
 (c) uses the pipeline's default prediction settings (gain 1, leak 2/s).
 
@@ -92,37 +90,34 @@ def conditions(preset: str) -> dict[str, dict]:
     return out
 
 
+_FH = {"name": "oracle-freehand", "horizon": 50, "gain": 1.0, "leak": 0.0, "use": "rates"}
 BOUNDS: dict[str, dict] = {
-    "bound: oracle (TRUE intention), M 3 kg, D 10, K 0": {
-        "predictor": {"name": "oracle", "horizon": 50, "gain": 1.0, "leak": 0.0, "use": "rates"},
-        "admittance": {"mass": 3.0, "damping": 10.0, "stiffness": 0.0}},
-    "bound: oracle (TRUE intention) + inertia feedforward, M 3 kg, D 10, K 100": {
+    "bound: oracle x_h (TRUE intended path) + inertia feedforward, M 3 kg, D 10, K 100": {
         "predictor": {"name": "oracle", "horizon": 50, "gain": 1.0, "leak": 0.0, "use": "rates"},
         "object": {"compensate_inertia": "predicted"},
         "admittance": {"mass": 3.0, "damping": 10.0, "stiffness": 100.0}},
+    "bound: oracle-freehand (TRUE free-hand motion) + inertia feedforward, M 3 kg, D 10, K 100": {
+        "predictor": _FH, "object": {"compensate_inertia": "predicted"},
+        "admittance": {"mass": 3.0, "damping": 10.0, "stiffness": 100.0}},
+    "bound: oracle-freehand (TRUE free-hand motion) + inertia feedforward, M 3 kg, D 60, K 1000": {
+        "predictor": _FH, "object": {"compensate_inertia": "predicted"},
+        "admittance": {"mass": 3.0, "damping": 60.0, "stiffness": 1000.0}},
 }
-"""Ground-truth upper bounds (the human's true intended motion; not candidates for (d))."""
+"""Ground-truth rows (not candidates for (d)). ``oracle`` feeds the human's intended path
+``x_h``; ``oracle-freehand`` the free-hand motion ``x_f`` (:class:`cocarry.system.components.
+FreeHandOracle`), along which the arm model's force is exactly zero: the true floor."""
 
-
+_MJR = {"name": "minjerk-rates", "horizon": 50, "gain": 1.0, "leak": 0.0, "use": "rates",
+        "settings": {"window": 0.5, "points": 25}}
 BEST_CANDIDATES: dict[str, dict] = {
-    "cand: minjerk, M 1 kg, D 30": {
-        "predictor": {"name": "minjerk", "horizon": 50, "gain": 1.0, "leak": 0.0},
-        "admittance": {"mass": 1.0, "damping": 30.0}},
     "cand: minjerk-rates (0.5 s window), M 3 kg, D 10, K 0": {
-        "predictor": {"name": "minjerk-rates", "horizon": 50, "gain": 1.0, "leak": 0.0,
-                      "use": "rates", "settings": {"window": 0.5, "points": 25}},
-        "admittance": {"mass": 3.0, "damping": 10.0, "stiffness": 0.0}},
-    "cand: minjerk-rates + predicted inertia feedforward, M 3 kg, D 10, K 0": {
-        "predictor": {"name": "minjerk-rates", "horizon": 50, "gain": 1.0, "leak": 0.0,
-                      "use": "rates", "settings": {"window": 0.5, "points": 25}},
-        "object": {"compensate_inertia": "predicted"},
-        "admittance": {"mass": 3.0, "damping": 10.0, "stiffness": 0.0}},
-    "cand: lighter admittance M 1 kg, D 5 (no predictor)": {
-        "admittance": {"mass": 1.0, "damping": 5.0}},
-    "cand: human-inverse (TRUE K_h, D_h), M 1 kg, D 10, K 400": {
-        "predictor": {"name": "human-inverse", "horizon": 1, "use": "position",
-                      "max_lead": 0.05, "settings": {"stiffness": 400.0, "damping": 40.0}},
-        "admittance": {"mass": 1.0, "damping": 10.0, "stiffness": 400.0}},
+        "predictor": _MJR, "admittance": {"mass": 3.0, "damping": 10.0, "stiffness": 0.0}},
+    "cand: no force filter, M 1.5 kg, D 5 (no predictor)": {
+        "sensor": {"filter_cutoff": 0.0}, "admittance": {"mass": 1.5, "damping": 5.0}},
+    "cand: no force filter, M 1.5 kg, D 7, minjerk-rates (0.2 s) x0.5 + predicted inertia": {
+        "predictor": {**_MJR, "gain": 0.5, "settings": {"window": 0.2, "points": 20}},
+        "object": {"compensate_inertia": "predicted"}, "sensor": {"filter_cutoff": 0.0},
+        "admittance": {"mass": 1.5, "damping": 7.0, "stiffness": 0.0}},
 }
 """Candidates for (d); the assistance table marks the chosen one."""
 

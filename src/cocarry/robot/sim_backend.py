@@ -72,12 +72,18 @@ class SimBackend:
         Optional ``(n, 6)`` sensor error added to the wrench read at cycle ``k`` (row ``k % n``).
     world_hook:
         Optional ``hook(model, data, t)`` applying other forces (e.g. the human) each period.
+    acceleration_feedforward:
+        Add ``M_arm(q) q̈_d`` to the servo input, with ``q̈_d`` the finite difference of the IK
+        joint velocity and ``M_arm`` the *bare arm's* joint inertia (no payload, no human: what a
+        real controller knows). The PD alone is a ~6–8 Hz loop on the base joints; the
+        admittance's own acceleration fed forward lets it track a light admittance (default
+        off, as the thesis).
     """
 
     def __init__(self, model: mujoco.MjModel, home_position, home_quat, *, q_seed=None,
                  dt: float = DEFAULT_DT, substeps: int = 4, payload_mass: float = 0.0,
                  payload_com=(0.0, 0.0, 0.0), kp=None, kd=None, wrench_noise=None,
-                 world_hook: Callable | None = None):
+                 world_hook: Callable | None = None, acceleration_feedforward: bool = False):
         from . import ur10e_model as um
         from .kinematics import IKSolver, RobotModel
 
@@ -107,6 +113,10 @@ class SimBackend:
         # kinematics on a private copy of the bare arm model (the IK target is the flange)
         self._ik = IKSolver(RobotModel(um.load_model(), site=um.FLANGE_SITE))
         self._ik_max_step = um.MAX_JOINT_SPEED * self.dt * 1.5
+        self.acceleration_feedforward = bool(acceleration_feedforward)
+        self._dyn = RobotModel(um.load_model(), site=um.FLANGE_SITE) \
+            if self.acceleration_feedforward else None
+        self._qdd_des = np.zeros(6)
         self._flange_site = model.site(um.FLANGE_SITE).id
         self._flange_body = model.body(um.FLANGE_BODY).id
         self._fs_adr = model.sensor(um.FT_FORCE_SENSOR).adr[0]
@@ -169,6 +179,7 @@ class SimBackend:
         mujoco.mj_forward(m, d)
         self._q_des[:] = res.q
         self._qd_des[:] = 0.0
+        self._qdd_des[:] = 0.0
         self._cycle = 0
         self._started = True
         self._stopped = False
@@ -204,7 +215,10 @@ class SimBackend:
         self.last_ik_error = res.position_error
         if res.position_error > 5e-3 or res.orientation_error > 0.05:
             self.ik_failures += 1
-        self._qd_des[:] = (res.q - self._q_des) / self.dt
+        qd = (res.q - self._q_des) / self.dt
+        if self.acceleration_feedforward:
+            self._qdd_des[:] = (qd - self._qd_des) / self.dt
+        self._qd_des[:] = qd
         self._q_des[:] = res.q
 
     @property
@@ -236,7 +250,10 @@ class SimBackend:
         m, d = self.model, self.data
         if self.world_hook is not None:
             self.world_hook(m, d, d.time)
-        d.ctrl[self._act] = self.kp * self._q_des + self.kd * self._qd_des + self.gravity_torque()
+        u = self.kp * self._q_des + self.kd * self._qd_des + self.gravity_torque()
+        if self._dyn is not None:
+            u += self._dyn.mass_matrix(d.qpos[:6]) @ self._qdd_des
+        d.ctrl[self._act] = u
         step = mujoco.mj_step
         for _ in range(self.substeps):
             step(m, d)
@@ -253,4 +270,5 @@ class SimBackend:
         if self._started and not self._stopped:
             self._q_des[:] = self.data.qpos[:6]
             self._qd_des[:] = 0.0
+            self._qdd_des[:] = 0.0
         self._stopped = True

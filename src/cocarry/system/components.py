@@ -16,6 +16,7 @@ from ..errors import CocarryError
 __all__ = [
     "ConstantImpedance",
     "HumanModelInverse",
+    "FreeHandOracle",
     "IntentionOracle",
     "make_estimator_or_constant",
     "make_predictor_or_none",
@@ -154,6 +155,54 @@ class IntentionOracle:
         return np.asarray(x, float) + self._eval(t + self.h * self.dt, 0) - self._eval(t, 0)
 
 
+class FreeHandOracle(IntentionOracle):
+    """``oracle-freehand``: the motion of the human's hand if nothing held it (ground truth).
+
+    With the arm model ``f = K_h (x_h − x) + D_h (ẋ_h − ẋ) − M_h ẍ`` the force on the object
+    is zero exactly when the object moves along the *free-hand* trajectory ``x_f``, the
+    solution of ``M_h ẍ + D_h (ẋ − ẋ_h) + K_h (x − x_h) = 0`` from rest at the start of the
+    intended path ``x_h`` — not along ``x_h`` itself (following ``x_h`` makes the object
+    accelerate the human's own hand, ``f = −M_h ẍ_h``). Computed once, per axis, with the
+    scenario's *initial* human impedance (``scipy.signal.lsim``; human changes are ignored),
+    on the control grid until 2 s after the path ends (the hand settles in ~0.5 s for the
+    nominal human). Reports ``velocity`` / ``acceleration`` like :class:`IntentionOracle`; it
+    is the floor of the assistance experiment, never something a robot can know.
+    """
+
+    name = "oracle-freehand"
+
+    def __init__(self, horizon: int, dt: float, scenario):
+        from scipy.signal import lsim
+
+        super().__init__(horizon, dt, scenario)
+        h = scenario["human"]
+        M, D, K = (np.broadcast_to(np.asarray(h[k], float), (3,))
+                   for k in ("mass", "damping", "stiffness"))
+        n = int(np.ceil((self._T + 2.0) / self.dt)) + 1
+        tau = np.arange(n) * self.dt
+        tc = np.minimum(tau, self._T)
+        xh = self._path.evaluate(tc, order=0)
+        vh = np.where((tau < self._T)[:, None], self._path.evaluate(tc, order=1), 0.0)
+        self._pos = np.empty((n, 3))
+        self._vel = np.empty((n, 3))
+        for i in range(3):
+            A = [[0.0, 1.0], [-K[i] / M[i], -D[i] / M[i]]]
+            B = [[0.0, 0.0], [K[i] / M[i], D[i] / M[i]]]
+            _, _, xs = lsim((A, B, np.eye(2), np.zeros((2, 2))), np.column_stack(
+                [xh[:, i], vh[:, i]]), tau, X0=[xh[0, i], 0.0], interp=True)
+            self._pos[:, i], self._vel[:, i] = xs[:, 0], xs[:, 1]
+        self._acc = (D * (vh - self._vel) + K * (xh - self._pos)) / M
+
+    def _eval(self, t, order):
+        k = int(round((t - self._t0) / self.dt))
+        arr = (self._pos, self._vel, self._acc)[order]
+        if k < 0:
+            return arr[0] if order == 0 else np.zeros(3)
+        if k >= len(arr):
+            return arr[-1] if order == 0 else np.zeros(3)
+        return arr[k]
+
+
 def _minjerk_rates_class():
     from ..intention.minjerk import MinJerkPredictor
 
@@ -217,12 +266,13 @@ def make_predictor_or_none(name: str, horizon: int, dt: float, settings: dict | 
         if settings:
             raise CocarryError(f"predictor 'none' takes no settings, got {sorted(settings)}")
         return None
-    if name == IntentionOracle.name:
+    if name in (IntentionOracle.name, FreeHandOracle.name):
         if settings:
-            raise CocarryError(f"predictor 'oracle' takes no settings, got {sorted(settings)}")
+            raise CocarryError(f"predictor {name!r} takes no settings, got {sorted(settings)}")
         if scenario is None:
-            raise CocarryError("predictor 'oracle' needs the scenario (its intended path)")
-        return IntentionOracle(max(int(horizon), 1), dt, scenario)
+            raise CocarryError(f"predictor {name!r} needs the scenario (its intended path)")
+        cls = IntentionOracle if name == IntentionOracle.name else FreeHandOracle
+        return cls(max(int(horizon), 1), dt, scenario)
     if name == "minjerk-rates":
         if horizon < 1:
             raise CocarryError(f"predictor {name!r}: horizon must be >= 1 sample, got {horizon}")

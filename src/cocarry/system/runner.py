@@ -185,7 +185,7 @@ def _human_for(scen: Scenario, hand0: np.ndarray, n: int, dt: float):
 
 def build_run(scen: Scenario):
     """Build the scene, backend, human coupling and pipeline of a scenario (not started)."""
-    from ..robot.sim_backend import SimBackend
+    from ..robot.sim_backend import DEFAULT_KD, DEFAULT_KP, SimBackend
     from ..trajectories import SensorNoise
     from .pipeline import Pipeline
     from .scene import SceneSpec, build_scene
@@ -206,9 +206,13 @@ def build_run(scen: Scenario):
         tn = rng.standard_normal((n + 1, 3)) * s["torque_noise_std"]
         noise = np.hstack([fn, tn])
     massless = obj["kind"] == "massless"
+    rb = scen["robot"]
     backend = SimBackend(model, scen.start_position(), scen["robot"]["home_quat"], dt=dt,
                          substeps=sub, payload_mass=0.0 if massless else obj["mass"],
-                         payload_com=[0.0, 0.0, obj["length"] / 2], wrench_noise=noise)
+                         payload_com=[0.0, 0.0, obj["length"] / 2], wrench_noise=noise,
+                         kp=DEFAULT_KP * rb["pd_gain_scale"] ** 2,
+                         kd=DEFAULT_KD * rb["pd_gain_scale"],
+                         acceleration_feedforward=rb["acceleration_feedforward"])
     pipeline = Pipeline(scen)
     return model, backend, pipeline, n
 

@@ -212,7 +212,7 @@ SCHEMA: dict[str, dict[str, Key]] = {
     "predictor": {
         "name": Key("str", "none", "intention predictor from cocarry.intention (e.g. "
                     "arx-thesis, arx, arx-online, minjerk, hold, cv), one of the system's "
-                    "minjerk-rates / human-inverse / oracle (ground truth) "
+                    "minjerk-rates / human-inverse / oracle / oracle-freehand (ground truth) "
                     "(cocarry.system.components), or none"),
         "horizon": Key("int0+", 50, "prediction length in samples (thesis: 50)", "samples"),
         "settings": Key("table", {}, "keyword settings passed to make_predictor"),
@@ -276,6 +276,11 @@ SCHEMA: dict[str, dict[str, Key]] = {
         "home_quat": Key("quat", [0.5, 0.5, 0.5, 0.5], "TCP start orientation [w,x,y,z]; the "
                          "default points the tool z axis (the object) along base +x"),
         "substeps": Key("int+", 4, "physics steps per control period"),
+        "acceleration_feedforward": Key("bool", False, "feed the IK target's joint acceleration "
+                                        "through the bare arm's inertia M(q) into the joint "
+                                        "servo (tighter tracking of a light admittance)"),
+        "pd_gain_scale": Key("number+", 1.0, "multiplies the joint PD gains: Kp by s², Kd by "
+                             "s (bandwidth × s; keep s ≤ 2 for the physics step's margin)"),
     },
 }
 
