@@ -47,3 +47,24 @@ def test_an_unstable_candidate_is_never_the_best_combination():
     s = summarise(res)
     assert s["best_combination"] == "cand: b"
     assert s["candidate_mean_ratio"]["cand: a"] == float("inf")
+
+
+def test_every_condition_and_ablation_is_a_valid_scenario_and_ground_truth_is_never_a_candidate():
+    from cocarry.experiments.assistance import (
+        ABLATIONS,
+        BEST_CANDIDATES,
+        BOUNDS,
+        _scenario,
+        conditions,
+    )
+
+    conds = conditions("mjt1")
+    for label, tables in list(conds.items()) + list(ABLATIONS.items()):
+        sc = _scenario("mjt1", label, tables)
+        truth = sc["predictor"]["name"].startswith("oracle") or \
+            sc["predictor"]["name"] == "human-inverse"
+        assert not (truth and label.startswith("cand")), label
+    assert set(BOUNDS) <= set(conds) and set(BEST_CANDIDATES) <= set(conds)
+    assert all(label.startswith("bound") for label in BOUNDS)
+    assert any(_scenario("mjt1", k, v)["predictor"]["name"] == "oracle-freehand"
+               for k, v in BOUNDS.items())

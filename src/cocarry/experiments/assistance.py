@@ -122,6 +122,35 @@ BEST_CANDIDATES: dict[str, dict] = {
 """Candidates for (d); the assistance table marks the chosen one."""
 
 
+_LIGHT = {"sensor": {"filter_cutoff": 0.0}}
+ABLATIONS: dict[str, dict] = {
+    "fixed D=5 (baseline)": {"admittance": {"damping": 5.0}},
+    "M 1 kg, D 2, 20 Hz filter": {"admittance": {"mass": 1.0, "damping": 2.0}},
+    "M 1 kg, D 2, 5 Hz filter": {"admittance": {"mass": 1.0, "damping": 2.0},
+                                 "sensor": {"filter_cutoff": 5.0}},
+    "M 1 kg, D 2, 2 Hz filter": {"admittance": {"mass": 1.0, "damping": 2.0},
+                                 "sensor": {"filter_cutoff": 2.0}},
+    "M 1 kg, D 5, no filter": {**_LIGHT, "admittance": {"mass": 1.0, "damping": 5.0}},
+    "M 1.5 kg, D 5, no filter": {**_LIGHT, "admittance": {"mass": 1.5, "damping": 5.0}},
+    "M 1 kg, D 5, no filter, joint acceleration feedforward": {
+        **_LIGHT, "admittance": {"mass": 1.0, "damping": 5.0},
+        "robot": {"acceleration_feedforward": True}},
+    "M 1 kg, D 5, no filter, PD gains x2": {
+        **_LIGHT, "admittance": {"mass": 1.0, "damping": 5.0}, "robot": {"pd_gain_scale": 2.0}},
+    "M 3 kg, D 5, commanded inertia compensation": {
+        "admittance": {"damping": 5.0}, "object": {"compensate_inertia": "commanded"}},
+}
+_REACH = {"limits": {**BASE["limits"], "workspace_radius": 1.3}}
+ABLATIONS |= {
+    "fixed D=2, reach limit 1.3 m": {"admittance": {"damping": 2.0}, **_REACH},
+    "fixed D=5, reach limit 1.3 m": {"admittance": {"damping": 5.0}, **_REACH},
+    "(d), reach limit 1.3 m": {**BEST_CANDIDATES["cand: no force filter, M 1.5 kg, D 7, "
+                                                 "minjerk-rates (0.2 s) x0.5 + predicted "
+                                                 "inertia"], **_REACH},
+}
+"""``--ablations``: the inner-loop / filter variants behind docs/system.md's reading of (d)."""
+
+
 def _scenario(preset: str, label: str, tables: dict):
     from ..system import scenario_from_dict
 
@@ -256,6 +285,9 @@ def add_arguments(parser):
     parser.add_argument("--out", default="runs/assistance", help="output folder")
     parser.add_argument("--trajectories", default=",".join(TRAJECTORIES),
                         help="comma-separated subset of mjt1..mjt4")
+    parser.add_argument("--ablations", action="store_true",
+                        help="run only the ABLATIONS variants (rms force per trajectory) and "
+                             "write ablations.md")
 
 
 def run(args) -> int:
@@ -269,6 +301,22 @@ def run(args) -> int:
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
+    if getattr(args, "ablations", False):
+        from ..system import run_scenario
+
+        lines = ["| variant | " + " | ".join(f"{t} rms force [N]" for t in trajs) + " |",
+                 "|---|" + "---|" * len(trajs)]
+        for label, tables in ABLATIONS.items():
+            cells = []
+            for t in trajs:
+                m = run_scenario(_scenario(t, label, tables)).metrics
+                cells.append(f"{m['rms_interaction_force']:.2f}"
+                             + ("" if m["stable"] else " (unstable)"))
+            lines.append(f"| {label} | " + " | ".join(cells) + " |")
+            print(lines[-1], flush=True)
+        (out / "ablations.md").write_text("\n".join(lines) + "\n")
+        print(f"assistance: wrote {out}/ablations.md in {time.perf_counter() - t0:.0f} s")
+        return 0
     print(f"assistance: {len(trajs)} trajectories x {len(conditions(trajs[0]))} conditions")
     res = run_all(trajs)
     summ = summarise(res)
