@@ -14,6 +14,8 @@ K 400 N/m) and the UR10e with a 1 m / 3 kg bar, under
 (d) the best combination we built: each configuration in :data:`BEST_CANDIDATES` runs on every
     trajectory (one configuration for all four) and the one with the lowest mean ratio of its
     RMS force to the trajectory's best fixed damping (stable runs only) is reported as (d).
+(ref) :data:`REFERENCES`: fixed damping with the candidates' rotational admittance (neither a
+    baseline nor a candidate).
 (bounds) :data:`BOUNDS`: ground truth, never a candidate for (d): the human's *true* intended
     path ``x_h`` (``oracle``) and the *free-hand* motion ``x_f`` (``oracle-freehand``, along
     which the arm model's force on the object is zero) fed to the admittance with the bar's
@@ -85,6 +87,8 @@ def conditions(preset: str) -> dict[str, dict]:
             "estimator": vd, "predictor": {"name": p, "horizon": 50, "gain": 1.0}}
     for label, tables in BEST_CANDIDATES.items():
         out[label] = tables
+    for label, tables in REFERENCES.items():
+        out[label] = tables
     for label, tables in BOUNDS.items():
         out[label] = tables
     return out
@@ -107,6 +111,7 @@ BOUNDS: dict[str, dict] = {
 ``x_h``; ``oracle-freehand`` the free-hand motion ``x_f`` (:class:`cocarry.system.components.
 FreeHandOracle`), along which the arm model's force is exactly zero: the true floor."""
 
+_FREE_ROT = {"rot_mass": 0.4, "rot_stiffness": 0.0, "rot_damping": 2.0}
 _MJR = {"name": "minjerk-rates", "horizon": 50, "gain": 1.0, "leak": 0.0, "use": "rates",
         "settings": {"window": 0.5, "points": 25}}
 BEST_CANDIDATES: dict[str, dict] = {
@@ -118,8 +123,25 @@ BEST_CANDIDATES: dict[str, dict] = {
         "predictor": {**_MJR, "gain": 0.5, "settings": {"window": 0.2, "points": 20}},
         "object": {"compensate_inertia": "predicted"}, "sensor": {"filter_cutoff": 0.0},
         "admittance": {"mass": 1.5, "damping": 7.0, "stiffness": 0.0}},
+    "cand: as above + free rotation (rot M 0.4, K 0, D 2)": {
+        "predictor": {**_MJR, "gain": 0.5, "settings": {"window": 0.2, "points": 20}},
+        "object": {"compensate_inertia": "predicted"}, "sensor": {"filter_cutoff": 0.0},
+        "admittance": {"mass": 1.5, "damping": 7.0, "stiffness": 0.0, **_FREE_ROT}},
+    "cand: as above with M 1 kg": {
+        "predictor": {**_MJR, "gain": 0.5, "settings": {"window": 0.2, "points": 20}},
+        "object": {"compensate_inertia": "predicted"}, "sensor": {"filter_cutoff": 0.0},
+        "admittance": {"mass": 1.0, "damping": 7.0, "stiffness": 0.0, **_FREE_ROT}},
 }
-"""Candidates for (d); the assistance table marks the chosen one."""
+"""Candidates for (d); the assistance table marks the chosen one. "Free rotation": the
+orientation admittance without its spring and with a lighter mass/damping, so the bar pivots
+at the robot's grip under the human's sideways push instead of being held level."""
+
+REFERENCES: dict[str, dict] = {
+    "ref: fixed D=5 + free rotation (rot M 0.4, K 0, D 2)": {
+        "admittance": {"damping": 5.0, **_FREE_ROT}},
+}
+"""Rows that are neither a baseline nor a candidate: the fixed damping with the candidates'
+rotational admittance, to show how much of (d) the free rotation alone gives."""
 
 
 _LIGHT = {"sensor": {"filter_cutoff": 0.0}}
