@@ -162,13 +162,17 @@ ABLATIONS: dict[str, dict] = {
     "M 3 kg, D 5, commanded inertia compensation": {
         "admittance": {"damping": 5.0}, "object": {"compensate_inertia": "commanded"}},
 }
+_D_FINAL = BEST_CANDIDATES["cand: as above with M 1 kg"]
 _REACH = {"limits": {**BASE["limits"], "workspace_radius": 1.3}}
 ABLATIONS |= {
     "fixed D=2, reach limit 1.3 m": {"admittance": {"damping": 2.0}, **_REACH},
     "fixed D=5, reach limit 1.3 m": {"admittance": {"damping": 5.0}, **_REACH},
-    "(d), reach limit 1.3 m": {**BEST_CANDIDATES["cand: no force filter, M 1.5 kg, D 7, "
-                                                 "minjerk-rates (0.2 s) x0.5 + predicted "
-                                                 "inertia"], **_REACH},
+    "(d) without free rotation, reach limit 1.3 m": {
+        **BEST_CANDIDATES["cand: no force filter, M 1.5 kg, D 7, minjerk-rates (0.2 s) x0.5 + "
+                          "predicted inertia"], **_REACH},
+    "(d) with D 9": {**_D_FINAL, "admittance": {**_D_FINAL["admittance"], "damping": 9.0}},
+    "(d) with rot_damping 1": {**_D_FINAL, "admittance": {**_D_FINAL["admittance"],
+                                                          "rot_damping": 1.0}},
 }
 """``--ablations``: the inner-loop / filter variants behind docs/system.md's reading of (d)."""
 
