@@ -14,12 +14,12 @@ K 400 N/m) and the UR10e with a 1 m / 3 kg bar, under
 (d) the best combination we built: each configuration in :data:`BEST_CANDIDATES` runs on every
     trajectory (one configuration for all four) and the one with the lowest mean ratio of its
     RMS force to the trajectory's best fixed damping (stable runs only) is reported as (d).
-    One candidate, ``human-inverse``, inverts the human arm model with the simulated human's
-    **true** ``K_h, D_h`` (ground truth, an upper bound for an online impedance estimate; see
-    docs/system.md for why it does not help).
-(bounds) :data:`BOUNDS`: the simulated human's *true* intended motion fed to the admittance
-    (the ``oracle`` predictor) — what a perfect intention predictor could reach; ground truth,
-    never a candidate for (d).
+(ref) :data:`REFERENCES`: fixed damping with the candidates' rotational admittance (neither a
+    baseline nor a candidate).
+(bounds) :data:`BOUNDS`: ground truth, never a candidate for (d): the human's *true* intended
+    path ``x_h`` (``oracle``) and the *free-hand* motion ``x_f`` (``oracle-freehand``, along
+    which the arm model's force on the object is zero) fed to the admittance with the bar's
+    inertia fed forward — the floor a perfect predictor could reach.
 
 (c) uses the pipeline's default prediction settings (gain 1, leak 2/s).
 
@@ -87,44 +87,94 @@ def conditions(preset: str) -> dict[str, dict]:
             "estimator": vd, "predictor": {"name": p, "horizon": 50, "gain": 1.0}}
     for label, tables in BEST_CANDIDATES.items():
         out[label] = tables
+    for label, tables in REFERENCES.items():
+        out[label] = tables
     for label, tables in BOUNDS.items():
         out[label] = tables
     return out
 
 
+_FH = {"name": "oracle-freehand", "horizon": 50, "gain": 1.0, "leak": 0.0, "use": "rates"}
 BOUNDS: dict[str, dict] = {
-    "bound: oracle (TRUE intention), M 3 kg, D 10, K 0": {
-        "predictor": {"name": "oracle", "horizon": 50, "gain": 1.0, "leak": 0.0, "use": "rates"},
-        "admittance": {"mass": 3.0, "damping": 10.0, "stiffness": 0.0}},
-    "bound: oracle (TRUE intention) + inertia feedforward, M 3 kg, D 10, K 100": {
+    "bound: oracle x_h (TRUE intended path) + inertia feedforward, M 3 kg, D 10, K 100": {
         "predictor": {"name": "oracle", "horizon": 50, "gain": 1.0, "leak": 0.0, "use": "rates"},
         "object": {"compensate_inertia": "predicted"},
         "admittance": {"mass": 3.0, "damping": 10.0, "stiffness": 100.0}},
+    "bound: oracle-freehand (TRUE free-hand motion) + inertia feedforward, M 3 kg, D 10, K 100": {
+        "predictor": _FH, "object": {"compensate_inertia": "predicted"},
+        "admittance": {"mass": 3.0, "damping": 10.0, "stiffness": 100.0}},
+    "bound: oracle-freehand (TRUE free-hand motion) + inertia feedforward, M 3 kg, D 60, K 1000": {
+        "predictor": _FH, "object": {"compensate_inertia": "predicted"},
+        "admittance": {"mass": 3.0, "damping": 60.0, "stiffness": 1000.0}},
 }
-"""Ground-truth upper bounds (the human's true intended motion; not candidates for (d))."""
+"""Ground-truth rows (not candidates for (d)). ``oracle`` feeds the human's intended path
+``x_h``; ``oracle-freehand`` the free-hand motion ``x_f`` (:class:`cocarry.system.components.
+FreeHandOracle`), along which the arm model's force is exactly zero: the true floor."""
 
-
+_FREE_ROT = {"rot_mass": 0.4, "rot_stiffness": 0.0, "rot_damping": 2.0}
+_MJR = {"name": "minjerk-rates", "horizon": 50, "gain": 1.0, "leak": 0.0, "use": "rates",
+        "settings": {"window": 0.5, "points": 25}}
 BEST_CANDIDATES: dict[str, dict] = {
-    "cand: minjerk, M 1 kg, D 30": {
-        "predictor": {"name": "minjerk", "horizon": 50, "gain": 1.0, "leak": 0.0},
-        "admittance": {"mass": 1.0, "damping": 30.0}},
     "cand: minjerk-rates (0.5 s window), M 3 kg, D 10, K 0": {
-        "predictor": {"name": "minjerk-rates", "horizon": 50, "gain": 1.0, "leak": 0.0,
-                      "use": "rates", "settings": {"window": 0.5, "points": 25}},
-        "admittance": {"mass": 3.0, "damping": 10.0, "stiffness": 0.0}},
-    "cand: minjerk-rates + predicted inertia feedforward, M 3 kg, D 10, K 0": {
-        "predictor": {"name": "minjerk-rates", "horizon": 50, "gain": 1.0, "leak": 0.0,
-                      "use": "rates", "settings": {"window": 0.5, "points": 25}},
-        "object": {"compensate_inertia": "predicted"},
-        "admittance": {"mass": 3.0, "damping": 10.0, "stiffness": 0.0}},
-    "cand: lighter admittance M 1 kg, D 5 (no predictor)": {
-        "admittance": {"mass": 1.0, "damping": 5.0}},
-    "cand: human-inverse (TRUE K_h, D_h), M 1 kg, D 10, K 400": {
-        "predictor": {"name": "human-inverse", "horizon": 1, "use": "position",
-                      "max_lead": 0.05, "settings": {"stiffness": 400.0, "damping": 40.0}},
-        "admittance": {"mass": 1.0, "damping": 10.0, "stiffness": 400.0}},
+        "predictor": _MJR, "admittance": {"mass": 3.0, "damping": 10.0, "stiffness": 0.0}},
+    "cand: no force filter, M 1.5 kg, D 5 (no predictor)": {
+        "sensor": {"filter_cutoff": 0.0}, "admittance": {"mass": 1.5, "damping": 5.0}},
+    "cand: no force filter, M 1.5 kg, D 7, minjerk-rates (0.2 s) x0.5 + predicted inertia": {
+        "predictor": {**_MJR, "gain": 0.5, "settings": {"window": 0.2, "points": 20}},
+        "object": {"compensate_inertia": "predicted"}, "sensor": {"filter_cutoff": 0.0},
+        "admittance": {"mass": 1.5, "damping": 7.0, "stiffness": 0.0}},
+    "cand: as above + free rotation (rot M 0.4, K 0, D 2)": {
+        "predictor": {**_MJR, "gain": 0.5, "settings": {"window": 0.2, "points": 20}},
+        "object": {"compensate_inertia": "predicted"}, "sensor": {"filter_cutoff": 0.0},
+        "admittance": {"mass": 1.5, "damping": 7.0, "stiffness": 0.0, **_FREE_ROT}},
+    "cand: as above with M 1 kg": {
+        "predictor": {**_MJR, "gain": 0.5, "settings": {"window": 0.2, "points": 20}},
+        "object": {"compensate_inertia": "predicted"}, "sensor": {"filter_cutoff": 0.0},
+        "admittance": {"mass": 1.0, "damping": 7.0, "stiffness": 0.0, **_FREE_ROT}},
 }
-"""Candidates for (d); the assistance table marks the chosen one."""
+"""Candidates for (d); the assistance table marks the chosen one. "Free rotation": the
+orientation admittance without its spring and with a lighter mass/damping, so the bar pivots
+at the robot's grip under the human's sideways push instead of being held level."""
+
+REFERENCES: dict[str, dict] = {
+    "ref: fixed D=5 + free rotation (rot M 0.4, K 0, D 2)": {
+        "admittance": {"damping": 5.0, **_FREE_ROT}},
+}
+"""Rows that are neither a baseline nor a candidate: the fixed damping with the candidates'
+rotational admittance, to show how much of (d) the free rotation alone gives."""
+
+
+_LIGHT = {"sensor": {"filter_cutoff": 0.0}}
+ABLATIONS: dict[str, dict] = {
+    "fixed D=5 (baseline)": {"admittance": {"damping": 5.0}},
+    "M 1 kg, D 2, 20 Hz filter": {"admittance": {"mass": 1.0, "damping": 2.0}},
+    "M 1 kg, D 2, 5 Hz filter": {"admittance": {"mass": 1.0, "damping": 2.0},
+                                 "sensor": {"filter_cutoff": 5.0}},
+    "M 1 kg, D 2, 2 Hz filter": {"admittance": {"mass": 1.0, "damping": 2.0},
+                                 "sensor": {"filter_cutoff": 2.0}},
+    "M 1 kg, D 5, no filter": {**_LIGHT, "admittance": {"mass": 1.0, "damping": 5.0}},
+    "M 1.5 kg, D 5, no filter": {**_LIGHT, "admittance": {"mass": 1.5, "damping": 5.0}},
+    "M 1 kg, D 5, no filter, joint acceleration feedforward": {
+        **_LIGHT, "admittance": {"mass": 1.0, "damping": 5.0},
+        "robot": {"acceleration_feedforward": True}},
+    "M 1 kg, D 5, no filter, PD gains x2": {
+        **_LIGHT, "admittance": {"mass": 1.0, "damping": 5.0}, "robot": {"pd_gain_scale": 2.0}},
+    "M 3 kg, D 5, commanded inertia compensation": {
+        "admittance": {"damping": 5.0}, "object": {"compensate_inertia": "commanded"}},
+}
+_D_FINAL = BEST_CANDIDATES["cand: as above with M 1 kg"]
+_REACH = {"limits": {**BASE["limits"], "workspace_radius": 1.3}}
+ABLATIONS |= {
+    "fixed D=2, reach limit 1.3 m": {"admittance": {"damping": 2.0}, **_REACH},
+    "fixed D=5, reach limit 1.3 m": {"admittance": {"damping": 5.0}, **_REACH},
+    "(d) without free rotation, reach limit 1.3 m": {
+        **BEST_CANDIDATES["cand: no force filter, M 1.5 kg, D 7, minjerk-rates (0.2 s) x0.5 + "
+                          "predicted inertia"], **_REACH},
+    "(d) with D 9": {**_D_FINAL, "admittance": {**_D_FINAL["admittance"], "damping": 9.0}},
+    "(d) with rot_damping 1": {**_D_FINAL, "admittance": {**_D_FINAL["admittance"],
+                                                          "rot_damping": 1.0}},
+}
+"""``--ablations``: the inner-loop / filter variants behind docs/system.md's reading of (d)."""
 
 
 def _scenario(preset: str, label: str, tables: dict):
@@ -261,6 +311,9 @@ def add_arguments(parser):
     parser.add_argument("--out", default="runs/assistance", help="output folder")
     parser.add_argument("--trajectories", default=",".join(TRAJECTORIES),
                         help="comma-separated subset of mjt1..mjt4")
+    parser.add_argument("--ablations", action="store_true",
+                        help="run only the ABLATIONS variants (rms force per trajectory) and "
+                             "write ablations.md")
 
 
 def run(args) -> int:
@@ -274,6 +327,22 @@ def run(args) -> int:
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
+    if getattr(args, "ablations", False):
+        from ..system import run_scenario
+
+        lines = ["| variant | " + " | ".join(f"{t} rms force [N]" for t in trajs) + " |",
+                 "|---|" + "---|" * len(trajs)]
+        for label, tables in ABLATIONS.items():
+            cells = []
+            for t in trajs:
+                m = run_scenario(_scenario(t, label, tables)).metrics
+                cells.append(f"{m['rms_interaction_force']:.2f}"
+                             + ("" if m["stable"] else " (unstable)"))
+            lines.append(f"| {label} | " + " | ".join(cells) + " |")
+            print(lines[-1], flush=True)
+        (out / "ablations.md").write_text("\n".join(lines) + "\n")
+        print(f"assistance: wrote {out}/ablations.md in {time.perf_counter() - t0:.0f} s")
+        return 0
     print(f"assistance: {len(trajs)} trajectories x {len(conditions(trajs[0]))} conditions")
     res = run_all(trajs)
     summ = summarise(res)
