@@ -262,8 +262,8 @@ SCHEMA: dict[str, dict[str, Key]] = {
                              "(SafetyLimits.max_speed)", "m/s"),
         "max_tcp_acc": Key("number+", 5.0, "TCP acceleration limit on the commanded pose",
                            "m/s²"),
-        "max_force": Key("number+", 150.0, "compensated force above which the run faults "
-                         "(and the admittance holds)", "N"),
+        "max_force": Key("number+", 100.0, "compensated force above which the run faults "
+                         "(and the admittance holds); default = the UR10e sensor range", "N"),
         "workspace_radius": Key("number+", 1.2, "reach limit around the shoulder: a stiffening "
                                 "spring from 0.15 m inside it, hard clamp at it (thesis Fig. 7.1)",
                                 "m"),
