@@ -16,6 +16,7 @@ import pytest
 
 from cocarry.control import AdmittanceController, EnergyTank, RateLimiter
 from cocarry.control.safety import SafetyLimits
+from cocarry.errors import CocarryError
 
 REF = pathlib.Path(__file__).parent / "data" / "param_change_reference.npz"
 N = 3000
@@ -82,3 +83,37 @@ if __name__ == "__main__" and "--record" in sys.argv:
     np.savez_compressed(REF, **{k: run(k)[::10] for k in KINDS})   # every 10th step
     for k in KINDS:
         print(k, np.load(REF)[k][-1])
+
+
+def test_float_diagonal_rate_limit_equals_matrix_path():
+    rl = RateLimiter()
+    rng = np.random.default_rng(3)
+    for _ in range(200):
+        cur, req = rng.uniform(-30, 30, 3), rng.uniform(-30, 30, 3)
+        for name in ("damping", "rot_damping", "mass"):
+            dt = float(rng.choice([1e-4, 0.002, 0.05]))
+            lm = rl.limit_diag(name, cur.tolist(), req.tolist(), dt)
+            full = rl.limit(name, np.diag(cur), np.diag(req), dt)
+            want = req if lm is None else np.array(lm)
+            assert np.array_equal(np.diag(want), full)
+    assert RateLimiter(damping=None).limit_diag("damping", [1.0] * 3, [99.0] * 3, 1.0) is None
+
+
+@pytest.mark.parametrize("name,value", [("mass", 0.0), ("mass", -1.0), ("rot_mass", 0.0),
+                                        ("stiffness", -1e-9), ("rot_stiffness", -2.0),
+                                        ("damping", float("nan")), ("rot_damping", np.inf),
+                                        ("mass", np.float64("nan"))])
+def test_scalar_fast_path_keeps_validation(name, value):
+    adm = AdmittanceController(3.0, 13.4, 15.0, 1.5, 6.5, 7.0)
+    with pytest.raises(CocarryError, match=name):
+        adm.set_parameters(**{name: value})
+
+
+def test_scalar_fast_path_values():
+    adm = AdmittanceController(3.0, 13.4, 15.0, 1.5, 6.5, 7.0)
+    adm.damping = -20.0                                    # indefinite damping is allowed
+    adm.stiffness = 0.0
+    adm.rot_damping = np.float64(0.0)
+    assert np.array_equal(adm.damping, -20.0 * np.eye(3))
+    assert np.array_equal(adm.stiffness, np.zeros((3, 3)))
+    assert np.array_equal(adm.rot_damping, np.zeros((3, 3)))

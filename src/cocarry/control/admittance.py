@@ -55,6 +55,8 @@ from .tank import EnergyTank, RateLimiter, passive_projection
 __all__ = ["AdmittanceController", "AdmittanceState", "critically_damped"]
 
 _PARAMS = ("mass", "damping", "stiffness", "rot_mass", "rot_damping", "rot_stiffness")
+_ZERO_OK = frozenset(("stiffness", "rot_stiffness", "damping", "rot_damping"))   # PSD
+_INDEFINITE_OK = frozenset(("damping", "rot_damping"))
 
 
 def _unit_quat(q, name: str) -> np.ndarray:
@@ -187,12 +189,23 @@ class AdmittanceController:
         Validated here (shape, symmetry, definiteness); they apply from the next :meth:`step`
         (through the rate limiter and the energy tank when present).
         """
+        req, pending, dg = self._req, self._pending, self._dg
         for name, value in params.items():
             if name not in _PARAMS:
                 raise CocarryError(f"set_parameters: unknown parameter {name!r}")
-            self._req[name] = as_matrix3(value, name, positive_definite=name.endswith("mass"),
-                                         allow_indefinite=name.endswith("damping"))
-            self._pending.add(name)
+            if isinstance(value, float) and math.isfinite(value) and (
+                    value > 0.0 or (value == 0.0 and name in _ZERO_OK)
+                    or name in _INDEFINITE_OK):
+                # isotropic fast path (estimators set a scalar every cycle): the same matrix
+                # as_matrix3 builds, with its diagonal floats cached for _diag
+                v = float(value)
+                M = np.array(((v, 0.0, 0.0), (0.0, v, 0.0), (0.0, 0.0, v)))
+                dg["r/" + name] = (M, [v, v, v])
+            else:
+                M = as_matrix3(value, name, positive_definite=name.endswith("mass"),
+                               allow_indefinite=name.endswith("damping"))
+            req[name] = M
+            pending.add(name)
 
     def __getattr__(self, name):
         if name in _PARAMS:
@@ -358,8 +371,24 @@ class AdmittanceController:
         if pending:
             par = dict(used)
             rl = self.rate_limiter
+            req = self._req
             for k in pending:
-                par[k] = self._req[k] if rl is None else rl.limit(k, used[k], self._req[k], h)
+                if rl is None:
+                    par[k] = req[k]
+                else:
+                    cur, new = used[k], req[k]
+                    cd, nd = self._diag(k, cur), self._diag(k, new)
+                    if cd is not None and nd is not None:        # plain-float diagonal path
+                        lm = rl.limit_diag(k, cd, nd, h)
+                        if lm is None:
+                            par[k] = new
+                        else:
+                            M = np.array(((lm[0], 0.0, 0.0), (0.0, lm[1], 0.0),
+                                          (0.0, 0.0, lm[2])))
+                            self._dg[k] = (M, lm)
+                            par[k] = M
+                    else:
+                        par[k] = rl.limit(k, cur, new, h)
         else:
             par = used
         pc_prev = self.p_c.tolist()
@@ -397,7 +426,7 @@ class AdmittanceController:
             req = self._req
             for k in _PARAMS:
                 if k in pending or fallback:
-                    if par[k] is req[k] or np.array_equal(par[k], req[k]):
+                    if par[k] is req[k] or self._same(k, par[k], req[k]):
                         par[k] = req[k]
                         pending.discard(k)
                     else:
@@ -448,11 +477,24 @@ class AdmittanceController:
         d["n_steps"] = self.n_steps + 1
         return arr(p_c), arr(q_c)
 
+    def _same(self, name, A, B) -> bool:
+        """np.array_equal of two parameter matrices, on cached diagonals when both have one."""
+        a, b = self._diag(name, A), self._diag(name, B)
+        if a is not None and b is not None:
+            return a == b
+        return bool(np.array_equal(A, B))
+
     def _diag(self, name, M):
-        """Diagonal of a parameter matrix as floats (None if not diagonal), cached per object."""
+        """Diagonal of a parameter matrix as floats (None if not diagonal), cached per object
+        (two slots per parameter: the last one looked up and the last requested one, so a
+        parameter changing every cycle never misses)."""
         c = self._dg.get(name)
         if c is not None and c[0] is M:
             return c[1]
+        c = self._dg.get("r/" + name)          # the requested matrix (set by set_parameters)
+        if c is not None and c[0] is M:
+            self._dg[name] = c                  # it becomes the used one: keep it when the
+            return c[1]                         # next request replaces the "r/" slot
         dg = diag_or_none(M)
         self._dg[name] = (M, dg)
         return dg

@@ -138,6 +138,24 @@ class RateLimiter:
         return current + (step / big) * delta
 
 
+    def limit_diag(self, name: str, current, requested, dt: float):
+        """:meth:`limit` for diagonal matrices given as 3-float diagonals (the same floats).
+
+        Returns ``None`` when ``requested`` is within one step (take it as is), else the
+        limited diagonal as a list.
+        """
+        rate = getattr(self, name)
+        if rate is None:
+            return None
+        step = rate * dt
+        d0, d1, d2 = (requested[0] - current[0], requested[1] - current[1],
+                      requested[2] - current[2])
+        if max(abs(d0), abs(d1), abs(d2)) <= step:
+            return None
+        return [current[0] + min(max(d0, -step), step), current[1] + min(max(d1, -step), step),
+                current[2] + min(max(d2, -step), step)]
+
+
 def _is_diagonal(M: np.ndarray) -> bool:
     return M[0, 1] == 0 and M[0, 2] == 0 and M[1, 2] == 0 and M[1, 0] == 0 and \
         M[2, 0] == 0 and M[2, 1] == 0
