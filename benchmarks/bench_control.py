@@ -26,6 +26,11 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--cycles", type=int, default=5000)
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--constant-parameters", action="store_true",
+                    help="do not change the damping every cycle")
+    ap.add_argument("--breakdown", action="store_true",
+                    help="also time admittance step / IK / PD separately (CPU time; the wrappers "
+                         "add ~1 us each to the total)")
     args = ap.parse_args(argv)
     adm = AdmittanceController(mass=3.0, damping=13.4164, stiffness=15.0, rot_mass=1.5,
                                rot_damping=6.4807, rot_stiffness=7.0, dt=0.002,
@@ -36,6 +41,19 @@ def main(argv=None) -> int:
     plant.reset(q0)
     p_d, q_d = stack.reset(q0)
     rng = np.random.default_rng(args.seed)
+    parts = {}
+    if args.breakdown:
+        def timed(name, fn):
+            def wrapper(*a, **k):
+                c = time.thread_time_ns()
+                r = fn(*a, **k)
+                parts[name] = time.thread_time_ns() - c
+                return r
+            return wrapper
+        adm.step = timed("admittance", adm.step)
+        stack.ik.solve = timed("IK", stack.ik.solve)
+        stack.pd.torque = timed("PD+gravity", stack.pd.torque)
+    comp = np.empty((args.cycles, 3))
     times = np.empty(args.cycles)
     cpu = np.empty(args.cycles)
     gc.disable()
@@ -47,10 +65,13 @@ def main(argv=None) -> int:
         q, qd = plant.q, plant.qd
         c0 = time.thread_time_ns()
         t0 = time.perf_counter_ns()
-        adm.damping = 13.4164 + 5 * np.sin(t)           # parameters change every cycle
+        if not args.constant_parameters:
+            adm.damping = 13.4164 + 5 * np.sin(t)       # parameters change every cycle
         tau = stack.step(f, tq, p_d, q_d, q, qd)
         times[i] = (time.perf_counter_ns() - t0) * 1e-3
         cpu[i] = (time.thread_time_ns() - c0) * 1e-3
+        if args.breakdown:
+            comp[i] = parts["admittance"], parts["IK"], parts["PD+gravity"]
         plant.step(tau)
     gc.enable()
     print(f"control cycle (admittance+tank+limits+IK+gravity+PD), {args.cycles} cycles, "
@@ -60,6 +81,13 @@ def main(argv=None) -> int:
         p50, p90, p99 = np.percentile(x, [50, 90, 99])
         print(f"  {name:4s}: p50 {p50:.1f} us, p90 {p90:.1f} us, p99 {p99:.1f} us, "
               f"max {x.max():.1f} us")
+    if args.breakdown:
+        comp *= 1e-3
+        slow = cpu >= np.percentile(cpu, 99)
+        for j, name in enumerate(("admittance", "IK", "PD+gravity")):
+            p50, p90, p99 = np.percentile(comp[:, j], [50, 90, 99])
+            print(f"  {name:10s} cpu: p50 {p50:.1f} us, p90 {p90:.1f} us, p99 {p99:.1f} us; "
+                  f"median {np.median(comp[slow, j]):.1f} us in the slowest 1 % of cycles")
     return 0
 
 
