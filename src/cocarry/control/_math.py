@@ -33,7 +33,7 @@ def quat_conj(q: np.ndarray) -> np.ndarray:
 def quat_to_mat(q: np.ndarray) -> np.ndarray:
     """(3, 3) rotation matrix of a unit quaternion [w, x, y, z]."""
     m = np.empty(9)
-    mujoco.mju_quat2Mat(m, q)
+    mujoco.mju_quat2Mat(m, np.asarray(q, dtype=float))
     return m.reshape(3, 3)
 
 

@@ -29,6 +29,7 @@ import numpy as np
 from .. import DEFAULT_DT
 from .._validation import as_vector, positive
 from ..errors import CocarryError
+from ..geometry import quat_to_mat
 from .backend import RobotState
 
 __all__ = ["DEFAULT_KD", "DEFAULT_KP", "SimBackend"]
@@ -41,11 +42,6 @@ for every joint with the model's armature."""
 DEFAULT_KD = np.array([300.0, 300.0, 120.0, 30.0, 30.0, 18.0])
 """Joint PD damping [N·m·s/rad] (about critical for the joint inertias at the home pose)."""
 
-
-def _quat_to_mat(q) -> np.ndarray:
-    R = np.empty(9)
-    mujoco.mju_quat2Mat(R, np.asarray(q, float))
-    return R.reshape(3, 3)
 
 
 class SimBackend:
@@ -162,7 +158,7 @@ class SimBackend:
         """Reset the physics, put the arm at the IK solution of the home pose, at rest."""
         m, d = self.model, self.data
         mujoco.mj_resetData(m, d)
-        R = _quat_to_mat(self.home_quat)
+        R = quat_to_mat(self.home_quat)
         res = self._ik.solve(self.home_position, R, self.q_seed, max_iterations=300)
         if not res.success:
             raise CocarryError(f"robot home pose {self.home_position.tolist()} is not reachable "
@@ -209,7 +205,7 @@ class SimBackend:
         """IK to the compliant pose; the joint target moves at most the joint-speed limit."""
         if not self._started or self._stopped:
             raise CocarryError("command_pose: backend is not running (call start first)")
-        R = _quat_to_mat(quat)
+        R = quat_to_mat(quat)
         res = self._ik.solve(position, R, self._q_des, max_iterations=4,
                              max_joint_step=self._ik_max_step)
         self.last_ik_error = res.position_error

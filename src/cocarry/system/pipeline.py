@@ -35,10 +35,10 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-import mujoco
 import numpy as np
 
 from .. import GRAVITY
+from ..geometry import quat_to_mat
 from .components import make_estimator_or_constant, make_predictor_or_none
 from .scenario import Scenario
 
@@ -101,11 +101,6 @@ class CycleOutput:
     def stiffness(self) -> np.ndarray:
         return np.diag(self.used["stiffness"])
 
-
-def _quat_to_mat(q):
-    R = np.empty(9)
-    mujoco.mju_quat2Mat(R, np.asarray(q, float))
-    return R.reshape(3, 3)
 
 
 class Pipeline:
@@ -243,7 +238,7 @@ class Pipeline:
 
     def step(self, state) -> CycleOutput:
         """Compute the compliant pose for this cycle from the measured state."""
-        R = _quat_to_mat(state.tcp_quat)
+        R = quat_to_mat(state.tcp_quat)
         mode = self._inertia_mode
         if mode == "measured":
             x_now = state.tcp_position
