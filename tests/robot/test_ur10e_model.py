@@ -14,29 +14,27 @@ from cocarry.robot.kinematics import RobotModel
 Q_CHECK = np.array([0, -np.pi / 2, -np.pi / 2, -np.pi / 2, np.pi / 2, 0])
 
 
-def dh_fk(q):
-    """Closed-form classic-DH product T_01 ... T_56 (independent of MuJoCo)."""
-    T = np.eye(4)
+def dh_frames(q):
+    """Base-frame poses of DH frames 0..6 by the closed-form classic-DH product (no MuJoCo)."""
+    frames = [np.eye(4)]
     for i in range(6):
         ct, st = np.cos(q[i]), np.sin(q[i])
         ca, sa = np.cos(um.DH_ALPHA[i]), np.sin(um.DH_ALPHA[i])
         a, d = um.DH_A[i], um.DH_D[i]
-        T = T @ np.array([[ct, -st * ca, st * sa, a * ct], [st, ct * ca, -ct * sa, a * st],
-                          [0, sa, ca, d], [0, 0, 0, 1]])
-    return T
+        frames.append(frames[-1] @ np.array([[ct, -st * ca, st * sa, a * ct],
+                                             [st, ct * ca, -ct * sa, a * st],
+                                             [0, sa, ca, d], [0, 0, 0, 1]]))
+    return frames
+
+
+def dh_fk(q):
+    """Closed-form classic-DH product T_01 ... T_56 (independent of MuJoCo)."""
+    return dh_frames(q)[-1]
 
 
 def dh_gravity(q, g=9.81, extra=None):
     """Gravity torque from the DH frames and the CoM table by the virtual-work principle."""
-    frames = [np.eye(4)]
-    T = np.eye(4)
-    for i in range(6):
-        ct, st = np.cos(q[i]), np.sin(q[i])
-        ca, sa = np.cos(um.DH_ALPHA[i]), np.sin(um.DH_ALPHA[i])
-        a, d = um.DH_A[i], um.DH_D[i]
-        T = T @ np.array([[ct, -st * ca, st * sa, a * ct], [st, ct * ca, -ct * sa, a * st],
-                          [0, sa, ca, d], [0, 0, 0, 1]])
-        frames.append(T)
+    frames = dh_frames(q)
     masses = list(um.LINK_MASS)
     coms = [frames[i + 1][:3, :3] @ um.LINK_COM[i] + frames[i + 1][:3, 3] for i in range(6)]
     links = list(range(1, 7))
