@@ -1,6 +1,6 @@
 """Time one full control cycle: admittance + energy tank + safety limits + IK + gravity + PD.
 
-Run: ``PYTHONPATH=src python benchmarks/bench_control.py [--cycles N]``
+Run: ``PYTHONPATH=src python benchmarks/bench_control.py [--cycles N] [--breakdown]``
 
 The controller is driven by a realistic hand-guiding wrench (slowly varying force + UR10e sensor
 noise) and closed around the MuJoCo plant, so the IK warm start and limits behave as in use; only
@@ -26,6 +26,8 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--cycles", type=int, default=5000)
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--warmup", type=int, default=200,
+                    help="untimed cycles first (loads the compiled IK from numba's cache)")
     ap.add_argument("--constant-parameters", action="store_true",
                     help="do not change the damping every cycle")
     ap.add_argument("--breakdown", action="store_true",
@@ -57,7 +59,7 @@ def main(argv=None) -> int:
     times = np.empty(args.cycles)
     cpu = np.empty(args.cycles)
     gc.disable()
-    for i in range(args.cycles):
+    for i in range(-args.warmup, args.cycles):
         t = i * 0.002
         f = np.array([8 * np.sin(0.7 * t), 6 * np.sin(0.5 * t + 1), 4 * np.cos(0.3 * t)])
         f += rng.normal(0, [0.35, 0.22, 0.20])
@@ -68,6 +70,9 @@ def main(argv=None) -> int:
         if not args.constant_parameters:
             adm.damping = 13.4164 + 5 * np.sin(t)       # parameters change every cycle
         tau = stack.step(f, tq, p_d, q_d, q, qd)
+        if i < 0:
+            plant.step(tau)
+            continue
         times[i] = (time.perf_counter_ns() - t0) * 1e-3
         cpu[i] = (time.thread_time_ns() - c0) * 1e-3
         if args.breakdown:

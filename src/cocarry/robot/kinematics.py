@@ -12,6 +12,7 @@ Jacobian, with joint limits, joint-step limits, warm start and manipulability-de
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import mujoco
@@ -20,6 +21,7 @@ import numpy as np
 from .._validation import as_array, as_vector, positive
 from ..errors import CocarryError
 from . import ur10e_model as um
+from ._chain import chain_from_model, ik_solve
 
 __all__ = ["IKResult", "IKSolver", "RobotModel", "pose_error"]
 
@@ -55,8 +57,6 @@ class RobotModel:
         self._jac = np.zeros((6, 6))
         self._rne = np.zeros(self.model.nv)
         self._q_key = b""
-        self._sxpos = self.data.site_xpos[self.site_id]          # views into MjData
-        self._sxmat = self.data.site_xmat[self.site_id]
         self._nv6 = self._contiguous and self.model.nv == 6
         # the base is a fixed body: its world pose is constant
         mujoco.mj_kinematics(self.model, self.data)
@@ -79,6 +79,16 @@ class RobotModel:
         mujoco.mj_kinematics(self.model, d)
         mujoco.mj_comPos(self.model, d)
         self._q_key = key
+
+    @property
+    def chain(self):
+        """The model's base -> site serial chain as constant arrays (for the compiled IK)."""
+        c = self.__dict__.get("_chain")
+        if c is None:
+            c = self._chain = chain_from_model(
+                self.model, self._base_id, [self.model.joint(n).id for n in um.JOINT_NAMES],
+                self.site_id)
+        return c
 
     def _base_relative(self, pos, mat):
         """Convert a world-frame position/rotation to the robot base frame."""
@@ -226,7 +236,6 @@ class IKSolver:
         self.lambda_max = positive(lambda_max, "lambda_max")
         self.w_threshold = positive(w_threshold, "w_threshold")
         self.max_step = positive(max_step, "max_step")
-        self._eye6 = np.eye(6)
 
     def solve(self, position, rotation, q_seed, max_iterations: int = 100,
               max_joint_step: np.ndarray | float | None = None, *, quat=None,
@@ -255,67 +264,20 @@ class IKSolver:
         else:
             qt = np.empty(4)
             mujoco.mju_mat2Quat(qt, np.ascontiguousarray(rotation, dtype=float).reshape(9))
-        qcur, qinv, qerr = np.empty(4), np.empty(4), np.empty(4)
-        e = np.empty(6)
-        er = e[3:]
         tp = self.tol_position if tol_position is None else tol_position
         to = self.tol_orientation if tol_orientation is None else tol_orientation
-        tp2, to2 = tp * tp, to * to
-        lam = self.lambda_min
-        it = 0
-        w_seed = None
-        while True:
-            robot._set_q(q)
-            if robot._base_world:
-                np.subtract(position, robot._sxpos, out=e[:3])
-                mujoco.mju_mat2Quat(qcur, robot._sxmat)
-            else:
-                pb, Rb = robot._base_relative(robot._sxpos, robot._sxmat.reshape(3, 3))
-                np.subtract(position, pb, out=e[:3])
-                mujoco.mju_mat2Quat(qcur, Rb.reshape(9))
-            mujoco.mju_negQuat(qinv, qcur)
-            mujoco.mju_mulQuat(qerr, qt, qinv)
-            if qerr[0] < 0:
-                qerr *= -1.0
-            mujoco.mju_quat2Vel(er, qerr, 1.0)
-            e0, e1, e2, e3, e4, e5 = e.tolist()
-            ep2 = e0 * e0 + e1 * e1 + e2 * e2
-            eo2 = e3 * e3 + e4 * e4 + e5 * e5
-            if (ep2 <= tp2 and eo2 <= to2) or it >= max_iterations:
-                break
-            J = robot.jacobian(q)
-            JJt = J @ J.T
-            if self.damping == "error":
-                lam2 = 0.5 * (ep2 + eo2) + self.lambda_min ** 2
-                lam = float(np.sqrt(lam2))
-            else:
-                if w_seed is None:
-                    L = JJt.copy()                  # manipulability sqrt(det JJ^T) at the seed
-                    w_seed = float(np.prod(np.diagonal(L))) \
-                        if mujoco.mju_cholFactor(L, 0.0) == 6 else 0.0
-                w = w_seed
-                if w < self.w_threshold:
-                    lam = max(self.lambda_min, self.lambda_max * (1.0 - w / self.w_threshold))
-                else:
-                    lam = self.lambda_min
-                lam2 = lam * lam
-            JJt.reshape(-1)[::7] += lam2            # + lambda^2 I
-            y = np.empty(6)
-            if mujoco.mju_cholFactor(JJt, 0.0) == 6:
-                mujoco.mju_cholSolve(y, JJt, e)
-            else:                                   # lam = 0 at an exact singularity
-                y = np.linalg.lstsq(J @ J.T + lam2 * self._eye6, e, rcond=None)[0]
-            dq = J.T @ y
-            big = max(map(abs, dq.tolist()))
-            if big > self.max_step:
-                dq *= self.max_step / big
-            q += dq
-            np.minimum(np.maximum(q, lo, out=q), hi, out=q)
-            it += 1
-        self.last_manipulability = w_seed if w_seed is not None else robot.manipulability(q)
-        ep, eo = float(np.sqrt(ep2)), float(np.sqrt(eo2))
-        ok = ep2 <= tp2 and eo2 <= to2
-        return IKResult(q, ok, it, ep, eo, lam)
+        c = robot.chain
+        # the whole Newton loop in one compiled call (see _chain.py for why)
+        f64 = np.ascontiguousarray
+        it, ep2, eo2, lam, w = ik_solve(
+            q, f64(position, dtype=float), f64(qt, dtype=float), f64(lo, dtype=float),
+            f64(hi, dtype=float), c.pre_R, c.pre_p, c.axis, c.anchor, c.q0, c.site_R,
+            c.site_p, tp * tp, to * to, int(max_iterations),
+            self.damping == "error", self.lambda_min, self.lambda_max, self.w_threshold,
+            self.max_step)
+        self.last_manipulability = w
+        ok = ep2 <= tp * tp and eo2 <= to * to
+        return IKResult(q, ok, it, math.sqrt(ep2), math.sqrt(eo2), lam)
 
 
 def check_pose(pose) -> tuple[np.ndarray, np.ndarray]:
