@@ -23,7 +23,7 @@ Discretisation: implicit midpoint (trapezoidal) rule with the wrench held over t
 linear translational part this is second-order accurate, unconditionally stable for any positive
 parameters and conserves/dissipates the stored energy exactly, which the energy tank relies on.
 The rotational part uses the same midpoint rule with a discrete gradient of ``V`` in place of the
-spring torque (see :meth:`AdmittanceController._rotation_midpoint`), so it too dissipates exactly
+spring torque (see :func:`cocarry.control._kernels.rotation_midpoint`), so it too dissipates exactly
 ``dt w_m^T D_o w_m`` per step and conserves energy when undamped (to ~1e-12 relative).
 """
 
@@ -37,6 +37,7 @@ import numpy as np
 from .._validation import as_vector, positive
 from ..errors import CocarryError
 from ..robot import ur10e_model as um
+from ._kernels import midpoint_velocities
 from ._math import (
     as_matrix3,
     diag_or_none,
@@ -46,8 +47,6 @@ from ._math import (
     quat_conj,
     quat_mul,
     rotvec_f,
-    solve3,
-    solve3_f,
 )
 from .safety import SafetyLimits
 from .tank import EnergyTank, RateLimiter, passive_projection
@@ -72,13 +71,6 @@ def _finite(xs) -> bool:
     """All floats finite. One sum instead of a test per value: the sum is non-finite iff a
     term is or it overflows (values near 1e308 are a fault too)."""
     return math.isfinite(sum(xs))
-
-
-def _quad(K, x) -> float:
-    """x^T K x for a nested-list 3x3 K and a 3-float x."""
-    return (x[0] * (K[0][0] * x[0] + K[0][1] * x[1] + K[0][2] * x[2])
-            + x[1] * (K[1][0] * x[0] + K[1][1] * x[1] + K[1][2] * x[2])
-            + x[2] * (K[2][0] * x[0] + K[2][1] * x[1] + K[2][2] * x[2]))
 
 
 def critically_damped(mass=None, damping=None, stiffness=None, zeta: float = 1.0):
@@ -500,155 +492,16 @@ class AdmittanceController:
         return dg
 
     def _trial(self, par, f_ext, tl, sd, st):
-        """Midpoint velocities (v_mid, w_mid) as float lists for one step with ``par``.
-
-        Diagonal parameter matrices (what the estimators produce) take a plain-float path;
-        general symmetric matrices use numpy. Both solve the same equations.
-        """
-        h = self.dt
-        c2, hh = 2.0 / h, 0.5 * h
-        dp, dv, qcd, dw = st
+        """Midpoint velocities (v_mid, w_mid) as float tuples for one step with ``par``
+        (compiled: :func:`cocarry.control._kernels.midpoint_velocities`)."""
         lim = self.limits
         sdt = sd * lim.singular_damping if sd else 0.0
         sdr = sd * lim.singular_rot_damping if sd else 0.0
-        M, D, K = par["mass"], par["damping"], par["stiffness"]
-        m, dd, k = self._diag("mass", M), self._diag("damping", D), self._diag("stiffness", K)
-        vm = None
-        if m is not None and dd is not None and k is not None:
-            a0 = c2 * m[0] + dd[0] + hh * k[0] + sdt
-            a1 = c2 * m[1] + dd[1] + hh * k[1] + sdt
-            a2 = c2 * m[2] + dd[2] + hh * k[2] + sdt
-            if a0 != 0.0 and a1 != 0.0 and a2 != 0.0:
-                vm = [(f_ext[0] - k[0] * dp[0] + c2 * m[0] * dv[0]) / a0,
-                      (f_ext[1] - k[1] * dp[1] + c2 * m[1] * dv[1]) / a1,
-                      (f_ext[2] - k[2] * dp[2] + c2 * m[2] * dv[2]) / a2]
-        if vm is None:
-            A = c2 * M + D + hh * K + sdt * self._eye
-            vm = solve3(A, np.array(f_ext) - K @ np.array(dp) + c2 * (M @ np.array(dv))).tolist()
-        wm = self._rotation_midpoint(par, tl, sdr, qcd, dw)
-        return vm, wm
-
-    def _mat_f(self, name, M):
-        """A parameter matrix as nested float lists, cached per matrix object."""
-        key = name + "/f"
-        c = self._dg.get(key)
-        if c is not None and c[0] is M:
-            return c[1]
-        L = M.tolist()
-        self._dg[key] = (M, L)
-        return L
-
-    def _rotation_midpoint(self, par, tl, sdr, qcd, dw):
-        """Midpoint angular velocity of one rotational step (floats).
-
-        Solves ``(2 M_o / h + D_o) w_m + tau_el(w_m) = tau + 2 M_o w_0 / h`` (implicit midpoint,
-        ``w_1 = 2 w_m - w_0``, ``q_1 = exp(h/2 w_m) * q_0``) where ``tau_el`` is a *discrete
-        gradient* of ``V = 2 eps^T K_o eps``: the midpoint-pose torque ``2 E^T K_o eps`` plus the
-        correction along ``delta = h w_m`` that makes ``tau_el . delta = V(q_1) - V(q_0)``
-        exactly. Then ``H_1 - H_0 = h w_m . (tau - D_o w_m)`` to round-off: undamped motion
-        conserves energy and the tank's dissipation term is exact. Newton iterations with the
-        linearised Jacobian ``2 M_o / h + D_o + h/2 E^T K_o E`` (typically one correction after
-        the linearised first iterate at 2 ms).
-        """
-        h = self.dt
-        c2, hh = 2.0 / h, 0.5 * h
-        Mo = self._mat_f("rot_mass", par["rot_mass"])
-        Do = self._mat_f("rot_damping", par["rot_damping"])
-        Ko = self._mat_f("rot_stiffness", par["rot_stiffness"])
-        # written out element by element: list comprehensions / numpy cost several times more
-        # on 3x3 (this runs every 2 ms)
-        (m00, m01, m02), (m10, m11, m12), (m20, m21, m22) = Mo
-        (d00, d01, d02), (d10, d11, d12), (d20, d21, d22) = Do
-        (k00, k01, k02), (k10, k11, k12), (k20, k21, k22) = Ko
-        eta, e0, e1, e2 = qcd
-        w0, w1, w2 = dw
-        # B = 2 M_o / h + D_o + sdr I (the linear part)
-        b00, b01, b02 = c2 * m00 + d00 + sdr, c2 * m01 + d01, c2 * m02 + d02
-        b10, b11, b12 = c2 * m10 + d10, c2 * m11 + d11 + sdr, c2 * m12 + d12
-        b20, b21, b22 = c2 * m20 + d20, c2 * m21 + d21, c2 * m22 + d22 + sdr
-        r0 = tl[0] + c2 * (m00 * w0 + m01 * w1 + m02 * w2)
-        r1 = tl[1] + c2 * (m10 * w0 + m11 * w1 + m12 * w2)
-        r2 = tl[2] + c2 * (m20 * w0 + m21 * w1 + m22 * w2)
-        if not (k00 or k01 or k02 or k11 or k12 or k22):          # no spring: linear, exact
-            return self._solve_f(((b00, b01, b02), (b10, b11, b12), (b20, b21, b22)),
-                                 [r0, r1, r2])
-        # E^T = eta I + S(eps) = [[eta, -e2, e1], [e2, eta, -e0], [-e1, e0, eta]]; P = E^T K_o
-        p00 = eta * k00 - e2 * k10 + e1 * k20
-        p01 = eta * k01 - e2 * k11 + e1 * k21
-        p02 = eta * k02 - e2 * k12 + e1 * k22
-        p10 = e2 * k00 + eta * k10 - e0 * k20
-        p11 = e2 * k01 + eta * k11 - e0 * k21
-        p12 = e2 * k02 + eta * k12 - e0 * k22
-        p20 = -e1 * k00 + e0 * k10 + eta * k20
-        p21 = -e1 * k01 + e0 * k11 + eta * k21
-        p22 = -e1 * k02 + e0 * k12 + eta * k22
-        # Jacobian estimate A = B + h/2 P E, E = (E^T)^T = [[eta, e2, -e1], [-e2, eta, e0], ...]
-        A = ((b00 + hh * (p00 * eta - p01 * e2 + p02 * e1),
-              b01 + hh * (p00 * e2 + p01 * eta - p02 * e0),
-              b02 + hh * (-p00 * e1 + p01 * e0 + p02 * eta)),
-             (b10 + hh * (p10 * eta - p11 * e2 + p12 * e1),
-              b11 + hh * (p10 * e2 + p11 * eta - p12 * e0),
-              b12 + hh * (-p10 * e1 + p11 * e0 + p12 * eta)),
-             (b20 + hh * (p20 * eta - p21 * e2 + p22 * e1),
-              b21 + hh * (p20 * e2 + p21 * eta - p22 * e0),
-              b22 + hh * (-p20 * e1 + p21 * e0 + p22 * eta)))
-        # first iterate: the spring torque 2 P eps linearised about q_0
-        wm = self._solve_f(A, [r0 - 2.0 * (p00 * e0 + p01 * e1 + p02 * e2),
-                               r1 - 2.0 * (p10 * e0 + p11 * e1 + p12 * e2),
-                               r2 - 2.0 * (p20 * e0 + p21 * e1 + p22 * e2)])
-        v0 = 2.0 * _quad(Ko, (e0, e1, e2))
-        for _ in range(8):
-            t0, t1, t2 = self._discrete_gradient(Ko, qcd, v0, wm, h)
-            x0, x1, x2 = wm
-            dx0, dx1, dx2 = self._solve_f(A, [b00 * x0 + b01 * x1 + b02 * x2 + t0 - r0,
-                                              b10 * x0 + b11 * x1 + b12 * x2 + t1 - r1,
-                                              b20 * x0 + b21 * x1 + b22 * x2 + t2 - r2])
-            wm = [x0 - dx0, x1 - dx1, x2 - dx2]
-            # A differs from the true Jacobian by O(h^2 K_o / M_o * |w| h): the next
-            # correction would be ~1e-3 of this one or less, i.e. below 1e-13 relative
-            if abs(dx0) + abs(dx1) + abs(dx2) <= 1e-10 * (1.0 + abs(x0) + abs(x1) + abs(x2)):
-                break
-        return wm
-
-    @staticmethod
-    def _discrete_gradient(Ko, qcd, v0, wm, h):
-        """Elastic torque over a step with midpoint velocity ``wm`` (see _rotation_midpoint)."""
-        dx, dy, dz = h * wm[0], h * wm[1], h * wm[2]
-        n2 = dx * dx + dy * dy + dz * dz
-        # half step u = exp(delta/4) (rotation by |delta|/2), full step u^2 (double angle)
-        n = 0.25 * math.sqrt(n2)
-        sn = 0.25 * (math.sin(n) / n if n > 1e-12 else 1.0)
-        c = math.cos(n)
-        ux, uy, uz = dx * sn, dy * sn, dz * sn
-        eta, ex, ey, ez = qcd
-        # q_m = u * q_cd (only its vector part and scalar are needed)
-        mw = c * eta - ux * ex - uy * ey - uz * ez
-        mx = c * ex + eta * ux + uy * ez - uz * ey
-        my = c * ey + eta * uy + uz * ex - ux * ez
-        mz = c * ez + eta * uz + ux * ey - uy * ex
-        (k00, k01, k02), (k10, k11, k12), (k20, k21, k22) = Ko
-        kx = k00 * mx + k01 * my + k02 * mz
-        ky = k10 * mx + k11 * my + k12 * mz
-        kz = k20 * mx + k21 * my + k22 * mz
-        # 2 E^T(q_m) K_o eps_m = 2 (eta_m k + eps_m x k)
-        gx = 2.0 * (mw * kx + my * kz - mz * ky)
-        gy = 2.0 * (mw * ky + mz * kx - mx * kz)
-        gz = 2.0 * (mw * kz + mx * ky - my * kx)
-        if n2 <= 1e-16:          # |delta| < 1e-8 rad: midpoint rule (energy error ~1e-24 J);
-            return gx, gy, gz    # the correction would only amplify round-off
-        # q_1 = u * q_m
-        fx = c * mx + mw * ux + uy * mz - uz * my
-        fy = c * my + mw * uy + uz * mx - ux * mz
-        fz = c * mz + mw * uz + ux * my - uy * mx
-        cc = (2.0 * _quad(Ko, (fx, fy, fz)) - v0 - (gx * dx + gy * dy + gz * dz)) / n2
-        return gx + cc * dx, gy + cc * dy, gz + cc * dz
-
-    @staticmethod
-    def _solve_f(A, r):
-        x = solve3_f(*A[0], *A[1], *A[2], *r)
-        if x is None:                                        # singular: least squares
-            x = np.linalg.lstsq(np.array(A), np.array(r), rcond=None)[0].tolist()
-        return x
+        r = midpoint_velocities(
+            par["mass"], par["damping"], par["stiffness"], par["rot_mass"], par["rot_damping"],
+            par["rot_stiffness"], f_ext[0], f_ext[1], f_ext[2], tl[0], tl[1], tl[2], sdt, sdr,
+            self.dp, self.dv, self.q_cd, self.dw, self.dt)
+        return r[:3], r[3:]
 
     def _exchange(self, vm, wm, par, sd, st) -> float:
         """Energy the step gives to the tank (> 0) or takes from it (< 0) [J] (see tank.py)."""
