@@ -126,3 +126,27 @@ def test_coupled_rls_recovers_a_known_3x3_admittance():
                   dead_zone=0.0, coupled=True)
     p.predict_batch(x, f)
     np.testing.assert_allclose(p.coefficients["b"][:, 0, :], A, atol=1e-9)
+
+
+def test_roots_within_matches_companion_eigenvalues():
+    """The Schur-Cohn stability test decides like max |np.roots| < radius (away from ties)."""
+    from cocarry.intention.arx import roots_within
+
+    rng = np.random.default_rng(11)
+    checked = 0
+    for n in range(1, 7):
+        for _ in range(300):
+            a = rng.normal(0, 1.5, n) * rng.choice([0.1, 1.0, 3.0])
+            radius = rng.choice([0.5, 1.0, 2.0 ** (1 / 50), 1.5])
+            r = np.abs(np.roots(np.r_[1.0, a])).max()
+            if abs(r - radius) < 1e-9:
+                continue
+            assert roots_within(a, radius) == (r < radius), (a, radius, r)
+            checked += 1
+    assert checked > 1700
+    # a near-integrator (the thesis' fits) just inside / outside the guard radius
+    lim = 2.0 ** (1 / 50)
+    for root, inside in ((lim - 1e-6, True), (lim + 1e-6, False)):
+        a = np.poly([root, 0.5, -0.3])[1:]
+        assert roots_within(a, lim) is inside
+    assert not roots_within([np.nan, 0.1], 1.0)

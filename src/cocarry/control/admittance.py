@@ -73,6 +73,16 @@ def _finite(xs) -> bool:
     return math.isfinite(sum(xs))
 
 
+def _diag_ok(name: str, d: list) -> bool:
+    """A diagonal parameter of plain floats is valid (else the caller's full check raises)."""
+    if not (all(map(math.isfinite, d)) and all(type(x) is float for x in d)):
+        return False
+    if name in _INDEFINITE_OK:
+        return True
+    lo = min(d)
+    return lo > 0.0 or (lo == 0.0 and name in _ZERO_OK)
+
+
 def critically_damped(mass=None, damping=None, stiffness=None, zeta: float = 1.0):
     """Eq. 4.5 solved for the missing parameter: give two of mass, damping, stiffness.
 
@@ -193,6 +203,12 @@ class AdmittanceController:
                 v = float(value)
                 M = np.array(((v, 0.0, 0.0), (0.0, v, 0.0), (0.0, 0.0, v)))
                 dg["r/" + name] = (M, [v, v, v])
+            elif type(value) is np.ndarray and value.shape == (3,) and \
+                    _diag_ok(name, dl := value.tolist()):
+                # diagonal fast path (per-axis estimates every cycle): same matrix as
+                # as_matrix3's np.diag(value), validated on plain floats
+                M = np.array(((dl[0], 0.0, 0.0), (0.0, dl[1], 0.0), (0.0, 0.0, dl[2])))
+                dg["r/" + name] = (M, dl)
             else:
                 M = as_matrix3(value, name, positive_definite=name.endswith("mass"),
                                allow_indefinite=name.endswith("damping"))
@@ -209,6 +225,12 @@ class AdmittanceController:
             self.set_parameters(**{name: value})
         else:
             super().__setattr__(name, value)
+
+    @property
+    def used_parameters_view(self) -> dict[str, np.ndarray]:
+        """:attr:`used_parameters` without the copies (for per-cycle logging): a step never
+        modifies a dict (or matrix) it has returned, so this stays valid; do not modify it."""
+        return self._used
 
     @property
     def used_parameters(self) -> dict[str, np.ndarray]:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -135,7 +136,8 @@ def check_xf_step(x, f):
     f = np.asarray(f, float)
     if x.shape != (3,) or f.shape != (3,):
         raise CocarryError(f"step: expected x and f of shape (3,), got {x.shape} and {f.shape}")
-    if not (np.isfinite(x).all() and np.isfinite(f).all()):
+    # a float sum is finite iff every term is (cheaper than two numpy reductions per cycle)
+    if not math.isfinite(x[0] + x[1] + x[2] + f[0] + f[1] + f[2]):
         raise CocarryError("step: x and f must be finite")
     return x, f
 

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from .. import DEFAULT_DT
@@ -35,7 +37,9 @@ def _vec3(value, name: str) -> np.ndarray:
     arr = np.asarray(value, dtype=float)
     if arr.shape != (3,):
         raise CocarryError(f"{name}: expected shape (3,), got {arr.shape}")
-    if not np.isfinite(arr).all():
+    # one float sum instead of np.isfinite(...).all(): it is finite iff every element is
+    # (or the sum overflows, which is a fault too); ~1 us instead of ~3 us, twice a cycle
+    if not math.isfinite(arr[0] + arr[1] + arr[2]):
         raise CocarryError(f"{name}: contains non-finite values {arr.tolist()}")
     return arr
 

@@ -28,6 +28,7 @@ Numerov's formula ``Δ²x(t) = dt²/12m (f(t) + 10 f(t−1) + f(t−2))``, exact
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -53,6 +54,26 @@ def _int(value, name: str, low: int) -> int:
     if isinstance(value, bool) or int(value) != value or value < low:
         raise CocarryError(f"{name}: must be an integer >= {low}, got {value!r}")
     return int(value)
+
+
+def roots_within(a, radius: float) -> bool:
+    """True iff every root of ``A(z) = z^n + a_1 z^(n-1) + ... + a_n`` has ``|z| < radius``.
+
+    The Schur–Cohn step-down test on ``A(radius w)``: ``n`` divisions instead of the
+    eigenvalues of the companion matrix (``np.roots``: ~30 µs per call, in the refit of an ARX
+    predictor inside the 2 ms loop). Same decision as ``max |np.roots(...)| < radius`` except
+    for roots within rounding of the radius (tested).
+    """
+    n = len(a)
+    c = [1.0] + [float(a[j]) / radius ** (j + 1) for j in range(n)]
+    if not math.isfinite(sum(c)):
+        return False
+    while len(c) > 1:
+        k = c[-1] / c[0]
+        if not abs(k) < 1.0:
+            return False
+        c = [c[i] - k * c[-1 - i] for i in range(len(c) - 1)]
+    return True
 
 
 @dataclass(frozen=True)
@@ -249,7 +270,7 @@ class WindowedARX(OnlinePredictor):
             # slightly above 1 are harmless; chosen from 1.01, 1.1, 2 and no guard on
             # mjt1/2 and the recordings, docs/intention.md).
             limit = 2.0 ** (1.0 / self.horizon)
-            if any(np.abs(np.roots(np.r_[1.0, mdl.a])).max() > limit for mdl in new):
+            if not all(roots_within(mdl.a, limit) for mdl in new):
                 return
         if self._models is None:
             if len(new) != 3:

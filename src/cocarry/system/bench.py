@@ -13,6 +13,7 @@ Wall-clock numbers depend on the machine and on its load; the JSON records both.
 
 from __future__ import annotations
 
+import gc
 import os
 import time
 
@@ -79,11 +80,16 @@ def _replay_cpu(scen, log) -> dict:
     pipe.reset(states[0])
     wall, cpu = np.empty(n), np.empty(n)
     perf, tt = time.perf_counter_ns, time.thread_time_ns
-    for k, st in enumerate(states):
-        c0, w0 = tt(), perf()
-        pipe.step(st)
-        w1, c1 = perf(), tt()
-        wall[k], cpu[k] = w1 - w0, c1 - c0
+    gc.collect()
+    gc.disable()            # as in the run loop (runner.run_scenario)
+    try:
+        for k, st in enumerate(states):
+            c0, w0 = tt(), perf()
+            pipe.step(st)
+            w1, c1 = perf(), tt()
+            wall[k], cpu[k] = w1 - w0, c1 - c0
+    finally:
+        gc.enable()
     wall, cpu = wall / 1e3, cpu / 1e3
     return {"wall_us_p50": _pct(wall, 50), "wall_us_p99": _pct(wall, 99),
             "cpu_us_p50": _pct(cpu, 50), "cpu_us_p99": _pct(cpu, 99)}

@@ -84,7 +84,8 @@ class CycleOutput:
     p_d: np.ndarray
     force: np.ndarray          # compensated + filtered force (3,)
     torque: np.ndarray         # compensated + filtered torque (3,)
-    used: dict                 # admittance parameter matrices used this cycle (after the tank)
+    used: dict                 # admittance parameter matrices used this cycle (after the tank;
+                               # the controller's read-only view, do not modify)
     tank: float
     speed_limited: bool
     fault: str = ""
@@ -317,5 +318,5 @@ class Pipeline:
             self._v_prev = v.copy()
         self.p_c, self.q_c = p_c, q_c
         self._p_d_prev = p_d
-        return CycleOutput(p_c, q_c, p_d, f, tau, ctrl.used_parameters, ctrl.tank_level,
+        return CycleOutput(p_c, q_c, p_d, f, tau, ctrl.used_parameters_view, ctrl.tank_level,
                            limited, fault)

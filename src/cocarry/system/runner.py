@@ -7,6 +7,7 @@ figures of :mod:`cocarry.system.plots`).
 
 from __future__ import annotations
 
+import gc
 import json
 import time
 from collections.abc import Callable
@@ -230,26 +231,35 @@ def run_scenario(scen: Scenario, progress: Callable[[float], None] | None = None
     fault = ""
     every = max(1, n // 50)
     perf = time.perf_counter
+    # no cyclic garbage collection inside the 500 Hz loop (a collection costs up to
+    # milliseconds and lands in a random cycle; the loop creates no reference cycles)
+    gc_was_enabled = gc.isenabled()
+    gc.collect()
+    gc.disable()
     wall0 = perf()
     k = 0
-    for k in range(n):
-        state = backend.read()
-        t0 = perf()
-        out = pipeline.step(state)
-        t1 = perf()
-        backend.command_pose(out.p_c, out.q_c)
-        backend.wait_period()
-        # log row k: state at t_k, the controller's output, the human during [t_k, t_k+1)
-        rec.controller(k, state, out, (t1 - t0) * 1e6)
-        rec.world(k, pipeline, backend, human)
-        if out.fault:
-            fault = out.fault
-            break
-        if not np.all(np.isfinite(backend.data.qpos)):
-            fault = "physics diverged (non-finite joint angles)"
-            break
-        if progress is not None and k % every == 0:
-            progress(k / n)
+    try:
+        for k in range(n):
+            state = backend.read()
+            t0 = perf()
+            out = pipeline.step(state)
+            t1 = perf()
+            backend.command_pose(out.p_c, out.q_c)
+            backend.wait_period()
+            # log row k: state at t_k, the controller's output, the human during [t_k, t_k+1)
+            rec.controller(k, state, out, (t1 - t0) * 1e6)
+            rec.world(k, pipeline, backend, human)
+            if out.fault:
+                fault = out.fault
+                break
+            if not np.all(np.isfinite(backend.data.qpos)):
+                fault = "physics diverged (non-finite joint angles)"
+                break
+            if progress is not None and k % every == 0:
+                progress(k / n)
+    finally:
+        if gc_was_enabled:
+            gc.enable()
     wall = perf() - wall0
     backend.stop()
     if progress is not None:
