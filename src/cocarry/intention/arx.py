@@ -31,6 +31,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 import scipy.linalg
 
@@ -54,6 +55,45 @@ def _int(value, name: str, low: int) -> int:
     if isinstance(value, bool) or int(value) != value or value < low:
         raise CocarryError(f"{name}: must be an integer >= {low}, got {value!r}")
     return int(value)
+
+
+@numba.njit(cache=True)
+def _forecast_rows(A, B, nk, q, horizon):
+    """First row of ``T^horizon`` for each axis' one-step map ``T`` (see
+    :meth:`WindowedARX._forecast_gain`): ``horizon`` row-vector products ``g <- g T``, exploiting
+    that ``T`` is a companion/shift matrix (hand-written: numpy's ``matrix_power`` of a 7x7
+    costs ~15 µs of call overhead in the 2 ms loop, this ~1 µs)."""
+    k, p = A.shape
+    nb = B.shape[1]
+    n = p + q + 1
+    out = np.zeros((k, n))
+    T = np.zeros((n, n))
+    g = np.empty(n)
+    h = np.empty(n)
+    for i in range(k):
+        T[:, :] = 0.0
+        for j in range(p):
+            T[0, j] = -A[i, j]
+        for j in range(nb):
+            d = nk + j - 1          # u_{t+1-nk-j}: lag d of u, or the held force if d < 0
+            T[0, p + d if d >= 0 else n - 1] += B[i, j]
+        for r in range(1, p):
+            T[r, r - 1] = 1.0
+        T[p, n - 1] = 1.0           # the new input is the held force
+        for r in range(1, q):
+            T[p + r, p + r - 1] = 1.0
+        T[n - 1, n - 1] = 1.0
+        g[:] = 0.0
+        g[0] = 1.0
+        for _ in range(horizon):
+            for c in range(n):
+                acc = 0.0
+                for r in range(n):
+                    acc += g[r] * T[r, c]
+                h[c] = acc
+            g[:] = h
+        out[i] = g
+    return out
 
 
 def roots_within(a, radius: float) -> bool:
@@ -336,27 +376,19 @@ class WindowedARX(OnlinePredictor):
         """The H-step forecast with the force held is linear in the last samples: with the state
         ``z = [y_t .. y_{t-p+1}, u_t .. u_{t-q+1}, f]`` one step is ``z' = T z`` and
         ``x̂(t + H) = (T^H)[0] · z``. Returns the first rows of ``T^H`` per axis, split into
-        the y, u and f parts; computed once per refit, so a sample costs three dot products
-        instead of three H-step Python recursions (:meth:`ARXModel.forecast`, same result to
-        rounding)."""
+        the y, u and f parts; computed once per refit (compiled, :func:`_forecast_rows`), so a
+        sample costs three dot products instead of three H-step Python recursions
+        (:meth:`ARXModel.forecast`, same result to rounding)."""
         nk, nb = self.spec.nk, self.spec.nb
         p = max(len(m.a) for m in models)
         q = max(nk + nb - 1, 1)
-        n = p + q + 1
-        T = np.zeros((len(models), n, n))
+        A = np.zeros((len(models), p))
+        B = np.zeros((len(models), nb))
         for i, m in enumerate(models):
-            T[i, 0, : len(m.a)] = -m.a
-            for j in range(nb):
-                d = nk + j - 1          # u_{t+1-nk-j}: lag d of u, or the held force if d < 0
-                T[i, 0, p + d if d >= 0 else n - 1] += m.b[j]
-        for k in range(1, p):
-            T[:, k, k - 1] = 1.0
-        T[:, p, n - 1] = 1.0           # the new input is the held force
-        for k in range(1, q):
-            T[:, p + k, p + k - 1] = 1.0
-        T[:, n - 1, n - 1] = 1.0
-        g = np.linalg.matrix_power(T, self.horizon)[:, 0, :]
-        return p, q, g[:, :p].T.copy(), g[:, p:p + q].T.copy(), g[:, n - 1].copy()
+            A[i, : len(m.a)] = m.a
+            B[i] = m.b[:nb]
+        g = _forecast_rows(A, B, nk, q, self.horizon)
+        return p, q, g[:, :p].T.copy(), g[:, p:p + q].T.copy(), g[:, p + q].copy()
 
     def _step(self, x, f):
         w = self.window
