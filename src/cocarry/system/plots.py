@@ -111,17 +111,39 @@ def plot_run(result, out: str | Path) -> list[Path]:
         ax.plot(t, L["hand"][:, i] - h0[i], color="tab:red", lw=1.2,
                 label="object end at the hand")
         ax.plot(t, L["tcp"][:, i] - p0[i], color="tab:blue", lw=1.2, label="robot TCP")
+        # the y range of the motion itself: a predictor's transient outliers (an ARX refit on
+        # a still window can forecast metres; the pipeline clamps its lead) must not squash it
+        lo = min(np.nanmin(L["hand_intended"][:, i] - h0[i]), np.nanmin(L["tcp"][:, i] - p0[i]))
+        hi = max(np.nanmax(L["hand_intended"][:, i] - h0[i]), np.nanmax(L["tcp"][:, i] - p0[i]))
+        pad = 0.08 * max(hi - lo, 0.01)
         if "x_hat" in L and np.isfinite(L["x_hat"]).any():
             # the prediction of x(t + H) drawn at t + H, where it can be compared with the TCP
             lead = H * dt_log
-            ax.plot(t + lead, L["x_hat"][:, i] - p0[i], color="tab:orange", ls="--", lw=1.0,
-                    label=f"predicted TCP x̂, drawn {1000 * lead:.0f} ms later")
+            xh = L["x_hat"][:, i] - p0[i]
+            out_of_range = int(np.sum((xh < lo - pad) | (xh > hi + pad)))
+            note = f", {out_of_range} samples off the scale" if out_of_range else ""
+            ax.plot(t + lead, xh, color="tab:orange", ls="--", lw=1.0,
+                    label=f"predicted TCP x̂, drawn {1000 * lead:.0f} ms later{note}")
         if pd_moves:
             ax.plot(t, L["p_d"][:, i] - p0[i], color="tab:green", ls=":", lw=1.4,
                     label="desired position p_d (admittance)")
+        ax.set_ylim(lo - pad, hi + pad)
         ax.set_ylabel(f"Δ{AXIS_NAMES[i]} [m]")
-    paths.append(save(_finish(fig, axes, f"{name}: human intention vs robot (displacement "
-                              "from the start)"), out / "intention_vs_robot.png"))
+        ax.grid(alpha=0.3)
+    axes[-1].set_xlabel("time [s]")
+    handles, labels = axes[0].get_legend_handles_labels()
+    fig.legend(handles, [lb.rsplit(", ", 1)[0] if "samples off" in lb else lb for lb in labels],
+               loc="upper center", ncol=3, fontsize=8, bbox_to_anchor=(0.5, 0.955))
+    for ax in axes:         # per-axis note of clipped prediction samples, if any
+        for line in ax.get_lines():
+            if "samples off" in line.get_label():
+                ax.text(0.01, 0.95, line.get_label().rsplit(", ", 1)[1].replace(
+                    "samples off the scale", "x̂ samples off the scale (clipped)"),
+                    transform=ax.transAxes, fontsize=8, color="tab:orange", va="top",
+                    bbox={"facecolor": "white", "edgecolor": "none", "alpha": 0.8})
+    fig.suptitle(f"{name}: human intention vs robot (displacement from the start)")
+    fig.tight_layout(rect=(0, 0, 1, 0.91))
+    paths.append(save(fig, out / "intention_vs_robot.png"))
 
     # impedance
     fig, axes = plt.subplots(3, 1, sharex=True, figsize=(9, 8))
