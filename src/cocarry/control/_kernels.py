@@ -173,3 +173,10 @@ def midpoint_velocities(M, D, K, Mo, Do, Ko, f0, f1, f2, t0, t1, t2, sdt, sdr, d
                              A[2, 1], A[2, 2], r[0], r[1], r[2])
     w0, w1, w2 = rotation_midpoint(Mo, Do, Ko, t0, t1, t2, sdr, qcd, dw, h)
     return v0, v1, v2, w0, w1, w2
+
+
+def warm_up() -> None:
+    """Compile (or load from numba's cache) the kernel now, not in the first timed cycle."""
+    e, z = np.eye(3), np.zeros(3)
+    midpoint_velocities(e, e, e, e, e, e, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, z, z,
+                        np.array([1.0, 0.0, 0.0, 0.0]), z, 0.002)

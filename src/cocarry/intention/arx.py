@@ -96,6 +96,11 @@ def _forecast_rows(A, B, nk, q, horizon):
     return out
 
 
+def warm_up() -> None:
+    """Compile (or load from numba's cache) :func:`_forecast_rows` now, not in a timed cycle."""
+    _forecast_rows(np.zeros((1, 2)), np.ones((1, 1)), 1, 1, 2)
+
+
 def roots_within(a, radius: float) -> bool:
     """True iff every root of ``A(z) = z^n + a_1 z^(n-1) + ... + a_n`` has ``|z| < radius``.
 

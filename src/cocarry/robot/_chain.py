@@ -345,3 +345,16 @@ def ik_solve(q, position, qt, lo, hi, pre_R, pre_p, axis, anchor, q0, site_R, si
         _jacobian(zw, pw, p, J)
         w_seed = _manip(J, A, L)
     return it, ep2, eo2, lam, w_seed
+
+
+def warm_up() -> None:
+    """Compile (or load from numba's cache) the IK kernel now, not in the first timed cycle."""
+    from . import ur10e_model as um
+
+    model = um.load_model()
+    c = chain_from_model(model, model.body(um.BASE_BODY).id,
+                         [model.joint(n).id for n in um.JOINT_NAMES], model.site(um.TCP_SITE).id)
+    q = np.zeros(6)
+    ik_solve(q, np.zeros(3), np.array([1.0, 0.0, 0.0, 0.0]), np.full(6, -7.0), np.full(6, 7.0),
+             c.pre_R, c.pre_p, c.axis, c.anchor, c.q0, c.site_R, c.site_p, 1e-12, 1e-12, 1,
+             False, 1e-4, 0.05, 0.01, 0.5)

@@ -218,6 +218,17 @@ def build_run(scen: Scenario):
     return model, backend, pipeline, n
 
 
+def warm_up_kernels() -> None:
+    """Compile (or load from numba's on-disk cache) the loop's compiled kernels before the
+    timed loop: the first call otherwise costs 0.3 s (cache) to ~10 s (fresh install)."""
+    from ..control._kernels import warm_up as control_kernels
+    from ..intention.arx import warm_up as arx_kernels
+    from ..robot._chain import warm_up as ik_kernels
+
+    for fn in (ik_kernels, control_kernels, arx_kernels):
+        fn()
+
+
 def run_scenario(scen: Scenario, progress: Callable[[float], None] | None = None) -> RunResult:
     """Simulate a scenario at 500 Hz and return its log and metrics.
 
@@ -225,6 +236,7 @@ def run_scenario(scen: Scenario, progress: Callable[[float], None] | None = None
     """
     model, backend, pipeline, n = build_run(scen)
     human = attach_human(scen, model, backend, n)
+    warm_up_kernels()
     state = backend.start()
     pipeline.reset(state)
     rec = CycleRecorder(n)
