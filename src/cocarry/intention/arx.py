@@ -96,9 +96,36 @@ def _forecast_rows(A, B, nk, q, horizon):
     return out
 
 
+@numba.njit(cache=True)
+def _forecast_apply(gy, gu, gf, Y, U, f, x):
+    """``sum_k gy[k] Y[-1-k] + sum_k gu[k] U[-1-k] + gf f`` per axis (newest sample first), in
+    numpy's summation order (row by row); ``x`` itself when the result is not finite or more
+    than 10 m away from it."""
+    p, q, n = gy.shape[0], gu.shape[0], Y.shape[0]
+    out = np.empty(3)
+    ok = True
+    for c in range(3):
+        a = gy[0, c] * Y[n - 1, c]
+        for k in range(1, p):
+            a += gy[k, c] * Y[n - 1 - k, c]
+        b = gu[0, c] * U[n - 1, c]
+        for k in range(1, q):
+            b += gu[k, c] * U[n - 1 - k, c]
+        v = a + b + gf[c] * f[c]
+        out[c] = v
+        if not (abs(v - x[c]) <= 10.0):
+            ok = False
+    if not ok:
+        return x.copy()
+    return out
+
+
 def warm_up() -> None:
     """Compile (or load from numba's cache) :func:`_forecast_rows` now, not in a timed cycle."""
-    _forecast_rows(np.zeros((1, 2)), np.ones((1, 1)), 1, 1, 2)
+    g = _forecast_rows(np.zeros((1, 2)), np.ones((1, 1)), 1, 1, 2)
+    z = np.zeros((4, 3))
+    _forecast_apply(np.ascontiguousarray(g[:, :2].T), np.ones((1, 3)), np.ones(3), z, z,
+                    np.zeros(3), np.zeros(3))
 
 
 def roots_within(a, radius: float) -> bool:
@@ -415,13 +442,10 @@ class WindowedARX(OnlinePredictor):
                 self._refit((0, 1, 2))
         if self._models is None:
             return x.copy()
-        p, q, gy, gu, gf = self._gain
-        # newest sample first; the window's last row is the newest (= x, f)
-        out = ((gy * self._y[: -p - 1: -1]).sum(axis=0) + (gu * self._u[: -q - 1: -1]).sum(axis=0)
-               + gf * f)
-        if not np.isfinite(out).all() or np.abs(out - x).max() > 10.0:
-            return x.copy()  # an unstable refit must not send the robot away
-        return out
+        _, _, gy, gu, gf = self._gain
+        # x̂ = sum_k gy[k] y[t-k] + sum_k gu[k] u[t-k] + gf f (compiled; an unstable refit
+        # returns x itself: it must not send the robot away)
+        return _forecast_apply(gy, gu, gf, self._y, self._u, f, x)
 
 
 class ArxOnline(OnlinePredictor):
