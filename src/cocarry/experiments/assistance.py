@@ -112,6 +112,7 @@ BOUNDS: dict[str, dict] = {
 FreeHandOracle`), along which the arm model's force is exactly zero: the true floor."""
 
 _FREE_ROT = {"rot_mass": 0.4, "rot_stiffness": 0.0, "rot_damping": 2.0}
+_WEAK_ROT = {"rot_mass": 0.4, "rot_stiffness": 0.5, "rot_damping": 1.0}
 _MJR = {"name": "minjerk-rates", "horizon": 50, "gain": 1.0, "leak": 0.0, "use": "rates",
         "settings": {"window": 0.5, "points": 25}}
 BEST_CANDIDATES: dict[str, dict] = {
@@ -131,17 +132,32 @@ BEST_CANDIDATES: dict[str, dict] = {
         "predictor": {**_MJR, "gain": 0.5, "settings": {"window": 0.2, "points": 20}},
         "object": {"compensate_inertia": "predicted"}, "sensor": {"filter_cutoff": 0.0},
         "admittance": {"mass": 1.0, "damping": 7.0, "stiffness": 0.0, **_FREE_ROT}},
+    "cand: as above + weak rotational spring (rot K 0.5)": {
+        "predictor": {**_MJR, "gain": 0.5, "settings": {"window": 0.2, "points": 20}},
+        "object": {"compensate_inertia": "predicted"}, "sensor": {"filter_cutoff": 0.0},
+        "admittance": {"mass": 1.0, "damping": 7.0, "stiffness": 0.0, **_WEAK_ROT,
+                       "rot_damping": 2.0}},
+    "cand: as above with D 10 and rot D 1": {
+        "predictor": {**_MJR, "gain": 0.5, "settings": {"window": 0.2, "points": 20}},
+        "object": {"compensate_inertia": "predicted"}, "sensor": {"filter_cutoff": 0.0},
+        "admittance": {"mass": 1.0, "damping": 10.0, "stiffness": 0.0, **_WEAK_ROT}},
 }
 """Candidates for (d); the assistance table marks the chosen one. "Free rotation": the
 orientation admittance without its spring and with a lighter mass/damping, so the bar pivots
-at the robot's grip under the human's sideways push instead of being held level."""
+at the robot's grip under the human's sideways push instead of being held level. Without any
+spring the bar's orientation drifts over a run; on ``mjt3`` (whose start corner has the wrist
+joint q5 at 0.11 rad from its singularity) that drift carries the wrist through the
+singularity on some noise seeds (``--ablations``, seed rows); the weak spring (0.5 N·m/rad)
+brings the bar back level once the human stops pushing sideways."""
 
 REFERENCES: dict[str, dict] = {
     "ref: fixed D=5 + free rotation (rot M 0.4, K 0, D 2)": {
         "admittance": {"damping": 5.0, **_FREE_ROT}},
+    "ref: fixed D=5 + weak-spring rotation (rot M 0.4, K 0.5, D 1)": {
+        "admittance": {"damping": 5.0, **_WEAK_ROT}},
 }
 """Rows that are neither a baseline nor a candidate: the fixed damping with the candidates'
-rotational admittance, to show how much of (d) the free rotation alone gives."""
+rotational admittances, to show how much of (d) the rotation alone gives."""
 
 
 _LIGHT = {"sensor": {"filter_cutoff": 0.0}}
@@ -170,11 +186,21 @@ ABLATIONS |= {
     "(d) without free rotation, reach limit 1.3 m": {
         **BEST_CANDIDATES["cand: no force filter, M 1.5 kg, D 7, minjerk-rates (0.2 s) x0.5 + "
                           "predicted inertia"], **_REACH},
-    "(d) with D 9": {**_D_FINAL, "admittance": {**_D_FINAL["admittance"], "damping": 9.0}},
-    "(d) with rot_damping 1": {**_D_FINAL, "admittance": {**_D_FINAL["admittance"],
-                                                          "rot_damping": 1.0}},
+    "previous (d) with D 9": {**_D_FINAL, "admittance": {**_D_FINAL["admittance"], "damping": 9.0}},
+    "previous (d) with rot_damping 1": {**_D_FINAL, "admittance": {
+        **_D_FINAL["admittance"], "rot_damping": 1.0}},
 }
 """``--ablations``: the inner-loop / filter variants behind docs/system.md's reading of (d)."""
+# noise-seed robustness: the table uses seed 0; the same rows on seeds 1 and 2
+_D_NEW = BEST_CANDIDATES["cand: as above with D 10 and rot D 1"]
+_REF_FREE = REFERENCES["ref: fixed D=5 + free rotation (rot M 0.4, K 0, D 2)"]
+for _seed in (1, 2):
+    ABLATIONS |= {
+        f"fixed D=5 (baseline), seed {_seed}": {"admittance": {"damping": 5.0}, "seed": _seed},
+        f"previous (d) (D 7, rot K 0, rot D 2), seed {_seed}": {**_D_FINAL, "seed": _seed},
+        f"ref: fixed D=5 + free rotation, seed {_seed}": {**_REF_FREE, "seed": _seed},
+        f"(d) (D 10, rot K 0.5, rot D 1), seed {_seed}": {**_D_NEW, "seed": _seed},
+    }
 
 
 def _scenario(preset: str, label: str, tables: dict):
@@ -183,8 +209,8 @@ def _scenario(preset: str, label: str, tables: dict):
     raw = copy.deepcopy(BASE)
     raw["name"] = f"{preset} {label}"
     raw["trajectory"] = {"preset": preset, "scale": SCALE.get(preset, 1.0)}
-    for k, v in tables.items():
-        raw[k] = {**raw.get(k, {}), **copy.deepcopy(v)}
+    for k, v in tables.items():   # tables merge key by key; top-level values (seed) replace
+        raw[k] = {**raw.get(k, {}), **copy.deepcopy(v)} if isinstance(v, dict) else v
     return scenario_from_dict(raw, source=f"assistance:{preset}:{label}")
 
 
