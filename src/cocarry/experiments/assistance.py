@@ -194,12 +194,35 @@ ABLATIONS |= {
 # noise-seed robustness: the table uses seed 0; the same rows on seeds 1 and 2
 _D_NEW = BEST_CANDIDATES["cand: as above with D 10 and rot D 1"]
 _REF_FREE = REFERENCES["ref: fixed D=5 + free rotation (rot M 0.4, K 0, D 2)"]
+
+
+def _around_d(**over):
+    """(d) with some admittance / predictor values changed (``predictor_gain`` = its gain)."""
+    g = over.pop("predictor_gain", None)
+    out = {**_D_NEW, "admittance": {**_D_NEW["admittance"], **over}}
+    if g is not None:
+        out["predictor"] = {**_D_NEW["predictor"], "gain": g}
+    return out
+
+
+# the neighbourhood of (d): the spring, the damping, the rotational damping, the predictor gain
+ABLATIONS |= {
+    "(d) with rot K 0": _around_d(rot_stiffness=0.0),
+    "(d) with rot K 1": _around_d(rot_stiffness=1.0),
+    "(d) with D 7": _around_d(damping=7.0),
+    "(d) with D 14": _around_d(damping=14.0),
+    "(d) with rot D 2": _around_d(rot_damping=2.0),
+    "(d) with rot D 0.5": _around_d(rot_damping=0.5),
+    "(d) with predictor gain 0.7": _around_d(predictor_gain=0.7),
+    "(d) with predictor gain 0.9": _around_d(predictor_gain=0.9),
+}
 for _seed in (1, 2):
     ABLATIONS |= {
         f"fixed D=5 (baseline), seed {_seed}": {"admittance": {"damping": 5.0}, "seed": _seed},
         f"previous (d) (D 7, rot K 0, rot D 2), seed {_seed}": {**_D_FINAL, "seed": _seed},
         f"ref: fixed D=5 + free rotation, seed {_seed}": {**_REF_FREE, "seed": _seed},
         f"(d) (D 10, rot K 0.5, rot D 1), seed {_seed}": {**_D_NEW, "seed": _seed},
+        f"(d) with rot K 0, seed {_seed}": {**_around_d(rot_stiffness=0.0), "seed": _seed},
     }
 
 
