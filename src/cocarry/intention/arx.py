@@ -28,12 +28,14 @@ Numerov's formula ``Δ²x(t) = dt²/12m (f(t) + 10 f(t−1) + f(t−2))``, exact
 
 from __future__ import annotations
 
+import ctypes
 import math
 from dataclasses import dataclass
 
 import numba
 import numpy as np
 import scipy.linalg
+from numba.extending import get_cython_function_address
 
 from .. import DEFAULT_DT
 from .._validation import positive
@@ -55,6 +57,43 @@ def _int(value, name: str, low: int) -> int:
     if isinstance(value, bool) or int(value) != value or value < low:
         raise CocarryError(f"{name}: must be an integer >= {low}, got {value!r}")
     return int(value)
+
+
+_DGELSY = ctypes.CFUNCTYPE(None, *([ctypes.c_void_p] * 13))(
+    get_cython_function_address("scipy.linalg.cython_lapack", "dgelsy"))
+"""scipy's LAPACK ``dgelsy`` (the routine behind ``scipy.linalg.lstsq(..., "gelsy")``)."""
+
+
+# not cached on disk: numba cannot cache a function calling a ctypes pointer (its address
+# changes per process); compiling it takes ~0.5 s once per process (warm_up does it early)
+@numba.njit(cache=False)
+def _gelsy_fit(Y, U, col, na, nb, nk, start, eps, lwork):
+    """Least squares ``X theta = y`` of one axis' ARX regression (regressors of
+    :func:`_regressors`: ``-y(t-1) .. -y(t-na), u(t-nk) .. u(t-nk-nb+1)``) by ``dgelsy`` with
+    all columns free and ``rcond = eps``. ``Y``, ``U``: (m, 3) windows, ``col`` the axis."""
+    m = Y.shape[0]
+    n_par = na + nb
+    rows = m - start
+    X = np.empty((n_par, rows))          # C (n_par, rows) = Fortran (rows, n_par)
+    for j in range(1, na + 1):
+        for r in range(rows):
+            X[j - 1, r] = -Y[start - j + r, col]
+    for j in range(nb):
+        for r in range(rows):
+            X[na + j, r] = U[start - nk - j + r, col]
+    b = np.empty(rows)
+    for r in range(rows):
+        b[r] = Y[start + r, col]
+    iv = np.empty(7, np.int32)          # m, n, nrhs, lda, ldb, lwork, rank
+    iv[0], iv[1], iv[2], iv[3], iv[4], iv[5], iv[6] = rows, n_par, 1, rows, rows, lwork, 0
+    info = np.zeros(1, np.int32)
+    jpvt = np.zeros(n_par, np.int32)
+    rc = np.array([eps])
+    work = np.empty(lwork)
+    _DGELSY(iv[0:].ctypes, iv[1:].ctypes, iv[2:].ctypes, X.ctypes, iv[3:].ctypes, b.ctypes,
+            iv[4:].ctypes, jpvt.ctypes, rc.ctypes, iv[6:].ctypes, work.ctypes, iv[5:].ctypes,
+            info.ctypes)
+    return b[:n_par].copy(), info[0]
 
 
 @numba.njit(cache=True)
@@ -123,6 +162,7 @@ def _forecast_apply(gy, gu, gf, Y, U, f, x):
 def warm_up() -> None:
     """Compile (or load from numba's cache) :func:`_forecast_rows` now, not in a timed cycle."""
     g = _forecast_rows(np.zeros((1, 2)), np.ones((1, 1)), 1, 1, 2)
+    _gelsy_fit(np.ones((8, 3)), np.ones((8, 3)), 0, 1, 1, 1, 1, 2.2e-16, 64)
     z = np.zeros((4, 3))
     _forecast_apply(np.ascontiguousarray(g[:, :2].T), np.ones((1, 3)), np.ones(3), z, z,
                     np.zeros(3), np.zeros(3))
@@ -366,41 +406,32 @@ class WindowedARX(OnlinePredictor):
 
     def _fit_qr(self, m: int, axes=(0, 1, 2)) -> list[ARXModel]:
         """:func:`fit_arx` of the last ``m`` samples of each axis for the ``qr`` solver without
-        integrators, bit for bit: the same regressors and the same LAPACK ``gelsy`` call as
-        ``scipy.linalg.lstsq(..., lapack_driver="gelsy")`` (same ``cond`` and work size), minus
-        the wrapper's per-call checks and work-size query (about 10 µs of its 27 µs per axis)."""
+        integrators, bit for bit: the same regressors and the same LAPACK ``dgelsy`` (scipy's)
+        with the same ``cond`` and work size as ``scipy.linalg.lstsq(..., lapack_driver=
+        "gelsy")``, called from one compiled function (:func:`_gelsy_fit`) instead of through
+        the wrapper's checks and work-size query (18 µs instead of 27 µs per axis)."""
         sp = self.spec
         na, nb, nk = sp.na, sp.nb, sp.nk
-        models = []
         n_par = na + nb
         start = max(na, nk + nb - 1)
         rows = m - start
         if rows < n_par:
             raise CocarryError(f"fit_arx: need more than {n_par + sp.lag} samples, got {m}")
-        for i in axes:
-            # the regressors of _regressors(), written straight into a Fortran-ordered array
-            # (LAPACK's layout: saves the copy the wrapper would make)
-            w, u = self._y[-m:, i], self._u[-m:, i]
-            X = np.empty((rows, n_par), order="F")
-            for j in range(1, na + 1):
-                np.negative(w[start - j: m - j], out=X[:, j - 1])
-            for j in range(nb):
-                X[:, na + j] = u[start - nk - j: m - nk - j]
-            target = w[start:].copy()
-            key = X.shape
-            if self._lapack is None or self._lapack[0] != key:
-                from scipy.linalg import lapack
-                from scipy.linalg._basic import _compute_lwork
+        if self._lapack is None or self._lapack[0] != rows:
+            from scipy.linalg import lapack
+            from scipy.linalg._basic import _compute_lwork
 
-                fn, fn_lw = lapack.get_lapack_funcs(("gelsy", "gelsy_lwork"), (X, target))
-                eps = float(np.finfo(float).eps)
-                self._lapack = (key, fn, eps, _compute_lwork(fn_lw, key[0], key[1], 1, eps))
-            _, fn, eps, lwork = self._lapack
-            jptv = np.zeros((n_par, 1), dtype=np.int32)
-            _, x, _, _, info = fn(X, target, jptv, eps, lwork, False, False)
+            X = np.zeros((rows, n_par), order="F")
+            fn_lw = lapack.get_lapack_funcs("gelsy_lwork", (X, X[:, 0]))
+            eps = float(np.finfo(float).eps)
+            self._lapack = (rows, eps, int(_compute_lwork(fn_lw, rows, n_par, 1, eps)))
+        _, eps, lwork = self._lapack
+        Y, U = self._y[-m:], self._u[-m:]
+        models = []
+        for i in axes:
+            theta, info = _gelsy_fit(Y, U, i, na, nb, nk, start, eps, lwork)
             if info < 0:
                 raise np.linalg.LinAlgError(f"gelsy: illegal argument {-info}")
-            theta = x[:n_par]
             models.append(ARXModel(a=theta[:na].copy(), b=theta[na:].copy(), nk=nk))
         return models
 
