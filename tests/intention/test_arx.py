@@ -150,3 +150,37 @@ def test_roots_within_matches_companion_eigenvalues():
         a = np.poly([root, 0.5, -0.3])[1:]
         assert roots_within(a, lim) is inside
     assert not roots_within([np.nan, 0.1], 1.0)
+
+
+def _windowed_run(spec=None, n=700, **kw):
+    from cocarry.intention.arx import WindowedARX
+
+    rng = np.random.default_rng(4)
+    t = np.arange(n) * 0.002
+    x = np.stack([0.2 * np.sin(1.3 * t), 0.1 * np.cos(0.7 * t), 0.05 * t], axis=1)
+    f = 30 * np.gradient(x, axis=0) / 0.002 + rng.normal(0, 0.3, x.shape)
+    p = WindowedARX(50, 0.002, **({"spec": spec} if spec is not None else {}), **kw)
+    p.reset(x[0])
+    out = np.array([p.step(x[k], f[k]) for k in range(n)])
+    return p, out
+
+
+def test_compiled_refit_equals_scipy_gelsy_bit_for_bit():
+    p, _ = _windowed_run()
+    m = min(p._n, p.window)
+    for i, mdl in enumerate(p._fit_qr(m)):
+        ref = fit_arx(p._y[-m:, i], p._u[-m:, i], p.spec)
+        assert np.array_equal(mdl.a, ref.a) and np.array_equal(mdl.b, ref.b)
+
+
+@pytest.mark.parametrize("na,nb,nk", [(5, 1, 1), (2, 2, 1), (0, 2, 1), (3, 2, 0)])
+def test_compiled_forecast_equals_the_model_recursion(na, nb, nk):
+    """The per-refit forecast map (first row of T^H) applied to the window gives the same
+    H-step forecast as ARXModel.forecast with the force held (na = 0 included)."""
+    spec = ARXSpec(na=na, nb=nb, nk=nk)
+    p, _ = _windowed_run(spec, stable_only=False)
+    x_last, f_last = p._y[-1].copy(), p._u[-1].copy()
+    pred = p._step(x_last, f_last)     # one more sample (the window now ends with it)
+    for i, mdl in enumerate(p._models):
+        ref = mdl.forecast(p._y[:, i], p._u[:, i], np.full(p.horizon, p._u[-1, i]))[-1]
+        assert pred[i] == pytest.approx(ref, rel=1e-9, abs=1e-12)

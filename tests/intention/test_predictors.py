@@ -192,3 +192,15 @@ def test_predict_cli_min_p_is_validated_under_its_own_name(_mjt2_csv, capsys):
         err = capsys.readouterr().err
         assert "min_p" in err and "horizon" not in err
     assert main(args + ["--min-p", "60"]) == 0
+
+
+def test_step_rejects_cancelling_infinities_with_a_clear_error():
+    from cocarry.errors import CocarryError
+    from cocarry.intention import make_predictor
+
+    p = make_predictor("cv", 10)
+    p.reset(np.zeros(3))
+    with pytest.raises(CocarryError, match="non-finite"):
+        p.step(np.array([np.inf, -np.inf, 0.0]), np.zeros(3))
+    with pytest.raises(CocarryError, match="non-finite"):
+        p.step(np.zeros(3), np.array([1e308, 1e308, 0.0]))

@@ -10,13 +10,14 @@ from __future__ import annotations
 
 import math
 
-import numba
 import numpy as np
+
+from .._jit import jit
 
 __all__ = ["midpoint_velocities", "rotation_midpoint"]
 
 
-@numba.njit(cache=True)
+@jit
 def _solve3(a, b_, c, d, e, f, g, h, i, x, y, z):
     """Cramer's rule (as :func:`cocarry.control._math.solve3_f`); least squares if singular."""
     c0 = e * i - f * h
@@ -27,7 +28,7 @@ def _solve3(a, b_, c, d, e, f, g, h, i, x, y, z):
     if abs(det) <= 1e-12 * scale * scale * scale:
         A = np.array([[a, b_, c], [d, e, f], [g, h, i]])
         r = np.array([x, y, z])
-        s = np.linalg.lstsq(A, r)[0]
+        s = np.linalg.lstsq(A, r, rcond=3.0 * 2.220446049250313e-16)[0]  # numpy's default
         return s[0], s[1], s[2]
     inv = 1.0 / det
     return ((c0 * x + (c * h - b_ * i) * y + (b_ * f - c * e) * z) * inv,
@@ -35,14 +36,14 @@ def _solve3(a, b_, c, d, e, f, g, h, i, x, y, z):
             (c2 * x + (b_ * g - a * h) * y + (a * e - b_ * d) * z) * inv)
 
 
-@numba.njit(cache=True)
+@jit
 def _quad(K, x0, x1, x2):
     return (x0 * (K[0, 0] * x0 + K[0, 1] * x1 + K[0, 2] * x2)
             + x1 * (K[1, 0] * x0 + K[1, 1] * x1 + K[1, 2] * x2)
             + x2 * (K[2, 0] * x0 + K[2, 1] * x1 + K[2, 2] * x2))
 
 
-@numba.njit(cache=True)
+@jit
 def _discrete_gradient(Ko, eta, ex, ey, ez, v0, w0, w1, w2, h):
     """Elastic torque over a step with midpoint velocity w (see :func:`rotation_midpoint`)."""
     dx, dy, dz = h * w0, h * w1, h * w2
@@ -70,7 +71,7 @@ def _discrete_gradient(Ko, eta, ex, ey, ez, v0, w0, w1, w2, h):
     return gx + cc * dx, gy + cc * dy, gz + cc * dz
 
 
-@numba.njit(cache=True)
+@jit
 def rotation_midpoint(Mo, Do, Ko, t0, t1, t2, sdr, qcd, dw, h):
     """Midpoint angular velocity of one rotational step (floats ``w_m``).
 
@@ -138,7 +139,7 @@ def rotation_midpoint(Mo, Do, Ko, t0, t1, t2, sdr, qcd, dw, h):
     return x0, x1, x2
 
 
-@numba.njit(cache=True)
+@jit
 def midpoint_velocities(M, D, K, Mo, Do, Ko, f0, f1, f2, t0, t1, t2, sdt, sdr, dp, dv, qcd,
                         dw, h):
     """Midpoint velocities ``(v_m (3), w_m (3))`` of one implicit-midpoint admittance step.

@@ -30,7 +30,9 @@ spring torque (see :func:`cocarry.control._kernels.rotation_midpoint`), so it to
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass
+from types import MappingProxyType
 
 import numpy as np
 
@@ -227,10 +229,11 @@ class AdmittanceController:
             super().__setattr__(name, value)
 
     @property
-    def used_parameters_view(self) -> dict[str, np.ndarray]:
-        """:attr:`used_parameters` without the copies (for per-cycle logging): a step never
-        modifies a dict (or matrix) it has returned, so this stays valid; do not modify it."""
-        return self._used
+    def used_parameters_view(self) -> Mapping[str, np.ndarray]:
+        """:attr:`used_parameters` without the copies (for per-cycle logging), read-only: a step
+        never modifies a dict (or matrix) it has returned, so the view stays the parameters of
+        that step. Do not modify the matrices (they are shared with the controller's caches)."""
+        return MappingProxyType(self._used)
 
     @property
     def used_parameters(self) -> dict[str, np.ndarray]:
@@ -415,7 +418,7 @@ class AdmittanceController:
             sd = lim.singular_damping_gain()
         st = (self.dp.tolist(), self.dv.tolist(), self.q_cd.tolist(), self.dw.tolist())
 
-        vm, wm = self._trial(par, f_ext, tl, sd, st)
+        vm, wm = self._trial(par, f_ext, tl, sd)
         if not math.isfinite(vm[0] + vm[1] + vm[2] + wm[0] + wm[1] + wm[2]):
             return self._hold("non-finite admittance state (numerical fault)", pd, qd, True, True)
         tank = self.tank
@@ -432,7 +435,7 @@ class AdmittanceController:
                 par["rot_damping"] = passive_projection(
                     par["rot_damping"] if "rot_damping" not in pending
                     else self._req["rot_damping"], tank.passive_rot_damping)
-                vm, wm = self._trial(par, f_ext, tl, sd, st)
+                vm, wm = self._trial(par, f_ext, tl, sd)
                 e_step = self._exchange(vm, wm, par, sd, st)
             tank.update(e_step, fallback)
         if par is not used:
@@ -513,9 +516,9 @@ class AdmittanceController:
         self._dg[name] = (M, dg)
         return dg
 
-    def _trial(self, par, f_ext, tl, sd, st):
-        """Midpoint velocities (v_mid, w_mid) as float tuples for one step with ``par``
-        (compiled: :func:`cocarry.control._kernels.midpoint_velocities`)."""
+    def _trial(self, par, f_ext, tl, sd):
+        """Midpoint velocities (v_mid, w_mid) as float tuples for one step with ``par`` from the
+        current offsets (compiled: :func:`cocarry.control._kernels.midpoint_velocities`)."""
         lim = self.limits
         sdt = sd * lim.singular_damping if sd else 0.0
         sdr = sd * lim.singular_rot_damping if sd else 0.0

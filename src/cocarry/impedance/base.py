@@ -137,7 +137,8 @@ def check_xf_step(x, f):
     if x.shape != (3,) or f.shape != (3,):
         raise CocarryError(f"step: expected x and f of shape (3,), got {x.shape} and {f.shape}")
     # a float sum is finite iff every term is (cheaper than two numpy reductions per cycle)
-    if not math.isfinite(x[0] + x[1] + x[2] + f[0] + f[1] + f[2]):
+    xl, fl = x.tolist(), f.tolist()        # Python floats: no numpy overflow warnings
+    if not math.isfinite(xl[0] + xl[1] + xl[2] + fl[0] + fl[1] + fl[2]):
         raise CocarryError("step: x and f must be finite")
     return x, f
 

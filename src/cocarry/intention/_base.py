@@ -34,12 +34,16 @@ def check_pair(position, force, n_axes: int | None = 3) -> tuple[np.ndarray, np.
 
 
 def _vec3(value, name: str) -> np.ndarray:
-    arr = np.asarray(value, dtype=float)
+    # a private writable float64 copy: predictors may keep it, and compiled kernels get one
+    # array type (a read-only or strided view would compile a new specialisation)
+    arr = np.array(value, dtype=float)
     if arr.shape != (3,):
         raise CocarryError(f"{name}: expected shape (3,), got {arr.shape}")
     # one float sum instead of np.isfinite(...).all(): it is finite iff every element is
-    # (or the sum overflows, which is a fault too); ~1 us instead of ~3 us, twice a cycle
-    if not math.isfinite(arr[0] + arr[1] + arr[2]):
+    # (or the sum overflows, which is a fault too); Python floats, so inf - inf or an overflow
+    # gives nan/inf without a numpy warning; ~1 us instead of ~3 us, twice a cycle
+    a0, a1, a2 = arr.tolist()
+    if not math.isfinite(a0 + a1 + a2):
         raise CocarryError(f"{name}: contains non-finite values {arr.tolist()}")
     return arr
 

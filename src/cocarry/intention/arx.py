@@ -32,12 +32,12 @@ import ctypes
 import math
 from dataclasses import dataclass
 
-import numba
 import numpy as np
 import scipy.linalg
 from numba.extending import get_cython_function_address
 
 from .. import DEFAULT_DT
+from .._jit import jit
 from .._validation import positive
 from ..errors import CocarryError
 from ._base import OnlinePredictor, Ring
@@ -65,8 +65,8 @@ _DGELSY = ctypes.CFUNCTYPE(None, *([ctypes.c_void_p] * 13))(
 
 
 # not cached on disk: numba cannot cache a function calling a ctypes pointer (its address
-# changes per process); compiling it takes ~0.5 s once per process (warm_up does it early)
-@numba.njit(cache=False)
+# changes per process); compiling it takes ~1 s once per process (warm_up does it early)
+@jit(cache=False)
 def _gelsy_fit(Y, U, col, na, nb, nk, start, eps, lwork):
     """Least squares ``X theta = y`` of one axis' ARX regression (regressors of
     :func:`_regressors`: ``-y(t-1) .. -y(t-na), u(t-nk) .. u(t-nk-nb+1)``) by ``dgelsy`` with
@@ -96,7 +96,7 @@ def _gelsy_fit(Y, U, col, na, nb, nk, start, eps, lwork):
     return b[:n_par].copy(), info[0]
 
 
-@numba.njit(cache=True)
+@jit
 def _forecast_rows(A, B, nk, q, horizon):
     """First row of ``T^horizon`` for each axis' one-step map ``T`` (see
     :meth:`WindowedARX._forecast_gain`): ``horizon`` row-vector products ``g <- g T``, exploiting
@@ -135,7 +135,7 @@ def _forecast_rows(A, B, nk, q, horizon):
     return out
 
 
-@numba.njit(cache=True)
+@jit
 def _forecast_apply(gy, gu, gf, Y, U, f, x):
     """``sum_k gy[k] Y[-1-k] + sum_k gu[k] U[-1-k] + gf f`` per axis (newest sample first), in
     numpy's summation order (row by row); ``x`` itself when the result is not finite or more
@@ -160,7 +160,8 @@ def _forecast_apply(gy, gu, gf, Y, U, f, x):
 
 
 def warm_up() -> None:
-    """Compile (or load from numba's cache) :func:`_forecast_rows` now, not in a timed cycle."""
+    """Compile (or load from numba's cache) the windowed ARX's kernels (:func:`_gelsy_fit`,
+    :func:`_forecast_rows`, :func:`_forecast_apply`) now, not in a timed cycle."""
     g = _forecast_rows(np.zeros((1, 2)), np.ones((1, 1)), 1, 1, 2)
     _gelsy_fit(np.ones((8, 3)), np.ones((8, 3)), 0, 1, 1, 1, 1, 2.2e-16, 64)
     z = np.zeros((4, 3))
@@ -443,7 +444,7 @@ class WindowedARX(OnlinePredictor):
         sample costs three dot products instead of three H-step Python recursions
         (:meth:`ARXModel.forecast`, same result to rounding)."""
         nk, nb = self.spec.nk, self.spec.nb
-        p = max(len(m.a) for m in models)
+        p = max(max(len(m.a) for m in models), 1)   # na = 0 still gets a (zero) y slot
         q = max(nk + nb - 1, 1)
         A = np.zeros((len(models), p))
         B = np.zeros((len(models), nb))

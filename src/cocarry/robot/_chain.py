@@ -16,9 +16,9 @@ from __future__ import annotations
 import math
 
 import mujoco
-import numba
 import numpy as np
 
+from .._jit import jit
 from ..errors import CocarryError
 
 __all__ = ["Chain", "chain_from_model", "ik_solve"]
@@ -105,7 +105,7 @@ def chain_from_model(model, base_body: int, joint_ids, site_id: int) -> Chain:
                  np.ascontiguousarray(site_R), site_p)
 
 
-@numba.njit(cache=True, fastmath=False)
+@jit
 def _fk(q, pre_R, pre_p, axis, anchor, q0, site_R, site_p, zw, pw, R_out, p_out):
     """Site pose (R_out, p_out) and world hinge axes ``zw`` / anchors ``pw`` at ``q``."""
     R = np.eye(3)
@@ -155,7 +155,7 @@ def _fk(q, pre_R, pre_p, axis, anchor, q0, site_R, site_p, zw, pw, R_out, p_out)
                 + R[r, 2] * site_R[2, cc]
 
 
-@numba.njit(cache=True)
+@jit
 def _jacobian(zw, pw, p_site, J):
     """Geometric Jacobian [linear; angular] of the site point from world axes and anchors."""
     for i in range(6):
@@ -171,7 +171,7 @@ def _jacobian(zw, pw, p_site, J):
         J[5, i] = zz
 
 
-@numba.njit(cache=True)
+@jit
 def _mat2quat(R, out):
     """Unit quaternion [w, x, y, z] of a rotation matrix (Shepperd's branch choice)."""
     tr = R[0, 0] + R[1, 1] + R[2, 2]
@@ -204,7 +204,7 @@ def _mat2quat(R, out):
         out[k] /= n
 
 
-@numba.njit(cache=True)
+@jit
 def _cholesky(A, L):
     """Lower Cholesky factor of the symmetric 6x6 ``A`` into ``L``; False if not PD."""
     n = A.shape[0]
@@ -224,7 +224,7 @@ def _cholesky(A, L):
     return True
 
 
-@numba.njit(cache=True)
+@jit
 def _chol_solve(L, b, y):
     n = L.shape[0]
     for i in range(n):
@@ -239,7 +239,7 @@ def _chol_solve(L, b, y):
         y[i] = s / L[i, i]
 
 
-@numba.njit(cache=True)
+@jit
 def _manip(J, A, L):
     """sqrt(det(J J^T)) (0 when rank deficient)."""
     for i in range(6):
@@ -256,7 +256,7 @@ def _manip(J, A, L):
     return w
 
 
-@numba.njit(cache=True)
+@jit
 def ik_solve(q, position, qt, lo, hi, pre_R, pre_p, axis, anchor, q0, site_R, site_p,
              tp2, to2, max_iterations, error_damping, lambda_min, lambda_max, w_threshold,
              max_step):
@@ -282,6 +282,10 @@ def ik_solve(q, position, qt, lo, hi, pre_R, pre_p, axis, anchor, q0, site_R, si
     w_seed = -1.0
     ep2 = 0.0
     eo2 = 0.0
+    if not math.isfinite(position[0] + position[1] + position[2] + qt[0] + qt[1] + qt[2]
+                         + qt[3]):
+        # a non-finite target is a failed solve: q stays at the seed, errors are infinite
+        return 0, math.inf, math.inf, lam, 0.0
     while True:
         _fk(q, pre_R, pre_p, axis, anchor, q0, site_R, site_p, zw, pw, R, p)
         e[0] = position[0] - p[0]
@@ -327,7 +331,7 @@ def ik_solve(q, position, qt, lo, hi, pre_R, pre_p, axis, anchor, q0, site_R, si
         if _cholesky(A, L):
             _chol_solve(L, e, y)
         else:                       # lam = 0 at an exact singularity: least squares
-            y[:] = np.linalg.lstsq(A, e)[0]
+            y[:] = np.linalg.lstsq(A, e, rcond=6.0 * 2.220446049250313e-16)[0]  # numpy's
         big = 0.0
         for j in range(6):
             acc = 0.0

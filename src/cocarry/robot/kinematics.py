@@ -249,8 +249,10 @@ class IKSolver:
 
         ``max_joint_step`` bounds the *total* change from ``q_seed`` per joint (use
         ``qd_max * dt`` in a control loop). No input validation here (hot path); see
-        :func:`cocarry.robot.ur10e.inverse_kinematics` for the checked entry point. The
-        manipulability at the seed is left in ``self.last_manipulability``.
+        :func:`cocarry.robot.ur10e.inverse_kinematics` for the checked entry point; a
+        non-finite target returns ``success=False`` with ``q`` at the seed. The manipulability
+        is left in ``self.last_manipulability``: at the seed in ``"manipulability"`` damping
+        mode when it iterates, at the result otherwise.
         """
         robot = self.robot
         q = np.array(q_seed, dtype=float)
@@ -268,13 +270,15 @@ class IKSolver:
         to = self.tol_orientation if tol_orientation is None else tol_orientation
         c = robot.chain
         # the whole Newton loop in one compiled call (see _chain.py for why)
-        f64 = np.ascontiguousarray
+        # private float64 C arrays and Python floats: one compiled specialisation for every
+        # caller (a read-only or strided input would otherwise compile a new one, ~1 s)
+        f64 = np.array
         it, ep2, eo2, lam, w = ik_solve(
             q, f64(position, dtype=float), f64(qt, dtype=float), f64(lo, dtype=float),
             f64(hi, dtype=float), c.pre_R, c.pre_p, c.axis, c.anchor, c.q0, c.site_R,
-            c.site_p, tp * tp, to * to, int(max_iterations),
-            self.damping == "error", self.lambda_min, self.lambda_max, self.w_threshold,
-            self.max_step)
+            c.site_p, float(tp * tp), float(to * to), int(max_iterations),
+            self.damping == "error", float(self.lambda_min), float(self.lambda_max),
+            float(self.w_threshold), float(self.max_step))
         self.last_manipulability = w
         ok = ep2 <= tp * tp and eo2 <= to * to
         return IKResult(q, ok, it, math.sqrt(ep2), math.sqrt(eo2), lam)

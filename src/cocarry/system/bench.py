@@ -80,6 +80,7 @@ def _replay_cpu(scen, log) -> dict:
     pipe.reset(states[0])
     wall, cpu = np.empty(n), np.empty(n)
     perf, tt = time.perf_counter_ns, time.thread_time_ns
+    gc_was_enabled = gc.isenabled()
     gc.collect()
     gc.disable()            # as in the run loop (runner.run_scenario)
     try:
@@ -89,7 +90,8 @@ def _replay_cpu(scen, log) -> dict:
             w1, c1 = perf(), tt()
             wall[k], cpu[k] = w1 - w0, c1 - c0
     finally:
-        gc.enable()
+        if gc_was_enabled:
+            gc.enable()
     wall, cpu = wall / 1e3, cpu / 1e3
     return {"wall_us_p50": _pct(wall, 50), "wall_us_p99": _pct(wall, 99),
             "cpu_us_p50": _pct(cpu, 50), "cpu_us_p99": _pct(cpu, 99)}

@@ -113,8 +113,10 @@ def plot_run(result, out: str | Path) -> list[Path]:
         ax.plot(t, L["tcp"][:, i] - p0[i], color="tab:blue", lw=1.2, label="robot TCP")
         # the y range of the motion itself: a predictor's transient outliers (an ARX refit on
         # a still window can forecast metres; the pipeline clamps its lead) must not squash it
-        lo = min(np.nanmin(L["hand_intended"][:, i] - h0[i]), np.nanmin(L["tcp"][:, i] - p0[i]))
-        hi = max(np.nanmax(L["hand_intended"][:, i] - h0[i]), np.nanmax(L["tcp"][:, i] - p0[i]))
+        shown = [L["hand_intended"][:, i] - h0[i], L["hand"][:, i] - h0[i],
+                 L["tcp"][:, i] - p0[i]] + ([L["p_d"][:, i] - p0[i]] if pd_moves else [])
+        lo = min(float(np.nanmin(y)) for y in shown)
+        hi = max(float(np.nanmax(y)) for y in shown)
         pad = 0.08 * max(hi - lo, 0.01)
         if "x_hat" in L and np.isfinite(L["x_hat"]).any():
             # the prediction of x(t + H) drawn at t + H, where it can be compared with the TCP

@@ -1,0 +1,35 @@
+"""cocarry._jit: importing the compiled kernels never fails because of numba's disk cache."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+SRC = Path(__file__).resolve().parents[1] / "src"
+
+
+def test_kernels_import_and_run_without_a_writable_cache_location():
+    # only numba's user-wide locator, pointed at a directory that cannot be created: numba
+    # raises "cannot cache function ...: no locator available" at decoration time
+    env = dict(os.environ, HOME="/proc/nonexistent", XDG_CACHE_HOME="/proc/nonexistent",
+               NUMBA_CACHE_LOCATOR_CLASSES="UserWideCacheLocator",
+               PYTHONPATH=str(SRC) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    env.pop("NUMBA_CACHE_DIR", None)
+    code = ("import numpy as np\n"
+            "from cocarry.robot import _chain\n"
+            "from cocarry.control import _kernels\n"
+            "from cocarry.intention import arx\n"
+            "print(type(_chain.ik_solve._cache).__name__)\n"
+            "e, z = np.eye(3), np.zeros(3)\n"
+            "v = _kernels.midpoint_velocities(e, e, e, e, e, e, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, "
+            "0.0, 0.0, z, z, np.array([1.0, 0, 0, 0]), z, 0.002)\n"
+            "print(v[0])\n")
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True,
+                         timeout=300)
+    assert out.returncode == 0, out.stderr
+    cache_kind, v0 = out.stdout.split()
+    assert cache_kind == "NullCache"                       # fell back to in-memory compiling
+    # (2M/h + D + h/2 K) v = f with M = D = K = 1: v = 1 / (1000 + 1 + 0.001)
+    assert abs(float(v0) - 1.0 / 1001.001) < 1e-15
