@@ -256,7 +256,8 @@ class Pipeline:
             wf += self._alpha * (w - wf)
         f = wf[:3].copy()
         tau = wf[3:].copy()
-        fn2 = float(w[0] * w[0] + w[1] * w[1] + w[2] * w[2])
+        w0, w1, w2 = w[:3].tolist()          # plain floats: numpy scalars cost ~0.2 µs each op
+        fn2 = w0 * w0 + w1 * w1 + w2 * w2
         if self._deadband > 0 and float(f @ f) < self._deadband ** 2:
             f[:] = 0.0
         fault = ""
@@ -267,8 +268,8 @@ class Pipeline:
         if self.predictor is not None:
             x_hat = self.predictor.step(x, f)
             self.x_hat = x_hat
-            if not (x_hat[0] == x_hat[0] and x_hat[1] == x_hat[1] and x_hat[2] == x_hat[2]) \
-                    or abs(x_hat[0]) + abs(x_hat[1]) + abs(x_hat[2]) > 1e3:
+            h0, h1, h2 = x_hat.tolist()
+            if not (h0 == h0 and h1 == h1 and h2 == h2) or abs(h0) + abs(h1) + abs(h2) > 1e3:
                 p_d = self._p_d_prev
             else:
                 # p_d moves with the predicted velocity (x̂ − x) / (H dt); it is never re-anchored
@@ -306,11 +307,12 @@ class Pipeline:
         limited = bool(self._limits.active & self._speed_keys)
         if ctrl.fault:
             fault = fault or f"admittance fault: {ctrl.fault}"
-        if p_c[0] * p_c[0] + p_c[1] * p_c[1] < self.r_min ** 2:
-            fault = fault or (f"TCP within {np.hypot(p_c[0], p_c[1]):.2f} m of the base axis "
+        c0, c1, c2 = p_c.tolist()
+        if c0 * c0 + c1 * c1 < self.r_min ** 2:
+            fault = fault or (f"TCP within {np.hypot(c0, c1):.2f} m of the base axis "
                               f"(limits.min_radius {self.r_min:g} m)")
         # one float sum is finite iff every element is (inf - inf and nan propagate)
-        if not math.isfinite(p_c[0] + p_c[1] + p_c[2] + q_c[0] + q_c[1] + q_c[2] + q_c[3]):
+        if not math.isfinite(c0 + c1 + c2 + sum(q_c.tolist())):
             fault = "admittance output is not finite"
         if mode == "commanded":     # the commanded acceleration is only needed for this
             v = ctrl.v_c
