@@ -6,7 +6,6 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from cocarry import geometry as g
-from cocarry.control import _math
 
 
 def _xyzw_to_wxyz(q):
@@ -32,14 +31,13 @@ def test_quaternion_helpers_match_scipy():
 
 
 def test_solve3_matches_numpy_and_handles_singular_systems():
+    from cocarry.control._kernels import _solve3
+
     rng = np.random.default_rng(1)
     for _ in range(50):
         A, b = rng.normal(size=(3, 3)), rng.normal(size=3)
-        np.testing.assert_allclose(_math.solve3(A, b), np.linalg.solve(A, b), rtol=1e-9,
-                                   atol=1e-12)
-        np.testing.assert_allclose(_math.solve3_f(*A.ravel(), *b), np.linalg.solve(A, b),
+        np.testing.assert_allclose(_solve3(*A.ravel(), *b), np.linalg.solve(A, b),
                                    rtol=1e-9, atol=1e-12)
     S = np.array([[1.0, 2.0, 3.0], [2.0, 4.0, 6.0], [0.0, 0.0, 1.0]])
     b = np.array([1.0, 2.0, 1.0])
-    assert _math.solve3_f(*S.ravel(), *b) is None
-    np.testing.assert_allclose(_math.solve3(S, b), np.linalg.lstsq(S, b, rcond=None)[0])
+    np.testing.assert_allclose(_solve3(*S.ravel(), *b), np.linalg.lstsq(S, b, rcond=None)[0])

@@ -16,10 +16,13 @@ from .._jit import jit
 
 __all__ = ["midpoint_velocities", "rotation_midpoint"]
 
+_EPS = float(np.finfo(float).eps)   # a compile-time constant in the kernels
+
 
 @jit
 def _solve3(a, b_, c, d, e, f, g, h, i, x, y, z):
-    """Cramer's rule (as :func:`cocarry.control._math.solve3_f`); least squares if singular."""
+    """3x3 solve by Cramer's rule (LAPACK's call overhead is ~10x the arithmetic); least
+    squares when (nearly) singular."""
     c0 = e * i - f * h
     c1 = f * g - d * i
     c2 = d * h - e * g
@@ -28,7 +31,7 @@ def _solve3(a, b_, c, d, e, f, g, h, i, x, y, z):
     if abs(det) <= 1e-12 * scale * scale * scale:
         A = np.array([[a, b_, c], [d, e, f], [g, h, i]])
         r = np.array([x, y, z])
-        s = np.linalg.lstsq(A, r, rcond=3.0 * 2.220446049250313e-16)[0]  # numpy's default
+        s = np.linalg.lstsq(A, r, rcond=3.0 * _EPS)[0]   # numpy's default cutoff
         return s[0], s[1], s[2]
     inv = 1.0 / det
     return ((c0 * x + (c * h - b_ * i) * y + (b_ * f - c * e) * z) * inv,

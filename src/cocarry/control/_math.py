@@ -92,37 +92,12 @@ def rotvec_f(q) -> list[float]:
     return [x * g, y * g, z * g]
 
 
-def solve3_f(a, b_, c, d, e, f, g, h, i, x, y, z):
-    """Cramer's rule on plain floats; None when (nearly) singular."""
-    c0 = e * i - f * h
-    c1 = f * g - d * i
-    c2 = d * h - e * g
-    det = a * c0 + b_ * c1 + c * c2
-    scale = abs(a) + abs(e) + abs(i)
-    if abs(det) <= 1e-12 * scale * scale * scale:
-        return None
-    inv = 1.0 / det
-    return [(c0 * x + (c * h - b_ * i) * y + (b_ * f - c * e) * z) * inv,
-            (c1 * x + (a * i - c * g) * y + (c * d - a * f) * z) * inv,
-            (c2 * x + (b_ * g - a * h) * y + (a * e - b_ * d) * z) * inv]
-
-
 def diag_or_none(M: np.ndarray):
     """The diagonal of a 3x3 matrix as a float list if it is diagonal, else None."""
     if M[0, 1] == 0.0 and M[0, 2] == 0.0 and M[1, 2] == 0.0 and M[1, 0] == 0.0 and \
             M[2, 0] == 0.0 and M[2, 1] == 0.0:
         return [float(M[0, 0]), float(M[1, 1]), float(M[2, 2])]
     return None
-
-
-def solve3(A: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Solve a 3x3 system by Cramer's rule in plain floats (:func:`solve3_f`; LAPACK's call
-    overhead is ~10x the arithmetic here). Falls back to least squares when ``A`` is (nearly)
-    singular."""
-    x = solve3_f(*A.ravel().tolist(), *b.tolist())
-    if x is None:
-        return np.linalg.lstsq(A, b, rcond=None)[0]
-    return np.array(x)
 
 
 def quat_to_euler_xyz(q) -> np.ndarray:

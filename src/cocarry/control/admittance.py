@@ -183,7 +183,6 @@ class AdmittanceController:
                             rot_damping=rot_damping, rot_stiffness=rot_stiffness)
         self._used = dict(self._req)
         self._pending.clear()
-        self._eye = np.eye(3)
         self.reset()
 
     # -- parameters ---------------------------------------------------------------------------

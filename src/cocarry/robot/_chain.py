@@ -23,6 +23,8 @@ from ..errors import CocarryError
 
 __all__ = ["Chain", "chain_from_model", "ik_solve"]
 
+_EPS = float(np.finfo(float).eps)   # a compile-time constant in the kernels
+
 
 class Chain:
     """Constant data of a 6-hinge serial chain from a base body to a site (all float64).
@@ -240,14 +242,20 @@ def _chol_solve(L, b, y):
 
 
 @jit
-def _manip(J, A, L):
-    """sqrt(det(J J^T)) (0 when rank deficient)."""
+def _jjt(J, A):
+    """A = J J^T (6x6)."""
     for i in range(6):
         for j in range(6):
             s = 0.0
             for k in range(6):
                 s += J[i, k] * J[j, k]
             A[i, j] = s
+
+
+@jit
+def _manip(J, A, L):
+    """sqrt(det(J J^T)) (0 when rank deficient)."""
+    _jjt(J, A)
     if not _cholesky(A, L):
         return 0.0
     w = 1.0
@@ -321,17 +329,13 @@ def ik_solve(q, position, qt, lo, hi, pre_R, pre_p, axis, anchor, q0, site_R, si
             else:
                 lam = lambda_min
             lam2 = lam * lam
+        _jjt(J, A)
         for i in range(6):
-            for j in range(6):
-                acc = 0.0
-                for k in range(6):
-                    acc += J[i, k] * J[j, k]
-                A[i, j] = acc
             A[i, i] += lam2
         if _cholesky(A, L):
             _chol_solve(L, e, y)
         else:                       # lam = 0 at an exact singularity: least squares
-            y[:] = np.linalg.lstsq(A, e, rcond=6.0 * 2.220446049250313e-16)[0]  # numpy's
+            y[:] = np.linalg.lstsq(A, e, rcond=6.0 * _EPS)[0]   # numpy's default cutoff
         big = 0.0
         for j in range(6):
             acc = 0.0

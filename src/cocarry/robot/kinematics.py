@@ -272,10 +272,10 @@ class IKSolver:
         # the whole Newton loop in one compiled call (see _chain.py for why)
         # private float64 C arrays and Python floats: one compiled specialisation for every
         # caller (a read-only or strided input would otherwise compile a new one, ~1 s)
-        f64 = np.array
+        copy = np.array
         it, ep2, eo2, lam, w = ik_solve(
-            q, f64(position, dtype=float), f64(qt, dtype=float), f64(lo, dtype=float),
-            f64(hi, dtype=float), c.pre_R, c.pre_p, c.axis, c.anchor, c.q0, c.site_R,
+            q, copy(position, dtype=float), copy(qt, dtype=float), copy(lo, dtype=float),
+            copy(hi, dtype=float), c.pre_R, c.pre_p, c.axis, c.anchor, c.q0, c.site_R,
             c.site_p, float(tp * tp), float(to * to), int(max_iterations),
             self.damping == "error", float(self.lambda_min), float(self.lambda_max),
             float(self.w_threshold), float(self.max_step))

@@ -7,6 +7,7 @@ figures of :mod:`cocarry.system.plots`).
 
 from __future__ import annotations
 
+import functools
 import gc
 import json
 import time
@@ -218,9 +219,11 @@ def build_run(scen: Scenario):
     return model, backend, pipeline, n
 
 
+@functools.cache
 def warm_up_kernels() -> None:
     """Compile (or load from numba's on-disk cache) the loop's compiled kernels before the
-    timed loop: the first call otherwise costs 0.3 s (cache) to ~10 s (fresh install)."""
+    timed loop: the first call otherwise costs 0.3 s (cache) to ~10 s (fresh install). Once per
+    process (compiled kernels stay compiled)."""
     from ..control._kernels import warm_up as control_kernels
     from ..intention.arx import warm_up as arx_kernels
     from ..robot._chain import warm_up as ik_kernels
