@@ -106,6 +106,12 @@ class SafetyLimits:
         span = self.inner_start - self.inner_min
         return self._stiffness_profile((self.inner_start - rho) / span)
 
+    def _from_center(self, x, y, z):
+        """Offset (dx, dy, dz) of a point from the reach centre and its length r [m]."""
+        c = self._center
+        dx, dy, dz = x - c[0], y - c[1], z - c[2]
+        return dx, dy, dz, math.sqrt(dx * dx + dy * dy + dz * dz)
+
     def reach_force(self, p) -> list[float] | None:
         """Restoring force [N] at commanded position ``p`` (3 floats) — outer reach sphere and
         inner cylinder — or None when inactive. Both are gradients of potentials (conservative)."""
@@ -113,9 +119,7 @@ class SafetyLimits:
         fx = fy = fz = 0.0
         active = False
         if self.reach_start is not None:
-            c = self._center
-            dx, dy, dz = x - c[0], y - c[1], z - c[2]
-            r = math.sqrt(dx * dx + dy * dy + dz * dz)
+            dx, dy, dz, r = self._from_center(x, y, z)
             if r > self.reach_start:
                 self.active.add("reach")
                 g = -self.reach_stiffness(r) * (r - self.reach_start) / r
@@ -192,13 +196,12 @@ class SafetyLimits:
                 px, py, pz = cx, cy, cz
                 vx, vy, vz = (px - ox) * inv, (py - oy) * inv, (pz - oz) * inv
         if self.reach_start is not None:
-            c = self._center
-            dx, dy, dz = px - c[0], py - c[1], pz - c[2]
-            r = math.sqrt(dx * dx + dy * dy + dz * dz)
+            dx, dy, dz, r = self._from_center(px, py, pz)
             if r > self.reach_max:
                 self.active.add("reach_clamp")
                 limited = True
                 g = self.reach_max / r
+                c = self._center
                 px, py, pz = c[0] + dx * g, c[1] + dy * g, c[2] + dz * g
                 vx, vy, vz = (px - ox) * inv, (py - oy) * inv, (pz - oz) * inv
         if self.inner_start is not None:
