@@ -57,6 +57,7 @@ class RobotModel:
         self._jac = np.zeros((6, 6))
         self._rne = np.zeros(self.model.nv)
         self._q_key = b""
+        self._chain = None                # built on first use by the compiled IK
         self._nv6 = self._contiguous and self.model.nv == 6
         # the base is a fixed body: its world pose is constant
         mujoco.mj_kinematics(self.model, self.data)
@@ -83,12 +84,11 @@ class RobotModel:
     @property
     def chain(self):
         """The model's base -> site serial chain as constant arrays (for the compiled IK)."""
-        c = self.__dict__.get("_chain")
-        if c is None:
-            c = self._chain = chain_from_model(
+        if self._chain is None:
+            self._chain = chain_from_model(
                 self.model, self._base_id, [self.model.joint(n).id for n in um.JOINT_NAMES],
                 self.site_id)
-        return c
+        return self._chain
 
     def _base_relative(self, pos, mat):
         """Convert a world-frame position/rotation to the robot base frame."""

@@ -13,7 +13,6 @@ Wall-clock numbers depend on the machine and on its load; the JSON records both.
 
 from __future__ import annotations
 
-import gc
 import os
 import time
 
@@ -70,6 +69,7 @@ def _replay_cpu(scen, log) -> dict:
     a preempted cycle shows up as a multi-millisecond wall-clock step)."""
     from ..robot.backend import RobotState
     from .pipeline import Pipeline
+    from .runner import no_cyclic_gc
 
     pipe = Pipeline(scen)
     n = len(log["t"])
@@ -80,18 +80,12 @@ def _replay_cpu(scen, log) -> dict:
     pipe.reset(states[0])
     wall, cpu = np.empty(n), np.empty(n)
     perf, tt = time.perf_counter_ns, time.thread_time_ns
-    gc_was_enabled = gc.isenabled()
-    gc.collect()
-    gc.disable()            # as in the run loop (runner.run_scenario)
-    try:
+    with no_cyclic_gc():    # as in the run loop (runner.run_scenario)
         for k, st in enumerate(states):
             c0, w0 = tt(), perf()
             pipe.step(st)
             w1, c1 = perf(), tt()
             wall[k], cpu[k] = w1 - w0, c1 - c0
-    finally:
-        if gc_was_enabled:
-            gc.enable()
     wall, cpu = wall / 1e3, cpu / 1e3
     return {"wall_us_p50": _pct(wall, 50), "wall_us_p99": _pct(wall, 99),
             "cpu_us_p50": _pct(cpu, 50), "cpu_us_p99": _pct(cpu, 99)}

@@ -7,6 +7,7 @@ figures of :mod:`cocarry.system.plots`).
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import gc
 import json
@@ -219,6 +220,21 @@ def build_run(scen: Scenario):
     return model, backend, pipeline, n
 
 
+@contextlib.contextmanager
+def no_cyclic_gc():
+    """No cyclic garbage collection inside a timed 500 Hz loop (a collection costs up to
+    milliseconds and lands in a random cycle; the loop creates no reference cycles). Collects
+    first and restores the previous state afterwards."""
+    was_enabled = gc.isenabled()
+    gc.collect()
+    gc.disable()
+    try:
+        yield
+    finally:
+        if was_enabled:
+            gc.enable()
+
+
 @functools.cache
 def warm_up_kernels() -> None:
     """Compile (or load from numba's on-disk cache) the loop's compiled kernels before the
@@ -246,14 +262,9 @@ def run_scenario(scen: Scenario, progress: Callable[[float], None] | None = None
     fault = ""
     every = max(1, n // 50)
     perf = time.perf_counter
-    # no cyclic garbage collection inside the 500 Hz loop (a collection costs up to
-    # milliseconds and lands in a random cycle; the loop creates no reference cycles)
-    gc_was_enabled = gc.isenabled()
-    gc.collect()
-    gc.disable()
     wall0 = perf()
     k = 0
-    try:
+    with no_cyclic_gc():
         for k in range(n):
             state = backend.read()
             t0 = perf()
@@ -272,9 +283,6 @@ def run_scenario(scen: Scenario, progress: Callable[[float], None] | None = None
                 break
             if progress is not None and k % every == 0:
                 progress(k / n)
-    finally:
-        if gc_was_enabled:
-            gc.enable()
     wall = perf() - wall0
     backend.stop()
     if progress is not None:
