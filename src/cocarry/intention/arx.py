@@ -28,12 +28,13 @@ Numerov's formula ``Δ²x(t) = dt²/12m (f(t) + 10 f(t−1) + f(t−2))``, exact
 
 from __future__ import annotations
 
-import ctypes
 import math
 from dataclasses import dataclass
 
+import llvmlite.binding
 import numpy as np
 import scipy.linalg
+from numba import types as nbtypes
 from numba.extending import get_cython_function_address
 
 from .. import DEFAULT_DT
@@ -59,14 +60,19 @@ def _int(value, name: str, low: int) -> int:
     return int(value)
 
 
-_DGELSY = ctypes.CFUNCTYPE(None, *([ctypes.c_void_p] * 13))(
+# scipy's LAPACK ``dgelsy`` (the routine behind ``scipy.linalg.lstsq(..., "gelsy")``): the C
+# entry point scipy.linalg.cython_lapack exports, registered with LLVM under a name of our own
+# and called as an external symbol. Compiled code refers to the symbol by name, not by address,
+# so it can be cached on disk (a ctypes pointer cannot: its address changes per process); the
+# name is re-registered at every import, before any cached kernel is loaded.
+llvmlite.binding.add_symbol(
+    "cocarry_scipy_dgelsy",
     get_cython_function_address("scipy.linalg.cython_lapack", "dgelsy"))
-"""scipy's LAPACK ``dgelsy`` (the routine behind ``scipy.linalg.lstsq(..., "gelsy")``)."""
+_DGELSY = nbtypes.ExternalFunction("cocarry_scipy_dgelsy",
+                                   nbtypes.void(*([nbtypes.voidptr] * 13)))
 
 
-# not cached on disk: numba cannot cache a function calling a ctypes pointer (its address
-# changes per process); compiling it takes ~1 s once per process (warm_up does it early)
-@jit(cache=False)
+@jit
 def _gelsy_fit(Y, U, col, na, nb, nk, start, eps, lwork):
     """Least squares ``X theta = y`` of one axis' ARX regression (regressors of
     :func:`_regressors`: ``-y(t-1) .. -y(t-na), u(t-nk) .. u(t-nk-nb+1)``) by ``dgelsy`` with
