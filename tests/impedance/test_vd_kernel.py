@@ -9,7 +9,7 @@ import pytest
 
 from cocarry.errors import CocarryError
 from cocarry.impedance import make_estimator
-from cocarry.impedance._vd_kernel import pack_vd, vd_step
+from cocarry.impedance._vd_kernel import pack_vd, vd_reset, vd_step
 from cocarry.impedance.variable_damping import VariableDamping
 
 SCENARIO = Path(__file__).resolve().parents[2] / "scenarios" / "thesis_ch6.toml"
@@ -148,3 +148,27 @@ def test_pack_rejects_other_estimators():
         pack_vd(Tweaked())
     with pytest.raises(CocarryError, match="VariableDamping"):
         pack_vd(make_estimator("online", 0.002))
+
+
+def test_compiled_reset_equals_packing_a_reset_estimator():
+    X, F = _thesis_ch6_inputs()
+    e = _thesis_estimator()
+    st = pack_vd(e)
+    out = np.empty((4, 3))
+    for k in range(500):
+        vd_step(*st, X[k], F[k], out)
+    vd_reset(st[3], st[4])
+    e.reset()
+    fresh = pack_vd(e)
+    assert all(np.array_equal(a, b) for a, b in zip(st, fresh, strict=True))
+    for k in range(500, 900):
+        ref = e.step(X[k], F[k])
+        vd_step(*st, X[k], F[k], out)
+        assert np.array_equal(out[1], ref.damping) and np.array_equal(out[3], e.intent)
+
+
+def test_warm_up_compiles_the_kernels():
+    from cocarry.impedance import _vd_kernel
+
+    _vd_kernel.warm_up()
+    assert vd_step.signatures and vd_reset.signatures

@@ -21,6 +21,7 @@ from cocarry.intention._arx_kernel import (
     EV_UNSTABLE,
     _roots_within,
     arx_refit,
+    arx_reset,
     arx_step,
     pack_arx,
 )
@@ -260,3 +261,31 @@ def test_kernels_are_cached_on_disk_like_the_other_kernels():
     assert type(arx_mod._gelsy_fit._cache).__name__ == cached
     assert type(arx_step._cache).__name__ == cached
 
+
+
+def test_compiled_reset_equals_packing_a_reset_predictor():
+    X, F, _ = _thesis_ch6_inputs()
+    p = make_predictor("arx-thesis", 50, 0.002, stagger=True)
+    p.reset(X[0])
+    st = pack_arx(p)
+    xh = np.empty(3)
+    for k in range(800):
+        arx_step(*st, X[k], F[k], xh)
+    x0 = X[900]
+    assert arx_reset(st[0], *st[3:], np.array([np.nan, 0.0, 0.0])) == 1
+    assert arx_reset(st[0], *st[3:], x0) == 0
+    p.reset(x0)
+    fresh = pack_arx(p)
+    assert all(np.array_equal(a, b) for a, b in zip(st, fresh, strict=True))
+    # and it runs on identically
+    for k in range(900, 1300):
+        ref = p.step(X[k], F[k])
+        arx_step(*st, X[k], F[k], xh)
+        assert np.array_equal(xh, ref)
+
+
+def test_warm_up_compiles_the_kernels():
+    from cocarry.intention import _arx_kernel
+
+    _arx_kernel.warm_up()
+    assert arx_step.signatures and arx_refit.signatures and arx_reset.signatures

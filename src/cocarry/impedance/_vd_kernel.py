@@ -19,9 +19,10 @@ Layout (all arrays C-contiguous; built by :func:`pack_vd`)::
     vstate float64 (7,)   [started (0/1), last filtered x (3), last velocity (3)]
     zf     float64 (n_sections, 2, 3)   filter state per section, delay, axis
 
-Outputs of :func:`vd_step` go to ``out`` float64 (4, 3): rows mass, damping, stiffness,
-intent (``ẋẍ``) per axis. Status codes: 0 ok; 1 ``x`` or ``f`` not finite (the Python step
-raises :class:`~cocarry.errors.CocarryError`): state unchanged, ``out`` not written.
+:func:`vd_reset` is ``estimator.reset()`` on the packed arrays. Outputs of :func:`vd_step`
+go to ``out`` float64 (4, 3): rows mass, damping, stiffness, intent (``ẋẍ``) per axis.
+Status codes: 0 ok; 1 ``x`` or ``f`` not finite (the Python step raises
+:class:`~cocarry.errors.CocarryError`): state unchanged, ``out`` not written.
 """
 
 from __future__ import annotations
@@ -35,7 +36,7 @@ from .._jit import jit
 from ..errors import CocarryError
 from .variable_damping import VariableDamping
 
-__all__ = ["pack_vd", "vd_step"]
+__all__ = ["pack_vd", "vd_reset", "vd_step", "warm_up"]
 
 
 def pack_vd(estimator):
@@ -114,3 +115,19 @@ def vd_step(vpar, sos, zi, vstate, zf, x, f, out):
         out[1, c] = b
         out[2, c] = b * b / (4.0 * m) if b > 0 else 0.0
     return 0
+
+
+@jit
+def vd_reset(vstate, zf):
+    """``VariableDamping.reset()`` on packed arrays: the next sample starts the filter."""
+    vstate[:] = 0.0
+    zf[:, :, :] = 0.0
+
+
+def warm_up() -> None:
+    """Compile (or load from numba's cache) :func:`vd_step` and :func:`vd_reset` outside a
+    timed loop."""
+    st = pack_vd(VariableDamping())
+    out = np.empty((4, 3))
+    vd_step(*st, np.zeros(3), np.zeros(3), out)
+    vd_reset(st[3], st[4])

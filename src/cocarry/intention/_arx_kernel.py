@@ -32,8 +32,10 @@ Refit events (``istate[3]``, set by every step): 0 no refit this step, 1 refit a
 2 refit failed (too few rows, or dgelsy reported an illegal argument; previous model kept),
 3 refit rejected by the ``stable_only`` guard (previous model kept).
 
-Status codes of :func:`arx_step`: 0 ok; 1 ``x`` or ``f`` not finite (the Python ``step`` raises
-:class:`~cocarry.errors.CocarryError`); the state is then unchanged and ``x_hat`` not written.
+:func:`arx_reset` is ``predictor.reset(x0)`` on the packed arrays (the driver may pack once
+and reset in compiled code). Status codes of :func:`arx_step`: 0 ok; 1 ``x`` or ``f`` not
+finite (the Python ``step`` raises :class:`~cocarry.errors.CocarryError`); the state is then
+unchanged and ``x_hat`` not written.
 """
 
 from __future__ import annotations
@@ -46,7 +48,7 @@ from .._jit import jit
 from ..errors import CocarryError
 from .arx import WindowedARX, _gelsy_fit
 
-__all__ = ["arx_step", "pack_arx"]
+__all__ = ["arx_refit", "arx_reset", "arx_step", "pack_arx", "warm_up"]
 
 # ipar indices
 I_WINDOW, I_REFIT, I_NA, I_NB, I_NK, I_HORIZON = 0, 1, 2, 3, 4, 5
@@ -268,3 +270,37 @@ def arx_step(ipar, fpar, lwork, istate, ybuf, ubuf, model, gain, x, f, x_hat):
         for c in range(3):
             x_hat[c] = x[c]
     return 0
+
+
+@jit
+def arx_reset(ipar, istate, ybuf, ubuf, model, gain, x0):
+    """``WindowedARX._reset(x0)`` on packed arrays: the window filled with ``x0`` (3,) and zero
+    force, no model. Returns 0, or 1 (nothing changed) when ``x0`` is not finite (the Python
+    ``reset`` raises)."""
+    if not math.isfinite(x0[0] + x0[1] + x0[2]):
+        return 1
+    w = ipar[I_WINDOW]
+    for r in range(2 * w):
+        for c in range(3):
+            ybuf[r, c] = x0[c]
+            ubuf[r, c] = 0.0
+    model[:, :] = 0.0
+    gain[:, :] = 0.0
+    istate[S_I] = w - 1
+    istate[S_N] = 0
+    istate[S_HAVE] = 0
+    istate[S_EVENT] = EV_NONE
+    return 0
+
+
+def warm_up() -> None:
+    """Compile (or load from numba's cache) :func:`arx_step`, :func:`arx_refit` and
+    :func:`arx_reset` for C-contiguous float64 / int64 arrays, outside a timed loop."""
+    p = WindowedARX(5, window=40, refit=3, stagger=True)
+    x = np.zeros(3)
+    p.reset(x)
+    st = pack_arx(p)
+    xh = np.empty(3)
+    for k in range(30):
+        arx_step(*st, x + 1e-3 * k, x + 1e-2 * (k % 3), xh)
+    arx_reset(st[0], *st[3:], x)
