@@ -11,7 +11,8 @@ Mirrors (the Python code is the reference; this module must reproduce it bit for
   three-parameter diagonal model with constant parameters, and
   :meth:`cocarry.human.arm.Intention.__call__` on the sampled intention), followed by
   :meth:`~cocarry.system.world.HumanCoupling.interaction_force` and ``last_x``, which
-  :meth:`cocarry.system.runner.CycleRecorder.world` logs after the period -> :func:`sim_wait_period`.
+  :meth:`cocarry.system.runner.CycleRecorder.world` logs after the period
+  -> :func:`sim_wait_period`.
 
 The MuJoCo work is the same C calls on the same ``mjModel``/``mjData`` (:mod:`cocarry._mujoco_c`),
 the numpy ``A @ x`` products are numpy's own BLAS ``dgemv`` call with numpy's arguments, and the
@@ -113,8 +114,9 @@ def pack_sim(backend, human, n: int):
     the kernels own the ``MjData`` from here on). Raises :class:`CocarryError` naming the
     unsupported feature for: acceleration feed-forward, a world hook other than the human's
     coupling, a human with parameter changes, a grip (five-parameter) model, full
-    (non-diagonal) impedance matrices or a callable intention, a backend not running, or a
-    wrench-noise table shorter than needed is fine (it wraps, as the Python backend).
+    (non-diagonal) impedance matrices, a callable intention, an IK with error damping, or a
+    backend not running. (A wrench-noise table shorter than ``n`` is fine: it wraps, as in
+    the Python backend.)
 
     Returns the tuple (index: content)::
 
