@@ -29,6 +29,7 @@ from cocarry.robot._sim_kernel import (
     sim_command_pose,
     sim_read,
     sim_wait_period,
+    unpack_sim,
 )
 from cocarry.robot.sim_backend import SimBackend
 from cocarry.system.runner import attach_human, build_run
@@ -205,6 +206,48 @@ def test_contact_disabled_changes_nothing():
     assert np.all(mB.geom_contype == 0) and np.all(mB.geom_conaffinity == 0)
     mB.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_CONTACT
     _replay(pair, n=800)
+
+
+def test_unpack_lets_python_continue_where_the_kernels_stopped():
+    """Kernels for 300 cycles, state written back, the Python backend for 150 more: equal to
+    the Python-only run at every cycle (a mid-run fallback, and the counters for the metrics)."""
+    (_, A, pA, _, hA, stA), (_, B, _, _, hB, _) = _pair()
+    pA.reset(stA)
+    sim = pack_sim(B, hB, 450)
+    state, world = np.zeros(STATE_SIZE), np.zeros(WORLD_SIZE)
+    for k in range(450):
+        sa = A.read()
+        if k < 300:
+            sim_read(sim, state)
+            _same_read(sa, state, k)
+        else:
+            sb = B.read()
+            _same_read(sa, np.concatenate([[sb.t], sb.q, sb.qd, sb.tcp_position, sb.tcp_quat,
+                                           sb.wrench]), k)
+        out = pA.step(sa)
+        p, q = np.asarray(out.p_c, float), np.asarray(out.q_c, float)
+        A.command_pose(p, q)
+        A.wait_period()
+        if k < 300:
+            sim_command_pose(sim, p, q)
+            sim_wait_period(sim, world)
+            if k == 299:
+                unpack_sim(sim, B, hB)
+            _compare(A, hA, B.data, sim, world, k)
+        else:
+            B.command_pose(p, q)
+            B.wait_period()
+            _compare_python(A, hA, B, hB, k)
+
+
+def _compare_python(A, hA, B, hB, k):
+    for name in ("qpos", "qvel", "ctrl", "xfrc_applied", "actuator_force", "sensordata"):
+        assert np.array_equal(getattr(A.data, name), getattr(B.data, name)), (k, name)
+    cA, cB = hA.coupling, hB.coupling
+    assert np.array_equal(cA.last_x, cB.last_x) and np.array_equal(cA._a, cB._a), k
+    assert np.array_equal(A.q_desired, B.q_desired) and np.array_equal(A.tau, B.tau), k
+    assert (A._cycle, A.ik_failures, A.torque_saturated) == \
+        (B._cycle, B.ik_failures, B.torque_saturated), k
 
 
 def test_pack_rejects_unsupported():

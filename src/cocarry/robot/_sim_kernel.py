@@ -74,7 +74,7 @@ from ..errors import CocarryError
 from ._chain import ik_solve
 
 __all__ = ["FSTATE", "ISTATE", "STATE_SIZE", "WORLD_SIZE", "pack_sim", "sim_command_pose",
-           "sim_read", "sim_wait_period"]
+           "sim_read", "sim_wait_period", "unpack_sim"]
 
 STATE_SIZE = 26
 WORLD_SIZE = 12
@@ -233,6 +233,27 @@ def pack_sim(backend, human, n: int):
             f64(b.max_torque, float), step, f64(ik.robot.q_min, float),
             f64(ik.robot.q_max, float), f64(b.payload_com, float), f64(b._g, float), hum,
             chain, noise, istate, fstate, intention, work)
+
+
+def unpack_sim(sim, backend, human) -> None:
+    """Write the kernels' state back into the Python objects :func:`pack_sim` packed (the
+    backend's joint targets, torques, counters and cycle; the coupling's finite-difference
+    state, ``last_x`` and muscle force), so the Python classes can continue the run — or report
+    ``ik_failures`` / ``torque_saturated`` — exactly where the kernels stopped (the ``MjData``
+    is shared and already current)."""
+    fs, ist = sim[FSTATE], sim[ISTATE]
+    b, c = backend, human.coupling
+    b._q_des[:] = fs[FS_QDES:FS_QDES + 6]
+    b._qd_des[:] = fs[FS_QDDES:FS_QDDES + 6]
+    b.tau = fs[FS_TAU:FS_TAU + 6].copy()
+    b.last_ik_error = float(fs[FS_IKERR])
+    b._cycle, b.ik_failures, b.torque_saturated = (int(v) for v in ist[:3])
+    if ist[IS_HASPREV]:
+        c._v_prev = fs[FS_VPREV:FS_VPREV + 3].copy()
+        c._t_prev = float(fs[FS_TPREV])
+    c._a = fs[FS_A:FS_A + 3].copy()
+    c.last_x = fs[FS_LASTX:FS_LASTX + 3].copy()
+    c.muscle_force[:] = fs[FS_MUSCLE:FS_MUSCLE + 3]
 
 
 @jit
