@@ -33,3 +33,31 @@ def test_kernels_import_and_run_without_a_writable_cache_location():
     assert cache_kind == "NullCache"                       # fell back to in-memory compiling
     # (2M/h + D + h/2 K) v = f with M = D = K = 1: v = 1 / (1000 + 1 + 0.001)
     assert abs(float(v0) - 1.0 / 1001.001) < 1e-15
+
+
+def test_cache_is_invalidated_when_a_called_kernel_in_another_module_changes(tmp_path):
+    # numba stamps a cached function with its own source file only; the cached code of g
+    # contains f from another module, so without cocarry._jit's dependency stamp an edit of f
+    # would keep returning the old value from the cache
+    pkg = tmp_path / "cocarry_jit_probe"
+    pkg.mkdir()
+    (pkg / "__init__.py").write_text("")
+    (pkg / "a.py").write_text("from cocarry._jit import jit\n\n@jit\ndef f():\n    return 1\n")
+    (pkg / "b.py").write_text("from cocarry._jit import jit\nfrom . import a\n\n"
+                              "@jit\ndef g():\n    return a.f() * 10\n")
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join(
+        [str(tmp_path), str(SRC), os.environ.get("PYTHONPATH", "")]))
+    env.pop("NUMBA_CACHE_DIR", None)
+    code = "from cocarry_jit_probe import b\nprint(b.g())\n"
+
+    def run():
+        out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True,
+                             text=True, timeout=300, cwd=tmp_path)
+        assert out.returncode == 0, out.stderr
+        return int(out.stdout.split()[-1])
+
+    assert run() == 10
+    assert run() == 10                                      # loaded from the disk cache
+    assert list((pkg / "__pycache__").glob("b.g-*.nbi"))
+    (pkg / "a.py").write_text("from cocarry._jit import jit\n\n@jit\ndef f():\n    return 2\n")
+    assert run() == 20

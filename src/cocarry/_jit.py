@@ -5,13 +5,84 @@ in milliseconds) that falls back to an in-memory compile when numba finds no wri
 location (a read-only install without a writable home directory): importing cocarry must
 never fail because of the cache. ``jit(cache=False)`` is for kernels numba cannot cache (they
 call a ctypes function pointer).
+
+Stale caches. numba keys a function's disk cache on its own source file only, but the cached
+machine code contains every compiled function it calls: after an edit of a callee in another
+module (e.g. the admittance kernel called by the compiled 500 Hz loop) numba would keep loading
+the old code. ``jit`` therefore adds to the cache's stamp a hash of the source files of the
+modules of the same package (``cocarry``) that the function's module reaches through its globals (imported cocarry
+modules and compiled functions, transitively): editing any of them invalidates the cache.
 """
 
 from __future__ import annotations
 
+import functools
+import hashlib
+import sys
+import types
+
 import numba
+from numba.core.registry import CPUDispatcher
 
 __all__ = ["jit"]
+
+
+@functools.lru_cache(maxsize=None)
+def _file_digest(path: str, mtime_ns: int, size: int) -> str:
+    with open(path, "rb") as fh:
+        return hashlib.sha1(fh.read()).hexdigest()
+
+
+def _dependency_files(module_name: str) -> list[str]:
+    """Source files of the modules of ``module_name``'s package (``cocarry``) reachable from its
+    globals (itself excluded: numba stamps that one already)."""
+    root = module_name.split(".")[0]
+    seen: set[str] = set()
+    files: list[str] = []
+    todo = [module_name]
+    while todo:
+        name = todo.pop()
+        if name in seen:
+            continue
+        seen.add(name)
+        mod = sys.modules.get(name)
+        if mod is None:
+            continue
+        if name != module_name and getattr(mod, "__file__", None):
+            files.append(mod.__file__)
+        for value in list(vars(mod).values()):
+            if isinstance(value, types.ModuleType):
+                dep = value.__name__
+            elif isinstance(value, CPUDispatcher):
+                dep = value.py_func.__module__
+            else:
+                continue
+            if dep.split(".")[0] == root and dep not in seen:
+                todo.append(dep)
+    return sorted(files)
+
+
+def _dependency_stamp(module_name: str) -> str:
+    import os
+
+    h = hashlib.sha1()
+    for path in _dependency_files(module_name):
+        try:
+            st = os.stat(path)
+            h.update(path.encode() + _file_digest(path, st.st_mtime_ns, st.st_size).encode())
+        except OSError:
+            h.update(path.encode())
+    return h.hexdigest()
+
+
+def _stamp_dependencies(disp) -> None:
+    """Make ``disp``'s disk cache stale when a module it depends on changes (module
+    docstring). numba compares the index's stored stamp with ``_source_stamp`` on load."""
+    cache_file = getattr(getattr(disp, "_cache", None), "_cache_file", None)
+    if cache_file is None or not hasattr(cache_file, "_source_stamp"):
+        return          # another numba layout: caching still works, without this check
+    cache_file._source_stamp = (cache_file._source_stamp,
+                                _dependency_stamp(disp.py_func.__module__))
 
 
 def jit(fn=None, *, cache: bool = True):
@@ -19,9 +90,12 @@ def jit(fn=None, *, cache: bool = True):
     def wrap(f):
         if cache:
             try:
-                return numba.njit(cache=True)(f)
+                disp = numba.njit(cache=True)(f)
             except RuntimeError:        # "cannot cache function ...: no locator available"
                 pass
+            else:
+                _stamp_dependencies(disp)
+                return disp
         return numba.njit(cache=False)(f)
 
     return wrap(fn) if fn is not None else wrap

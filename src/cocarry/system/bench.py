@@ -2,8 +2,10 @@
 
 :func:`bench` runs a scenario (default: the demo, ``thesis-ch6``) through the full loop and times
 
-* the controller step (:meth:`Pipeline.step`, per cycle: p50 / p99 / max),
-* the whole loop's real-time factor (simulated / wall time, logging included),
+* the controller step per cycle (p50 / p99 / max) and the whole loop's real-time factor
+  (simulated / wall time, logging included; median of ``repeat`` runs), for the loop
+  ``run_scenario`` would use (compiled when the scenario is covered) and for the Python
+  reference loop (:meth:`Pipeline.step` per cycle),
 * the sim backend alone (IK + joint PD + gravity + physics for one control period),
 * the bare plant (``substeps`` × ``mj_step`` per control period, constant torques) as the
   reference of what the physics costs by itself.
@@ -91,26 +93,60 @@ def _replay_cpu(scen, log) -> dict:
             "cpu_us_p50": _pct(cpu, 50), "cpu_us_p99": _pct(cpu, 99)}
 
 
-def bench(scenario=None, *, plant_cycles: int = 2000) -> dict:
-    """Run the benchmark; returns the dict written by ``cocarry bench --json``."""
-    import mujoco
+def _loop_runs(scen, engine: str, repeat: int) -> dict:
+    """``repeat`` full-loop runs of ``scen`` with ``engine``: median real-time factor and the
+    controller-step percentiles over all cycles of all runs."""
+    from .runner import run_scenario
 
-    from .builtin import builtin_scenario
-    from .runner import build_run, run_scenario
-
-    scen = scenario if scenario is not None else builtin_scenario("thesis-ch6")
-    res = run_scenario(scen)
-    us = res.log["ctrl_us"]
-    out = {
-        "scenario": scen.name,
+    runs = [run_scenario(scen, engine=engine) for _ in range(max(1, int(repeat)))]
+    us = np.concatenate([r.log["ctrl_us"] for r in runs])
+    rtf = [r.metrics["realtime_factor"] for r in runs]
+    return {
+        "engine": runs[0].metrics["engine"],
         "control_step_us_p50": _pct(us, 50),
         "control_step_us_p99": _pct(us, 99),
         "control_step_us_max": float(np.max(us)),
-        "realtime_factor": res.metrics["realtime_factor"],
-        "stable": res.metrics["stable"],
+        "realtime_factor": float(np.median(rtf)),
+        "realtime_factor_runs": [float(v) for v in rtf],
+        "stable": all(r.metrics["stable"] for r in runs),
+        "cycles_per_run": int(len(runs[0].log["t"])),
+        "log": runs[0].log,
     }
-    out["components_us_p50"] = _components(scen, res.log)
-    rp = _replay_cpu(scen, res.log)
+
+
+def bench(scenario=None, *, plant_cycles: int = 2000, engine: str = "auto",
+          repeat: int = 3) -> dict:
+    """Run the benchmark; returns the dict written by ``cocarry bench --json``.
+
+    The headline keys (``control_step_us_*``, ``realtime_factor``) are those of ``engine``
+    (``auto``: the compiled loop when the scenario is covered, see
+    :func:`cocarry.system.runner.run_scenario`); ``python_loop`` has the Python reference
+    loop's numbers in any case, and ``components_us_p50`` / ``replay`` time the Python
+    pipeline's parts on the run's own inputs."""
+    import mujoco
+
+    from .builtin import builtin_scenario
+    from .runner import build_run
+
+    scen = scenario if scenario is not None else builtin_scenario("thesis-ch6")
+    head = _loop_runs(scen, engine, repeat)
+    py = head if head["engine"] == "python" else _loop_runs(scen, "python", repeat)
+    res_log = py.pop("log")
+    head.pop("log", None)
+    out = {
+        "scenario": scen.name,
+        "engine": head["engine"],
+        "control_step_us_p50": head["control_step_us_p50"],
+        "control_step_us_p99": head["control_step_us_p99"],
+        "control_step_us_max": head["control_step_us_max"],
+        "realtime_factor": head["realtime_factor"],
+        "realtime_factor_runs": head["realtime_factor_runs"],
+        "stable": head["stable"],
+        "cycles_per_run": head["cycles_per_run"],
+        "python_loop": {k: v for k, v in py.items() if k != "engine"},
+    }
+    out["components_us_p50"] = _components(scen, res_log)
+    rp = _replay_cpu(scen, res_log)
     out["replay"] = rp
     out["control_step_cpu_us_p50"] = rp["cpu_us_p50"]
     out["control_step_cpu_us_p99"] = rp["cpu_us_p99"]

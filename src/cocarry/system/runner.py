@@ -23,7 +23,7 @@ from ..errors import CocarryError
 from .metrics import compute_metrics
 from .scenario import Scenario
 
-__all__ = ["CONTROLLER_KEYS", "LOG_LAYOUT", "WORLD_KEYS", "CycleRecorder", "RunResult",
+__all__ = ["CONTROLLER_KEYS", "ENGINES", "LOG_LAYOUT", "WORLD_KEYS", "CycleRecorder", "RunResult",
            "SimulatedHuman", "attach_human", "build_run", "run_scenario", "write_run"]
 
 # name -> column names in signals.csv (project CSV: t,x,y,z,fx..,qw..,tx..,q1..q6 then extras)
@@ -248,11 +248,38 @@ def warm_up_kernels() -> None:
         fn()
 
 
-def run_scenario(scen: Scenario, progress: Callable[[float], None] | None = None) -> RunResult:
+ENGINES = ("auto", "python", "compiled")
+
+
+def run_scenario(scen: Scenario, progress: Callable[[float], None] | None = None,
+                 engine: str = "auto") -> RunResult:
     """Simulate a scenario at 500 Hz and return its log and metrics.
 
     ``progress(fraction)`` is called about 50 times during the run.
+
+    ``engine``: ``"python"`` runs the loop below (the reference: :class:`Pipeline`,
+    :class:`~cocarry.robot.sim_backend.SimBackend`, the human coupling); ``"compiled"`` runs the
+    same cycle inside numba (:mod:`cocarry.system._engine`, bit-identical logs, ~7x faster;
+    raises :class:`CocarryError` for a scenario with a part it does not mirror); ``"auto"``
+    (default) takes the compiled loop when the scenario is covered and the Python loop
+    otherwise. ``metrics["engine"]`` says which one ran.
     """
+    if engine not in ENGINES:
+        raise CocarryError(f"engine: expected one of {', '.join(ENGINES)}, got {engine!r}")
+    why = "engine = python"
+    if engine != "python":
+        try:
+            from . import _engine
+        except (CocarryError, OSError, ImportError) as exc:  # no C library / BLAS symbol found
+            if engine == "compiled":
+                raise CocarryError(f"engine compiled: not available here ({exc})") from exc
+            why = f"compiled loop not available ({exc})"
+        else:
+            why = _engine.unsupported(scen)
+            if why is None:
+                return _engine.run_compiled(scen, progress)
+            if engine == "compiled":
+                raise CocarryError(f"engine compiled: {why}; use engine auto or python")
     model, backend, pipeline, n = build_run(scen)
     human = attach_human(scen, model, backend, n)
     warm_up_kernels()
@@ -296,8 +323,11 @@ def run_scenario(scen: Scenario, progress: Callable[[float], None] | None = None
     if backend.ik_failures > 0.01 * m and not fault:
         metrics["fault"] = f"IK missed the compliant pose in {backend.ik_failures} cycles"
         metrics["stable"] = False
+    metrics["engine"] = "python"
+    metrics["engine_reason"] = why
     return RunResult(scenario=scen, log=log, metrics=metrics,
-                     info={"n_planned": n, "model_timestep": model.opt.timestep})
+                     info={"n_planned": n, "model_timestep": model.opt.timestep,
+                           "engine": "python"})
 
 
 def write_run(result: RunResult, out: str | Path, *, plots: bool = True, csv: bool = True,

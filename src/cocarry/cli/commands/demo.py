@@ -28,6 +28,10 @@ def add_arguments(parser):
                         help="shipped scenario name or TOML file (default: thesis-ch6)")
     parser.add_argument("--no-animation", action="store_true", help="skip the GIF")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
+    parser.add_argument("--engine", choices=("auto", "python", "compiled"), default="auto",
+                        help="500 Hz loop: compiled (numba, bit-identical to the Python loop) "
+                             "when the scenario's parts all have compiled mirrors (auto, the "
+                             "default), or the Python reference loop (see docs/system.md)")
 
 
 def run(args) -> int:
@@ -45,7 +49,7 @@ def run(args) -> int:
           f"{scen.duration:.1f} s")
     cb, close = progress_bar("simulating", not args.quiet)
     try:
-        result = run_scenario(scen, progress=cb)
+        result = run_scenario(scen, progress=cb, engine=args.engine)
     finally:
         close()
     print("writing figures, log and animation ...")

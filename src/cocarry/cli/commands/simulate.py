@@ -26,6 +26,10 @@ def add_arguments(parser):
     parser.add_argument("--no-plots", action="store_true", help="skip the figures")
     parser.add_argument("--no-csv", action="store_true", help="skip signals.csv (npz only)")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
+    parser.add_argument("--engine", choices=("auto", "python", "compiled"), default="auto",
+                        help="500 Hz loop: compiled (numba, bit-identical to the Python loop) "
+                             "when the scenario's parts all have compiled mirrors (auto, the "
+                             "default), or the Python reference loop (see docs/system.md)")
 
 
 def run(args) -> int:
@@ -37,7 +41,7 @@ def run(args) -> int:
     out = args.out or f"runs/{scen.name}"
     cb, close = progress_bar(f"simulating {scen.name}", not args.quiet)
     try:
-        result = run_scenario(scen, progress=cb)
+        result = run_scenario(scen, progress=cb, engine=args.engine)
     finally:
         close()
     folder = write_run(result, out, plots=not args.no_plots, csv=not args.no_csv,

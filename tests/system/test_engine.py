@@ -1,0 +1,93 @@
+"""The compiled loop (cocarry.system._engine) against the Python reference loop: same logs, bit
+for bit, on the demo, on a scenario without predictor/estimator and on variants that take the
+rarer branches (faults, no payload, no filter, deadband, no tank); and the engine choice."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from cocarry.errors import CocarryError
+from cocarry.system import builtin_scenario, run_scenario
+
+_TIMING = {"realtime_factor", "control_step_us_p50", "control_step_us_p99", "wall_time",
+           "engine", "engine_reason"}
+
+
+def _assert_same_run(a, b):
+    assert a.metrics["engine"] == "python" and b.metrics["engine"] == "compiled"
+    assert list(a.log) == list(b.log)
+    for key in a.log:
+        if key == "ctrl_us":
+            continue
+        assert a.log[key].shape == b.log[key].shape, key
+        assert np.array_equal(a.log[key], b.log[key], equal_nan=True), key
+    for key, val in a.metrics.items():
+        if key not in _TIMING:
+            assert b.metrics[key] == val, key
+    assert np.all(b.log["ctrl_us"] > 0) and np.all(np.isfinite(b.log["ctrl_us"]))
+
+
+@pytest.mark.parametrize("name", ["thesis-ch6", "push-and-stop"])
+def test_compiled_loop_reproduces_the_python_loop_bit_for_bit(name):
+    scen = builtin_scenario(name)
+    a = run_scenario(scen, engine="python")
+    b = run_scenario(scen, engine="compiled")
+    _assert_same_run(a, b)
+    assert b.metrics["stable"] and len(b.log["t"]) == round(scen.duration / scen.dt)
+
+
+@pytest.mark.parametrize("changes", [
+    # force fault mid-run: the same cycle, the same message
+    {"limits": {"max_force": 1.5}},
+    # massless object (no payload compensation), no filter, deadband, no tank, no noise
+    {"object": {"kind": "massless"}, "sensor": {"filter_cutoff": 0.0, "deadband": 0.3,
+                                                "noise": False},
+     "tank": {"enabled": False}},
+    # variable damping with the thesis' negative lower bound paid by a small tank (fallback)
+    {"tank": {"initial": 0.06, "max": 0.5, "min": 0.05}, "admittance": {"damping": 5.0}},
+    # TCP speed clamp active
+    {"limits": {"max_tcp_speed": 0.12}},
+])
+def test_compiled_loop_matches_on_rare_branches(changes):
+    scen = builtin_scenario("thesis-ch6").replace(duration=2.0, **changes)
+    a = run_scenario(scen, engine="python")
+    b = run_scenario(scen, engine="compiled")
+    _assert_same_run(a, b)
+
+
+def test_fault_and_speed_branches_were_taken():
+    # guards the parametrised test above: its variants do reach the branches they are for
+    scen = builtin_scenario("thesis-ch6").replace(duration=2.0)
+    b = run_scenario(scen.replace(limits={"max_force": 1.5}), engine="compiled")
+    assert b.metrics["fault"].startswith("force ") and "limits.max_force 1.5 N" in b.metrics["fault"]
+    assert len(b.log["t"]) < round(2.0 / scen.dt)
+    c = run_scenario(scen.replace(limits={"max_tcp_speed": 0.12}), engine="compiled")
+    assert np.any(c.log["speed_limited"] == 1.0)
+    d = run_scenario(scen.replace(tank={"initial": 0.06, "max": 0.5, "min": 0.05},
+                                  admittance={"damping": 5.0}), engine="compiled")
+    assert np.min(d.log["adm_damping"]) < 0 and d.metrics["min_energy_tank"] < 0.052
+
+
+def test_engine_choice():
+    scen = builtin_scenario("thesis-ch6").replace(duration=0.1)
+    raw = scen.to_dict()
+    raw["predictor"] = {"name": "cv", "horizon": 50}
+    from cocarry.system.scenario import scenario_from_dict
+
+    other = scenario_from_dict(raw)
+    r = run_scenario(other)                     # auto: no compiled mirror -> Python loop
+    assert r.metrics["engine"] == "python" and "'cv'" in r.metrics["engine_reason"]
+    with pytest.raises(CocarryError, match="engine compiled: predictor 'cv'"):
+        run_scenario(other, engine="compiled")
+    with pytest.raises(CocarryError, match="engine: expected one of"):
+        run_scenario(scen, engine="fast")
+    assert run_scenario(scen).metrics["engine"] == "compiled"
+
+
+def test_compiled_loop_reports_progress():
+    calls = []
+    run_scenario(builtin_scenario("thesis-ch6").replace(duration=0.5), progress=calls.append,
+                 engine="compiled")
+    assert len(calls) >= 20 and calls[-1] == 1.0
+    assert all(b >= a for a, b in zip(calls, calls[1:], strict=False))
