@@ -10,8 +10,9 @@ Stale caches. numba keys a function's disk cache on its own source file only, bu
 machine code contains every compiled function it calls: after an edit of a callee in another
 module (e.g. the admittance kernel called by the compiled 500 Hz loop) numba would keep loading
 the old code. ``jit`` therefore adds to the cache's stamp a hash of the source files of the
-modules of the same package (``cocarry``) that the function's module reaches through its globals (imported cocarry
-modules and compiled functions, transitively): editing any of them invalidates the cache.
+modules of the same package (``cocarry``) that the function's module reaches through its
+globals (imported modules and compiled functions, transitively): editing any of them
+invalidates the cache.
 """
 
 from __future__ import annotations
@@ -27,7 +28,7 @@ from numba.core.registry import CPUDispatcher
 __all__ = ["jit"]
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _file_digest(path: str, mtime_ns: int, size: int) -> str:
     with open(path, "rb") as fh:
         return hashlib.sha1(fh.read()).hexdigest()

@@ -60,7 +60,8 @@ def test_fault_and_speed_branches_were_taken():
     # guards the parametrised test above: its variants do reach the branches they are for
     scen = builtin_scenario("thesis-ch6").replace(duration=2.0)
     b = run_scenario(scen.replace(limits={"max_force": 1.5}), engine="compiled")
-    assert b.metrics["fault"].startswith("force ") and "limits.max_force 1.5 N" in b.metrics["fault"]
+    assert b.metrics["fault"].startswith("force ")
+    assert "limits.max_force 1.5 N" in b.metrics["fault"]
     assert len(b.log["t"]) < round(2.0 / scen.dt)
     c = run_scenario(scen.replace(limits={"max_tcp_speed": 0.12}), engine="compiled")
     assert np.any(c.log["speed_limited"] == 1.0)

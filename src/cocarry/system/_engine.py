@@ -8,15 +8,16 @@ real-time factor of 50 (40 µs per cycle). This module runs the same cycle in on
 function: the physics is the same MuJoCo C library on the same ``mjData``, and each part is a
 compiled mirror of its Python class, kept equal to it bit for bit by a replay test:
 
-====================================  ==========================================  ===============
-Python reference                      compiled mirror                             replay test
-====================================  ==========================================  ===============
-``SimBackend`` + ``HumanCoupling``    :mod:`cocarry.robot._sim_kernel`            tests/robot/test_sim_kernel.py
-``WindowedARX`` (``arx-thesis``)      :mod:`cocarry.intention._arx_kernel`        tests/intention/test_arx_kernel.py
-``VariableDamping``                   :mod:`cocarry.impedance._vd_kernel`         tests/impedance/test_vd_kernel.py
-``AdmittanceController`` + hand-over  :mod:`cocarry.control._admittance_kernel`   tests/control/test_admittance_kernel.py
-``Pipeline.step`` glue, the loop      this module                                 tests/system/test_engine.py
-====================================  ==========================================  ===============
+* ``SimBackend`` + ``HumanCoupling``: :mod:`cocarry.robot._sim_kernel`
+  (``tests/robot/test_sim_kernel.py``);
+* ``WindowedARX`` (``arx-thesis``): :mod:`cocarry.intention._arx_kernel`
+  (``tests/intention/test_arx_kernel.py``);
+* ``VariableDamping``: :mod:`cocarry.impedance._vd_kernel` (``tests/impedance/test_vd_kernel.py``);
+* ``AdmittanceController`` + the pipeline's parameter hand-over:
+  :mod:`cocarry.control._admittance_kernel` (``tests/control/test_admittance_kernel.py``);
+* the rest of ``Pipeline.step`` (payload compensation, filter, desired position, faults) and
+  the loop itself: this module (``tests/system/test_engine.py``: whole runs, every logged
+  signal equal to the Python loop's).
 
 The Python classes stay the reference implementation and the only one for every configuration
 the kernels do not cover: :func:`unsupported` names the first part of a scenario that has no
