@@ -8,7 +8,8 @@ cycles), then replayed through
 * the Python backend: ``read`` + ``command_pose`` + ``wait_period`` (human world hook inside) +
   the log's ``interaction_force`` — the simulation side of ``run_scenario``'s loop;
 * the kernels: ``sim_read`` + ``sim_command_pose`` + ``sim_wait_period``, looped inside one
-  ``@jit`` function (no Python per cycle);
+  ``@jit`` function (no Python per cycle), with ``reuse_forward`` (first physics step of a
+  period = ``mj_step2``) and without (four ``mj_step``, the Python backend's calls);
 * the kernels with MuJoCo's collision detection off (``mjDSBL_CONTACT``; no geom of the scene
   can collide), after checking that the final state is bit-identical;
 * the bare MuJoCo part alone (4 x ``mj_step`` + ``mj_forward`` per cycle, from numba), with and
@@ -96,9 +97,9 @@ def main(argv=None) -> int:
             c.interaction_force(b.data)
         return (perf() - t0) / n, b.data.qpos.copy()
 
-    def kernel_run(contact=True):
+    def kernel_run(contact=True, reuse_forward=True):
         _, b, _, n, h, _ = _fresh(scen, contact)
-        sim = pack_sim(b, h, n)
+        sim = pack_sim(b, h, n, reuse_forward=reuse_forward)
         t0 = perf()
         _kernel_loop(sim, P, Q, state, world)
         return (perf() - t0) / n, b.data.qpos.copy()
@@ -115,26 +116,29 @@ def main(argv=None) -> int:
     finals = {}
     for _ in range(args.repeats):
         for name, fn in (("python", python_run), ("kernel", kernel_run),
+                         ("kernel_mj_step", lambda: kernel_run(reuse_forward=False)),
                          ("kernel_nocontact", lambda: kernel_run(False))):
             dt, q = fn()
             best[name] = min(best.get(name, np.inf), dt)
             finals[name] = q
         for name, fn in (("mujoco", mujoco_run), ("mujoco_nocontact", lambda: mujoco_run(False))):
             best[name] = min(best.get(name, np.inf), fn())
-    same = (np.array_equal(finals["python"], finals["kernel"])
-            and np.array_equal(finals["kernel"], finals["kernel_nocontact"]))
+    same = all(np.array_equal(finals["python"], finals[k])
+               for k in ("kernel", "kernel_mj_step", "kernel_nocontact"))
     print(f"scenario {scen.name}: {n} cycles, best of {args.repeats} runs, us per 2 ms cycle")
     print(f"  python backend (read + command_pose + wait_period + interaction_force): "
           f"{best['python'] * 1e6:7.1f}")
     print(f"  compiled kernels (sim_read + sim_command_pose + sim_wait_period):       "
           f"{best['kernel'] * 1e6:7.1f}")
+    print(f"  compiled kernels, plain mj_step for every physics step:                 "
+          f"{best['kernel_mj_step'] * 1e6:7.1f}")
     print(f"  compiled kernels, collision detection off:                              "
           f"{best['kernel_nocontact'] * 1e6:7.1f}")
     print(f"  MuJoCo alone (4 x mj_step + mj_forward):                                "
           f"{best['mujoco'] * 1e6:7.1f}")
     print(f"  MuJoCo alone, collision detection off:                                  "
           f"{best['mujoco_nocontact'] * 1e6:7.1f}")
-    print(f"  final joint angles identical (python / kernel / kernel without contacts): {same}")
+    print(f"  final joint angles identical in all four runs: {same}")
     return 0 if same else 1
 
 

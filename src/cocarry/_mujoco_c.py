@@ -21,6 +21,7 @@ same function with the arguments numpy passes reproduces ``A @ x`` bit for bit o
 Functions (C prototypes in ``mujoco/include/mujoco/mujoco.h``)::
 
     mj_step(m, d)                        mj_forward(m, d)
+    mj_step2(m, d)                       mju_isBad(x) -> int
     mj_objectVelocity(m, d, objtype, objid, res6, flg_local)
     mj_jac(m, d, jacp, jacr, point3, body)
     mj_rne(m, d, flg_acc, result)
@@ -47,8 +48,8 @@ from numba import types
 from .errors import CocarryError
 
 __all__ = ["CBLAS_COL_MAJOR", "CBLAS_NO_TRANS", "CBLAS_ROW_MAJOR", "CBLAS_TRANS", "dgemv",
-           "mj_forward", "mj_jac", "mj_objectVelocity", "mj_rne", "mj_step", "mju_mat2Quat",
-           "mju_quat2Mat", "numpy_gemv_args", "time_view"]
+           "mj_forward", "mj_jac", "mj_objectVelocity", "mj_rne", "mj_step", "mj_step2",
+           "mju_isBad", "mju_mat2Quat", "mju_quat2Mat", "numpy_gemv_args", "time_view"]
 
 CBLAS_ROW_MAJOR, CBLAS_COL_MAJOR = 101, 102
 CBLAS_NO_TRANS, CBLAS_TRANS = 111, 112
@@ -99,6 +100,8 @@ _BLASINT = types.int64 if "64" in _DGEMV else types.int32
 _p, _i, _c = types.intp, types.int32, types.voidptr
 mj_step = types.ExternalFunction("mj_step", types.void(_p, _p))
 mj_forward = types.ExternalFunction("mj_forward", types.void(_p, _p))
+mj_step2 = types.ExternalFunction("mj_step2", types.void(_p, _p))
+mju_isBad = types.ExternalFunction("mju_isBad", types.int32(types.float64))
 mj_objectVelocity = types.ExternalFunction("mj_objectVelocity",
                                            types.void(_p, _p, _i, _i, _c, _i))
 mj_jac = types.ExternalFunction("mj_jac", types.void(_p, _p, _c, _c, _c, _i))

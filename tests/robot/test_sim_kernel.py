@@ -91,12 +91,14 @@ def _compare(A, hA, dB, sim, world, k):
     assert (ist[0], ist[1], ist[2]) == (A._cycle, A.ik_failures, A.torque_saturated), k
 
 
-def _replay(pair, poses=None, n=None, closed_loop=True):
-    """Step both sides; poses from A's pipeline (closed loop) or from ``poses(k, state)``."""
+def _replay(pair, poses=None, n=None, closed_loop=True, reuse_forward=True, perturb=None):
+    """Step both sides; poses from A's pipeline (closed loop) or from ``poses(k, state)``;
+    ``perturb(k, data_A, data_B)`` runs before the physics of cycle ``k``."""
     (_, A, pA, nA, hA, stA), (_, B, _, _, hB, _) = pair
     n = nA if n is None else n
     pA.reset(stA)
-    sim = pack_sim(B, hB, n)
+    sim = pack_sim(B, hB, n, reuse_forward=reuse_forward)
+    assert sim[13][23] == int(reuse_forward)
     state, world = np.zeros(STATE_SIZE), np.zeros(WORLD_SIZE)
     statuses = []
     for k in range(n):
@@ -110,6 +112,8 @@ def _replay(pair, poses=None, n=None, closed_loop=True):
             p, q = poses(k, sa)
         A.command_pose(p, q)
         failed = sim_command_pose(sim, p, q)
+        if perturb is not None:
+            perturb(k, A.data, B.data)
         A.wait_period()
         statuses.append((failed, sim_wait_period(sim, world)))
         _compare(A, hA, B.data, sim, world, k)
@@ -135,16 +139,18 @@ def test_gemv_is_numpys_matmul():
         assert np.array_equal(y6, jac[:, :6].T @ x)
 
 
-def test_replay_thesis_ch6_closed_loop_bit_identical():
+@pytest.mark.parametrize("reuse_forward", [True, False])
+def test_replay_thesis_ch6_closed_loop_bit_identical(reuse_forward):
     """The whole thesis-ch6 run (3500 cycles, the Python pipeline closing the loop on the
     Python side, its poses fed to both): every state equal at every cycle."""
     pair = _pair()
-    A, sim, statuses = _replay(pair)
+    A, sim, statuses = _replay(pair, reuse_forward=reuse_forward)
     assert A._cycle == pair[0][3] == sim[ISTATE][0]
     assert all(s == (0, 0) for s in statuses)
 
 
-def test_replay_rare_branches_ik_failure_saturation_nan_target():
+@pytest.mark.parametrize("reuse_forward", [True, False])
+def test_replay_rare_branches_ik_failure_saturation_nan_target(reuse_forward):
     """Pose jumps the IK cannot follow (failures counted), the torque limit (saturation counted)
     and a non-finite target (IK keeps the seed), on a backend without noise."""
     pair = _pair(backend_kw={"wrench_noise": None})
@@ -161,7 +167,8 @@ def test_replay_rare_branches_ik_failure_saturation_nan_target():
             return np.array([np.nan, 0.0, 0.0]), q0
         return p0, q0
 
-    A, sim, statuses = _replay(pair, poses, n=160, closed_loop=False)
+    A, sim, statuses = _replay(pair, poses, n=160, closed_loop=False,
+                               reuse_forward=reuse_forward)
     assert A.ik_failures > 10 and A.torque_saturated > 0
     assert sum(s[0] for s in statuses) == A.ik_failures
 
@@ -177,7 +184,20 @@ def test_replay_rne_gravity_and_no_payload():
     pair = _pair(tweak=no_gravcomp)
     assert not pair[0][1]._link_gravcomp
     _replay(pair, n=300)
+    _replay(_pair(tweak=no_gravcomp), n=300, reuse_forward=False)
     _replay(_pair(backend_kw={"payload_mass": 0.0}), n=300)
+
+
+def test_replay_bad_velocity_resets_like_mj_step():
+    """A non-finite velocity before a period: MuJoCo's check resets the data inside mj_step;
+    the kernel (which then takes the plain mj_step path) does the same."""
+    def perturb(k, dA, dB):
+        if k == 40:
+            dA.qvel[2] = dB.qvel[2] = np.nan
+
+    pair = _pair()
+    A, _, _ = _replay(pair, n=120, perturb=perturb)
+    assert A.data.time < 0.2          # reset to t = 0 at cycle 40
 
 
 def test_replay_non_uniform_intention():

@@ -65,6 +65,8 @@ from .._mujoco_c import (
     mj_objectVelocity,
     mj_rne,
     mj_step,
+    mj_step2,
+    mju_isBad,
     mju_mat2Quat,
     mju_quat2Mat,
     numpy_gemv_args,
@@ -83,10 +85,10 @@ WORLD_SIZE = 12
 _I_FSITE, _I_FBODY, _I_FSADR, _I_TSADR = 0, 1, 2, 3
 _I_HBODY, _I_HSITE, _I_HSADR, _I_SUB = 4, 5, 6, 7
 _I_GRAVCOMP, _I_OBJSITE, _I_NV, _I_NQ = 8, 9, 10, 11
-_I_UNIFORM = 12
+_I_UNIFORM, _I_STEP2 = 12, 23
 _I_G3 = 13          # 13..17: dgemv (order, trans, M, N, lda) of numpy's 3x3 C-array @ x
 _I_GJ = 18          # 18..22: dgemv arguments of numpy's jacp[:, :6].T @ x
-_N_IPAR = 23
+_N_IPAR = 24
 # fpar (float64 constants)
 _F_DT, _F_PMASS, _F_MBODY, _F_GRAV = 0, 1, 2, 3
 _F_TP2, _F_TO2, _F_LMIN, _F_LMAX, _F_WTH, _F_MSTEP = 4, 5, 6, 7, 8, 9
@@ -104,7 +106,7 @@ ISTATE = 27
 FSTATE = 28
 
 
-def pack_sim(backend, human, n: int):
+def pack_sim(backend, human, n: int, *, reuse_forward: bool = True):
     """Arrays of a started :class:`~cocarry.robot.sim_backend.SimBackend` and its simulated
     human (:class:`cocarry.system.runner.SimulatedHuman`, installed as the backend's world
     hook) for the kernels of this module; ``n`` is the number of cycles the driver will run.
@@ -117,6 +119,17 @@ def pack_sim(backend, human, n: int):
     (non-diagonal) impedance matrices, a callable intention, an IK with error damping, or a
     backend not running. (A wrench-noise table shorter than ``n`` is fine: it wraps, as in
     the Python backend.)
+
+    ``reuse_forward``: the first physics step of a period is ``mj_step2`` instead of
+    ``mj_step`` (when no joint position/velocity is bad, MuJoCo's ``mj_checkPos`` /
+    ``mj_checkVel`` condition; otherwise ``mj_step``). ``mj_step`` = ``mj_step1`` (checks, then the
+    position and velocity stages) + ``mj_step2`` (actuation, acceleration, constraints,
+    integration), and the position and velocity stages at the period's start were just
+    computed, for the same ``qpos``/``qvel``, by the previous period's closing ``mj_forward``
+    (the world hook and the servo input change only ``xfrc_applied`` and ``ctrl``, which enter
+    after them). Saves ~3 µs of ~20 per cycle; the replay tests check that every value stays
+    bit-identical. Off for the RK4 integrator (its ``mj_step2`` is an Euler step) and when a
+    MuJoCo control/passive callback is installed.
 
     Returns the tuple (index: content)::
 
@@ -182,6 +195,10 @@ def pack_sim(backend, human, n: int):
     ipar[_I_OBJSITE] = int(mujoco.mjtObj.mjOBJ_SITE)
     ipar[_I_NV], ipar[_I_NQ] = m.nv, m.nq
     ipar[_I_UNIFORM] = int(it._uniform)
+    ipar[_I_STEP2] = int(bool(reuse_forward)
+                         and m.opt.integrator != mujoco.mjtIntegrator.mjINT_RK4
+                         and mujoco.get_mjcb_control() is None
+                         and mujoco.get_mjcb_passive() is None)
     ipar[_I_G3:_I_G3 + 5] = numpy_gemv_args(np.zeros((3, 3)))
     ipar[_I_GJ:_I_GJ + 5] = numpy_gemv_args(b._jacp[:, :6].T)
 
@@ -441,7 +458,19 @@ def sim_wait_period(sim, world):
     for i in range(6):
         u = kp[i] * fstate[FS_QDES + i] + kd[i] * fstate[FS_QDDES + i]
         ctrl[act[i]] = u + grav[i]
-    for _ in range(ipar[_I_SUB]):
+    first = 0
+    if ipar[_I_STEP2] != 0:
+        ok = True
+        for i in range(ipar[_I_NQ]):
+            if mju_isBad(qpos[i]) != 0:
+                ok = False
+        for i in range(nv):
+            if mju_isBad(qvel[i]) != 0:
+                ok = False
+        if ok:          # position + velocity stages are current: mj_step's second half
+            mj_step2(mptr, dptr)
+            first = 1
+    for _ in range(first, ipar[_I_SUB]):
         mj_step(mptr, dptr)
     big = -math.inf
     nan = False
