@@ -8,8 +8,9 @@ cycles), then replayed through
 * the Python backend: ``read`` + ``command_pose`` + ``wait_period`` (human world hook inside) +
   the log's ``interaction_force`` — the simulation side of ``run_scenario``'s loop;
 * the kernels: ``sim_read`` + ``sim_command_pose`` + ``sim_wait_period``, looped inside one
-  ``@jit`` function (no Python per cycle), with ``reuse_forward`` (first physics step of a
-  period = ``mj_step2``) and without (four ``mj_step``, the Python backend's calls);
+  ``@jit`` function (no Python per cycle), with the defaults of ``pack_sim`` (first physics
+  step of a period = ``mj_step2``, no sensors inside the physics steps) and with the Python
+  backend's exact MuJoCo calls (``reuse_forward=False, substep_sensors=True``);
 * the kernels with MuJoCo's collision detection off (``mjDSBL_CONTACT``; no geom of the scene
   can collide), after checking that the final state is bit-identical;
 * the bare MuJoCo part alone (4 x ``mj_step`` + ``mj_forward`` per cycle, from numba), with and
@@ -97,9 +98,9 @@ def main(argv=None) -> int:
             c.interaction_force(b.data)
         return (perf() - t0) / n, b.data.qpos.copy()
 
-    def kernel_run(contact=True, reuse_forward=True):
+    def kernel_run(contact=True, fast=True):
         _, b, _, n, h, _ = _fresh(scen, contact)
-        sim = pack_sim(b, h, n, reuse_forward=reuse_forward)
+        sim = pack_sim(b, h, n, reuse_forward=fast, substep_sensors=not fast)
         t0 = perf()
         _kernel_loop(sim, P, Q, state, world)
         return (perf() - t0) / n, b.data.qpos.copy()
@@ -116,7 +117,7 @@ def main(argv=None) -> int:
     finals = {}
     for _ in range(args.repeats):
         for name, fn in (("python", python_run), ("kernel", kernel_run),
-                         ("kernel_mj_step", lambda: kernel_run(reuse_forward=False)),
+                         ("kernel_mj_step", lambda: kernel_run(fast=False)),
                          ("kernel_nocontact", lambda: kernel_run(False))):
             dt, q = fn()
             best[name] = min(best.get(name, np.inf), dt)
@@ -130,7 +131,7 @@ def main(argv=None) -> int:
           f"{best['python'] * 1e6:7.1f}")
     print(f"  compiled kernels (sim_read + sim_command_pose + sim_wait_period):       "
           f"{best['kernel'] * 1e6:7.1f}")
-    print(f"  compiled kernels, plain mj_step for every physics step:                 "
+    print(f"  compiled kernels, the Python backend's MuJoCo calls (4 mj_step, sensors):"
           f"{best['kernel_mj_step'] * 1e6:7.1f}")
     print(f"  compiled kernels, collision detection off:                              "
           f"{best['kernel_nocontact'] * 1e6:7.1f}")

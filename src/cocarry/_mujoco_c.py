@@ -49,7 +49,8 @@ from .errors import CocarryError
 
 __all__ = ["CBLAS_COL_MAJOR", "CBLAS_NO_TRANS", "CBLAS_ROW_MAJOR", "CBLAS_TRANS", "dgemv",
            "mj_forward", "mj_jac", "mj_objectVelocity", "mj_rne", "mj_step", "mj_step2",
-           "mju_isBad", "mju_mat2Quat", "mju_quat2Mat", "numpy_gemv_args", "time_view"]
+           "mju_isBad", "mju_mat2Quat", "mju_quat2Mat", "numpy_gemv_args", "time_view",
+           "disableflags_view"]
 
 CBLAS_ROW_MAJOR, CBLAS_COL_MAJOR = 101, 102
 CBLAS_NO_TRANS, CBLAS_TRANS = 111, 112
@@ -128,32 +129,53 @@ def numpy_gemv_args(a: np.ndarray) -> tuple[int, int, int, int, int]:
     raise CocarryError(f"numpy_gemv_args: layout with strides {a.strides} is not a BLAS one")
 
 
-def time_view(data: mujoco.MjData) -> np.ndarray:
-    """A ``(1,)`` float64 array aliasing ``data.time`` (the ``mjData.time`` field), found by
-    scanning the struct for the field's value and checked by writing through both sides."""
-    addr = data._address
-    saved = data.time
+def _field_view(addr: int, set_value, get_value, dtype, probes, what: str) -> np.ndarray:
+    """A ``(1,)`` array of ``dtype`` aliasing a field of the C struct at ``addr``: the first
+    position whose bytes equal each of ``probes`` after ``set_value(probe)``, scanned in small
+    chunks from the start of the struct (so no read goes far past the field), then verified by
+    writing through the view. The field's value is restored."""
+    saved = get_value()
+    item = np.dtype(dtype).itemsize
+    chunk = 512
+    offset = None
     try:
-        for probe in (1234.5678901234567, -8765.4321098765432):
-            data.time = probe
-            chunk, off, found = 4096, 0, None
-            while found is None and off < 1 << 22:
-                buf = np.frombuffer((ctypes.c_char * chunk).from_address(addr + off),
-                                    dtype=np.float64)
-                hit = np.flatnonzero(buf == probe)
-                if hit.size:
-                    found = off + 8 * int(hit[0])
-                off += chunk
-            if found is None:
-                raise CocarryError("time_view: mjData.time not found")
-            if probe > 0:
-                first = found
-            elif found != first:
-                raise CocarryError("time_view: ambiguous mjData.time offset")
-        view = np.ctypeslib.as_array((ctypes.c_double * 1).from_address(addr + first))
-        view[0] = 0.125
-        if data.time != 0.125:
-            raise CocarryError("time_view: mjData.time offset check failed")
+        off = 0
+        while offset is None and off < 1 << 22:
+            match = None
+            for probe in probes:
+                set_value(probe)
+                buf = np.frombuffer((ctypes.c_char * chunk).from_address(addr + off), dtype=dtype)
+                hit = buf == probe
+                match = hit if match is None else match & hit
+            idx = np.flatnonzero(match)
+            if idx.size:
+                offset = off + item * int(idx[0])
+            off += chunk
+        if offset is None:
+            raise CocarryError(f"{what}: field not found in the MuJoCo struct")
+        ct = ctypes.c_double if np.dtype(dtype) == np.float64 else ctypes.c_int32
+        view = np.ctypeslib.as_array((ct * 1).from_address(addr + offset))
+        view[0] = probes[0]
+        if get_value() != probes[0]:
+            raise CocarryError(f"{what}: field offset check failed")
     finally:
-        data.time = saved
+        set_value(saved)
     return view
+
+
+def time_view(data: mujoco.MjData) -> np.ndarray:
+    """A ``(1,)`` float64 array aliasing ``data.time`` (the ``mjData.time`` field)."""
+    def set_t(v):
+        data.time = v
+
+    return _field_view(data._address, set_t, lambda: data.time, np.float64,
+                       (1234.5678901234567, -8765.4321098765432), "time_view")
+
+
+def disableflags_view(model: mujoco.MjModel) -> np.ndarray:
+    """A ``(1,)`` int32 array aliasing ``model.opt.disableflags``."""
+    def set_f(v):
+        model.opt.disableflags = int(v)
+
+    return _field_view(model._address, set_f, lambda: model.opt.disableflags, np.int32,
+                       (0x15A5A5A5, 0x0A5A5A5A, 0x1234567), "disableflags_view")

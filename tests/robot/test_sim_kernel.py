@@ -91,14 +91,17 @@ def _compare(A, hA, dB, sim, world, k):
     assert (ist[0], ist[1], ist[2]) == (A._cycle, A.ik_failures, A.torque_saturated), k
 
 
-def _replay(pair, poses=None, n=None, closed_loop=True, reuse_forward=True, perturb=None):
+def _replay(pair, poses=None, n=None, closed_loop=True, fast=True, perturb=None):
     """Step both sides; poses from A's pipeline (closed loop) or from ``poses(k, state)``;
-    ``perturb(k, data_A, data_B)`` runs before the physics of cycle ``k``."""
+    ``perturb(k, data_A, data_B)`` runs before the physics of cycle ``k``. ``fast``: the
+    kernels' defaults (``mj_step2`` first, no sensors in the physics steps); else the Python
+    backend's exact MuJoCo calls."""
     (_, A, pA, nA, hA, stA), (_, B, _, _, hB, _) = pair
     n = nA if n is None else n
     pA.reset(stA)
-    sim = pack_sim(B, hB, n, reuse_forward=reuse_forward)
-    assert sim[13][23] == int(reuse_forward)
+    sim = pack_sim(B, hB, n, reuse_forward=fast, substep_sensors=not fast)
+    assert sim[13][23] == sim[13][24] == int(fast)
+    flags = B.model.opt.disableflags
     state, world = np.zeros(STATE_SIZE), np.zeros(WORLD_SIZE)
     statuses = []
     for k in range(n):
@@ -117,6 +120,7 @@ def _replay(pair, poses=None, n=None, closed_loop=True, reuse_forward=True, pert
         A.wait_period()
         statuses.append((failed, sim_wait_period(sim, world)))
         _compare(A, hA, B.data, sim, world, k)
+        assert B.model.opt.disableflags == flags
     return A, sim, statuses
 
 
@@ -139,18 +143,18 @@ def test_gemv_is_numpys_matmul():
         assert np.array_equal(y6, jac[:, :6].T @ x)
 
 
-@pytest.mark.parametrize("reuse_forward", [True, False])
-def test_replay_thesis_ch6_closed_loop_bit_identical(reuse_forward):
+@pytest.mark.parametrize("fast", [True, False])
+def test_replay_thesis_ch6_closed_loop_bit_identical(fast):
     """The whole thesis-ch6 run (3500 cycles, the Python pipeline closing the loop on the
     Python side, its poses fed to both): every state equal at every cycle."""
     pair = _pair()
-    A, sim, statuses = _replay(pair, reuse_forward=reuse_forward)
+    A, sim, statuses = _replay(pair, fast=fast)
     assert A._cycle == pair[0][3] == sim[ISTATE][0]
     assert all(s == (0, 0) for s in statuses)
 
 
-@pytest.mark.parametrize("reuse_forward", [True, False])
-def test_replay_rare_branches_ik_failure_saturation_nan_target(reuse_forward):
+@pytest.mark.parametrize("fast", [True, False])
+def test_replay_rare_branches_ik_failure_saturation_nan_target(fast):
     """Pose jumps the IK cannot follow (failures counted), the torque limit (saturation counted)
     and a non-finite target (IK keeps the seed), on a backend without noise."""
     pair = _pair(backend_kw={"wrench_noise": None})
@@ -167,8 +171,7 @@ def test_replay_rare_branches_ik_failure_saturation_nan_target(reuse_forward):
             return np.array([np.nan, 0.0, 0.0]), q0
         return p0, q0
 
-    A, sim, statuses = _replay(pair, poses, n=160, closed_loop=False,
-                               reuse_forward=reuse_forward)
+    A, sim, statuses = _replay(pair, poses, n=160, closed_loop=False, fast=fast)
     assert A.ik_failures > 10 and A.torque_saturated > 0
     assert sum(s[0] for s in statuses) == A.ik_failures
 
@@ -184,7 +187,7 @@ def test_replay_rne_gravity_and_no_payload():
     pair = _pair(tweak=no_gravcomp)
     assert not pair[0][1]._link_gravcomp
     _replay(pair, n=300)
-    _replay(_pair(tweak=no_gravcomp), n=300, reuse_forward=False)
+    _replay(_pair(tweak=no_gravcomp), n=300, fast=False)
     _replay(_pair(backend_kw={"payload_mass": 0.0}), n=300)
 
 
@@ -195,9 +198,9 @@ def test_replay_bad_velocity_resets_like_mj_step():
         if k == 40:
             dA.qvel[2] = dB.qvel[2] = np.nan
 
-    pair = _pair()
-    A, _, _ = _replay(pair, n=120, perturb=perturb)
-    assert A.data.time < 0.2          # reset to t = 0 at cycle 40
+    for fast in (True, False):
+        A, _, _ = _replay(_pair(), n=120, perturb=perturb, fast=fast)
+        assert A.data.time < 0.2          # reset to t = 0 at cycle 40
 
 
 def test_replay_non_uniform_intention():

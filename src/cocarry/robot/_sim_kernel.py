@@ -14,10 +14,13 @@ Mirrors (the Python code is the reference; this module must reproduce it bit for
   :meth:`cocarry.system.runner.CycleRecorder.world` logs after the period
   -> :func:`sim_wait_period`.
 
-The MuJoCo work is the same C calls on the same ``mjModel``/``mjData`` (:mod:`cocarry._mujoco_c`),
-the numpy ``A @ x`` products are numpy's own BLAS ``dgemv`` call with numpy's arguments, and the
-element-wise arithmetic is written in numpy's evaluation order, so the kernels and the Python
-classes produce identical bits. ``tests/robot/test_sim_kernel.py`` drives the Python backend +
+The MuJoCo work is MuJoCo's C functions on the same ``mjModel``/``mjData``
+(:mod:`cocarry._mujoco_c`), the numpy ``A @ x`` products are numpy's own BLAS ``dgemv`` call with
+numpy's arguments, and the element-wise arithmetic is written in numpy's evaluation order, so the
+kernels and the Python classes produce identical bits. Two shortcuts skip MuJoCo work whose
+results are never used (see :func:`pack_sim`: ``reuse_forward``, ``substep_sensors``; both are
+bit-identical by the replay tests and can be switched off to make exactly the Python backend's
+calls). ``tests/robot/test_sim_kernel.py`` drives the Python backend +
 coupling and these kernels side by side on two copies of the thesis-ch6 scenario and asserts
 equality of every state and output at every cycle.
 
@@ -60,6 +63,7 @@ from .. import GRAVITY
 from .._jit import jit
 from .._mujoco_c import (
     dgemv,
+    disableflags_view,
     mj_forward,
     mj_jac,
     mj_objectVelocity,
@@ -85,10 +89,10 @@ WORLD_SIZE = 12
 _I_FSITE, _I_FBODY, _I_FSADR, _I_TSADR = 0, 1, 2, 3
 _I_HBODY, _I_HSITE, _I_HSADR, _I_SUB = 4, 5, 6, 7
 _I_GRAVCOMP, _I_OBJSITE, _I_NV, _I_NQ = 8, 9, 10, 11
-_I_UNIFORM, _I_STEP2 = 12, 23
+_I_UNIFORM, _I_STEP2, _I_NOSENS, _I_SENSBIT = 12, 23, 24, 25
 _I_G3 = 13          # 13..17: dgemv (order, trans, M, N, lda) of numpy's 3x3 C-array @ x
 _I_GJ = 18          # 18..22: dgemv arguments of numpy's jacp[:, :6].T @ x
-_N_IPAR = 24
+_N_IPAR = 26
 # fpar (float64 constants)
 _F_DT, _F_PMASS, _F_MBODY, _F_GRAV = 0, 1, 2, 3
 _F_TP2, _F_TO2, _F_LMIN, _F_LMAX, _F_WTH, _F_MSTEP = 4, 5, 6, 7, 8, 9
@@ -106,7 +110,8 @@ ISTATE = 27
 FSTATE = 28
 
 
-def pack_sim(backend, human, n: int, *, reuse_forward: bool = True):
+def pack_sim(backend, human, n: int, *, reuse_forward: bool = True,
+             substep_sensors: bool = False):
     """Arrays of a started :class:`~cocarry.robot.sim_backend.SimBackend` and its simulated
     human (:class:`cocarry.system.runner.SimulatedHuman`, installed as the backend's world
     hook) for the kernels of this module; ``n`` is the number of cycles the driver will run.
@@ -131,6 +136,13 @@ def pack_sim(backend, human, n: int, *, reuse_forward: bool = True):
     bit-identical. Off for the RK4 integrator (its ``mj_step2`` is an Euler step) and when a
     MuJoCo control/passive callback is installed.
 
+    ``substep_sensors``: compute MuJoCo's sensors in the physics steps too (the Python backend
+    does; their values are overwritten by the closing ``mj_forward`` before anything reads
+    them, and no sensor feeds the dynamics: the kernel sets ``mjDSBL_SENSOR`` in
+    ``model.opt.disableflags`` during the steps and restores the flags before the closing
+    ``mj_forward``). Default off: saves ~1.4 µs per cycle; bit-identical (replay tests). Always
+    on for models with plugins (a plugin may read sensors).
+
     Returns the tuple (index: content)::
 
         0 mptr, 1 dptr (int addresses of mjModel / mjData)
@@ -148,6 +160,7 @@ def pack_sim(backend, human, n: int, *, reuse_forward: bool = True):
         29 intention: tuple (t (m,), pos (m, 3), vel (m, 3))
         30 work: tuple (jacp (3, nv), jacr (3, nv), rne (nv,), qvel_save (nv,), vel6 (6,),
            tmp (3, 3), lo (6,), hi (6,), q (6,), mat (9,), quat (4,), point (3,))
+        31 flags (1,) int32 view of model.opt.disableflags
     """
     from ..human.arm import HumanArm
     from ..system.world import HumanCoupling
@@ -199,6 +212,8 @@ def pack_sim(backend, human, n: int, *, reuse_forward: bool = True):
                          and m.opt.integrator != mujoco.mjtIntegrator.mjINT_RK4
                          and mujoco.get_mjcb_control() is None
                          and mujoco.get_mjcb_passive() is None)
+    ipar[_I_NOSENS] = int(not substep_sensors and m.nplugin == 0)
+    ipar[_I_SENSBIT] = int(mujoco.mjtDisableBit.mjDSBL_SENSOR)
     ipar[_I_G3:_I_G3 + 5] = numpy_gemv_args(np.zeros((3, 3)))
     ipar[_I_GJ:_I_GJ + 5] = numpy_gemv_args(b._jacp[:, :6].T)
 
@@ -243,13 +258,14 @@ def pack_sim(backend, human, n: int, *, reuse_forward: bool = True):
     work = (np.zeros((3, nv)), np.zeros((3, nv)), np.zeros(nv), np.zeros(nv), np.zeros(6),
             np.zeros((3, 3)), np.zeros(6), np.zeros(6), np.zeros(6), np.zeros(9), np.zeros(4),
             np.zeros(3))
+    flags = disableflags_view(m)
     return (int(m._address), int(d._address), time_view(d),
             d.qpos, d.qvel, d.ctrl, d.sensordata, d.actuator_force,
             d.site_xpos, d.site_xmat, d.xpos, d.xmat, d.xfrc_applied,
             ipar, fpar, f64(b._act, np.int64), f64(b.kp, float), f64(b.kd, float),
             f64(b.max_torque, float), step, f64(ik.robot.q_min, float),
             f64(ik.robot.q_max, float), f64(b.payload_com, float), f64(b._g, float), hum,
-            chain, noise, istate, fstate, intention, work)
+            chain, noise, istate, fstate, intention, work, flags)
 
 
 def unpack_sim(sim, backend, human) -> None:
@@ -287,7 +303,7 @@ def sim_read(sim, state):
     docstring)."""
     (_mptr, _dptr, time, qpos, qvel, _ctrl, sd, _af, site_xpos, site_xmat, _xpos, _xmat,
      _xfrc, ipar, _fpar, _act, _kp, _kd, _mt, _step, _qmin, _qmax, _com, _g, _hum, _chain,
-     noise, istate, _fstate, _intention, work) = sim
+     noise, istate, _fstate, _intention, work, _flags) = sim
     tmp = work[5]
     fs = ipar[_I_FSITE]
     g3 = ipar[_I_G3:_I_G3 + 5]
@@ -322,7 +338,7 @@ def sim_command_pose(sim, position, quat):
     (base frame). Returns 1 when the cycle counts as an IK failure, else 0."""
     (_mptr, _dptr, _time, _qpos, _qvel, _ctrl, _sd, _af, _sxpos, _sxmat, _xpos, _xmat,
      _xfrc, _ipar, fpar, _act, _kp, _kd, _mt, step, qmin, qmax, _com, _g, _hum, chain,
-     _noise, istate, fstate, _intention, work) = sim
+     _noise, istate, fstate, _intention, work, _flags) = sim
     pre_R, pre_p, axis, anchor, q0, site_R, site_p = chain
     lo, hi, q, mat, qt, pos = work[6], work[7], work[8], work[9], work[10], work[11]
     qt4 = np.empty(4)
@@ -388,7 +404,7 @@ def sim_wait_period(sim, world):
     a joint angle is not finite afterwards, else 0."""
     (mptr, dptr, time, qpos, qvel, ctrl, sd, af, site_xpos, site_xmat, xpos, xmat,
      xfrc, ipar, fpar, act, kp, kd, max_torque, _step, _qmin, _qmax, com, g, hum, _chain,
-     _noise, istate, fstate, intention, work) = sim
+     _noise, istate, fstate, intention, work, flags) = sim
     jacp, jacr, rne, qsave, vel6, tmp = work[0], work[1], work[2], work[3], work[4], work[5]
     point = work[11]
     it_t, it_pos, it_vel = intention
@@ -458,6 +474,9 @@ def sim_wait_period(sim, world):
     for i in range(6):
         u = kp[i] * fstate[FS_QDES + i] + kd[i] * fstate[FS_QDDES + i]
         ctrl[act[i]] = u + grav[i]
+    flags0 = flags[0]
+    if ipar[_I_NOSENS] != 0:
+        flags[0] = flags0 | np.int32(ipar[_I_SENSBIT])
     first = 0
     if ipar[_I_STEP2] != 0:
         ok = True
@@ -484,6 +503,7 @@ def sim_wait_period(sim, world):
             big = e
     if not nan and big >= -1e-9:     # np.max propagates NaN (then no count)
         istate[IS_SAT] += 1
+    flags[0] = flags0
     mj_forward(mptr, dptr)
     istate[IS_CYCLE] += 1
     # ---- log entries: last_x, interaction_force(data), q_desired
