@@ -191,9 +191,10 @@ def test_replay_rne_gravity_and_no_payload():
     _replay(_pair(backend_kw={"payload_mass": 0.0}), n=300)
 
 
-def test_replay_bad_velocity_resets_like_mj_step():
+def test_replay_bad_velocity_resets_like_mj_step(tmp_path, monkeypatch):
     """A non-finite velocity before a period: MuJoCo's check resets the data inside mj_step;
     the kernel (which then takes the plain mj_step path) does the same."""
+    monkeypatch.chdir(tmp_path)         # MuJoCo writes its warning to MUJOCO_LOG.TXT
     def perturb(k, dA, dB):
         if k == 40:
             dA.qvel[2] = dB.qvel[2] = np.nan
