@@ -94,13 +94,14 @@ def _compare(A, hA, dB, sim, world, k):
 def _replay(pair, poses=None, n=None, closed_loop=True, fast=True, perturb=None):
     """Step both sides; poses from A's pipeline (closed loop) or from ``poses(k, state)``;
     ``perturb(k, data_A, data_B)`` runs before the physics of cycle ``k``. ``fast``: the
-    kernels' defaults (``mj_step2`` first, no sensors in the physics steps); else the Python
-    backend's exact MuJoCo calls."""
+    kernels' defaults (``mj_step2`` first, no sensors in the physics steps, no collision
+    detection); else the Python backend's exact MuJoCo calls."""
     (_, A, pA, nA, hA, stA), (_, B, _, _, hB, _) = pair
     n = nA if n is None else n
     pA.reset(stA)
-    sim = pack_sim(B, hB, n, reuse_forward=fast, substep_sensors=not fast)
+    sim = pack_sim(B, hB, n, reuse_forward=fast, substep_sensors=not fast, skip_collision=fast)
     assert sim[13][23] == sim[13][24] == int(fast)
+    assert sim[13][26] == int(fast) * int(mujoco.mjtDisableBit.mjDSBL_CONTACT)
     flags = B.model.opt.disableflags
     state, world = np.zeros(STATE_SIZE), np.zeros(WORLD_SIZE)
     statuses = []
@@ -223,13 +224,24 @@ def test_replay_non_uniform_intention():
 
 
 def test_contact_disabled_changes_nothing():
-    """No geom of the scene can collide, so switching collision detection off leaves every
-    simulated value bit-identical (it only saves time)."""
+    """No geom of the scene can collide, so switching collision detection off in the model
+    leaves every simulated value bit-identical (it only saves time); the Python side keeps it
+    on, the kernel side has it off in the model (the kernels' exact-calls mode)."""
     pair = _pair()
     mB = pair[1][0]
     assert np.all(mB.geom_contype == 0) and np.all(mB.geom_conaffinity == 0)
+    assert mB.npair == 0 and mB.nflex == 0
     mB.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_CONTACT
-    _replay(pair, n=800)
+    _replay(pair, n=800, fast=False)
+
+
+def test_skip_collision_only_when_no_contact_is_possible():
+    """A geom that could collide keeps collision detection on."""
+    def collide(model, backend, human):
+        model.geom_contype[0] = model.geom_conaffinity[0] = 1
+
+    (_, _, _, _, _, _), (_, B, _, n, hB, _) = _pair(tweak=collide)
+    assert pack_sim(B, hB, n)[13][26] == 0
 
 
 def test_unpack_lets_python_continue_where_the_kernels_stopped():

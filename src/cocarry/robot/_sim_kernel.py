@@ -89,10 +89,10 @@ WORLD_SIZE = 12
 _I_FSITE, _I_FBODY, _I_FSADR, _I_TSADR = 0, 1, 2, 3
 _I_HBODY, _I_HSITE, _I_HSADR, _I_SUB = 4, 5, 6, 7
 _I_GRAVCOMP, _I_OBJSITE, _I_NV, _I_NQ = 8, 9, 10, 11
-_I_UNIFORM, _I_STEP2, _I_NOSENS, _I_SENSBIT = 12, 23, 24, 25
+_I_UNIFORM, _I_STEP2, _I_NOSENS, _I_SENSBIT, _I_NOCOLL = 12, 23, 24, 25, 26
 _I_G3 = 13          # 13..17: dgemv (order, trans, M, N, lda) of numpy's 3x3 C-array @ x
 _I_GJ = 18          # 18..22: dgemv arguments of numpy's jacp[:, :6].T @ x
-_N_IPAR = 26
+_N_IPAR = 27
 # fpar (float64 constants)
 _F_DT, _F_PMASS, _F_MBODY, _F_GRAV = 0, 1, 2, 3
 _F_TP2, _F_TO2, _F_LMIN, _F_LMAX, _F_WTH, _F_MSTEP = 4, 5, 6, 7, 8, 9
@@ -111,7 +111,7 @@ FSTATE = 28
 
 
 def pack_sim(backend, human, n: int, *, reuse_forward: bool = True,
-             substep_sensors: bool = False):
+             substep_sensors: bool = False, skip_collision: bool = True):
     """Arrays of a started :class:`~cocarry.robot.sim_backend.SimBackend` and its simulated
     human (:class:`cocarry.system.runner.SimulatedHuman`, installed as the backend's world
     hook) for the kernels of this module; ``n`` is the number of cycles the driver will run.
@@ -142,6 +142,13 @@ def pack_sim(backend, human, n: int, *, reuse_forward: bool = True,
     ``model.opt.disableflags`` during the steps and restores the flags before the closing
     ``mj_forward``). Default off: saves ~1.4 µs per cycle; bit-identical (replay tests). Always
     on for models with plugins (a plugin may read sensors).
+
+    ``skip_collision``: when no contact can ever be made — every geom has ``contype =
+    conaffinity = 0`` and the model has no explicit contact pairs and no flexes (true for the
+    co-carrying scene) — the kernel sets ``mjDSBL_CONTACT`` during its MuJoCo calls (restored
+    at the end of :func:`sim_wait_period`), skipping collision detection that finds nothing.
+    Saves ~1.7 µs per cycle; bit-identical (replay tests against the Python backend, which
+    runs collision detection).
 
     Returns the tuple (index: content)::
 
@@ -214,6 +221,10 @@ def pack_sim(backend, human, n: int, *, reuse_forward: bool = True,
                          and mujoco.get_mjcb_passive() is None)
     ipar[_I_NOSENS] = int(not substep_sensors and m.nplugin == 0)
     ipar[_I_SENSBIT] = int(mujoco.mjtDisableBit.mjDSBL_SENSOR)
+    no_contact_possible = bool(np.all(m.geom_contype == 0) and np.all(m.geom_conaffinity == 0)
+                               and m.npair == 0 and m.nflex == 0)
+    ipar[_I_NOCOLL] = int(skip_collision and no_contact_possible) \
+        * int(mujoco.mjtDisableBit.mjDSBL_CONTACT)
     ipar[_I_G3:_I_G3 + 5] = numpy_gemv_args(np.zeros((3, 3)))
     ipar[_I_GJ:_I_GJ + 5] = numpy_gemv_args(b._jacp[:, :6].T)
 
@@ -475,8 +486,11 @@ def sim_wait_period(sim, world):
         u = kp[i] * fstate[FS_QDES + i] + kd[i] * fstate[FS_QDDES + i]
         ctrl[act[i]] = u + grav[i]
     flags0 = flags[0]
+    flags_fwd = flags0 | np.int32(ipar[_I_NOCOLL])     # collision detection off if possible
     if ipar[_I_NOSENS] != 0:
-        flags[0] = flags0 | np.int32(ipar[_I_SENSBIT])
+        flags[0] = flags_fwd | np.int32(ipar[_I_SENSBIT])
+    else:
+        flags[0] = flags_fwd
     first = 0
     if ipar[_I_STEP2] != 0:
         ok = True
@@ -503,8 +517,9 @@ def sim_wait_period(sim, world):
             big = e
     if not nan and big >= -1e-9:     # np.max propagates NaN (then no count)
         istate[IS_SAT] += 1
-    flags[0] = flags0
+    flags[0] = flags_fwd
     mj_forward(mptr, dptr)
+    flags[0] = flags0
     istate[IS_CYCLE] += 1
     # ---- log entries: last_x, interaction_force(data), q_desired
     hsa = ipar[_I_HSADR]
