@@ -9,10 +9,11 @@ cycles), then replayed through
   the log's ``interaction_force`` — the simulation side of ``run_scenario``'s loop;
 * the kernels: ``sim_read`` + ``sim_command_pose`` + ``sim_wait_period``, looped inside one
   ``@jit`` function (no Python per cycle), with the defaults of ``pack_sim`` (first physics
-  step of a period = ``mj_step2``, no sensors inside the physics steps) and with the Python
-  backend's exact MuJoCo calls (``reuse_forward=False, substep_sensors=True``);
-* the kernels with MuJoCo's collision detection off (``mjDSBL_CONTACT``; no geom of the scene
-  can collide), after checking that the final state is bit-identical;
+  step of a period = ``mj_step2``, no sensors inside the physics steps, no collision detection)
+  and with the Python backend's exact MuJoCo calls (``reuse_forward=False,
+  substep_sensors=True, skip_collision=False``), and those exact calls on a model with
+  collision detection off (``mjDSBL_CONTACT`` in the model; no geom of the scene can collide);
+  the final states of all runs must be bit-identical;
 * the bare MuJoCo part alone (4 x ``mj_step`` + ``mj_forward`` per cycle, from numba), with and
   without collision detection.
 
@@ -100,7 +101,8 @@ def main(argv=None) -> int:
 
     def kernel_run(contact=True, fast=True):
         _, b, _, n, h, _ = _fresh(scen, contact)
-        sim = pack_sim(b, h, n, reuse_forward=fast, substep_sensors=not fast)
+        sim = pack_sim(b, h, n, reuse_forward=fast, substep_sensors=not fast,
+                       skip_collision=fast)
         t0 = perf()
         _kernel_loop(sim, P, Q, state, world)
         return (perf() - t0) / n, b.data.qpos.copy()
@@ -118,7 +120,7 @@ def main(argv=None) -> int:
     for _ in range(args.repeats):
         for name, fn in (("python", python_run), ("kernel", kernel_run),
                          ("kernel_mj_step", lambda: kernel_run(fast=False)),
-                         ("kernel_nocontact", lambda: kernel_run(False))):
+                         ("kernel_nocontact", lambda: kernel_run(False, fast=False))):
             dt, q = fn()
             best[name] = min(best.get(name, np.inf), dt)
             finals[name] = q
@@ -133,7 +135,7 @@ def main(argv=None) -> int:
           f"{best['kernel'] * 1e6:7.1f}")
     print(f"  compiled kernels, the Python backend's MuJoCo calls (4 mj_step, sensors):"
           f"{best['kernel_mj_step'] * 1e6:7.1f}")
-    print(f"  compiled kernels, collision detection off:                              "
+    print(f"  compiled kernels, exact calls, model with collision detection off:      "
           f"{best['kernel_nocontact'] * 1e6:7.1f}")
     print(f"  MuJoCo alone (4 x mj_step + mj_forward):                                "
           f"{best['mujoco'] * 1e6:7.1f}")
