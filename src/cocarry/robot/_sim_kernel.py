@@ -17,12 +17,19 @@ Mirrors (the Python code is the reference; this module must reproduce it bit for
 The MuJoCo work is MuJoCo's C functions on the same ``mjModel``/``mjData``
 (:mod:`cocarry._mujoco_c`), the numpy ``A @ x`` products are numpy's own BLAS ``dgemv`` call with
 numpy's arguments, and the element-wise arithmetic is written in numpy's evaluation order, so the
-kernels and the Python classes produce identical bits. Two shortcuts skip MuJoCo work whose
-results are never used (see :func:`pack_sim`: ``reuse_forward``, ``substep_sensors``; both are
-bit-identical by the replay tests and can be switched off to make exactly the Python backend's
-calls). ``tests/robot/test_sim_kernel.py`` drives the Python backend +
-coupling and these kernels side by side on two copies of the thesis-ch6 scenario and asserts
-equality of every state and output at every cycle.
+kernels and the Python classes produce identical bits. Three shortcuts skip MuJoCo work whose
+results are never used or always empty (see :func:`pack_sim`: ``reuse_forward``,
+``substep_sensors``, ``skip_collision``; 23.9 -> 17.2 µs per cycle on thesis-ch6, bit-identical
+by the replay tests; switch them off to make exactly the Python backend's calls).
+``tests/robot/test_sim_kernel.py`` drives the Python backend + coupling and these kernels side
+by side on two copies of the thesis-ch6 scenario and asserts equality of every state and output
+at every cycle. ``benchmarks/bench_sim_kernel.py`` times them.
+
+The kernels toggle bits of ``model.opt.disableflags`` (through a view of the C field) during
+:func:`sim_wait_period` and restore them before it returns. numba caches the kernels with the
+C symbol names of :mod:`cocarry._mujoco_c` (importing this module loads the libraries first).
+Called from Python, each kernel call unboxes the whole ``sim`` tuple (~3.5 µs): call them from a
+compiled driver.
 
 Contract (the driver's cycle ``k``, as :func:`cocarry.system.runner.run_scenario`)::
 
