@@ -276,6 +276,32 @@ def test_unpack_lets_python_continue_where_the_kernels_stopped():
             _compare_python(A, hA, B, hB, k)
 
 
+def test_pack_mid_run_continues_the_python_state():
+    """Both sides Python for 200 cycles, then B packed and continued by the kernels: equal to
+    the Python run (pack copies every piece of state: targets, counters, finite differences)."""
+    (_, A, pA, _, hA, stA), (_, B, _, _, hB, _) = _pair()
+    pA.reset(stA)
+    for _ in range(200):
+        out = pA.step(A.read())
+        B.read()
+        for X in (A, B):
+            X.command_pose(out.p_c, out.q_c)
+            X.wait_period()
+    sim = pack_sim(B, hB, 200)
+    state, world = np.zeros(STATE_SIZE), np.zeros(WORLD_SIZE)
+    for k in range(200, 400):
+        sa = A.read()
+        sim_read(sim, state)
+        _same_read(sa, state, k)
+        out = pA.step(sa)
+        p, q = np.asarray(out.p_c, float), np.asarray(out.q_c, float)
+        A.command_pose(p, q)
+        sim_command_pose(sim, p, q)
+        A.wait_period()
+        sim_wait_period(sim, world)
+        _compare(A, hA, B.data, sim, world, k)
+
+
 def _compare_python(A, hA, B, hB, k):
     for name in ("qpos", "qvel", "ctrl", "xfrc_applied", "actuator_force", "sensordata"):
         assert np.array_equal(getattr(A.data, name), getattr(B.data, name)), (k, name)
