@@ -1,6 +1,6 @@
 """Time the simulation side of one 2 ms cycle: compiled kernels vs the Python SimBackend.
 
-Run: ``PYTHONPATH=src python benchmarks/bench_sim_kernel.py [--repeats R]``
+Run: ``PYTHONPATH=src python benchmarks/bench_sim_kernel.py [--repeats R] [--breakdown]``
 
 The commanded poses are recorded once from a Python closed-loop run of ``thesis_ch6`` (all 3500
 cycles), then replayed through
@@ -53,6 +53,18 @@ def _kernel_loop(sim, P, Q, state, world):
 
 
 @jit
+def _read_loop(sim, state, n):
+    for _ in range(n):
+        sim_read(sim, state)
+
+
+@jit
+def _pose_loop(sim, P, Q):
+    for k in range(P.shape[0]):
+        sim_command_pose(sim, P[k], Q[k])
+
+
+@jit
 def _mujoco_loop(mptr, dptr, n, substeps):
     for _ in range(n):
         for _ in range(substeps):
@@ -73,6 +85,9 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--scenario", default="scenarios/thesis_ch6.toml")
     ap.add_argument("--repeats", type=int, default=5)
+    ap.add_argument("--breakdown", action="store_true",
+                    help="also time sim_read alone and sim_command_pose alone (the recorded "
+                         "poses, no physics in between)")
     args = ap.parse_args(argv)
     scen = load_scenario(args.scenario)
     warm_up_kernels()
@@ -113,8 +128,25 @@ def main(argv=None) -> int:
         _mujoco_loop(m._address, b.data._address, n, b.substeps)
         return (perf() - t0) / n
 
+    def read_run():
+        _, b, _, n, h, _ = _fresh(scen)
+        sim = pack_sim(b, h, n)
+        t0 = perf()
+        _read_loop(sim, state, n)
+        return (perf() - t0) / n
+
+    def pose_run():
+        _, b, _, n, h, _ = _fresh(scen)
+        sim = pack_sim(b, h, n)
+        t0 = perf()
+        _pose_loop(sim, P, Q)
+        return (perf() - t0) / n
+
     kernel_run()            # compile / load from cache
     mujoco_run()
+    if args.breakdown:
+        read_run()
+        pose_run()
     best = {}
     finals = {}
     for _ in range(args.repeats):
@@ -124,7 +156,9 @@ def main(argv=None) -> int:
             dt, q = fn()
             best[name] = min(best.get(name, np.inf), dt)
             finals[name] = q
-        for name, fn in (("mujoco", mujoco_run), ("mujoco_nocontact", lambda: mujoco_run(False))):
+        extra = (("read", read_run), ("pose", pose_run)) if args.breakdown else ()
+        for name, fn in (("mujoco", mujoco_run), ("mujoco_nocontact", lambda: mujoco_run(False)),
+                         *extra):
             best[name] = min(best.get(name, np.inf), fn())
     same = all(np.array_equal(finals["python"], finals[k])
                for k in ("kernel", "kernel_mj_step", "kernel_nocontact"))
@@ -141,6 +175,11 @@ def main(argv=None) -> int:
           f"{best['mujoco'] * 1e6:7.1f}")
     print(f"  MuJoCo alone, collision detection off:                                  "
           f"{best['mujoco_nocontact'] * 1e6:7.1f}")
+    if args.breakdown:
+        print(f"  sim_read alone:                                                         "
+              f"{best['read'] * 1e6:7.2f}")
+        print(f"  sim_command_pose alone (IK):                                            "
+              f"{best['pose'] * 1e6:7.2f}")
     print(f"  final joint angles identical in all four runs: {same}")
     return 0 if same else 1
 
