@@ -140,8 +140,9 @@ def pack_sim(backend, human, n: int, *, reuse_forward: bool = True,
     computed, for the same ``qpos``/``qvel``, by the previous period's closing ``mj_forward``
     (the world hook and the servo input change only ``xfrc_applied`` and ``ctrl``, which enter
     after them). Saves ~3 µs of ~20 per cycle; the replay tests check that every value stays
-    bit-identical. Off for the RK4 integrator (its ``mj_step2`` is an Euler step) and when a
-    MuJoCo control/passive callback is installed.
+    bit-identical. Off for the RK4 integrator (its ``mj_step2`` is an Euler step), with
+    MuJoCo's sleeping enabled (untested) and when a MuJoCo control/passive callback is
+    installed.
 
     ``substep_sensors``: compute MuJoCo's sensors in the physics steps too (the Python backend
     does; their values are overwritten by the closing ``mj_forward`` before anything reads
@@ -224,6 +225,7 @@ def pack_sim(backend, human, n: int, *, reuse_forward: bool = True,
     ipar[_I_UNIFORM] = int(it._uniform)
     ipar[_I_STEP2] = int(bool(reuse_forward)
                          and m.opt.integrator != mujoco.mjtIntegrator.mjINT_RK4
+                         and not m.opt.enableflags & mujoco.mjtEnableBit.mjENBL_SLEEP
                          and mujoco.get_mjcb_control() is None
                          and mujoco.get_mjcb_passive() is None)
     ipar[_I_NOSENS] = int(not substep_sensors and m.nplugin == 0)
