@@ -235,6 +235,20 @@ def test_contact_disabled_changes_nothing():
     _replay(pair, n=800, fast=False)
 
 
+def test_reuse_forward_off_where_mj_step2_is_not_the_second_half():
+    (_, _, _, _, _, _), (m, B, _, n, hB, _) = _pair()
+    assert pack_sim(B, hB, n)[13][23] == 1
+    assert pack_sim(B, hB, n, reuse_forward=False)[13][23] == 0
+    m.opt.integrator = mujoco.mjtIntegrator.mjINT_RK4
+    assert pack_sim(B, hB, n)[13][23] == 0
+    m.opt.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
+    mujoco.set_mjcb_control(lambda model, data: None)
+    try:
+        assert pack_sim(B, hB, n)[13][23] == 0
+    finally:
+        mujoco.set_mjcb_control(None)
+
+
 def test_skip_collision_only_when_no_contact_is_possible():
     """A geom that could collide keeps collision detection on."""
     def collide(model, backend, human):
