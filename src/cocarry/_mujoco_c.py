@@ -65,11 +65,13 @@ def _mujoco_library() -> str:
 
 
 def _numpy_blas() -> tuple[str, str]:
-    """Path of the BLAS library numpy loaded and its dgemv symbol (from /proc/self/maps)."""
+    """Path of the BLAS library numpy uses and its dgemv symbol: the wheel's bundled library
+    (``numpy.libs``) first, else a BLAS library mapped into the process (/proc/self/maps)."""
     import numpy.linalg  # noqa: F401  (makes sure numpy's BLAS is loaded)
 
     names = ("scipy_cblas_dgemv64_", "cblas_dgemv64_", "cblas_dgemv")
-    paths = []
+    npdir = os.path.dirname(os.path.dirname(np.__file__))
+    paths = sorted(glob.glob(os.path.join(npdir, "numpy.libs", "*blas*.so*")))
     try:
         with open("/proc/self/maps") as fh:
             for line in fh:
@@ -78,8 +80,6 @@ def _numpy_blas() -> tuple[str, str]:
                     paths.append(p)
     except OSError:
         pass
-    npdir = os.path.dirname(os.path.dirname(np.__file__))
-    paths += sorted(glob.glob(os.path.join(npdir, "numpy.libs", "*blas*.so*")))
     for p in paths:
         try:
             lib = ctypes.CDLL(p)
