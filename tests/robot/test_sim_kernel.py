@@ -91,12 +91,18 @@ def _compare(A, hA, dB, sim, world, k):
     assert (ist[0], ist[1], ist[2]) == (A._cycle, A.ik_failures, A.torque_saturated), k
 
 
-def _replay(pair, poses=None, n=None, closed_loop=True):
-    """Step both sides; poses from A's pipeline (closed loop) or from ``poses(k, state)``."""
+def _replay(pair, poses=None, n=None, closed_loop=True, fast=True, perturb=None):
+    """Step both sides; poses from A's pipeline (closed loop) or from ``poses(k, state)``;
+    ``perturb(k, data_A, data_B)`` runs before the physics of cycle ``k``. ``fast``: the
+    kernels' defaults (``mj_step2`` first, no sensors in the physics steps, no collision
+    detection); else the Python backend's exact MuJoCo calls."""
     (_, A, pA, nA, hA, stA), (_, B, _, _, hB, _) = pair
     n = nA if n is None else n
     pA.reset(stA)
-    sim = pack_sim(B, hB, n)
+    sim = pack_sim(B, hB, n, reuse_forward=fast, substep_sensors=not fast, skip_collision=fast)
+    assert sim[13][23] == sim[13][24] == int(fast)
+    assert sim[13][26] == int(fast) * int(mujoco.mjtDisableBit.mjDSBL_CONTACT)
+    flags = B.model.opt.disableflags
     state, world = np.zeros(STATE_SIZE), np.zeros(WORLD_SIZE)
     statuses = []
     for k in range(n):
@@ -110,9 +116,12 @@ def _replay(pair, poses=None, n=None, closed_loop=True):
             p, q = poses(k, sa)
         A.command_pose(p, q)
         failed = sim_command_pose(sim, p, q)
+        if perturb is not None:
+            perturb(k, A.data, B.data)
         A.wait_period()
         statuses.append((failed, sim_wait_period(sim, world)))
         _compare(A, hA, B.data, sim, world, k)
+        assert B.model.opt.disableflags == flags
     return A, sim, statuses
 
 
@@ -135,16 +144,18 @@ def test_gemv_is_numpys_matmul():
         assert np.array_equal(y6, jac[:, :6].T @ x)
 
 
-def test_replay_thesis_ch6_closed_loop_bit_identical():
+@pytest.mark.parametrize("fast", [True, False])
+def test_replay_thesis_ch6_closed_loop_bit_identical(fast):
     """The whole thesis-ch6 run (3500 cycles, the Python pipeline closing the loop on the
     Python side, its poses fed to both): every state equal at every cycle."""
     pair = _pair()
-    A, sim, statuses = _replay(pair)
+    A, sim, statuses = _replay(pair, fast=fast)
     assert A._cycle == pair[0][3] == sim[ISTATE][0]
     assert all(s == (0, 0) for s in statuses)
 
 
-def test_replay_rare_branches_ik_failure_saturation_nan_target():
+@pytest.mark.parametrize("fast", [True, False])
+def test_replay_rare_branches_ik_failure_saturation_nan_target(fast):
     """Pose jumps the IK cannot follow (failures counted), the torque limit (saturation counted)
     and a non-finite target (IK keeps the seed), on a backend without noise."""
     pair = _pair(backend_kw={"wrench_noise": None})
@@ -161,7 +172,7 @@ def test_replay_rare_branches_ik_failure_saturation_nan_target():
             return np.array([np.nan, 0.0, 0.0]), q0
         return p0, q0
 
-    A, sim, statuses = _replay(pair, poses, n=160, closed_loop=False)
+    A, sim, statuses = _replay(pair, poses, n=160, closed_loop=False, fast=fast)
     assert A.ik_failures > 10 and A.torque_saturated > 0
     assert sum(s[0] for s in statuses) == A.ik_failures
 
@@ -177,7 +188,21 @@ def test_replay_rne_gravity_and_no_payload():
     pair = _pair(tweak=no_gravcomp)
     assert not pair[0][1]._link_gravcomp
     _replay(pair, n=300)
+    _replay(_pair(tweak=no_gravcomp), n=300, fast=False)
     _replay(_pair(backend_kw={"payload_mass": 0.0}), n=300)
+
+
+def test_replay_bad_velocity_resets_like_mj_step(tmp_path, monkeypatch):
+    """A non-finite velocity before a period: MuJoCo's check resets the data inside mj_step;
+    the kernel (which then takes the plain mj_step path) does the same."""
+    monkeypatch.chdir(tmp_path)         # MuJoCo writes its warning to MUJOCO_LOG.TXT
+    def perturb(k, dA, dB):
+        if k == 40:
+            dA.qvel[2] = dB.qvel[2] = np.nan
+
+    for fast in (True, False):
+        A, _, _ = _replay(_pair(), n=120, perturb=perturb, fast=fast)
+        assert A.data.time < 0.2          # reset to t = 0 at cycle 40
 
 
 def test_replay_non_uniform_intention():
@@ -199,13 +224,38 @@ def test_replay_non_uniform_intention():
 
 
 def test_contact_disabled_changes_nothing():
-    """No geom of the scene can collide, so switching collision detection off leaves every
-    simulated value bit-identical (it only saves time)."""
+    """No geom of the scene can collide, so switching collision detection off in the model
+    leaves every simulated value bit-identical (it only saves time); the Python side keeps it
+    on, the kernel side has it off in the model (the kernels' exact-calls mode)."""
     pair = _pair()
     mB = pair[1][0]
     assert np.all(mB.geom_contype == 0) and np.all(mB.geom_conaffinity == 0)
+    assert mB.npair == 0 and mB.nflex == 0
     mB.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_CONTACT
-    _replay(pair, n=800)
+    _replay(pair, n=800, fast=False)
+
+
+def test_reuse_forward_off_where_mj_step2_is_not_the_second_half():
+    (_, _, _, _, _, _), (m, B, _, n, hB, _) = _pair()
+    assert pack_sim(B, hB, n)[13][23] == 1
+    assert pack_sim(B, hB, n, reuse_forward=False)[13][23] == 0
+    m.opt.integrator = mujoco.mjtIntegrator.mjINT_RK4
+    assert pack_sim(B, hB, n)[13][23] == 0
+    m.opt.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
+    mujoco.set_mjcb_control(lambda model, data: None)
+    try:
+        assert pack_sim(B, hB, n)[13][23] == 0
+    finally:
+        mujoco.set_mjcb_control(None)
+
+
+def test_skip_collision_only_when_no_contact_is_possible():
+    """A geom that could collide keeps collision detection on."""
+    def collide(model, backend, human):
+        model.geom_contype[0] = model.geom_conaffinity[0] = 1
+
+    (_, _, _, _, _, _), (_, B, _, n, hB, _) = _pair(tweak=collide)
+    assert pack_sim(B, hB, n)[13][26] == 0
 
 
 def test_unpack_lets_python_continue_where_the_kernels_stopped():
@@ -238,6 +288,32 @@ def test_unpack_lets_python_continue_where_the_kernels_stopped():
             B.command_pose(p, q)
             B.wait_period()
             _compare_python(A, hA, B, hB, k)
+
+
+def test_pack_mid_run_continues_the_python_state():
+    """Both sides Python for 200 cycles, then B packed and continued by the kernels: equal to
+    the Python run (pack copies every piece of state: targets, counters, finite differences)."""
+    (_, A, pA, _, hA, stA), (_, B, _, _, hB, _) = _pair()
+    pA.reset(stA)
+    for _ in range(200):
+        out = pA.step(A.read())
+        B.read()
+        for X in (A, B):
+            X.command_pose(out.p_c, out.q_c)
+            X.wait_period()
+    sim = pack_sim(B, hB, 200)
+    state, world = np.zeros(STATE_SIZE), np.zeros(WORLD_SIZE)
+    for k in range(200, 400):
+        sa = A.read()
+        sim_read(sim, state)
+        _same_read(sa, state, k)
+        out = pA.step(sa)
+        p, q = np.asarray(out.p_c, float), np.asarray(out.q_c, float)
+        A.command_pose(p, q)
+        sim_command_pose(sim, p, q)
+        A.wait_period()
+        sim_wait_period(sim, world)
+        _compare(A, hA, B.data, sim, world, k)
 
 
 def _compare_python(A, hA, B, hB, k):
