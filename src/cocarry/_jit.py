@@ -11,8 +11,9 @@ machine code contains every compiled function it calls: after an edit of a calle
 module (e.g. the admittance kernel called by the compiled 500 Hz loop) numba would keep loading
 the old code. ``jit`` therefore adds to the cache's stamp a hash of the source files of the
 modules of the same package (``cocarry``) that the function's module reaches through its
-globals (imported modules and compiled functions, transitively): editing any of them
-invalidates the cache.
+globals (imported modules and compiled functions, transitively), and of the
+``JIT_CACHE_KEY`` string such a module may define (the C libraries it binds, their versions):
+editing any of them, or installing another numpy / MuJoCo, invalidates the cache.
 """
 
 from __future__ import annotations
@@ -37,36 +38,56 @@ def _file_digest(path: str, mtime_ns: int, size: int) -> str:
 def _dependency_files(module_name: str) -> list[str]:
     """Source files of the modules of ``module_name``'s package (``cocarry``) reachable from its
     globals (itself excluded: numba stamps that one already)."""
+    mods = _dependency_modules(module_name) - {module_name}
+    return sorted(f for f in (getattr(sys.modules[m], "__file__", None) for m in mods) if f)
+
+
+def _dependency_modules(module_name: str) -> set[str]:
+    """Names of the modules of ``module_name``'s package reachable from its globals (imported
+    modules and compiled functions, transitively), itself included."""
     root = module_name.split(".")[0]
     seen: set[str] = set()
-    files: list[str] = []
     todo = [module_name]
     while todo:
         name = todo.pop()
-        if name in seen:
+        if name in seen or name not in sys.modules:
             continue
         seen.add(name)
-        mod = sys.modules.get(name)
-        if mod is None:
-            continue
-        if name != module_name and getattr(mod, "__file__", None):
-            files.append(mod.__file__)
+        mod = sys.modules[name]
         for value in list(vars(mod).values()):
             if isinstance(value, types.ModuleType):
                 dep = value.__name__
             elif isinstance(value, CPUDispatcher):
                 dep = value.py_func.__module__
+            elif isinstance(value, numba.types.ExternalFunction):
+                dep = _external_owner(value, root)     # a C function bound by a module
+                if dep is None:
+                    continue
             else:
                 continue
             if dep.split(".")[0] == root and dep not in seen:
                 todo.append(dep)
-    return sorted(files)
+    return seen
+
+
+def _external_owner(fn, root: str) -> str | None:
+    """The module of package ``root`` with a ``JIT_CACHE_KEY`` that declares the C function
+    ``fn`` (a ``numba.types.ExternalFunction``), if any."""
+    for name, mod in list(sys.modules.items()):
+        if name.split(".")[0] == root and hasattr(mod, "JIT_CACHE_KEY") and any(
+                v is fn for v in vars(mod).values()):
+            return name
+    return None
 
 
 def _dependency_stamp(module_name: str) -> str:
     import os
 
     h = hashlib.sha1()
+    for name in sorted(_dependency_modules(module_name)):
+        key = getattr(sys.modules[name], "JIT_CACHE_KEY", None)
+        if key is not None:         # e.g. the C libraries' versions and symbols (_mujoco_c)
+            h.update(f"{name}={key}".encode())
     for path in _dependency_files(module_name):
         try:
             st = os.stat(path)

@@ -98,6 +98,10 @@ llvm.load_library_permanently(_BLAS_PATH)
 # 64-bit-integer CBLAS (numpy's scipy-openblas64) vs the LP64 one
 _BLASINT = types.int64 if "64" in _DGEMV else types.int32
 
+# cached kernels refer to these symbols by name and to MuJoCo's structs: another numpy build or
+# MuJoCo version must not load them (cocarry._jit adds this key to the cache stamp)
+JIT_CACHE_KEY = f"mujoco {mujoco.__version__}, numpy {np.__version__}, {_BLAS_PATH}:{_DGEMV}"
+
 _p, _i, _c = types.intp, types.int32, types.voidptr
 mj_step = types.ExternalFunction("mj_step", types.void(_p, _p))
 mj_forward = types.ExternalFunction("mj_forward", types.void(_p, _p))

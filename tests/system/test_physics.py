@@ -112,3 +112,24 @@ def test_sim_backend_is_a_robot_backend_and_stops_safely():
     be.stop()                       # idempotent
     with pytest.raises(CocarryError, match="not running"):
         be.command_pose(st.tcp_position, st.tcp_quat)
+
+
+def test_collision_detection_is_off_and_changes_nothing():
+    # no geom of the scene can collide, so build_scene switches collision detection off; the
+    # same scene with it on must simulate the same bits (a pushing human, 300 cycles)
+    import mujoco
+
+    bit = int(mujoco.mjtDisableBit.mjDSBL_CONTACT)
+    runs = []
+    for contact_on in (False, True):
+        arm = HumanArm(mass=2.0, damping=40.0, stiffness=400.0,
+                       intention=np.array([0.0, 0.0, 0.05]))
+        model, be, _c = _rig(human=arm)
+        assert model.opt.disableflags & bit
+        if contact_on:
+            model.opt.disableflags &= ~bit
+        st = _hold(be, 300)
+        runs.append((be.data.qpos.copy(), be.data.qvel.copy(), st.wrench))
+    for a, b in zip(runs[0], runs[1], strict=True):
+        assert np.array_equal(a, b)
+    assert np.linalg.norm(runs[0][2][:3]) > 1.0          # the human did push

@@ -115,6 +115,12 @@ def build_scene(spec: SceneSpec) -> mujoco.MjModel:
     ms.visual.global_.offwidth = 640
     ms.visual.global_.offheight = 480
     try:
-        return ms.compile()
+        model = ms.compile()
     except Exception as exc:  # mujoco raises ValueError with the compiler's message
         raise CocarryError(f"scene: MuJoCo could not compile the model ({exc})") from None
+    if not (np.any(model.geom_contype) or np.any(model.geom_conaffinity)) and model.npair == 0:
+        # nothing can touch anything (the object is held, the human is a force): skip the
+        # collision detection, ~12 % of mj_step; simulated values are bit-identical
+        # (tests/system/test_physics.py)
+        model.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_CONTACT
+    return model
