@@ -336,7 +336,7 @@ def test_workspace_box_reach_sphere_and_reach_force():
 def test_inner_clamp_and_singular_damping():
     lim = SafetyLimits(max_speed=None, max_acceleration=None, max_angular_speed=None,
                        max_angular_acceleration=None)
-    ctrl = _pipeline_like_ctrl(limits=lim, tank=None)
+    ctrl = _pipeline_like_ctrl(limits=lim)     # with the tank: it books the singular damping
     side = Side(ctrl)
     seen = set()
     for i in range(800):
@@ -399,8 +399,9 @@ def test_controller_without_pose_and_without_limits():
                                  rot_damping=6.0, rot_stiffness=7.0)
     side2 = Side(ctrl2)
     for i in range(300):
+        # q_d and -q_d alternate (the same rotation): q_c stays in one hemisphere
         side2.step([5.0 * math.sin(0.05 * i), 1.0, -2.0], [0.2, -0.1, 0.3],
-                   PD + [0.0, 0.0005 * i, 0.0], QD)
+                   PD + [0.0, 0.0005 * i, 0.0], QD * (-1) ** i)
 
 
 def test_fault_before_any_command_is_a_raise():
@@ -430,6 +431,12 @@ def test_numerical_faults_and_tank_restore():
     # the held offsets (p_c - 1e308) overflow the next trial, then the controller recovers
     codes = [side.step([20.0, 0, 0], [0, 0, 0], PD, QD) for _ in range(5)]
     assert codes[0] == F_STATE and codes[-1] == 0
+    # a hold whose offset p_c - p_d overflows ("corrupted offsets": reset to zero)
+    assert side.step([0.0, 0, 0], [0, 0, 0], np.array([1e305, 0, 0]), QD) == 0
+    with np.errstate(over="ignore"):
+        code = side.step([np.nan, 0, 0], [0, 0, 0], np.array([-1.7975e308, 0, 0]), QD)
+    assert code == F_NONFINITE_WRENCH
+    assert not ctrl.dp.any()
 
 
 def test_python_arithmetic_errors_are_reported():
@@ -538,3 +545,30 @@ def test_pack_rejects_unsupported_configurations():
                                              limits=SafetyLimits(reach_exponent=800.0)))
     with pytest.raises(CocarryError, match="unknown admittance fault"):
         fault_code("something else", 100.0, 10.0)
+
+
+def test_exact_building_blocks_match_python_numpy_and_mujoco():
+    """The three places where the obvious arithmetic is *not* what Python computes (each
+    differs for a fraction of inputs, shown by the counts): ``x ** 2`` (libm pow), MuJoCo's
+    ``mju_mulQuat`` (vectorised association) and numpy's ``x @ diag(d) @ x`` (OpenBLAS ddot
+    with FMA). The kernel's versions agree with all of them on every sample."""
+    from cocarry.control._admittance_kernel import _blas_quad, _mj_mulquat, _pysq
+    from cocarry.control._math import quat_mul
+
+    rng = np.random.default_rng(11)
+    n_pow = n_quat = n_quad = 0
+    for _ in range(20000):
+        x = float(rng.standard_normal() * 10.0 ** rng.uniform(-3, 3))
+        assert _same(_pysq(x, 2.0), x ** 2)
+        n_pow += x * x != x ** 2
+        a, b = rng.standard_normal(4), rng.standard_normal(4)
+        ref = quat_mul(a, b)
+        assert _same(_mj_mulquat(*a, *b), ref)
+        a0, a1, a2, a3 = a
+        b0, b1, b2, b3 = b
+        n_quat += a0 * b0 - a1 * b1 - a2 * b2 - a3 * b3 != ref[0]
+        v, d = rng.standard_normal(3), rng.standard_normal(3) * 100.0
+        ref = float(v @ np.diag(d) @ v)
+        assert _same(_blas_quad(*v, *d), ref)
+        n_quad += (v[0] * d[0] * v[0] + v[1] * d[1] * v[1]) + v[2] * d[2] * v[2] != ref
+    assert n_pow > 0 and n_quat > 1000 and n_quad > 1000, (n_pow, n_quat, n_quad)
