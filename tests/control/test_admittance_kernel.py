@@ -194,10 +194,10 @@ def _pipeline_like_ctrl(*, tank="pipeline", limits="pipeline", **kw):
 
 
 # --- recorded thesis_ch6 run ----------------------------------------------------------------
-@pytest.fixture(scope="module")
-def thesis_run():
-    """Inputs Pipeline.step hands to _update_impedance / ctrl.step in 2 s of thesis_ch6, the
-    controller right after Pipeline.reset (deep copy) and the run's outputs."""
+def _record_thesis_ch6(duration: float | None):
+    """Inputs Pipeline.step hands to _update_impedance / ctrl.step in ``duration`` s of
+    thesis_ch6 (None: the whole scenario), the controller right after Pipeline.reset (deep copy)
+    and the run's outputs."""
     from cocarry.system import runner
     from cocarry.system.scenario import load_scenario
 
@@ -227,18 +227,24 @@ def thesis_run():
         mp.setattr(Pipeline, "step", pstep)
         mp.setattr(Pipeline, "_update_impedance", upd)
         mp.setattr(AdmittanceController, "step", cstep)
-        scen = load_scenario("scenarios/thesis_ch6.toml").replace(duration=2.0)
+        scen = load_scenario("scenarios/thesis_ch6.toml")
+        if duration is not None:
+            scen = scen.replace(duration=duration)
         res = runner.run_scenario(scen)
     assert not res.metrics["fault"]
     return rec
 
 
-def test_thesis_ch6_replay_bit_for_bit(thesis_run):
-    ctrl, sent, use_k, use_m = copy.deepcopy(thesis_run["start"])
+@pytest.fixture(scope="module")
+def thesis_run():
+    return _record_thesis_ch6(None)
+
+
+def _replay(rec):
+    ctrl, sent, use_k, use_m = copy.deepcopy(rec["start"])
     side = Side(ctrl, use_k=use_k, use_m=use_m, sent=sent)
     updates = limited = 0
-    for (f, t, pd, qd, est), (p, q, lvl) in zip(thesis_run["inputs"], thesis_run["outputs"],
-                                                strict=True):
+    for (f, t, pd, qd, est), (p, q, lvl) in zip(rec["inputs"], rec["outputs"], strict=True):
         before = side.arrs[4].copy()
         assert side.step(f, t, pd, qd, est) == 0
         updates += not np.array_equal(before, side.arrs[4])
@@ -246,8 +252,13 @@ def test_thesis_ch6_replay_bit_for_bit(thesis_run):
         # the replayed Python controller is the one of the run (recording is faithful)
         assert _same(side.out[O_PC:O_PC + 3], p) and _same(side.out[O_QC:O_QC + 4], q)
         assert _same(side.out[O_TANK], lvl)
-    assert side.n == 1000
-    assert updates > 100            # the variable-damping estimate moves the parameters
+    return side, updates, limited
+
+
+def test_thesis_ch6_replay_bit_for_bit(thesis_run):
+    side, updates, limited = _replay(thesis_run)
+    assert side.n == len(thesis_run["inputs"]) > 3000    # the whole scenario
+    assert updates > 500            # the variable-damping estimate moves the parameters
     assert limited > 0              # the speed / acceleration clamp acted
 
 
