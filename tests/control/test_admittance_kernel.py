@@ -68,6 +68,7 @@ from cocarry.control._admittance_kernel import (
     fault_code,
     fault_text,
     pack_admittance,
+    unpack_admittance,
 )
 from cocarry.control.admittance import AdmittanceController
 from cocarry.control.safety import SafetyLimits
@@ -518,6 +519,28 @@ def test_pack_mid_run_continues_identically():
     side = Side(ctrl)
     for _ in range(300):
         side.step(rng.normal(0, 20, 3), rng.normal(0, 1, 3), PD, QD)
+
+
+def test_unpack_hands_the_state_back_to_python():
+    """Run the kernel alone, write its state into the (unstepped) Python objects, continue
+    side by side."""
+    rng = np.random.default_rng(8)
+    tank = EnergyTank(initial=0.2, t_min=0.05, t_max=1.0, t_enable=0.15)
+    ctrl = _pipeline_like_ctrl(tank=tank)
+    ref = Side(ctrl, use_k=True, use_m=True)
+    arrs, pipe = ref.arrs, ref.pipe
+    out = np.zeros(N_OUT)
+    for i in range(400):
+        est = (rng.uniform(-20, 60, 3), rng.uniform(0, 300, 3), rng.uniform(1, 6, 3))
+        f = rng.normal(0, 30, 3) if i != 200 else np.array([np.nan, 0, 0])
+        admittance_step(*arrs, f, rng.normal(0, 1, 3), PD, QD, *est, True, math.inf, out)
+    assert tank.level == 0.2 and ctrl.n_steps == 0     # Python untouched so far
+    unpack_admittance(arrs, ctrl, pipe)
+    ref.compare("unpacked")
+    assert ctrl.n_faults >= 1 and tank.n_fallback > 0
+    for _ in range(300):
+        est = (rng.uniform(-20, 60, 3), rng.uniform(0, 300, 3), rng.uniform(1, 6, 3))
+        ref.step(rng.normal(0, 30, 3), rng.normal(0, 1, 3), PD, QD, est)
 
 
 def test_pack_rejects_unsupported_configurations():

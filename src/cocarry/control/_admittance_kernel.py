@@ -65,7 +65,21 @@ pipeline's message is ``"admittance fault: " + fault_text(code, ...)``); < 0 = t
 raises (state then unspecified): ``-F_*`` ("step: <fault> before any valid command (nothing to
 hold)", CocarryError), ``E_BAD_DAMPING`` / ``E_BAD_STIFFNESS`` / ``E_BAD_MASS``
 (``set_parameters`` rejects the estimate, CocarryError), ``E_ARITH`` (a Python float operation
-raises: ``x ** 2`` overflow or ``math.sin(inf)`` on absurd values).
+raises: ``x ** 2`` overflow or ``math.sin(inf)`` on absurd values). ``out`` is written only
+for codes >= 0. Codes: 1 "non-finite wrench", 2 "wrench out of range (|f| < {max_force:g} N,
+|tau| < {max_torque:g} N m)", 3 "non-finite desired position", 4 "invalid desired
+quaternion", 5 "non-finite admittance state (numerical fault)", 6 "non-finite command
+(numerical fault)"; -1 .. -6 the same fault before any valid command; -11 / -12 / -13 bad
+damping / stiffness / mass estimate; -20 arithmetic error.
+
+Driver recipe (one ``Pipeline.step``): after ``pipeline.reset(state)``, ``arrs =
+pack_admittance(pipeline.ctrl, pipeline)`` (it raises CocarryError for an unsupported
+configuration: use the Python loop then); each cycle, with the filtered ``f``, ``tau``, the
+cycle's ``p_d``, ``pipeline.q_d`` and the estimate (``has_estimate = est is not None``; pass
+zeros for a ``None`` stiffness / mass the flags do not use; a ``None`` damping, or one the
+flags need, is a TypeError in Python), ``code = admittance_step(*arrs, f, tau, p_d, q_d,
+d, k, m, has_estimate, np.inf, out)``; ``code > 0`` gives ``fault = fault or "admittance
+fault: " + fault_text(code, cfg[C_MAX_F], cfg[C_MAX_T])``; ``code < 0``: raise.
 """
 
 from __future__ import annotations
@@ -82,7 +96,7 @@ from ..errors import CocarryError
 from ._kernels import midpoint_velocities
 
 __all__ = ["PARAMS", "admittance_step", "fault_code", "fault_text", "pack_admittance",
-           "warm_up"]
+           "unpack_admittance", "warm_up"]
 
 PARAMS = ("mass", "damping", "stiffness", "rot_mass", "rot_damping", "rot_stiffness")
 P_MASS, P_DAMPING, P_STIFFNESS, P_ROT_MASS, P_ROT_DAMPING, P_ROT_STIFFNESS = range(6)
@@ -953,6 +967,53 @@ def pack_admittance(ctrl, pipeline=None):
     if lim is not None:
         istate[I_ACTIVE] = sum(ACTIVE_BITS[a] for a in lim.active)
     return cfg, state, istate, req, used, sent, mats
+
+
+def unpack_admittance(arrs, ctrl, pipeline=None) -> None:
+    """Write the kernel state ``arrs`` (of :func:`pack_admittance`) back into ``ctrl`` (and the
+    ``pipeline``'s sent estimate), e.g. after a compiled run, so that the Python objects
+    continue from where the kernel stopped (tested: stepping on both sides stays identical)."""
+    cfg, state, istate, req, used, sent, _ = arrs
+
+    def mat(d):
+        d = [float(x) for x in d]
+        return np.array(((d[0], 0.0, 0.0), (0.0, d[1], 0.0), (0.0, 0.0, d[2])))
+
+    d = ctrl.__dict__
+    d["dp"], d["dv"] = state[S_DP:S_DP + 3].copy(), state[S_DV:S_DV + 3].copy()
+    d["q_cd"], d["dw"] = state[S_QCD:S_QCD + 4].copy(), state[S_DW:S_DW + 3].copy()
+    d["p_c"] = state[S_PC:S_PC + 3].copy() if istate[I_HAS_PC] else None
+    d["q_c"] = state[S_QC:S_QC + 4].copy() if istate[I_HAS_QC] else None
+    d["v_c"], d["w_c"] = state[S_VC:S_VC + 3].copy(), state[S_WC:S_WC + 3].copy()
+    d["_p_d_prev"] = state[S_PDP:S_PDP + 3].tolist() if istate[I_HAS_PDP] else None
+    d["_q_d_prev"] = state[S_QDP:S_QDP + 4].tolist() if istate[I_HAS_QDP] else None
+    d["t"] = float(state[S_T])
+    d["n_steps"], d["n_faults"] = int(istate[I_NSTEPS]), int(istate[I_NFAULTS])
+    d["fault"] = fault_text(int(istate[I_FAULT]), cfg[C_MAX_F], cfg[C_MAX_T])
+    d["last_fault"] = fault_text(int(istate[I_LAST_FAULT]), cfg[C_MAX_F], cfg[C_MAX_T])
+    pending = {name for k, name in enumerate(PARAMS) if istate[I_PENDING + k]}
+    new_req = {name: mat(req[k]) for k, name in enumerate(PARAMS)}
+    # keep the controller's invariant: a parameter is pending iff used is not requested
+    new_used = {name: (mat(used[k]) if name in pending else new_req[name])
+                for k, name in enumerate(PARAMS)}
+    ctrl._req.clear()
+    ctrl._req.update(new_req)
+    d["_used"] = new_used
+    ctrl._pending.clear()
+    ctrl._pending.update(pending)
+    ctrl._dg.clear()
+    if ctrl.tank is not None:
+        ctrl.tank.level = float(state[S_LEVEL])
+        ctrl.tank.passive = bool(istate[I_PASSIVE])
+        ctrl.tank.n_fallback = int(istate[I_NFALL])
+    if ctrl.limits is not None:
+        ctrl.limits.active.clear()
+        ctrl.limits.active.update(a for a, bit in ACTIVE_BITS.items()
+                                  if istate[I_ACTIVE] & bit)
+    if pipeline is not None:
+        for r, name in enumerate(("mass", "damping", "stiffness")):
+            pipeline._sent_f[name] = sent[r].tolist()
+            pipeline._sent[name] = sent[r].copy()
 
 
 def warm_up() -> None:
