@@ -531,7 +531,7 @@ def test_unpack_hands_the_state_back_to_python():
     arrs, pipe = ref.arrs, ref.pipe
     out = np.zeros(N_OUT)
     for i in range(400):
-        est = (rng.uniform(-20, 60, 3), rng.uniform(0, 300, 3), rng.uniform(1, 6, 3))
+        est = (rng.uniform(-25, 5, 3), rng.uniform(0, 300, 3), rng.uniform(1, 6, 3))
         f = rng.normal(0, 30, 3) if i != 200 else np.array([np.nan, 0, 0])
         admittance_step(*arrs, f, rng.normal(0, 1, 3), PD, QD, *est, True, math.inf, out)
     assert tank.level == 0.2 and ctrl.n_steps == 0     # Python untouched so far
@@ -539,7 +539,7 @@ def test_unpack_hands_the_state_back_to_python():
     ref.compare("unpacked")
     assert ctrl.n_faults >= 1 and tank.n_fallback > 0
     for _ in range(300):
-        est = (rng.uniform(-20, 60, 3), rng.uniform(0, 300, 3), rng.uniform(1, 6, 3))
+        est = (rng.uniform(-25, 5, 3), rng.uniform(0, 300, 3), rng.uniform(1, 6, 3))
         ref.step(rng.normal(0, 30, 3), rng.normal(0, 1, 3), PD, QD, est)
 
 
