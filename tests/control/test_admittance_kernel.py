@@ -200,6 +200,7 @@ def _record_thesis_ch6(duration: float | None):
     thesis_ch6 (None: the whole scenario), the controller right after Pipeline.reset (deep copy)
     and the run's outputs."""
     from cocarry.system import runner
+    from cocarry.system.builtin import scenarios_dir
     from cocarry.system.scenario import load_scenario
 
     rec = {"inputs": [], "outputs": [], "start": None}
@@ -228,7 +229,7 @@ def _record_thesis_ch6(duration: float | None):
         mp.setattr(Pipeline, "step", pstep)
         mp.setattr(Pipeline, "_update_impedance", upd)
         mp.setattr(AdmittanceController, "step", cstep)
-        scen = load_scenario("scenarios/thesis_ch6.toml")
+        scen = load_scenario(scenarios_dir() / "thesis_ch6.toml")
         if duration is not None:
             scen = scen.replace(duration=duration)
         res = runner.run_scenario(scen)
