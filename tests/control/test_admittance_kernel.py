@@ -607,3 +607,70 @@ def test_exact_building_blocks_match_python_numpy_and_mujoco():
         assert _same(_blas_quad(*v, *d), ref)
         n_quad += (v[0] * d[0] * v[0] + v[1] * d[1] * v[1]) + v[2] * d[2] * v[2] != ref
     assert n_pow > 0 and n_quat > 1000 and n_quad > 1000, (n_pow, n_quat, n_quad)
+
+
+def _random_config(rng):
+    def maybe(v):
+        return None if rng.random() < 0.3 else v
+
+    tank = None
+    if rng.random() < 0.8:
+        t_min = rng.uniform(0.0, 0.1)
+        t_max = rng.uniform(0.5, 5.0)
+        tank = EnergyTank(initial=rng.uniform(t_min, t_max), t_min=t_min, t_max=t_max,
+                          t_enable=rng.uniform(t_min, t_max), fill_fraction=rng.uniform(0, 1),
+                          passive_damping=rng.uniform(0, 20),
+                          passive_rot_damping=rng.uniform(0, 2))
+    limits = None
+    if rng.random() < 0.8:
+        ws = rng.random() < 0.7
+        rs = maybe(rng.uniform(0.6, 1.0))
+        inner = maybe(rng.uniform(0.15, 0.3))
+        limits = SafetyLimits(
+            max_speed=maybe(rng.uniform(0.1, 1.0)), max_angular_speed=maybe(rng.uniform(0.3, 2)),
+            max_acceleration=maybe(rng.uniform(1, 10)),
+            max_angular_acceleration=maybe(rng.uniform(1, 10)),
+            workspace_min=np.array([-0.9, -0.9, 0.1]) if ws else None,
+            workspace_max=np.array([0.9, 0.9, 1.0]) if ws else None,
+            reach_start=rs, reach_max=1.1, inner_start=inner,
+            inner_min=0.1, w_threshold=maybe(0.02), reach_stiffness_min=rng.uniform(0, 50))
+    par = dict(mass=rng.uniform(0.5, 5, 3), damping=rng.uniform(-10, 60, 3),
+               stiffness=rng.uniform(0, 100, 3), rot_mass=rng.uniform(0.05, 2, 3),
+               rot_damping=rng.uniform(-1, 8, 3), rot_stiffness=rng.uniform(0, 10, 3))
+    ctrl = AdmittanceController(**par, dt=0.002, tank=tank, limits=limits,
+                                max_force=rng.uniform(50, 150), max_torque=rng.uniform(5, 20))
+    ctrl.set_parameters(mass=par["mass"], damping=par["damping"], stiffness=par["stiffness"])
+    q = rng.standard_normal(4)
+    ctrl.reset(PD, q / np.linalg.norm(q), PD, q / np.linalg.norm(q))
+    return ctrl
+
+
+def test_random_configurations_and_inputs():
+    """Fuzz: 40 random configurations (tank / limits / each limit on or off), random
+    estimates, wrenches with spikes and NaNs, moving desired poses, manipulability dips."""
+    rng = np.random.default_rng(2024)
+    codes = set()
+    for _ in range(40):
+        ctrl = _random_config(rng)
+        use_k, use_m = bool(rng.random() < 0.5), bool(rng.random() < 0.5)
+        side = Side(ctrl, use_k=use_k, use_m=use_m)
+        q_d = ctrl.q_c.copy()
+        p_d = PD.copy()
+        f = np.zeros(3)
+        for _ in range(150):
+            f = f + rng.normal(0, 5, 3)
+            f *= 0.98
+            fs, ts = f.copy(), rng.normal(0, 1.5, 3)
+            if rng.random() < 0.03:
+                fs[rng.integers(3)] = rng.choice([np.nan, np.inf, 1e3])
+            p_d = p_d + rng.normal(0, 0.004, 3)
+            w = rng.normal(0, 0.02, 3)
+            q_d = np.array([1.0, *w]) @ np.array([[q_d[0], q_d[1], q_d[2], q_d[3]],
+                                                  [-q_d[1], q_d[0], q_d[3], -q_d[2]],
+                                                  [-q_d[2], -q_d[3], q_d[0], q_d[1]],
+                                                  [-q_d[3], q_d[2], -q_d[1], q_d[0]]])
+            q_d = q_d / np.linalg.norm(q_d) * rng.choice([1.0, 1.0, 1.0, -1.0, 1.3])
+            est = (rng.uniform(-25, 60, 3), rng.uniform(0, 300, 3), rng.uniform(0.5, 6, 3))
+            codes.add(side.step(fs, ts, p_d, q_d, est if rng.random() < 0.9 else None,
+                                manip=rng.uniform(0.0, 0.04)))
+    assert {0, F_NONFINITE_WRENCH, F_WRENCH_RANGE} <= codes, codes
