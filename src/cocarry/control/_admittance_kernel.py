@@ -62,16 +62,16 @@ Step outputs ``out`` (``N_OUT``,): ``O_PC`` p_c (3), ``O_QC`` q_c (4), ``O_MASS`
 Return codes of :func:`admittance_step` (and ``istate[I_FAULT]``): 0 = ok; ``F_*`` > 0 = the
 controller held its last command with that ``ctrl.fault`` (text: :func:`fault_text`; the
 pipeline's message is ``"admittance fault: " + fault_text(code, ...)``); < 0 = the Python code
-raises at that point (the state is then the Python objects' state at the raise, except that
-for ``E_BAD_*`` nothing is changed while ``set_parameters`` may have taken the parameters
-before the bad one; a driver can ``unpack_admittance`` and re-run the Python step for the
-exact exception): ``-F_*`` ("step: <fault> before any valid command (nothing to
-hold)", CocarryError), ``E_BAD_DAMPING`` / ``E_BAD_STIFFNESS`` / ``E_BAD_MASS``
-(``set_parameters`` rejects the estimate, CocarryError), ``E_ARITH`` (a Python float operation
-raises: ``x ** 2`` overflow or ``math.sin(inf)`` on absurd values). ``out`` is written only
-for codes >= 0. Codes: 1 "non-finite wrench", 2 "wrench out of range (|f| < {max_force:g} N,
-|tau| < {max_torque:g} N m)", 3 "non-finite desired position", 4 "invalid desired
-quaternion", 5 "non-finite admittance state (numerical fault)", 6 "non-finite command
+raises at that point (the state is then the Python objects' state at the raise, except that for
+``E_BAD_*`` nothing is changed, while ``set_parameters`` may have taken the parameters before
+the bad one; so for these a driver can ``unpack_admittance`` and call
+``Pipeline._update_impedance`` for Python's exact exception): ``-F_*`` ("step: <fault> before
+any valid command (nothing to hold)", CocarryError), ``E_BAD_DAMPING`` / ``E_BAD_STIFFNESS`` /
+``E_BAD_MASS`` (``set_parameters`` rejects the estimate, CocarryError), ``E_ARITH`` (a Python
+float operation raises: ``x ** 2`` overflow or ``math.sin(inf)`` on absurd values). ``out`` is
+written only for codes >= 0. Codes: 1 "non-finite wrench", 2 "wrench out of range (|f| <
+{max_force:g} N, |tau| < {max_torque:g} N m)", 3 "non-finite desired position", 4 "invalid
+desired quaternion", 5 "non-finite admittance state (numerical fault)", 6 "non-finite command
 (numerical fault)"; -1 .. -6 the same fault before any valid command; -11 / -12 / -13 bad
 damping / stiffness / mass estimate; -20 arithmetic error.
 
