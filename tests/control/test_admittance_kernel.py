@@ -68,6 +68,7 @@ from cocarry.control._admittance_kernel import (
     fault_code,
     fault_text,
     pack_admittance,
+    unpack_admittance,
 )
 from cocarry.control.admittance import AdmittanceController
 from cocarry.control.safety import SafetyLimits
@@ -194,11 +195,12 @@ def _pipeline_like_ctrl(*, tank="pipeline", limits="pipeline", **kw):
 
 
 # --- recorded thesis_ch6 run ----------------------------------------------------------------
-@pytest.fixture(scope="module")
-def thesis_run():
-    """Inputs Pipeline.step hands to _update_impedance / ctrl.step in 2 s of thesis_ch6, the
-    controller right after Pipeline.reset (deep copy) and the run's outputs."""
+def _record_thesis_ch6(duration: float | None):
+    """Inputs Pipeline.step hands to _update_impedance / ctrl.step in ``duration`` s of
+    thesis_ch6 (None: the whole scenario), the controller right after Pipeline.reset (deep copy)
+    and the run's outputs."""
     from cocarry.system import runner
+    from cocarry.system.builtin import scenarios_dir
     from cocarry.system.scenario import load_scenario
 
     rec = {"inputs": [], "outputs": [], "start": None}
@@ -227,18 +229,24 @@ def thesis_run():
         mp.setattr(Pipeline, "step", pstep)
         mp.setattr(Pipeline, "_update_impedance", upd)
         mp.setattr(AdmittanceController, "step", cstep)
-        scen = load_scenario("scenarios/thesis_ch6.toml").replace(duration=2.0)
+        scen = load_scenario(scenarios_dir() / "thesis_ch6.toml")
+        if duration is not None:
+            scen = scen.replace(duration=duration)
         res = runner.run_scenario(scen)
     assert not res.metrics["fault"]
     return rec
 
 
-def test_thesis_ch6_replay_bit_for_bit(thesis_run):
-    ctrl, sent, use_k, use_m = copy.deepcopy(thesis_run["start"])
+@pytest.fixture(scope="module")
+def thesis_run():
+    return _record_thesis_ch6(None)
+
+
+def _replay(rec):
+    ctrl, sent, use_k, use_m = copy.deepcopy(rec["start"])
     side = Side(ctrl, use_k=use_k, use_m=use_m, sent=sent)
     updates = limited = 0
-    for (f, t, pd, qd, est), (p, q, lvl) in zip(thesis_run["inputs"], thesis_run["outputs"],
-                                                strict=True):
+    for (f, t, pd, qd, est), (p, q, lvl) in zip(rec["inputs"], rec["outputs"], strict=True):
         before = side.arrs[4].copy()
         assert side.step(f, t, pd, qd, est) == 0
         updates += not np.array_equal(before, side.arrs[4])
@@ -246,8 +254,13 @@ def test_thesis_ch6_replay_bit_for_bit(thesis_run):
         # the replayed Python controller is the one of the run (recording is faithful)
         assert _same(side.out[O_PC:O_PC + 3], p) and _same(side.out[O_QC:O_QC + 4], q)
         assert _same(side.out[O_TANK], lvl)
-    assert side.n == 1000
-    assert updates > 100            # the variable-damping estimate moves the parameters
+    return side, updates, limited
+
+
+def test_thesis_ch6_replay_bit_for_bit(thesis_run):
+    side, updates, limited = _replay(thesis_run)
+    assert side.n == len(thesis_run["inputs"]) > 3000    # the whole scenario
+    assert updates > 500            # the variable-damping estimate moves the parameters
     assert limited > 0              # the speed / acceleration clamp acted
 
 
@@ -336,7 +349,7 @@ def test_workspace_box_reach_sphere_and_reach_force():
 def test_inner_clamp_and_singular_damping():
     lim = SafetyLimits(max_speed=None, max_acceleration=None, max_angular_speed=None,
                        max_angular_acceleration=None)
-    ctrl = _pipeline_like_ctrl(limits=lim, tank=None)
+    ctrl = _pipeline_like_ctrl(limits=lim)     # with the tank: it books the singular damping
     side = Side(ctrl)
     seen = set()
     for i in range(800):
@@ -399,8 +412,9 @@ def test_controller_without_pose_and_without_limits():
                                  rot_damping=6.0, rot_stiffness=7.0)
     side2 = Side(ctrl2)
     for i in range(300):
+        # q_d and -q_d alternate (the same rotation): q_c stays in one hemisphere
         side2.step([5.0 * math.sin(0.05 * i), 1.0, -2.0], [0.2, -0.1, 0.3],
-                   PD + [0.0, 0.0005 * i, 0.0], QD)
+                   PD + [0.0, 0.0005 * i, 0.0], QD * (-1) ** i)
 
 
 def test_fault_before_any_command_is_a_raise():
@@ -430,6 +444,12 @@ def test_numerical_faults_and_tank_restore():
     # the held offsets (p_c - 1e308) overflow the next trial, then the controller recovers
     codes = [side.step([20.0, 0, 0], [0, 0, 0], PD, QD) for _ in range(5)]
     assert codes[0] == F_STATE and codes[-1] == 0
+    # a hold whose offset p_c - p_d overflows ("corrupted offsets": reset to zero)
+    assert side.step([0.0, 0, 0], [0, 0, 0], np.array([1e305, 0, 0]), QD) == 0
+    with np.errstate(over="ignore"):
+        code = side.step([np.nan, 0, 0], [0, 0, 0], np.array([-1.7975e308, 0, 0]), QD)
+    assert code == F_NONFINITE_WRENCH
+    assert not ctrl.dp.any()
 
 
 def test_python_arithmetic_errors_are_reported():
@@ -502,6 +522,28 @@ def test_pack_mid_run_continues_identically():
         side.step(rng.normal(0, 20, 3), rng.normal(0, 1, 3), PD, QD)
 
 
+def test_unpack_hands_the_state_back_to_python():
+    """Run the kernel alone, write its state into the (unstepped) Python objects, continue
+    side by side."""
+    rng = np.random.default_rng(8)
+    tank = EnergyTank(initial=0.2, t_min=0.05, t_max=1.0, t_enable=0.15)
+    ctrl = _pipeline_like_ctrl(tank=tank)
+    ref = Side(ctrl, use_k=True, use_m=True)
+    arrs, pipe = ref.arrs, ref.pipe
+    out = np.zeros(N_OUT)
+    for i in range(400):
+        est = (rng.uniform(-25, 5, 3), rng.uniform(0, 300, 3), rng.uniform(1, 6, 3))
+        f = rng.normal(0, 30, 3) if i != 200 else np.array([np.nan, 0, 0])
+        admittance_step(*arrs, f, rng.normal(0, 1, 3), PD, QD, *est, True, math.inf, out)
+    assert tank.level == 0.2 and ctrl.n_steps == 0     # Python untouched so far
+    unpack_admittance(arrs, ctrl, pipe)
+    ref.compare("unpacked")
+    assert ctrl.n_faults >= 1 and tank.n_fallback > 0
+    for _ in range(300):
+        est = (rng.uniform(-25, 5, 3), rng.uniform(0, 300, 3), rng.uniform(1, 6, 3))
+        ref.step(rng.normal(0, 30, 3), rng.normal(0, 1, 3), PD, QD, est)
+
+
 def test_pack_rejects_unsupported_configurations():
     ctrl = _pipeline_like_ctrl()
     ctrl.set_parameters(stiffness=np.array([[10.0, 1.0, 0.0], [1.0, 10.0, 0.0],
@@ -538,3 +580,97 @@ def test_pack_rejects_unsupported_configurations():
                                              limits=SafetyLimits(reach_exponent=800.0)))
     with pytest.raises(CocarryError, match="unknown admittance fault"):
         fault_code("something else", 100.0, 10.0)
+
+
+def test_exact_building_blocks_match_python_numpy_and_mujoco():
+    """The three places where the obvious arithmetic is *not* what Python computes (each
+    differs for a fraction of inputs, shown by the counts): ``x ** 2`` (libm pow), MuJoCo's
+    ``mju_mulQuat`` (vectorised association) and numpy's ``x @ diag(d) @ x`` (OpenBLAS ddot
+    with FMA). The kernel's versions agree with all of them on every sample."""
+    from cocarry.control._admittance_kernel import _blas_quad, _mj_mulquat, _pysq
+    from cocarry.control._math import quat_mul
+
+    rng = np.random.default_rng(11)
+    n_pow = n_quat = n_quad = 0
+    for _ in range(20000):
+        x = float(rng.standard_normal() * 10.0 ** rng.uniform(-3, 3))
+        assert _same(_pysq(x, 2.0), x ** 2)
+        n_pow += x * x != x ** 2
+        a, b = rng.standard_normal(4), rng.standard_normal(4)
+        ref = quat_mul(a, b)
+        assert _same(_mj_mulquat(*a, *b), ref)
+        a0, a1, a2, a3 = a
+        b0, b1, b2, b3 = b
+        n_quat += a0 * b0 - a1 * b1 - a2 * b2 - a3 * b3 != ref[0]
+        v, d = rng.standard_normal(3), rng.standard_normal(3) * 100.0
+        ref = float(v @ np.diag(d) @ v)
+        assert _same(_blas_quad(*v, *d), ref)
+        n_quad += (v[0] * d[0] * v[0] + v[1] * d[1] * v[1]) + v[2] * d[2] * v[2] != ref
+    assert n_pow > 0 and n_quat > 1000 and n_quad > 1000, (n_pow, n_quat, n_quad)
+
+
+def _random_config(rng):
+    def maybe(v):
+        return None if rng.random() < 0.3 else v
+
+    tank = None
+    if rng.random() < 0.8:
+        t_min = rng.uniform(0.0, 0.1)
+        t_max = rng.uniform(0.5, 5.0)
+        tank = EnergyTank(initial=rng.uniform(t_min, t_max), t_min=t_min, t_max=t_max,
+                          t_enable=rng.uniform(t_min, t_max), fill_fraction=rng.uniform(0, 1),
+                          passive_damping=rng.uniform(0, 20),
+                          passive_rot_damping=rng.uniform(0, 2))
+    limits = None
+    if rng.random() < 0.8:
+        ws = rng.random() < 0.7
+        rs = maybe(rng.uniform(0.6, 1.0))
+        inner = maybe(rng.uniform(0.15, 0.3))
+        limits = SafetyLimits(
+            max_speed=maybe(rng.uniform(0.1, 1.0)), max_angular_speed=maybe(rng.uniform(0.3, 2)),
+            max_acceleration=maybe(rng.uniform(1, 10)),
+            max_angular_acceleration=maybe(rng.uniform(1, 10)),
+            workspace_min=np.array([-0.9, -0.9, 0.1]) if ws else None,
+            workspace_max=np.array([0.9, 0.9, 1.0]) if ws else None,
+            reach_start=rs, reach_max=1.1, inner_start=inner,
+            inner_min=0.1, w_threshold=maybe(0.02), reach_stiffness_min=rng.uniform(0, 50))
+    par = dict(mass=rng.uniform(0.5, 5, 3), damping=rng.uniform(-10, 60, 3),
+               stiffness=rng.uniform(0, 100, 3), rot_mass=rng.uniform(0.05, 2, 3),
+               rot_damping=rng.uniform(-1, 8, 3), rot_stiffness=rng.uniform(0, 10, 3))
+    ctrl = AdmittanceController(**par, dt=0.002, tank=tank, limits=limits,
+                                max_force=rng.uniform(50, 150), max_torque=rng.uniform(5, 20))
+    ctrl.set_parameters(mass=par["mass"], damping=par["damping"], stiffness=par["stiffness"])
+    q = rng.standard_normal(4)
+    ctrl.reset(PD, q / np.linalg.norm(q), PD, q / np.linalg.norm(q))
+    return ctrl
+
+
+def test_random_configurations_and_inputs():
+    """Fuzz: 40 random configurations (tank / limits / each limit on or off), random
+    estimates, wrenches with spikes and NaNs, moving desired poses, manipulability dips."""
+    rng = np.random.default_rng(2024)
+    codes = set()
+    for _ in range(40):
+        ctrl = _random_config(rng)
+        use_k, use_m = bool(rng.random() < 0.5), bool(rng.random() < 0.5)
+        side = Side(ctrl, use_k=use_k, use_m=use_m)
+        q_d = ctrl.q_c.copy()
+        p_d = PD.copy()
+        f = np.zeros(3)
+        for _ in range(150):
+            f = f + rng.normal(0, 5, 3)
+            f *= 0.98
+            fs, ts = f.copy(), rng.normal(0, 1.5, 3)
+            if rng.random() < 0.03:
+                fs[rng.integers(3)] = rng.choice([np.nan, np.inf, 1e3])
+            p_d = p_d + rng.normal(0, 0.004, 3)
+            w = rng.normal(0, 0.02, 3)
+            q_d = np.array([1.0, *w]) @ np.array([[q_d[0], q_d[1], q_d[2], q_d[3]],
+                                                  [-q_d[1], q_d[0], q_d[3], -q_d[2]],
+                                                  [-q_d[2], -q_d[3], q_d[0], q_d[1]],
+                                                  [-q_d[3], q_d[2], -q_d[1], q_d[0]]])
+            q_d = q_d / np.linalg.norm(q_d) * rng.choice([1.0, 1.0, 1.0, -1.0, 1.3])
+            est = (rng.uniform(-25, 60, 3), rng.uniform(0, 300, 3), rng.uniform(0.5, 6, 3))
+            codes.add(side.step(fs, ts, p_d, q_d, est if rng.random() < 0.9 else None,
+                                manip=rng.uniform(0.0, 0.04)))
+    assert {0, F_NONFINITE_WRENCH, F_WRENCH_RANGE} <= codes, codes
