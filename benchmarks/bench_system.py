@@ -5,9 +5,11 @@
 Default scenarios: ``thesis-ch6`` (the demo) and ``push-and-stop`` (no predictor, constant
 impedance: the pipeline's floor). Prints one line per scenario; ``--json`` writes all results.
 Wall-clock numbers depend on the machine and its load (recorded in the output).
-``--parts`` also prints the loop's thread CPU time per cycle split into backend read, pipeline,
-IK (``command_pose``), PD + human + physics (``wait_period``) and logging: the evidence for
-what bounds the real-time factor.
+Each scenario is timed in the loop ``run_scenario`` uses (compiled when the scenario is
+covered) and in the Python reference loop. ``--parts`` also prints the Python loop's thread
+CPU time per cycle split into backend read, pipeline, IK (``command_pose``), PD + human +
+physics (``wait_period``) and logging: why the Python loop cannot reach a real-time factor of
+50 (and the compiled loop was written).
 """
 
 from __future__ import annotations
@@ -77,13 +79,17 @@ def main(argv=None) -> int:
         r = bench(scen)
         out[name] = r
         c = r["components_us_p50"]
-        print(f"{name:16s} controller p50 {r['control_step_us_p50']:7.1f} µs  p99 "
-              f"{r['control_step_us_p99']:7.1f} µs  (predictor {c['predictor']:.0f}, estimator "
-              f"{c['estimator']:.0f}, admittance {c['admittance']:.0f})  loop RTF "
-              f"{r['realtime_factor']:5.1f}  robot {r['backend_step_us_p50']:.0f} µs  plant "
+        py = r["python_loop"]
+        print(f"{name:16s} {r['engine']} loop: controller p50 {r['control_step_us_p50']:6.1f} µs"
+              f"  p99 {r['control_step_us_p99']:6.1f} µs  RTF {r['realtime_factor']:5.1f} (runs "
+              + ", ".join(f"{v:.0f}" for v in r["realtime_factor_runs"]) + f")  plant "
               f"{r['plant_step_us_p50']:.1f} µs (RTF {r['plant_realtime_factor']:.0f})  load "
               f"{r['machine']['load_average_1min']:.2f}")
-        print(f"{'':16s} replayed controller, thread CPU time p50 "
+        print(f"{'':16s} python loop: controller p50 {py['control_step_us_p50']:6.1f} µs  p99 "
+              f"{py['control_step_us_p99']:6.1f} µs  RTF {py['realtime_factor']:5.1f}  "
+              f"(predictor {c['predictor']:.0f}, estimator {c['estimator']:.0f}, admittance "
+              f"{c['admittance']:.0f} µs; sim robot {r['backend_step_us_p50']:.0f} µs)")
+        print(f"{'':16s} python controller replayed, thread CPU time p50 "
               f"{r['control_step_cpu_us_p50']:.1f} µs  p99 {r['control_step_cpu_us_p99']:.1f} µs")
         if args.parts:
             p = loop_parts(scen)
@@ -92,7 +98,7 @@ def main(argv=None) -> int:
                 from cocarry.system import run_scenario
                 from cocarry.system.bench import _replay_cpu
 
-                log = run_scenario(scen).log
+                log = run_scenario(scen, engine="python").log
                 abl = _replay_cpu(scen.replace(estimator={"name": "constant", "settings": {}}),
                                   log)
                 p["replay_cpu_without_estimator"] = abl

@@ -26,7 +26,9 @@ Functions (C prototypes in ``mujoco/include/mujoco/mujoco.h``)::
     mj_jac(m, d, jacp, jacr, point3, body)
     mj_rne(m, d, flg_acc, result)
     mju_mat2Quat(quat4, mat9)            mju_quat2Mat(mat9, quat4)
+    mju_mulQuat(res4, a4, b4)
     dgemv(order, trans, M, N, alpha, A, lda, X, incX, beta, Y, incY)   (CBLAS, 64-bit ints)
+    ddot(N, X, incX, Y, incY)
 
 A caveat: MuJoCo reports fatal errors through ``mju_error``, which the Python bindings turn into a
 C++ exception; inside a numba kernel that exception cannot be caught (the process aborts). The
@@ -113,9 +115,13 @@ mj_jac = types.ExternalFunction("mj_jac", types.void(_p, _p, _c, _c, _c, _i))
 mj_rne = types.ExternalFunction("mj_rne", types.void(_p, _p, _i, _c))
 mju_mat2Quat = types.ExternalFunction("mju_mat2Quat", types.void(_c, _c))
 mju_quat2Mat = types.ExternalFunction("mju_quat2Mat", types.void(_c, _c))
+mju_mulQuat = types.ExternalFunction("mju_mulQuat", types.void(_c, _c, _c))
 _b = _BLASINT
 dgemv = types.ExternalFunction(_DGEMV, types.void(_i, _i, _b, _b, types.float64, _c, _b, _c, _b,
                                                   types.float64, _c, _b))
+# numpy's ``a @ b`` of two contiguous float64 vectors is this BLAS's ddot (same library)
+ddot = types.ExternalFunction(_DGEMV.replace("dgemv", "ddot"),
+                              types.float64(_b, _c, _b, _c, _b))
 
 
 def numpy_gemv_args(a: np.ndarray) -> tuple[int, int, int, int, int]:

@@ -232,7 +232,7 @@ def _record_thesis_ch6(duration: float | None):
         scen = load_scenario(scenarios_dir() / "thesis_ch6.toml")
         if duration is not None:
             scen = scen.replace(duration=duration)
-        res = runner.run_scenario(scen)
+        res = runner.run_scenario(scen, engine="python")   # records Pipeline calls
     assert not res.metrics["fault"]
     return rec
 

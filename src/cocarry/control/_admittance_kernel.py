@@ -27,13 +27,11 @@ Bit-exactness notes (why some arithmetic looks odd):
 * Python's ``x ** 2`` on floats is libm ``pow(x, 2.0)``, which differs from ``x * x`` in the
   last bit for ~0.1 % of inputs; the kernel calls ``math.pow`` with an exponent read from
   ``cfg`` at run time (a literal 2.0 would be folded into ``x * x`` by LLVM).
-* ``quat_mul`` is MuJoCo's ``mju_mulQuat``, compiled (AVX, no FMA) as
-  ``(a0 b_i -/+ a1 b_j) + (+/-a2 b_k +/- a3 b_l)``: :func:`_mj_mulquat` uses that association
-  (checked on 2e5 random quaternions).
-* ``x @ M @ x`` (the tank's energy terms for changed mass / stiffness) is numpy -> OpenBLAS:
-  ``x @ M`` is exact for diagonal ``M`` and the 3-element ``ddot`` accumulates with FMA on this
-  machine's OpenBLAS kernel; :func:`_blas_quad` does the same (``llvm.fma``). On a BLAS without
-  FMA the tank level can differ in the last bits (the test would show it).
+* ``quat_mul`` is MuJoCo's ``mju_mulQuat`` (libmujoco 4.0.1 associates the sums differently
+  from the textbook formula): :func:`_mj_mulquat` calls that C function itself.
+* ``x @ M @ x`` (the tank's energy terms for changed mass / stiffness) is numpy -> BLAS:
+  ``x @ M`` is exact for diagonal ``M`` and the 3-element ``ddot`` is numpy's own BLAS
+  function (fused multiply-adds on this machine's OpenBLAS), called by :func:`_blas_quad`.
 
 Array layout (all float64 C-contiguous unless noted), built by :func:`pack_admittance`:
 
@@ -90,11 +88,9 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from llvmlite import ir
-from numba import types
-from numba.extending import intrinsic
 
 from .._jit import jit
+from .._mujoco_c import ddot, mju_mulQuat
 from ..errors import CocarryError
 from ._kernels import midpoint_velocities
 
@@ -178,19 +174,6 @@ def fault_code(text: str | None, max_force: float, max_torque: float) -> int:
 
 
 # --- small exact helpers ----------------------------------------------------------------------
-@intrinsic
-def _fma(typingctx, a, b, c):
-    """Fused multiply-add (``llvm.fma.f64``, exact; OpenBLAS's ddot uses it)."""
-    sig = types.float64(types.float64, types.float64, types.float64)
-
-    def codegen(context, builder, signature, args):
-        d = ir.DoubleType()
-        fn = builder.module.declare_intrinsic("llvm.fma", [d], ir.FunctionType(d, [d, d, d]))
-        return builder.call(fn, args)
-
-    return sig, codegen
-
-
 @jit
 def _pymax2(a, b):
     """Python's ``max(a, b)`` (keeps ``a`` unless ``b > a``: NaN order matters)."""
@@ -234,11 +217,15 @@ def _qmul(aw, ax, ay, az, bw, bx, by, bz):
 
 @jit
 def _mj_mulquat(a0, a1, a2, a3, b0, b1, b2, b3):
-    """``_math.quat_mul`` = MuJoCo's ``mju_mulQuat`` as compiled in libmujoco (AVX)."""
-    return ((a0 * b0 - a1 * b1) + ((-a2) * b2 + (-a3) * b3),
-            (a0 * b1 + a1 * b0) + (a2 * b3 + (-a3) * b2),
-            (a0 * b2 - a1 * b3) + (a2 * b0 + a3 * b1),
-            (a0 * b3 + a1 * b2) + ((-a2) * b1 + a3 * b0))
+    """``_math.quat_mul``: MuJoCo's own ``mju_mulQuat`` (the library's rounding, whatever its
+    compiler made of the sums)."""
+    a = np.empty(4)
+    b = np.empty(4)
+    r = np.empty(4)
+    a[0], a[1], a[2], a[3] = a0, a1, a2, a3
+    b[0], b[1], b[2], b[3] = b0, b1, b2, b3
+    mju_mulQuat(r.ctypes, a.ctypes, b.ctypes)
+    return r[0], r[1], r[2], r[3]
 
 
 @jit
@@ -268,9 +255,14 @@ def _rotvec(w, x, y, z):
 
 @jit
 def _blas_quad(x0, x1, x2, d0, d1, d2):
-    """numpy's ``x @ diag(d) @ x`` on this machine: exact ``x @ M``, then OpenBLAS ddot."""
-    u0, u1, u2 = x0 * d0, x1 * d1, x2 * d2
-    return _fma(u2, x2, _fma(u1, x1, u0 * x0))
+    """numpy's ``x @ diag(d) @ x``: ``x @ M`` is exact for a diagonal ``M`` (one product per
+    element, the rest exact zeros), then numpy's BLAS ``ddot`` itself (its rounding: on this
+    machine's OpenBLAS fused multiply-adds)."""
+    u = np.empty(3)
+    x = np.empty(3)
+    u[0], u[1], u[2] = x0 * d0, x1 * d1, x2 * d2
+    x[0], x[1], x[2] = x0, x1, x2
+    return ddot(3, u.ctypes, 1, x.ctypes, 1)
 
 
 # --- SafetyLimits -----------------------------------------------------------------------------

@@ -37,13 +37,13 @@ from __future__ import annotations
 import math
 import time
 
-import llvmlite.binding as llvm
 import numpy as np
 from numba import types
 
 from .. import GRAVITY
 from .._jit import jit
-from .._mujoco_c import _BLAS_PATH, _BLASINT, _DGEMV, mju_quat2Mat, numpy_gemv_args
+from .._mujoco_c import ddot as _ddot
+from .._mujoco_c import mju_quat2Mat, numpy_gemv_args
 from ..control import _admittance_kernel as ak
 from ..errors import CocarryError
 from ..impedance import _vd_kernel as vk
@@ -53,12 +53,8 @@ from .runner import LOG_LAYOUT
 
 __all__ = ["run_compiled", "unsupported"]
 
-# numpy's ``a @ b`` of two contiguous float64 vectors is BLAS ddot (its rounding, with fused
-# multiply-adds chosen by OpenBLAS for this CPU, is not a hand-written loop's): the same symbol
-llvm.load_library_permanently(_BLAS_PATH)
-_ddot = types.ExternalFunction(_DGEMV.replace("dgemv", "ddot"),
-                               types.float64(_BLASINT, types.voidptr, _BLASINT, types.voidptr,
-                                             _BLASINT))
+# numpy's ``a @ b`` of two vectors is its BLAS's ddot (fused multiply-adds in OpenBLAS's order
+# for this CPU, not a hand-written loop's rounding): _ddot is that same function
 _clock_gettime = types.ExternalFunction("clock_gettime", types.int32(types.int32, types.voidptr))
 _CLOCK_MONOTONIC = 1
 
