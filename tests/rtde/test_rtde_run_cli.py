@@ -94,8 +94,10 @@ def test_unreachable_robot_fails_within_seconds(capsys):
         assert "could not reach the robot at 127.0.0.1" in err
 
 
+# not compared: timings, and which simulation loop ran (simulate takes the compiled one when
+# the scenario is covered; its log is bit-identical to the Python loop's)
 TIMING_METRICS = {"wall_time", "realtime_factor", "control_step_us_p50", "control_step_us_p99",
-                  "dry_run"}
+                  "dry_run", "engine", "engine_reason"}
 
 
 def _compare_dry_run_with_simulate(tmp_path, scenario_file: str, duration: float | None):
