@@ -3,7 +3,8 @@
 Run: ``OPENBLAS_NUM_THREADS=1 PYTHONPATH=src python benchmarks/bench_predictors.py``
 
 1. µs per ``step`` (input checks included) at 500 Hz on mjt4 (5 kg force + sensor noise) for
-   H = 10 and 50, every method (median of 3 repeats over the whole trajectory).
+   H = 10 and 50, every method: mean and worst sample (best of 3 repeats over the whole
+   trajectory).
 2. ``arx-online``: µs per step (fastest of 5 blocks of 200 steps) after 1e3 and after 1e5
    samples of history — O(1) per sample means both numbers agree.
 BLAS is pinned to one thread (multi-threaded BLAS makes tiny matrix operations 10–100× slower
@@ -25,24 +26,32 @@ from cocarry.intention import METHODS, make_predictor  # noqa: E402
 from cocarry.trajectories import SensorNoise, thesis_trajectory  # noqa: E402
 
 
-def per_step_us(pred, pos, frc) -> float:
+def per_step_us(pred, pos, frc) -> tuple[float, float]:
+    """Mean and maximum µs per ``step`` over the trajectory (the maximum is what must fit in
+    a 2 ms cycle: predictors that refit pay for it in one sample)."""
     pred.reset(pos[0])
     step = pred.step
-    t0 = time.perf_counter()
+    perf = time.perf_counter
+    ts = np.empty(len(pos))
     for k in range(len(pos)):
+        t0 = perf()
         step(pos[k], frc[k])
-    return 1e6 * (time.perf_counter() - t0) / len(pos)
+        ts[k] = perf() - t0
+    return 1e6 * float(ts.mean()), 1e6 * float(ts.max())
 
 
 def main() -> None:
     tr = thesis_trajectory("mjt4", mass=5.0)
     pos, frc = tr.position, SensorNoise(seed=0).apply(tr.force)
-    print(f"per-sample cost on mjt4 ({len(pos)} samples, 500 Hz) [µs/sample]")
-    print(f"{'method':12s} {'H=10':>8s} {'H=50':>8s}")
+    print(f"per-sample cost on mjt4 ({len(pos)} samples, 500 Hz) [µs/sample]: mean (worst "
+          "sample), best of 3 runs")
+    print(f"{'method':12s} {'H=10':>16s} {'H=50':>16s}")
     for m in METHODS:
-        row = [min(per_step_us(make_predictor(m, H), pos, frc) for _ in range(3))
-               for H in (10, 50)]
-        print(f"{m:12s} {row[0]:8.1f} {row[1]:8.1f}")
+        row = []
+        for H in (10, 50):
+            runs = [per_step_us(make_predictor(m, H), pos, frc) for _ in range(3)]
+            row.append((min(r[0] for r in runs), min(r[1] for r in runs)))
+        print(f"{m:12s} " + " ".join(f"{a:7.1f} ({b:6.0f})" for a, b in row))
 
     # arx-online vs history length: a 1e5-sample excitation (repeated trajectory + noise)
     reps = int(np.ceil(102_000 / len(pos)))

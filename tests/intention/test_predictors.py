@@ -96,6 +96,49 @@ def test_minjerk_predicts_the_end_of_a_point_to_point_movement():
                                [0.0, 0.0, 0.5, 1.0, 1.0])
 
 
+def _refit_numpy(pred, X):
+    """The minjerk refit as it was written in numpy (the reference of the compiled one)."""
+    Ts, taus = pred.durations, pred.phases
+    lo_T, hi_T = Ts[0], Ts[-1]
+    for _stage in range(6):
+        resid, delta = pred._score(X, Ts, taus)
+        i, j = np.unravel_index(int(np.argmin(resid)), resid.shape)
+        best = (delta[i, j], float(Ts[i]), float(taus[j]), float(resid[i, j]))
+        dT = (Ts[min(i + 1, len(Ts) - 1)] - Ts[max(i - 1, 0)]) / 2 or Ts[i] * 0.1
+        dtau = (taus[min(j + 1, len(taus) - 1)] - taus[max(j - 1, 0)]) / 2 or 0.05
+        Ts = np.clip(np.linspace(Ts[i] - dT, Ts[i] + dT, 7), lo_T, hi_T)
+        taus = np.clip(np.linspace(taus[j] - dtau, taus[j] + dtau, 7), 0.01, 1.0)
+    return best
+
+
+@pytest.mark.parametrize("window", [1.0, 0.2])
+def test_minjerk_compiled_refit_matches_the_numpy_fit(window):
+    # windows of noisy minimum-jerk movements at every phase, and at rest: the compiled grid
+    # search finds the numpy grid search's cell (T, tau) and amplitude, to rounding
+    from cocarry.intention.minjerk import _refit_grid
+
+    pred = make_predictor("minjerk", 50, window=window)
+    rng = np.random.default_rng(5)
+    p = len(pred._lag)
+    n_moving = 0
+    for trial in range(60):
+        T = rng.uniform(0.5, 4.0)
+        tau_now = rng.uniform(0.0, 1.3)
+        amp = rng.uniform(-0.4, 0.4, 3) * (trial % 6 != 0)         # every 6th: at rest
+        tau = tau_now - pred._lag / T
+        X = rng.uniform(-0.5, 0.5, 3) + minjerk_profile(tau)[:, None] * amp
+        X = X + rng.normal(0, 2e-4, (p, 3))
+        d_ref, T_ref, tau_ref, _ = _refit_numpy(pred, X)
+        delta = np.empty(3)
+        T_k, tau_k = _refit_grid(np.ascontiguousarray(X), pred._lag, pred.durations,
+                                 pred.phases, delta)
+        assert T_k == pytest.approx(T_ref, rel=1e-9) and tau_k == pytest.approx(tau_ref,
+                                                                               rel=1e-9)
+        np.testing.assert_allclose(delta, d_ref, rtol=1e-7, atol=1e-12)
+        n_moving += np.linalg.norm(amp) > 0
+    assert n_moving >= 40
+
+
 def test_thesis_tables_are_shipped_data():
     tab = thesis_tables()
     assert tab["max_error"]["mjt3"]["x"]["150"] == -0.4236

@@ -15,7 +15,8 @@ prediction is ``x(t) + Δ (s(τ_now + H·dt/T) − s(τ_now))`` — continuous w
 measurement, and it stops where the fitted movement ends (constant velocity does not).
 While the fit explains too little motion (``|Δ| < min_motion``) it holds the position. The
 force is not used: the motion itself carries the intention, and it has no unknown admittance.
-Cost: a vectorised grid fit every ``refit`` samples; O(1) in the history length.
+Cost: the grid fit every ``refit`` samples (compiled: ~0.1 ms instead of 1–2 ms of numpy, which
+overran the 2 ms cycle on those samples; :func:`_refit_grid`); O(1) in the history length.
 """
 
 from __future__ import annotations
@@ -23,6 +24,7 @@ from __future__ import annotations
 import numpy as np
 
 from .. import DEFAULT_DT
+from .._jit import jit
 from .._validation import positive
 from ..errors import CocarryError
 from ._base import OnlinePredictor, Ring
@@ -34,6 +36,105 @@ def minjerk_profile(tau):
     """``s(τ) = 10τ³ − 15τ⁴ + 6τ⁵`` with τ clipped to [0, 1] (Flash & Hogan)."""
     t = np.clip(tau, 0.0, 1.0)
     return t**3 * (10.0 + t * (-15.0 + 6.0 * t))
+
+
+@jit
+def _profile1(t):
+    t = min(max(t, 0.0), 1.0)
+    return t * t * t * (10.0 + t * (-15.0 + 6.0 * t))
+
+
+@jit
+def _score_grid(X, lag, durations, phases, resid, delta):
+    """:meth:`MinJerkPredictor._score` written out: for every (duration, phase) the least-squares
+    amplitude ``delta[d, j]`` (3,) of the centred profile against the centred positions and the
+    residual ``resid[d, j]`` (sum of squares left)."""
+    p = X.shape[0]
+    xm = np.zeros(3)
+    for k in range(p):
+        for c in range(3):
+            xm[c] += X[k, c]
+    for c in range(3):
+        xm[c] /= p
+    Xc = np.empty((p, 3))
+    total = 0.0
+    for k in range(p):
+        for c in range(3):
+            v = X[k, c] - xm[c]
+            Xc[k, c] = v
+            total += v * v
+    sc = np.empty(p)
+    for d in range(durations.shape[0]):
+        T = durations[d]
+        for j in range(phases.shape[0]):
+            m = 0.0
+            for k in range(p):
+                v = _profile1(phases[j] - lag[k] / T)
+                sc[k] = v
+                m += v
+            m /= p
+            sxx = 0.0
+            s0 = s1 = s2 = 0.0
+            for k in range(p):
+                v = sc[k] - m
+                sxx += v * v
+                s0 += v * Xc[k, 0]
+                s1 += v * Xc[k, 1]
+                s2 += v * Xc[k, 2]
+            if sxx > 1e-12:
+                d0, d1, d2 = s0 / sxx, s1 / sxx, s2 / sxx
+                resid[d, j] = total - (s0 * d0 + s1 * d1 + s2 * d2)
+            else:
+                d0 = d1 = d2 = 0.0
+                resid[d, j] = total
+            delta[d, j, 0], delta[d, j, 1], delta[d, j, 2] = d0, d1, d2
+
+
+@jit
+def _linspace7(a, b, lo, hi, out):
+    """``np.clip(np.linspace(a, b, 7), lo, hi)``."""
+    step = (b - a) / 6.0
+    for i in range(7):
+        v = b if i == 6 else a + i * step
+        out[i] = min(max(v, lo), hi)
+
+
+@jit
+def _refit_grid(X, lag, durations, phases, best_delta):
+    """:meth:`MinJerkPredictor._refit`: the coarse (duration, phase) grid, then five zoomed 7 x 7
+    grids around the best cell. Writes the amplitude to ``best_delta`` (3,) and returns
+    ``(T, tau_now)``. Hand-written because the numpy version (the same arithmetic on
+    (24, 20, 40) arrays, six passes) cost 1–2 ms every ``refit`` samples: most of a 2 ms cycle."""
+    Ts = durations.copy()
+    taus = phases.copy()
+    lo_T, hi_T = durations[0], durations[-1]
+    T_best = tau_best = 0.0
+    for _stage in range(6):
+        nd, nph = Ts.shape[0], taus.shape[0]
+        resid = np.empty((nd, nph))
+        delta = np.empty((nd, nph, 3))
+        _score_grid(X, lag, Ts, taus, resid, delta)
+        bi = bj = 0
+        rmin = resid[0, 0]
+        for i in range(nd):            # first minimum in C order, like np.argmin
+            for j in range(nph):
+                if resid[i, j] < rmin:
+                    rmin, bi, bj = resid[i, j], i, j
+        for c in range(3):
+            best_delta[c] = delta[bi, bj, c]
+        T_best, tau_best = Ts[bi], taus[bj]
+        dT = (Ts[min(bi + 1, nd - 1)] - Ts[max(bi - 1, 0)]) / 2
+        if dT == 0.0:
+            dT = Ts[bi] * 0.1
+        dtau = (taus[min(bj + 1, nph - 1)] - taus[max(bj - 1, 0)]) / 2
+        if dtau == 0.0:
+            dtau = 0.05
+        newT = np.empty(7)
+        newtau = np.empty(7)
+        _linspace7(T_best - dT, T_best + dT, lo_T, hi_T, newT)
+        _linspace7(tau_best - dtau, tau_best + dtau, 0.01, 1.0, newtau)
+        Ts, taus = newT, newtau
+    return T_best, tau_best
 
 
 class MinJerkPredictor(OnlinePredictor):
@@ -63,6 +164,7 @@ class MinJerkPredictor(OnlinePredictor):
         step = max(1, self.n_win // self.points)
         self._idx = np.arange(self.n_win - 1, -1, -step)[::-1]  # subsample, newest included
         self._lag = (self.n_win - 1 - self._idx) * self.dt      # age of each point [s]
+        self._lag = np.ascontiguousarray(self._lag, dtype=float)
 
     def _reset(self, x0):
         self._hist = Ring(self.n_win, x0)
@@ -84,19 +186,12 @@ class MinJerkPredictor(OnlinePredictor):
         return np.sum(Xc**2) - explained, delta
 
     def _refit(self):
-        """Coarse grid over (T, τ_now), then five zoomed 7×7 grids around the best cell."""
-        X = self._hist.ordered()[self._idx]                      # (p, 3), oldest first
-        Ts, taus = self.durations, self.phases
-        lo_T, hi_T = Ts[0], Ts[-1]
-        for _stage in range(6):
-            resid, delta = self._score(X, Ts, taus)
-            i, j = np.unravel_index(int(np.argmin(resid)), resid.shape)
-            best = (delta[i, j], float(Ts[i]), float(taus[j]))
-            dT = (Ts[min(i + 1, len(Ts) - 1)] - Ts[max(i - 1, 0)]) / 2 or Ts[i] * 0.1
-            dtau = (taus[min(j + 1, len(taus) - 1)] - taus[max(j - 1, 0)]) / 2 or 0.05
-            Ts = np.clip(np.linspace(Ts[i] - dT, Ts[i] + dT, 7), lo_T, hi_T)
-            taus = np.clip(np.linspace(taus[j] - dtau, taus[j] + dtau, 7), 0.01, 1.0)
-        self._fit = best
+        """Coarse grid over (T, τ_now), then five zoomed 7×7 grids around the best cell
+        (compiled, :func:`_refit_grid`; :meth:`_score` is the same fit in numpy)."""
+        X = np.ascontiguousarray(self._hist.ordered()[self._idx])   # (p, 3), oldest first
+        delta = np.empty(3)
+        T, tau = _refit_grid(X, self._lag, self.durations, self.phases, delta)
+        self._fit = (delta, float(T), float(tau))
 
     def _step(self, x, f):
         self._hist.push(x)
