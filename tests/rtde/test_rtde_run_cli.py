@@ -33,8 +33,17 @@ def test_run_thesis_ch6_on_fake_robot(fake_robot, capsys):
     # a preset-trajectory scenario with payload compensation (switched off for the real robot)
     rc = main(["run", "--robot", "192.0.2.1", "--scenario", "thesis-ch6", "--duration", "0.1",
                "--yes", "--quiet"])
-    assert rc == 0 and "payload compensation off" in capsys.readouterr().out
+    out = capsys.readouterr()
+    assert rc == 0 and "payload compensation off" in out.out
     assert len(fake_robot.calls_named("servoL")) == 50
+    # its 3 kg, 1 m bar: 3 * 9.81 * 0.5 = 14.7 N·m on the wrist, beyond the sensor's 10 N·m
+    assert "about 14.7 N·m at rest" in out.err and "beyond the sensor's ±10 N·m" in out.err
+
+
+def test_run_warns_only_about_heavy_objects(fake_robot, capsys):
+    rc = main(["run", "--robot", "192.0.2.1", "--scenario", "massless-object", "--duration",
+               "0.02", "--yes", "--quiet"])
+    assert rc == 0 and "N·m at rest" not in capsys.readouterr().err
 
 
 def test_run_fault_exits_3_with_reason(fake_robot, tmp_path, capsys):

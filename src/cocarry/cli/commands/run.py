@@ -113,6 +113,17 @@ def _progress(args, desc):
     return progress_bar(desc, not args.quiet)
 
 
+def object_wrist_torque(scen) -> float:
+    """Static torque [N·m] the scenario's object puts on the wrist sensor when held
+    horizontally by one end: ``mass · g · length / 2`` (0 for a massless object)."""
+    from ... import GRAVITY
+
+    obj = scen["object"]
+    if obj["kind"] == "massless":
+        return 0.0
+    return float(obj["mass"]) * GRAVITY * float(obj["length"]) / 2.0
+
+
 def _robot_run(args, scen, n, limits, servo) -> int:
     import numpy as np
 
@@ -128,6 +139,13 @@ def _robot_run(args, scen, n, limits, servo) -> int:
     if not args.keep_payload_compensation and scen["object"]["compensate"]:
         scen = scen.replace(object={"compensate": False})
         print("run: payload compensation off (the sensor is zeroed with the object attached)")
+    tq = object_wrist_torque(scen)
+    if tq > 0.7 * limits.torque_limit:
+        print(f"run: warning: the scenario's object ({scen['object']['mass']:g} kg, "
+              f"{scen['object']['length']:g} m) loads the wrist with about {tq:.1f} N·m at rest "
+              f"(mass · g · half its length), {'beyond' if tq >= limits.torque_limit else 'near'}"
+              f" the sensor's ±{limits.torque_limit:g} N·m: readings may saturate (the run then "
+              "stops, [big_torque]); carry a lighter or shorter object", file=sys.stderr)
     pipeline = Pipeline(scen)
     if not args.yes:
         if not sys.stdin.isatty():
