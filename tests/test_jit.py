@@ -61,3 +61,69 @@ def test_cache_is_invalidated_when_a_called_kernel_in_another_module_changes(tmp
     assert list((pkg / "__pycache__").glob("b.g-*.nbi"))
     (pkg / "a.py").write_text("from cocarry._jit import jit\n\n@jit\ndef f():\n    return 2\n")
     assert run() == 20
+
+
+def test_cache_is_invalidated_when_a_constant_derived_from_another_module_changes(tmp_path):
+    # numba freezes a global's value into the compiled code; when the global is computed at
+    # import from another module's data (the compiled 500 Hz loop's log columns come from
+    # runner.LOG_LAYOUT), neither source file of the compiled function changes, so without the
+    # derived values in the stamp a cached g() would keep returning the old column
+    pkg = tmp_path / "cocarry_jit_probe2"
+    pkg.mkdir()
+    (pkg / "__init__.py").write_text("")
+    (pkg / "a.py").write_text('LAYOUT = {"a": 1, "b": 2}\n')
+    (pkg / "b.py").write_text("from cocarry._jit import jit\nfrom .a import LAYOUT\n\n"
+                              'IDX = LAYOUT["b"]\n\n@jit\ndef g():\n    return IDX\n')
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join(
+        [str(tmp_path), str(SRC), os.environ.get("PYTHONPATH", "")]))
+    env.pop("NUMBA_CACHE_DIR", None)
+    code = "from cocarry_jit_probe2 import b\nprint(b.g())\n"
+
+    def run():
+        out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True,
+                             text=True, timeout=300, cwd=tmp_path)
+        assert out.returncode == 0, out.stderr
+        return int(out.stdout.split()[-1])
+
+    assert run() == 2
+    assert run() == 2                                       # loaded from the disk cache
+    assert list((pkg / "__pycache__").glob("b.g-*.nbi"))
+    (pkg / "a.py").write_text('LAYOUT = {"z": 0, "a": 1, "b": 7}\n')
+    assert run() == 7
+
+
+def test_dependency_stamp_is_the_same_in_every_process():
+    # the stamp must not contain anything process-specific (an address, an object repr), or
+    # every process would recompile the compiled loop (~35 s)
+    env = dict(os.environ, PYTHONPATH=str(SRC) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    code = ("from cocarry.system import _engine\n"
+            "print(_engine._loop._cache._cache_file._source_stamp[1])\n")
+    stamps = []
+    for _ in range(2):
+        out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True,
+                             text=True, timeout=300)
+        assert out.returncode == 0, out.stderr
+        stamps.append(out.stdout.split()[-1])
+    assert stamps[0] == stamps[1] and len(stamps[0]) == 40
+
+
+def test_compiled_loop_stamp_follows_the_log_layout():
+    # _engine writes the log columns of runner.LOG_LAYOUT from constants frozen into _loop: a
+    # changed layout must not load the old cached loop (it would fill the wrong columns)
+    env = dict(os.environ, PYTHONPATH=str(SRC) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    code = ("import sys\n"
+            "from cocarry.system import runner\n"
+            "if sys.argv[1] == '1':\n"
+            "    lay = dict(runner.LOG_LAYOUT)\n"
+            "    runner.LOG_LAYOUT.clear()\n"
+            "    runner.LOG_LAYOUT.update({'extra': ('e',), **lay})\n"
+            "from cocarry.system import _engine\n"
+            "print(_engine.L_TCP, _engine._loop._cache._cache_file._source_stamp[1])\n")
+    res = []
+    for arg in ("0", "1"):
+        out = subprocess.run([sys.executable, "-c", code, arg], env=env, capture_output=True,
+                             text=True, timeout=300)
+        assert out.returncode == 0, out.stderr
+        res.append(out.stdout.split()[-2:])
+    assert res[0][0] == "1" and res[1][0] == "2"            # the layout did move the columns
+    assert res[0][1] != res[1][1]

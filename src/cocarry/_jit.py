@@ -12,8 +12,11 @@ module (e.g. the admittance kernel called by the compiled 500 Hz loop) numba wou
 the old code. ``jit`` therefore adds to the cache's stamp a hash of the source files of the
 modules of the same package (``cocarry``) that the function's module reaches through its
 globals (imported modules and compiled functions, transitively), and of the
-``JIT_CACHE_KEY`` string such a module may define (the C libraries it binds, their versions):
-editing any of them, or installing another numpy / MuJoCo, invalidates the cache.
+``JIT_CACHE_KEY`` string such a module may define (the C libraries it binds, their versions),
+and the values of those modules' constant globals (numbers, strings, tuples, arrays: numba
+freezes them into the code, and one computed from another module's data, such as the compiled
+loop's log columns from ``runner.LOG_LAYOUT``, changes with no stamped file changing): editing
+any of them, or installing another numpy / MuJoCo, invalidates the cache.
 """
 
 from __future__ import annotations
@@ -35,10 +38,10 @@ def _file_digest(path: str, mtime_ns: int, size: int) -> str:
         return hashlib.sha1(fh.read()).hexdigest()
 
 
-def _dependency_files(module_name: str) -> list[str]:
+def _dependency_files(module_name: str, mods: set[str] | None = None) -> list[str]:
     """Source files of the modules of ``module_name``'s package (``cocarry``) reachable from its
-    globals (itself excluded: numba stamps that one already)."""
-    mods = _dependency_modules(module_name) - {module_name}
+    globals (itself excluded: numba stamps that one already); ``mods``: their names, if known."""
+    mods = (_dependency_modules(module_name) if mods is None else mods) - {module_name}
     return sorted(f for f in (getattr(sys.modules[m], "__file__", None) for m in mods) if f)
 
 
@@ -70,25 +73,64 @@ def _dependency_modules(module_name: str) -> set[str]:
     return seen
 
 
+_OWNERS: dict = {}     # ExternalFunction -> owner module found (import time: ~0.3 s without)
+
+
 def _external_owner(fn, root: str) -> str | None:
     """The module of package ``root`` with a ``JIT_CACHE_KEY`` that declares the C function
     ``fn`` (a ``numba.types.ExternalFunction``), if any."""
+    if fn in _OWNERS:
+        return _OWNERS[fn]
     for name, mod in list(sys.modules.items()):
         if name.split(".")[0] == root and hasattr(mod, "JIT_CACHE_KEY") and any(
                 v is fn for v in vars(mod).values()):
+            _OWNERS[fn] = name
             return name
     return None
+
+
+_SCALARS = (bool, int, float, complex, str, bytes, type(None))
+
+
+def _is_constant(value) -> bool:
+    """A global numba would freeze as a compile-time constant (and whose bytes are the same in
+    every process: no object reprs with addresses)."""
+    import numpy as np
+
+    if isinstance(value, _SCALARS) or isinstance(value, np.generic):
+        return True
+    if isinstance(value, tuple):
+        return all(_is_constant(v) for v in value)
+    return isinstance(value, np.ndarray) and value.dtype.kind in "biufcSU"
+
+
+def _constant_bytes(value) -> bytes:
+    import numpy as np
+
+    if isinstance(value, np.ndarray):
+        return f"{value.dtype.str}{value.shape}".encode() + np.ascontiguousarray(value).tobytes()
+    if isinstance(value, tuple):
+        return b"(" + b",".join(_constant_bytes(v) for v in value) + b")"
+    return f"{type(value).__name__}:{value!r}".encode()
 
 
 def _dependency_stamp(module_name: str) -> str:
     import os
 
     h = hashlib.sha1()
-    for name in sorted(_dependency_modules(module_name)):
+    mods = _dependency_modules(module_name)
+    for name in sorted(mods):
         key = getattr(sys.modules[name], "JIT_CACHE_KEY", None)
         if key is not None:         # e.g. the C libraries' versions and symbols (_mujoco_c)
             h.update(f"{name}={key}".encode())
-    for path in _dependency_files(module_name):
+    for name in sorted(mods):
+        # numba freezes global numbers, strings, tuples and arrays into the compiled code; one
+        # computed at import from another module's data (e.g. the compiled loop's log columns,
+        # from runner.LOG_LAYOUT) changes without any stamped source file changing
+        for key, value in sorted(vars(sys.modules[name]).items()):
+            if not key.startswith("__") and _is_constant(value):
+                h.update(f"{name}.{key}=".encode() + _constant_bytes(value))
+    for path in _dependency_files(module_name, mods):
         try:
             st = os.stat(path)
             h.update(path.encode() + _file_digest(path, st.st_mtime_ns, st.st_size).encode())
