@@ -92,3 +92,21 @@ def test_compiled_loop_reports_progress():
                  engine="compiled")
     assert len(calls) >= 20 and calls[-1] == 1.0
     assert all(b >= a for a, b in zip(calls, calls[1:], strict=False))
+
+
+def test_arx_spec_without_a_mirror_runs_in_the_python_loop():
+    # arx-thesis with another ARXSpec (settings from the Python API): pack_arx cannot mirror
+    # it, so unsupported() must name it and auto must run the Python loop instead of raising
+    from cocarry.intention.arx import IMPROVED_ARX, ARXSpec
+    from cocarry.system import _engine
+
+    scen = builtin_scenario("thesis-ch6").replace(duration=0.1)
+    for spec in (IMPROVED_ARX, ARXSpec(na=5, nb=1, nk=1, solver="svd")):
+        other = scen.replace(predictor={"settings": {"spec": spec}})
+        assert "spec" in _engine.unsupported(other)
+        r = run_scenario(other)
+        assert r.metrics["engine"] == "python" and "spec" in r.metrics["engine_reason"]
+        with pytest.raises(CocarryError, match="engine compiled: predictor.settings.spec"):
+            run_scenario(other, engine="compiled")
+    same = scen.replace(predictor={"settings": {"spec": ARXSpec(na=5, nb=1, nk=1)}})
+    assert _engine.unsupported(same) is None

@@ -98,6 +98,11 @@ def unsupported(scen) -> str | None:
     p, e, o = scen["predictor"], scen["estimator"], scen["object"]
     if p["name"] not in ("none", "arx-thesis"):
         return f"predictor {p['name']!r} has no compiled mirror (arx-thesis and none have)"
+    spec = p["settings"].get("spec") if p["name"] == "arx-thesis" else None
+    if spec is not None and (getattr(spec, "solver", None) != "qr"
+                             or getattr(spec, "integrators", None) != 0):
+        return ("predictor.settings.spec other than the qr solver without integrators (the "
+                "compiled ARX mirrors that one)")
     if p["name"] != "none" and p["use"] != "velocity":
         return f"predictor.use = {p['use']!r} (the compiled loop supports \"velocity\")"
     if e["name"] not in ("constant", "variable-damping"):
