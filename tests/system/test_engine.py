@@ -110,3 +110,49 @@ def test_arx_spec_without_a_mirror_runs_in_the_python_loop():
             run_scenario(other, engine="compiled")
     same = scen.replace(predictor={"settings": {"spec": ARXSpec(na=5, nb=1, nk=1)}})
     assert _engine.unsupported(same) is None
+
+
+@pytest.mark.parametrize("parts", [
+    {},                                                         # arx-thesis + variable-damping
+    {"predictor": {"name": "none", "settings": {}}},            # variable-damping alone
+    {"predictor": {"name": "none", "settings": {}},             # the admittance holds
+     "estimator": {"name": "constant", "settings": {}}},
+])
+def test_non_finite_wrench_raises_or_faults_like_the_python_loop(monkeypatch, parts):
+    # a NaN in the measured wrench at cycle 100: the predictor / estimator raise in Pipeline.step
+    # (the compiled loop must raise the same CocarryError, before any motion command); without
+    # them the admittance holds with a fault (same log, same cycle count)
+    from cocarry.system import runner
+
+    build = runner.build_run
+
+    def with_nan(scen):
+        model, backend, pipeline, n = build(scen)
+        backend._noise = backend._noise.copy()
+        backend._noise[100, 0] = np.nan
+        return model, backend, pipeline, n
+
+    monkeypatch.setattr(runner, "build_run", with_nan)
+    scen = builtin_scenario("thesis-ch6").replace(duration=0.4, **parts)
+    try:
+        a = run_scenario(scen, engine="python")
+    except CocarryError as exc:
+        with pytest.raises(CocarryError) as got:
+            run_scenario(scen, engine="compiled")
+        assert str(got.value) == str(exc) and "finite" in str(exc)
+    else:
+        b = run_scenario(scen, engine="compiled")
+        _assert_same_run(a, b)
+        assert len(b.log["t"]) == 101 and b.metrics["fault"].endswith("non-finite wrench")
+
+
+@pytest.mark.parametrize("settings", [{"b_lb": -1e308}, {"b_ub": 1e308}])
+def test_rejected_estimate_raises_the_python_loops_error(settings):
+    # variable damping with an absurd bound gives a -inf damping (2 b overflows); the pipeline's
+    # set_parameters rejects it: the compiled loop must raise the same CocarryError
+    scen = builtin_scenario("thesis-ch6").replace(duration=0.4, estimator={"settings": settings})
+    with pytest.raises(CocarryError) as ref:
+        run_scenario(scen, engine="python")
+    with pytest.raises(CocarryError) as got:
+        run_scenario(scen, engine="compiled")
+    assert str(got.value) == str(ref.value) and "damping" in str(ref.value)

@@ -78,9 +78,12 @@ G_MASS, G_COM, G_ALPHA, G_DEADBAND2, G_FMAX2, G_MG = 0, 1, 4, 5, 6, 7
 G_MAXLEAD, G_MAXLEAD2, G_VGAIN, G_LEAK, G_RMIN2, G_HALF = 8, 9, 10, 11, 12, 13
 G_HAS_PRED, G_HAS_EST, G_DEADBAND = 14, 15, 16
 N_G = 17
-# state: wf (6), wf started, p_c (3), p_d_prev (3), p_start (3), q_d (4), last fn2, x_hat (3)
-Z_WF, Z_WF_ON, Z_PC, Z_PDP, Z_PSTART, Z_QD, Z_FN2, Z_XHAT = 0, 6, 7, 10, 13, 16, 20, 21
-N_Z = 24
+# state: wf (6), wf started, p_c (3), p_d_prev (3), p_start (3), q_d (4), last fn2, x_hat (3),
+# the (x, f) the predictor / estimator rejected (6) and the estimate (mass, damping, stiffness:
+# 9) the admittance's hand-over rejected (for the Python exceptions' messages)
+Z_WF, Z_WF_ON, Z_PC, Z_PDP, Z_PSTART, Z_QD, Z_FN2, Z_XHAT, Z_BAD = 0, 6, 7, 10, 13, 16, 20, 21, 24
+Z_EST = 30
+N_Z = 39
 
 # --- codes returned by the loop (besides the admittance's ak.F_* and < 0 errors) -------------
 R_OK = 0
@@ -142,6 +145,7 @@ def _pack_glue(pipeline) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     z[Z_PSTART:Z_PSTART + 3] = pl._p_start
     z[Z_QD:Z_QD + 4] = pl.q_d
     z[Z_XHAT:Z_XHAT + 3] = np.nan
+    z[Z_BAD:Z_BAD + 6] = np.nan
     gemv = np.array(numpy_gemv_args(np.zeros((3, 3))), np.int64)
     return g, z, gemv
 
@@ -150,6 +154,15 @@ def _pack_glue(pipeline) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 def _now_ns(ts):
     _clock_gettime(_CLOCK_MONOTONIC, ts.ctypes)
     return ts[0] * 1000000000 + ts[1]
+
+
+@jit
+def _rejected(z, x, f):
+    """Keep the input the predictor / estimator rejected; returns ``R_PRED_INPUT``."""
+    for i in range(3):
+        z[Z_BAD + i] = x[i]
+        z[Z_BAD + 3 + i] = f[i]
+    return R_PRED_INPUT
 
 
 @jit
@@ -195,7 +208,7 @@ def _pipeline_step(g, z, gemv, st, arx, vd, adm, R, c, w, f, tau, x, x_hat, p_d,
     if g[G_HAS_PRED] != 0.0:
         if xk.arx_step(arx[0], arx[1], arx[2], arx[3], arx[4], arx[5], arx[6], arx[7], x, f,
                        x_hat) != 0:
-            return R_PRED_INPUT
+            return _rejected(z, x, f)
         for i in range(3):
             z[Z_XHAT + i] = x_hat[i]
         h0, h1, h2 = x_hat[0], x_hat[1], x_hat[2]
@@ -223,12 +236,15 @@ def _pipeline_step(g, z, gemv, st, arx, vd, adm, R, c, w, f, tau, x, x_hat, p_d,
     has_est = False
     if g[G_HAS_EST] != 0.0:
         if vk.vd_step(vd[0], vd[1], vd[2], vd[3], vd[4], x, f, est) != 0:
-            return R_PRED_INPUT
+            return _rejected(z, x, f)
         has_est = True
     qd = z[Z_QD:Z_QD + 4].copy()
     ac = ak.admittance_step(adm[0], adm[1], adm[2], adm[3], adm[4], adm[5], adm[6], f, tau,
                             p_d, qd, est[1], est[2], est[0], has_est, np.inf, adm_out)
     if ac < 0:
+        for r in range(3):
+            for i in range(3):
+                z[Z_EST + 3 * r + i] = est[r, i]
         return R_ADM_ERROR
     if ac > 0 and code == R_OK:
         code = R_ADMITTANCE + ac
@@ -378,9 +394,25 @@ def run_compiled(scen, progress=None):
         wall = perf() - wall0
     code = int(status[0])
     if code == R_PRED_INPUT:
+        # the Python loop's exception: the first of predictor / estimator (in Pipeline.step's
+        # order) checks the input before touching its state, so the stale Python objects raise
+        # exactly the message Pipeline.step raises
+        x_bad, f_bad = z[Z_BAD:Z_BAD + 3].copy(), z[Z_BAD + 3:Z_BAD + 6].copy()
+        if pipeline.predictor is not None:
+            pipeline.predictor.step(x_bad, f_bad)
+        pipeline.estimator.step(x_bad, f_bad)
         raise CocarryError(f"compiled loop: the predictor or estimator rejected non-finite "
                            f"input at cycle {k}")
     if code == R_ADM_ERROR:
+        # the hand-over rejected the estimate (set_parameters raises in Python): the Python
+        # pipeline, brought to the kernel's state, raises its own exception for it
+        from ..impedance.base import ImpedanceEstimate
+
+        ak.unpack_admittance(adm, pipeline.ctrl, pipeline)
+        e = z[Z_EST:Z_EST + 9].reshape(3, 3).copy()
+        if g[G_HAS_EST]:
+            pipeline._update_impedance(ImpedanceEstimate(mass=e[0], damping=e[1],
+                                                         stiffness=e[2]))
         raise CocarryError(f"compiled loop: the admittance raised at cycle {k}")
     sk.unpack_sim(sim, backend, human)
     backend.stop()
