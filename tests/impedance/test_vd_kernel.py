@@ -21,7 +21,7 @@ def _thesis_ch6_inputs():
     from cocarry.system.runner import run_scenario
     from cocarry.system.scenario import load_scenario
 
-    log = run_scenario(load_scenario(SCENARIO)).log
+    log = run_scenario(load_scenario(SCENARIO), engine="python").log   # the reference loop
     return log["tcp"].copy(), log["force"].copy()
 
 
