@@ -584,7 +584,7 @@ def test_pack_rejects_unsupported_configurations():
 
 def test_exact_building_blocks_match_python_numpy_and_mujoco():
     """The three places where the obvious arithmetic is *not* what Python computes (each
-    differs for a fraction of inputs, shown by the counts): ``x ** 2`` (libm pow), MuJoCo's
+    may differ for a fraction of inputs, shown by the counts): ``x ** 2`` (libm pow), MuJoCo's
     ``mju_mulQuat`` (vectorised association) and numpy's ``x @ diag(d) @ x`` (OpenBLAS ddot
     with FMA). The kernel's versions agree with all of them on every sample."""
     from cocarry.control._admittance_kernel import _blas_quad, _mj_mulquat, _pysq
@@ -606,7 +606,12 @@ def test_exact_building_blocks_match_python_numpy_and_mujoco():
         ref = float(v @ np.diag(d) @ v)
         assert _same(_blas_quad(*v, *d), ref)
         n_quad += (v[0] * d[0] * v[0] + v[1] * d[1] * v[1]) + v[2] * d[2] * v[2] != ref
-    assert n_pow > 0 and n_quat > 1000 and n_quad > 1000, (n_pow, n_quat, n_quad)
+    # how often the obvious arithmetic differs depends on the machine: MuJoCo's binary gives
+    # ~5900 of 20000 for the quaternion product everywhere, but libm's pow (glibc picks an FMA
+    # variant per CPU) and OpenBLAS's ddot kernel (chosen per CPU: 5870 with the SkylakeX
+    # kernel, 0 with the Haswell / Zen / Nehalem ones, OPENBLAS_CORETYPE=...) do not, so only
+    # the equalities above are the test on every machine
+    assert n_quat > 1000, (n_pow, n_quat, n_quad)
 
 
 def _random_config(rng):
@@ -674,3 +679,19 @@ def test_random_configurations_and_inputs():
             codes.add(side.step(fs, ts, p_d, q_d, est if rng.random() < 0.9 else None,
                                 manip=rng.uniform(0.0, 0.04)))
     assert {0, F_NONFINITE_WRENCH, F_WRENCH_RANGE} <= codes, codes
+
+
+@pytest.mark.parametrize("coretype", ["Zen"])
+def test_exact_building_blocks_under_another_openblas_kernel(coretype):
+    # another machine = another OpenBLAS kernel (numpy's OpenBLAS picks one per CPU; the
+    # variable forces one): the kernel calls numpy's own BLAS, so the equalities still hold
+    # (and the test above must not depend on this machine's kernel rounding differently)
+    import os
+    import subprocess
+    import sys
+
+    env = dict(os.environ, OPENBLAS_CORETYPE=coretype)
+    out = subprocess.run([sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider",
+                          f"{__file__}::test_exact_building_blocks_match_python_numpy_and_mujoco"],
+                         env=env, capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stdout[-2000:] + out.stderr[-2000:]
