@@ -92,3 +92,90 @@ def test_compiled_loop_reports_progress():
                  engine="compiled")
     assert len(calls) >= 20 and calls[-1] == 1.0
     assert all(b >= a for a, b in zip(calls, calls[1:], strict=False))
+
+
+def test_arx_spec_without_a_mirror_runs_in_the_python_loop():
+    # arx-thesis with another ARXSpec (settings from the Python API): pack_arx cannot mirror
+    # it, so unsupported() must name it and auto must run the Python loop instead of raising
+    from cocarry.intention.arx import IMPROVED_ARX, ARXSpec
+    from cocarry.system import _engine
+
+    scen = builtin_scenario("thesis-ch6").replace(duration=0.1)
+    for spec in (IMPROVED_ARX, ARXSpec(na=5, nb=1, nk=1, solver="svd")):
+        other = scen.replace(predictor={"settings": {"spec": spec}})
+        assert "spec" in _engine.unsupported(other)
+        r = run_scenario(other)
+        assert r.metrics["engine"] == "python" and "spec" in r.metrics["engine_reason"]
+        with pytest.raises(CocarryError, match="engine compiled: predictor.settings.spec"):
+            run_scenario(other, engine="compiled")
+    same = scen.replace(predictor={"settings": {"spec": ARXSpec(na=5, nb=1, nk=1)}})
+    assert _engine.unsupported(same) is None
+
+
+@pytest.mark.parametrize("parts", [
+    {},                                                         # arx-thesis + variable-damping
+    {"predictor": {"name": "none", "settings": {}}},            # variable-damping alone
+    {"predictor": {"name": "none", "settings": {}},             # the admittance holds
+     "estimator": {"name": "constant", "settings": {}}},
+])
+def test_non_finite_wrench_raises_or_faults_like_the_python_loop(monkeypatch, parts):
+    # a NaN in the measured wrench at cycle 100: the predictor / estimator raise in Pipeline.step
+    # (the compiled loop must raise the same CocarryError, before any motion command); without
+    # them the admittance holds with a fault (same log, same cycle count)
+    from cocarry.system import runner
+
+    build = runner.build_run
+
+    def with_nan(scen):
+        model, backend, pipeline, n = build(scen)
+        backend._noise = backend._noise.copy()
+        backend._noise[100, 0] = np.nan
+        return model, backend, pipeline, n
+
+    monkeypatch.setattr(runner, "build_run", with_nan)
+    scen = builtin_scenario("thesis-ch6").replace(duration=0.4, **parts)
+    try:
+        a = run_scenario(scen, engine="python")
+    except CocarryError as exc:
+        with pytest.raises(CocarryError) as got:
+            run_scenario(scen, engine="compiled")
+        assert str(got.value) == str(exc) and "finite" in str(exc)
+    else:
+        b = run_scenario(scen, engine="compiled")
+        _assert_same_run(a, b)
+        assert len(b.log["t"]) == 101 and b.metrics["fault"].endswith("non-finite wrench")
+
+
+@pytest.mark.parametrize("settings", [{"b_lb": -1e308}, {"b_ub": 1e308}])
+def test_rejected_estimate_raises_the_python_loops_error(settings):
+    # variable damping with an absurd bound gives a -inf damping (2 b overflows); the pipeline's
+    # set_parameters rejects it: the compiled loop must raise the same CocarryError
+    scen = builtin_scenario("thesis-ch6").replace(duration=0.4, estimator={"settings": settings})
+    with pytest.raises(CocarryError) as ref:
+        run_scenario(scen, engine="python")
+    with pytest.raises(CocarryError) as got:
+        run_scenario(scen, engine="compiled")
+    assert str(got.value) == str(ref.value) and "damping" in str(ref.value)
+
+
+def test_bit_identical_under_another_openblas_kernel():
+    # the compiled loop calls numpy's own BLAS (dgemv, ddot), so on a machine whose OpenBLAS
+    # picks another kernel (other rounding) the two loops still agree; OPENBLAS_CORETYPE makes
+    # this machine's OpenBLAS use the Zen kernel (no effect with another BLAS)
+    import os
+    import subprocess
+    import sys
+
+    code = ("import numpy as np\n"
+            "from cocarry.system import builtin_scenario, run_scenario\n"
+            "s = builtin_scenario('thesis-ch6').replace(duration=1.5, sensor={'deadband': 0.2})\n"
+            "a, b = run_scenario(s, engine='python'), run_scenario(s, engine='compiled')\n"
+            "assert b.metrics['engine'] == 'compiled'\n"
+            "bad = [k for k in a.log if k != 'ctrl_us' and not np.array_equal(a.log[k], b.log[k],"
+            " equal_nan=True)]\n"
+            "print('mismatch', bad)\n")
+    env = dict(os.environ, OPENBLAS_CORETYPE="Zen")
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True,
+                         timeout=600)
+    assert out.returncode == 0, out.stderr[-3000:]
+    assert out.stdout.split("mismatch", 1)[1].strip() == "[]"
