@@ -80,17 +80,23 @@ def test_algorithm1_refits_on_all_data_so_far_with_its_own_predictions():
 
 
 def test_known_cell_mjt1_x_L50_reproduced_by_the_command(tmp_path):
-    # `cocarry experiment thesis-prediction` Table 3.2, mjt1 x, L = 50: arx-thesis −2.4e-6 m
-    # (the thesis printed 0.0214 m). The na = 5 fit is ill-conditioned (cond ≈ 1e16), so the
-    # value is checked to 25 %, not to the last digit.
+    # `cocarry experiment thesis-prediction` Table 3.2, mjt1 x, L = 50: arx-thesis about
+    # −2.4e-6 m here (the thesis printed 0.0214 m). The na = 5 fit is ill-conditioned
+    # (cond ≈ 1e16): run as intended it is either exact to a few µm or diverges, and which one
+    # depends on the BLAS's rounding (this machine's OpenBLAS kernel: −2.4e-6; OPENBLAS_CORETYPE=
+    # Haswell or Zen: −3.8e-6; Sandybridge: diverges). The property is checked, not the digits.
     tr = thesis_trajectory("mjt1", mass=1.0)
     csv = Trajectory(t=tr.t, position=tr.position, force=tr.force).to_csv(tmp_path / "mjt1.csv")
     out = tmp_path / "t.json"
     assert main(["predict", "--input", str(csv), "--method", "arx-thesis", "--horizon", "50",
                  "--protocol", "thesis", "--json", str(out)]) == 0
     data = json.loads(out.read_text())
-    assert data["min_p"] == 50 and data["diverged"] is False
-    assert data["axes"]["x"]["max_abs_error"] == pytest.approx(-2.44e-6, rel=0.25)
+    assert data["min_p"] == 50
+    err = data["axes"]["x"]["max_abs_error"]
+    if data["diverged"]:
+        assert "x" in data["diverged_axes"]
+    else:
+        assert 0 < abs(err) < 1e-4          # thousands of times below the thesis' 0.0214 m
     assert data["axes"]["y"]["max_abs_error"] == 0.0  # mjt1 does not move in y
 
 
@@ -122,16 +128,24 @@ def test_finite_blowup_is_flagged_as_divergence():
     assert bad["stats"]["y"]["rmse"] == 0.0  # a sane axis keeps its statistics
 
 
-def test_mjt1_z_L75_blowup_is_reported_as_diverged():
-    # the refitted na = 5 model of mjt1 z is unstable at L = 75: the forecast reaches ~3e24 m
-    # without overflowing; it used to appear in the table as an ordinary number
+def test_mjt1_L75_blowups_are_reported_as_diverged():
+    # with this machine's OpenBLAS kernel the refitted na = 5 model of mjt1 z is unstable at
+    # L = 75: the forecast reaches ~3e24 m without overflowing (it used to appear in the table
+    # as an ordinary number). Which axis blows up depends on the BLAS's rounding (other
+    # OpenBLAS kernels: none at L = 75), so every axis is checked for consistency: a forecast
+    # beyond 1e3 x the axis' range is flagged and its statistics are inf, any other is finite
+    # and tiny. (test_finite_blowup_is_flagged_as_divergence checks the rule on a fake model.)
     tr = thesis_trajectory("mjt1", mass=1.0)
     with np.errstate(all="ignore"):
         res = thesis_protocol(batch_model("arx-thesis"), tr.position, tr.force, 75)
-    assert np.nanmax(np.abs(res["prediction"][:, 2])) > 1e20
-    assert res["diverged"] and res["diverged_axes"] == ["z"]
-    assert res["stats"]["z"]["max_abs_error"] == np.inf
-    assert abs(res["stats"]["x"]["max_abs_error"]) < 1e-5  # x stayed stable
+    for i, ax in enumerate("xyz"):
+        peak = np.nanmax(np.abs(res["prediction"][:, i]))
+        if ax in res["diverged_axes"]:
+            assert res["stats"][ax]["max_abs_error"] == np.inf
+            assert not np.isfinite(peak) or peak > 1e3 * (np.ptp(tr.position[:, i]) + 1.0)
+        else:
+            assert peak < 10.0 and abs(res["stats"][ax]["max_abs_error"]) < 1e-4
+    assert res["diverged"] == bool(res["diverged_axes"])
 
 
 def test_literal_algorithm1_bookkeeping_as_printed():
