@@ -90,7 +90,7 @@ def main(argv=None) -> int:
               f"(predictor {c['predictor']:.0f}, estimator {c['estimator']:.0f}, admittance "
               f"{c['admittance']:.0f} µs; sim robot {r['backend_step_us_p50']:.0f} µs)")
         print(f"{'':16s} python controller replayed, thread CPU time p50 "
-              f"{r['control_step_cpu_us_p50']:.1f} µs  p99 {r['control_step_cpu_us_p99']:.1f} µs")
+              f"{r['python_replay_cpu_us_p50']:.1f} µs  p99 {r['python_replay_cpu_us_p99']:.1f} µs")
         if args.parts:
             p = loop_parts(scen)
             if scen["estimator"]["name"] != "constant":

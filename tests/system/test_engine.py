@@ -86,6 +86,23 @@ def test_engine_choice():
     assert run_scenario(scen).metrics["engine"] == "compiled"
 
 
+def test_auto_falls_back_to_python_when_a_mirror_refuses_at_pack_time(monkeypatch):
+    # a part unsupported() let through but a pack_* function refuses: auto runs the Python
+    # loop and says why; engine="compiled" raises the refusal
+    from cocarry.robot import _sim_kernel
+
+    def refuse(*args, **kwargs):
+        raise CocarryError("pack_sim: probe refusal")
+
+    monkeypatch.setattr(_sim_kernel, "pack_sim", refuse)
+    scen = builtin_scenario("push-and-stop").replace(duration=0.05)
+    r = run_scenario(scen)
+    assert r.metrics["engine"] == "python" and "probe refusal" in r.metrics["engine_reason"]
+    assert r.metrics["stable"] and len(r.log["t"]) == 25
+    with pytest.raises(CocarryError, match="compiled loop: pack_sim: probe refusal"):
+        run_scenario(scen, engine="compiled")
+
+
 def test_compiled_loop_reports_progress():
     calls = []
     run_scenario(builtin_scenario("thesis-ch6").replace(duration=0.5), progress=calls.append,

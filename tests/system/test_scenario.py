@@ -52,6 +52,10 @@ def test_defaults_fill_every_key():
     ('[object]\ncompensate_inertia = "predicted"\n', ["compensate_inertia", "needs a predictor"]),
     ('[predictor]\nname = "minjerk"\n[predictor.settings]\nbogus = 1\n', ["[predictor]",
                                                                           "bogus"]),
+    ('[limits]\nworkspace_radius = 0.1\nmin_radius = 0.05\n', ["limits.workspace_radius",
+                                                                "> 0.15"]),
+    ('[limits]\nmax_force = 1e200\n', ["limits.max_force", "<= 1e+06"]),
+    ('[limits]\nmax_tcp_speed = 50.0\n', ["limits.max_tcp_speed", "<= 10"]),
 ])
 def test_malformed_scenarios_are_rejected_with_a_clear_message(tmp_path, text, words):
     p = _write(tmp_path, text)

@@ -51,7 +51,7 @@ from ..intention import _arx_kernel as xk
 from ..robot import _sim_kernel as sk
 from .runner import LOG_LAYOUT
 
-__all__ = ["run_compiled", "unsupported"]
+__all__ = ["CompiledLoopUnavailable", "run_compiled", "unsupported"]
 
 # numpy's ``a @ b`` of two vectors is its BLAS's ddot (fused multiply-adds in OpenBLAS's order
 # for this CPU, not a hand-written loop's rounding): _ddot is that same function
@@ -345,6 +345,12 @@ def _fault_text(code: int, pipeline, z) -> str:
     return f"compiled loop stopped with code {code}"
 
 
+class CompiledLoopUnavailable(CocarryError):
+    """The compiled loop cannot run this scenario here (a mirror's ``pack_*`` refused a part
+    :func:`unsupported` let through, or the C libraries could not be bound);
+    ``run_scenario(engine="auto")`` then runs the Python loop."""
+
+
 def run_compiled(scen, progress=None):
     """:func:`cocarry.system.runner.run_scenario` of ``scen`` in the compiled loop (same log,
     metrics and faults). Raises :class:`CocarryError` when :func:`unsupported` names a reason."""
@@ -358,22 +364,26 @@ def run_compiled(scen, progress=None):
     human = attach_human(scen, model, backend, n)
     state = backend.start()
     pipeline.reset(state)
-    sim = sk.pack_sim(backend, human, n)
-    pred = pipeline.predictor
-    if pred is not None:
-        arx = xk.pack_arx(pred)
-    else:       # placeholders of the right types (never used)
-        arx = (np.zeros(12, np.int64), np.zeros(2), np.zeros(1, np.int64),
-               np.zeros(4, np.int64), np.zeros((2, 3)), np.zeros((2, 3)), np.zeros((3, 1)),
-               np.zeros((3, 3)))
-    g, z, gemv = _pack_glue(pipeline)
-    if g[G_HAS_EST]:
-        vd = vk.pack_vd(pipeline.estimator)
-    else:
-        from ..impedance.variable_damping import VariableDamping
+    try:
+        sim = sk.pack_sim(backend, human, n)
+        pred = pipeline.predictor
+        if pred is not None:
+            arx = xk.pack_arx(pred)
+        else:       # placeholders of the right types (never used)
+            arx = (np.zeros(12, np.int64), np.zeros(2), np.zeros(1, np.int64),
+                   np.zeros(4, np.int64), np.zeros((2, 3)), np.zeros((2, 3)), np.zeros((3, 1)),
+                   np.zeros((3, 3)))
+        g, z, gemv = _pack_glue(pipeline)
+        if g[G_HAS_EST]:
+            vd = vk.pack_vd(pipeline.estimator)
+        else:
+            from ..impedance.variable_damping import VariableDamping
 
-        vd = vk.pack_vd(VariableDamping(dt=scen.dt))
-    adm = ak.pack_admittance(pipeline.ctrl, pipeline)
+            vd = vk.pack_vd(VariableDamping(dt=scen.dt))
+        adm = ak.pack_admittance(pipeline.ctrl, pipeline)
+    except CocarryError as exc:     # a mirror refuses what unsupported() let through
+        backend.stop()
+        raise CompiledLoopUnavailable(f"compiled loop: {exc}") from exc
     rec = CycleRecorder(0)
     L = np.full((n, N_COLS), np.nan)
     status = np.zeros(1, np.int64)

@@ -148,8 +148,8 @@ def bench(scenario=None, *, plant_cycles: int = 2000, engine: str = "auto",
     out["components_us_p50"] = _components(scen, res_log)
     rp = _replay_cpu(scen, res_log)
     out["replay"] = rp
-    out["control_step_cpu_us_p50"] = rp["cpu_us_p50"]
-    out["control_step_cpu_us_p99"] = rp["cpu_us_p99"]
+    out["python_replay_cpu_us_p50"] = rp["cpu_us_p50"]
+    out["python_replay_cpu_us_p99"] = rp["cpu_us_p99"]
     # the simulated robot alone: hold the start pose (IK + PD + gravity + physics per cycle)
     model, backend, _pipeline, _n = build_run(scen)
     st = backend.start()

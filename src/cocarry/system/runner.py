@@ -270,15 +270,21 @@ def run_scenario(scen: Scenario, progress: Callable[[float], None] | None = None
     if engine != "python":
         try:
             from . import _engine
-        except (CocarryError, OSError, ImportError) as exc:  # no C library / BLAS symbol found
+        except (CocarryError, OSError, ImportError, RuntimeError) as exc:
+            # no C library / BLAS symbol found, or LLVM could not load a library
             if engine == "compiled":
                 raise CocarryError(f"engine compiled: not available here ({exc})") from exc
             why = f"compiled loop not available ({exc})"
         else:
             why = _engine.unsupported(scen)
             if why is None:
-                return _engine.run_compiled(scen, progress)
-            if engine == "compiled":
+                try:
+                    return _engine.run_compiled(scen, progress)
+                except _engine.CompiledLoopUnavailable as exc:
+                    if engine == "compiled":
+                        raise
+                    why = str(exc)
+            elif engine == "compiled":
                 raise CocarryError(f"engine compiled: {why}; use engine auto or python")
     model, backend, pipeline, n = build_run(scen)
     human = attach_human(scen, model, backend, n)

@@ -429,6 +429,14 @@ def _cross_checks(d: dict, source: str) -> None:
                            f"max={d['tank']['max']}")
     if d["limits"]["min_radius"] >= d["limits"]["workspace_radius"]:
         raise CocarryError(f"{source}: limits.min_radius must be < limits.workspace_radius")
+    if d["limits"]["workspace_radius"] <= 0.15:
+        # the reach spring starts 0.15 m inside the radius (SafetyLimits.reach_start)
+        raise CocarryError(f"{source}: limits.workspace_radius must be > 0.15 m, got "
+                           f"{d['limits']['workspace_radius']}")
+    for key, cap in (("max_force", 1e6), ("max_tcp_speed", 10.0), ("max_tcp_acc", 1e3)):
+        if d["limits"][key] > cap:      # beyond any robot; squares of larger values overflow
+            raise CocarryError(f"{source}: limits.{key}: must be <= {cap:g}, got "
+                               f"{d['limits'][key]}")
     if d["duration"] > 600:
         raise CocarryError(f"{source}: duration: {d['duration']} s is longer than the 600 s "
                            "allowed for one run")
