@@ -12,6 +12,8 @@ compiled mirror of its Python class, kept equal to it bit for bit by a replay te
   (``tests/robot/test_sim_kernel.py``);
 * ``WindowedARX`` (``arx-thesis``): :mod:`cocarry.intention._arx_kernel`
   (``tests/intention/test_arx_kernel.py``);
+* ``MinJerkPredictor`` / ``MinJerkRates`` (``minjerk``, ``minjerk-rates``):
+  :mod:`cocarry.intention._minjerk_kernel` (``tests/intention/test_minjerk_kernel.py``);
 * ``VariableDamping``: :mod:`cocarry.impedance._vd_kernel` (``tests/impedance/test_vd_kernel.py``);
 * ``AdmittanceController`` + the pipeline's parameter hand-over:
   :mod:`cocarry.control._admittance_kernel` (``tests/control/test_admittance_kernel.py``);
@@ -22,9 +24,12 @@ compiled mirror of its Python class, kept equal to it bit for bit by a replay te
 The Python classes stay the reference implementation and the only one for every configuration
 the kernels do not cover: :func:`unsupported` names the first part of a scenario that has no
 compiled mirror, and ``run_scenario(engine="auto")`` then runs the Python loop. Covered: the
-predictors ``arx-thesis`` / ``none``, the estimators ``variable-damping`` / ``constant``,
-``predictor.use = "velocity"``, ``object.compensate_inertia = "none"``, a human without
-parameter changes, no joint-acceleration feed-forward. A change to a Python class must be made
+predictors ``arx-thesis`` / ``minjerk`` / ``minjerk-rates`` / ``none``, the estimators
+``variable-damping`` / ``constant``, ``predictor.use = "velocity"`` (and ``"rates"`` with
+``minjerk-rates``), ``object.compensate_inertia = "none"`` / ``"predicted"`` (both of
+``Pipeline.step``'s ``_a_hat`` branches: the predictor's acceleration with ``use = "rates"``,
+the low-passed derivative of the predicted velocity otherwise), a human without parameter
+changes, no joint-acceleration feed-forward. A change to a Python class must be made
 to its mirror too; the replay tests fail otherwise (the full-run test compares the whole log of
 two scenarios with the Python loop, bit for bit).
 
@@ -48,6 +53,7 @@ from ..control import _admittance_kernel as ak
 from ..errors import CocarryError
 from ..impedance import _vd_kernel as vk
 from ..intention import _arx_kernel as xk
+from ..intention import _minjerk_kernel as mk
 from ..robot import _sim_kernel as sk
 from .runner import LOG_LAYOUT
 
@@ -77,13 +83,18 @@ L_TANK, L_LIM, L_US = _COLS["tank"], _COLS["speed_limited"], _COLS["ctrl_us"]
 G_MASS, G_COM, G_ALPHA, G_DEADBAND2, G_FMAX2, G_MG = 0, 1, 4, 5, 6, 7
 G_MAXLEAD, G_MAXLEAD2, G_VGAIN, G_LEAK, G_RMIN2, G_HALF = 8, 9, 10, 11, 12, 13
 G_HAS_PRED, G_HAS_EST, G_DEADBAND = 14, 15, 16
-N_G = 17
+# predictor kind (P_*), use = "rates", payload adds m * a_hat (compensate_inertia on, m > 0),
+# compensate_inertia = "predicted", gain, gain * dt, 1 / (H dt), 1 / dt
+G_KIND, G_RATES, G_INERTIA, G_PREDICTED, G_GAIN, G_GAIN_DT, G_INV_T, G_INV_DT = range(17, 25)
+N_G = 25
+P_NONE, P_ARX, P_MINJERK = 0, 1, 2
 # state: wf (6), wf started, p_c (3), p_d_prev (3), p_start (3), q_d (4), last fn2, x_hat (3),
 # the (x, f) the predictor / estimator rejected (6) and the estimate (mass, damping, stiffness:
-# 9) the admittance's hand-over rejected (for the Python exceptions' messages)
+# 9) the admittance's hand-over rejected (for the Python exceptions' messages), then the
+# pipeline's _a_hat (3) and _vhat_prev (3)
 Z_WF, Z_WF_ON, Z_PC, Z_PDP, Z_PSTART, Z_QD, Z_FN2, Z_XHAT, Z_BAD = 0, 6, 7, 10, 13, 16, 20, 21, 24
-Z_EST = 30
-N_Z = 39
+Z_EST, Z_AHAT, Z_VHATP = 30, 39, 42
+N_Z = 45
 
 # --- codes returned by the loop (besides the admittance's ak.F_* and < 0 errors) -------------
 R_OK = 0
@@ -99,20 +110,24 @@ R_ADM_ERROR = 7 << 8        # the admittance raised (code in the loop's status a
 def unsupported(scen) -> str | None:
     """Why ``scen`` cannot run in the compiled loop (the first reason), or ``None``."""
     p, e, o = scen["predictor"], scen["estimator"], scen["object"]
-    if p["name"] not in ("none", "arx-thesis"):
-        return f"predictor {p['name']!r} has no compiled mirror (arx-thesis and none have)"
+    if p["name"] not in ("none", "arx-thesis", "minjerk", "minjerk-rates"):
+        return (f"predictor {p['name']!r} has no compiled mirror (arx-thesis, minjerk, "
+                "minjerk-rates and none have)")
     spec = p["settings"].get("spec") if p["name"] == "arx-thesis" else None
     if spec is not None and (getattr(spec, "solver", None) != "qr"
                              or getattr(spec, "integrators", None) != 0):
         return ("predictor.settings.spec other than the qr solver without integrators (the "
                 "compiled ARX mirrors that one)")
-    if p["name"] != "none" and p["use"] != "velocity":
-        return f"predictor.use = {p['use']!r} (the compiled loop supports \"velocity\")"
+    if p["name"] != "none" and p["use"] != "velocity" and not (
+            p["use"] == "rates" and p["name"] == "minjerk-rates"):
+        return (f"predictor.use = {p['use']!r} with {p['name']!r} (the compiled loop supports "
+                "\"velocity\", and \"rates\" with minjerk-rates)")
     if e["name"] not in ("constant", "variable-damping"):
         return (f"estimator {e['name']!r} has no compiled mirror (variable-damping and "
                 "constant have)")
-    if o["compensate_inertia"] != "none":
-        return f"object.compensate_inertia = {o['compensate_inertia']!r} (compiled: none)"
+    if o["compensate_inertia"] not in ("none", "predicted"):
+        return (f"object.compensate_inertia = {o['compensate_inertia']!r} (compiled: none, "
+                "predicted)")
     if scen["human"]["changes"]:
         return "human parameter changes (the compiled human has constant parameters)"
     if scen["robot"]["acceleration_feedforward"]:
@@ -139,6 +154,22 @@ def _pack_glue(pipeline) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     g[G_HALF] = 0.5                 # a run-time 0.5: Python's n2 ** 0.5 is libm pow
     g[G_HAS_PRED] = 0.0 if pl.predictor is None else 1.0
     g[G_HAS_EST] = 0.0 if isinstance(pl.estimator, ConstantImpedance) else 1.0
+    if pl.predictor is None:
+        g[G_KIND] = P_NONE
+    elif pl.scenario["predictor"]["name"] == "arx-thesis":
+        g[G_KIND] = P_ARX
+    else:
+        g[G_KIND] = P_MINJERK
+    if pl._use_position or pl._inertia_mode not in ("none", "predicted"):
+        raise CocarryError("the compiled pipeline mirrors predictor.use velocity / rates and "
+                           "compensate_inertia none / predicted only")
+    g[G_RATES] = 1.0 if pl._use_rates else 0.0
+    g[G_INERTIA] = 1.0 if pl.payload.inertia else 0.0
+    g[G_PREDICTED] = 1.0 if pl._inertia_mode == "predicted" else 0.0
+    g[G_GAIN] = pl._gain
+    g[G_GAIN_DT] = pl._gain * pl.dt             # Python's (self._gain * self.dt)
+    g[G_INV_T] = pl._inv_T
+    g[G_INV_DT] = pl._inv_dt
     z = np.zeros(N_Z)
     z[Z_PC:Z_PC + 3] = pl.p_c
     z[Z_PDP:Z_PDP + 3] = pl._p_d_prev
@@ -146,6 +177,8 @@ def _pack_glue(pipeline) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     z[Z_QD:Z_QD + 4] = pl.q_d
     z[Z_XHAT:Z_XHAT + 3] = np.nan
     z[Z_BAD:Z_BAD + 6] = np.nan
+    z[Z_AHAT:Z_AHAT + 3] = pl._a_hat
+    z[Z_VHATP:Z_VHATP + 3] = pl._vhat_prev
     gemv = np.array(numpy_gemv_args(np.zeros((3, 3))), np.int64)
     return g, z, gemv
 
@@ -166,7 +199,7 @@ def _rejected(z, x, f):
 
 
 @jit
-def _pipeline_step(g, z, gemv, st, arx, vd, adm, R, c, w, f, tau, x, x_hat, p_d, est,
+def _pipeline_step(g, z, gemv, st, arx, mj, vd, adm, R, c, w, f, tau, x, x_hat, p_d, est,
                    adm_out):
     """:meth:`Pipeline.step` for ``st`` (the :data:`cocarry.robot._sim_kernel.STATE_SIZE`
     state), in its operation order. Returns a loop code (0 ok, ``R_*`` [+ fault code])."""
@@ -184,6 +217,10 @@ def _pipeline_step(g, z, gemv, st, arx, vd, adm, R, c, w, f, tau, x, x_hat, p_d,
         w[2] += mg
         w[3] -= -c[1] * mg
         w[4] -= c[0] * mg
+        if g[G_INERTIA] != 0.0:         # out[:3] += m * acc (acc = _a_hat: "predicted")
+            m = g[G_MASS]
+            for i in range(3):
+                w[i] += m * z[Z_AHAT + i]
     # first-order low pass (the first sample starts the filter)
     if z[Z_WF_ON] == 0.0:
         z[Z_WF_ON] = 1.0
@@ -206,8 +243,12 @@ def _pipeline_step(g, z, gemv, st, arx, vd, adm, R, c, w, f, tau, x, x_hat, p_d,
         code = R_FORCE
     # intention -> desired position
     if g[G_HAS_PRED] != 0.0:
-        if xk.arx_step(arx[0], arx[1], arx[2], arx[3], arx[4], arx[5], arx[6], arx[7], x, f,
-                       x_hat) != 0:
+        if g[G_KIND] == P_ARX:
+            if xk.arx_step(arx[0], arx[1], arx[2], arx[3], arx[4], arx[5], arx[6], arx[7], x, f,
+                           x_hat) != 0:
+                return _rejected(z, x, f)
+        elif mk.mj_step(mj[0], mj[1], mj[2], mj[3], mj[4], mj[5], mj[6], mj[7], mj[8], mj[9],
+                        x, f, x_hat) != 0:
             return _rejected(z, x, f)
         for i in range(3):
             z[Z_XHAT + i] = x_hat[i]
@@ -222,13 +263,33 @@ def _pipeline_step(g, z, gemv, st, arx, vd, adm, R, c, w, f, tau, x, x_hat, p_d,
                 s = g[G_MAXLEAD] / math.pow(n2, g[G_HALF])
                 for i in range(3):
                     lead[i] *= s
-            vg = g[G_VGAIN]
-            for i in range(3):
-                p_d[i] = z[Z_PDP + i] + vg * lead[i]
+            rates = g[G_RATES] != 0.0
+            if rates:                   # the predictor's own velocity (minjerk-rates)
+                gdt = g[G_GAIN_DT]
+                vel = mj[9]
+                for i in range(3):
+                    p_d[i] = z[Z_PDP + i] + gdt * vel[i]
+            else:
+                vg = g[G_VGAIN]
+                for i in range(3):
+                    p_d[i] = z[Z_PDP + i] + vg * lead[i]
             lk = g[G_LEAK]
             if lk:
                 for i in range(3):
                     p_d[i] = p_d[i] + lk * (z[Z_PC + i] - p_d[i])
+            if g[G_PREDICTED] != 0.0:
+                if rates:               # _a_hat = gain * predictor.acceleration
+                    gn = g[G_GAIN]
+                    acc = mj[9]
+                    for i in range(3):
+                        z[Z_AHAT + i] = gn * acc[3 + i]
+                else:                   # low-passed derivative of the predicted velocity
+                    it, idt, a = g[G_INV_T], g[G_INV_DT], g[G_ALPHA]
+                    for i in range(3):
+                        v_hat = lead[i] * it
+                        a_raw = (v_hat - z[Z_VHATP + i]) * idt
+                        z[Z_AHAT + i] += a * (a_raw - z[Z_AHAT + i])
+                        z[Z_VHATP + i] = v_hat
     else:
         for i in range(3):
             p_d[i] = z[Z_PSTART + i]
@@ -263,7 +324,7 @@ def _pipeline_step(g, z, gemv, st, arx, vd, adm, R, c, w, f, tau, x, x_hat, p_d,
 
 
 @jit
-def _loop(k0, k1, sim, g, z, gemv, arx, vd, adm, L, status):
+def _loop(k0, k1, sim, g, z, gemv, arx, mj, vd, adm, L, status):
     """Cycles ``k0 .. k1 - 1`` of :func:`cocarry.system.runner.run_scenario`; returns the
     number of the last cycle run + 1 and writes the stop code to ``status[0]`` (0: ran to
     ``k1``)."""
@@ -284,8 +345,8 @@ def _loop(k0, k1, sim, g, z, gemv, arx, vd, adm, L, status):
     for k in range(k0, k1):
         sk.sim_read(sim, st)
         t0 = _now_ns(ts)
-        code = _pipeline_step(g, z, gemv, st, arx, vd, adm, R, c, w, f, tau, x, x_hat, p_d,
-                              est, out)
+        code = _pipeline_step(g, z, gemv, st, arx, mj, vd, adm, R, c, w, f, tau, x, x_hat,
+                              p_d, est, out)
         t1 = _now_ns(ts)
         if code == R_PRED_INPUT or code == R_ADM_ERROR:
             status[0] = code
@@ -366,14 +427,19 @@ def run_compiled(scen, progress=None):
     pipeline.reset(state)
     try:
         sim = sk.pack_sim(backend, human, n)
-        pred = pipeline.predictor
-        if pred is not None:
-            arx = xk.pack_arx(pred)
-        else:       # placeholders of the right types (never used)
-            arx = (np.zeros(12, np.int64), np.zeros(2), np.zeros(1, np.int64),
-                   np.zeros(4, np.int64), np.zeros((2, 3)), np.zeros((2, 3)), np.zeros((3, 1)),
-                   np.zeros((3, 3)))
         g, z, gemv = _pack_glue(pipeline)
+        pred = pipeline.predictor
+        # the predictor not used: placeholders of the right types (never read)
+        arx = (np.zeros(12, np.int64), np.zeros(2), np.zeros(1, np.int64),
+               np.zeros(4, np.int64), np.zeros((2, 3)), np.zeros((2, 3)), np.zeros((3, 1)),
+               np.zeros((3, 3)))
+        mj = (np.zeros(6, np.int64), np.zeros(4), np.zeros(1, np.int64), np.zeros(1),
+              np.zeros(1), np.zeros(1), np.zeros(4, np.int64), np.zeros((1, 3)), np.zeros(5),
+              np.zeros(6))
+        if g[G_KIND] == P_ARX:
+            arx = xk.pack_arx(pred)
+        elif g[G_KIND] == P_MINJERK:
+            mj = mk.pack_minjerk(pred)
         if g[G_HAS_EST]:
             vd = vk.pack_vd(pipeline.estimator)
         else:
@@ -391,12 +457,12 @@ def run_compiled(scen, progress=None):
     k = 0
     perf = time.perf_counter
     # compile (first run after an install, ~30 s) or load from the cache before timing
-    _loop(0, 0, sim, g, z, gemv, arx, vd, adm, L, status)
+    _loop(0, 0, sim, g, z, gemv, arx, mj, vd, adm, L, status)
     with no_cyclic_gc():
         wall0 = perf()
         while k < n:
             k_end = min(n, k + every)
-            k = _loop(k, k_end, sim, g, z, gemv, arx, vd, adm, L, status)
+            k = _loop(k, k_end, sim, g, z, gemv, arx, mj, vd, adm, L, status)
             if status[0] != 0:
                 break
             if progress is not None:
