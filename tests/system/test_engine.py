@@ -134,6 +134,8 @@ def test_arx_spec_without_a_mirror_runs_in_the_python_loop():
     {"predictor": {"name": "none", "settings": {}}},            # variable-damping alone
     {"predictor": {"name": "none", "settings": {}},             # the admittance holds
      "estimator": {"name": "constant", "settings": {}}},
+    {"predictor": {"name": "minjerk-rates", "use": "rates", "settings": {}},  # minjerk kernel
+     "object": {"compensate_inertia": "predicted"}},
 ])
 def test_non_finite_wrench_raises_or_faults_like_the_python_loop(monkeypatch, parts):
     # a NaN in the measured wrench at cycle 100: the predictor / estimator raise in Pipeline.step
@@ -196,3 +198,106 @@ def test_bit_identical_under_another_openblas_kernel():
                          timeout=600)
     assert out.returncode == 0, out.stderr[-3000:]
     assert out.stdout.split("mismatch", 1)[1].strip() == "[]"
+
+
+# --- the minimum-jerk predictors (intention/_minjerk_kernel.py) and predicted inertia ---------
+
+_D_LABEL = "cand: as above with D 10 and rot D 1"
+
+
+def _assistance(preset, label, **changes):
+    # the scenario as `cocarry experiment assistance` builds it
+    from cocarry.experiments import assistance as A
+
+    tables = {**A.BEST_CANDIDATES, **A.REFERENCES, **A.BOUNDS}.get(label)
+    if tables is None:
+        tables = A.conditions(preset)[label]
+    scen = A._scenario(preset, label, tables)
+    return scen.replace(**changes) if changes else scen
+
+
+def test_assistance_d_is_the_configuration_tested_here():
+    # guards the tests below: (d) of the assistance table is minjerk-rates with use = "rates"
+    # and the predicted inertia, and runs in the compiled loop
+    from cocarry.system import _engine
+
+    scen = _assistance("mjt1", _D_LABEL)
+    assert scen["predictor"]["name"] == "minjerk-rates" and scen["predictor"]["use"] == "rates"
+    assert scen["object"]["compensate_inertia"] == "predicted" and scen["object"]["mass"] > 0
+    assert _engine.unsupported(scen) is None
+
+
+@pytest.mark.parametrize("preset", ["mjt1", "mjt3"])
+def test_assistance_d_runs_bit_for_bit(preset):
+    scen = _assistance(preset, _D_LABEL)
+    a = run_scenario(scen, engine="python")
+    b = run_scenario(scen, engine="compiled")
+    _assert_same_run(a, b)
+    assert b.metrics["stable"] and len(b.log["t"]) == round(scen.duration / scen.dt)
+    # the predictor moved p_d (with its own velocity) and predicted ahead of the TCP
+    assert np.ptp(b.log["p_d"], axis=0).max() > 0.05
+    assert np.any(b.log["x_hat"] != b.log["tcp"])
+
+
+@pytest.mark.parametrize("label, changes", [
+    # plain minjerk with use = "velocity" (the assistance table's (c) row)
+    ("variable damping + minjerk", {"duration": 4.0}),
+    # minjerk-rates, rates without predicted inertia, 0.5 s window
+    ("cand: minjerk-rates (0.5 s window), M 3 kg, D 10, K 0", {"duration": 4.0}),
+    # minjerk-rates used as a velocity predictor, predicted inertia from the low-passed
+    # derivative of the predicted velocity, with leak and a clamp on the lead
+    (_D_LABEL, {"duration": 4.0, "predictor": {"use": "velocity", "leak": 2.0,
+                                               "max_lead": 0.02},
+                "sensor": {"filter_cutoff": 20.0}}),
+    # arx-thesis with predicted inertia (the velocity branch), variable damping
+    ("variable damping + arx-thesis", {"duration": 3.0,
+                                       "object": {"compensate_inertia": "predicted"}}),
+    # predicted inertia with a massless object: no payload term at all
+    (_D_LABEL, {"duration": 2.0, "object": {"kind": "massless"}}),
+])
+def test_minjerk_and_predicted_inertia_variants_run_bit_for_bit(label, changes):
+    scen = _assistance("mjt1", label, **changes)
+    a = run_scenario(scen, engine="python")
+    b = run_scenario(scen, engine="compiled")
+    _assert_same_run(a, b)
+
+
+def test_plain_minjerk_scenario_file_runs_bit_for_bit():
+    # scenarios/human_stiffens.toml (minjerk, use velocity) without its human changes
+    from pathlib import Path
+
+    from cocarry.system.scenario import load_scenario
+
+    path = Path(__file__).resolve().parents[2] / "scenarios" / "human_stiffens.toml"
+    scen = load_scenario(path).replace(duration=5.0, human={"changes": []})
+    assert scen["predictor"]["name"] == "minjerk"
+    a = run_scenario(scen, engine="python")
+    b = run_scenario(scen, engine="compiled")
+    _assert_same_run(a, b)
+    assert np.any(b.log["x_hat"] != b.log["tcp"])
+
+
+@pytest.mark.parametrize("changes, reason", [
+    ({"predictor": {"use": "position"}}, "predictor.use = 'position'"),
+    ({"object": {"compensate_inertia": "measured"}}, "compensate_inertia = 'measured'"),
+    ({"object": {"compensate_inertia": "commanded"}}, "compensate_inertia = 'commanded'"),
+    ({"predictor": {"name": "cv", "use": "velocity", "settings": {}}}, "predictor 'cv'"),
+])
+def test_unmirrored_minjerk_variants_run_in_the_python_loop(changes, reason):
+    from cocarry.system import _engine
+
+    scen = _assistance("mjt1", _D_LABEL, duration=0.1, **changes)
+    assert reason in _engine.unsupported(scen)
+    r = run_scenario(scen)
+    assert r.metrics["engine"] == "python" and reason in r.metrics["engine_reason"]
+    with pytest.raises(CocarryError, match="engine compiled"):
+        run_scenario(scen, engine="compiled")
+
+
+def test_rates_with_a_predictor_that_has_none_is_refused_in_both_loops():
+    from cocarry.system import _engine
+
+    scen = _assistance("mjt1", _D_LABEL, duration=0.1, predictor={"name": "minjerk"})
+    assert "'rates' with 'minjerk'" in _engine.unsupported(scen)
+    with pytest.raises(CocarryError, match="reports its velocity"):
+        run_scenario(scen)
