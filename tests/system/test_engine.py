@@ -179,7 +179,8 @@ def test_rejected_estimate_raises_the_python_loops_error(settings):
 
 def test_bit_identical_under_another_openblas_kernel():
     # the compiled loop calls numpy's own BLAS (dgemv, ddot), so on a machine whose OpenBLAS
-    # picks another kernel (other rounding) the two loops still agree; OPENBLAS_CORETYPE makes
+    # picks another kernel (other rounding) the two loops still agree (the demo and the
+    # assistance (d) configuration, whose minjerk norm is a ddot); OPENBLAS_CORETYPE makes
     # this machine's OpenBLAS use the Zen kernel (no effect with another BLAS)
     import os
     import subprocess
@@ -188,10 +189,14 @@ def test_bit_identical_under_another_openblas_kernel():
     code = ("import numpy as np\n"
             "from cocarry.system import builtin_scenario, run_scenario\n"
             "s = builtin_scenario('thesis-ch6').replace(duration=1.5, sensor={'deadband': 0.2})\n"
-            "a, b = run_scenario(s, engine='python'), run_scenario(s, engine='compiled')\n"
-            "assert b.metrics['engine'] == 'compiled'\n"
-            "bad = [k for k in a.log if k != 'ctrl_us' and not np.array_equal(a.log[k], b.log[k],"
-            " equal_nan=True)]\n"
+            "from cocarry.experiments import assistance as A\n"
+            f"d = A._scenario('mjt1', 'd', A.BEST_CANDIDATES[{_D_LABEL!r}]).replace(duration=3.0)\n"
+            "bad = []\n"
+            "for sc in (s, d):\n"
+            "    a, b = run_scenario(sc, engine='python'), run_scenario(sc, engine='compiled')\n"
+            "    assert b.metrics['engine'] == 'compiled'\n"
+            "    bad += [k for k in a.log if k != 'ctrl_us' and not np.array_equal(a.log[k], "
+            "b.log[k], equal_nan=True)]\n"
             "print('mismatch', bad)\n")
     env = dict(os.environ, OPENBLAS_CORETYPE="Zen")
     out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True,
