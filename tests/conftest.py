@@ -44,3 +44,16 @@ def physical_recordings() -> list[Path]:
     for p in paths:
         _need(p)
     return paths
+
+
+@pytest.fixture
+def other_openblas_coretype() -> str:
+    """An ``OPENBLAS_CORETYPE`` this CPU can run that is (usually) not the kernel OpenBLAS picks
+    by itself, for tests that check results do not depend on the BLAS kernel's rounding:
+    ``Zen`` (AVX2) where the CPU has AVX2, else ``Nehalem`` (SSE4.2). Forcing an AVX2 kernel on
+    a CPU without it would crash the subprocess."""
+    try:
+        flags = Path("/proc/cpuinfo").read_text()
+    except OSError:
+        flags = ""
+    return "Zen" if " avx2" in flags else "Nehalem"

@@ -681,8 +681,7 @@ def test_random_configurations_and_inputs():
     assert {0, F_NONFINITE_WRENCH, F_WRENCH_RANGE} <= codes, codes
 
 
-@pytest.mark.parametrize("coretype", ["Zen"])
-def test_exact_building_blocks_under_another_openblas_kernel(coretype):
+def test_exact_building_blocks_under_another_openblas_kernel(other_openblas_coretype):
     # another machine = another OpenBLAS kernel (numpy's OpenBLAS picks one per CPU; the
     # variable forces one): the kernel calls numpy's own BLAS, so the equalities still hold
     # (and the test above must not depend on this machine's kernel rounding differently)
@@ -690,7 +689,7 @@ def test_exact_building_blocks_under_another_openblas_kernel(coretype):
     import subprocess
     import sys
 
-    env = dict(os.environ, OPENBLAS_CORETYPE=coretype)
+    env = dict(os.environ, OPENBLAS_CORETYPE=other_openblas_coretype)
     out = subprocess.run([sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider",
                           f"{__file__}::test_exact_building_blocks_match_python_numpy_and_mujoco"],
                          env=env, capture_output=True, text=True, timeout=300)

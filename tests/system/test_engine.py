@@ -177,11 +177,11 @@ def test_rejected_estimate_raises_the_python_loops_error(settings):
     assert str(got.value) == str(ref.value) and "damping" in str(ref.value)
 
 
-def test_bit_identical_under_another_openblas_kernel():
+def test_bit_identical_under_another_openblas_kernel(other_openblas_coretype):
     # the compiled loop calls numpy's own BLAS (dgemv, ddot), so on a machine whose OpenBLAS
     # picks another kernel (other rounding) the two loops still agree (the demo and the
     # assistance (d) configuration, whose minjerk norm is a ddot); OPENBLAS_CORETYPE makes
-    # this machine's OpenBLAS use the Zen kernel (no effect with another BLAS)
+    # this machine's OpenBLAS use another kernel (no effect with another BLAS)
     import os
     import subprocess
     import sys
@@ -198,7 +198,7 @@ def test_bit_identical_under_another_openblas_kernel():
             "    bad += [k for k in a.log if k != 'ctrl_us' and not np.array_equal(a.log[k], "
             "b.log[k], equal_nan=True)]\n"
             "print('mismatch', bad)\n")
-    env = dict(os.environ, OPENBLAS_CORETYPE="Zen")
+    env = dict(os.environ, OPENBLAS_CORETYPE=other_openblas_coretype)
     out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True,
                          timeout=600)
     assert out.returncode == 0, out.stderr[-3000:]
