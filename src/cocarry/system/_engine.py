@@ -415,8 +415,7 @@ class CompiledLoopUnavailable(CocarryError):
 def run_compiled(scen, progress=None):
     """:func:`cocarry.system.runner.run_scenario` of ``scen`` in the compiled loop (same log,
     metrics and faults). Raises :class:`CocarryError` when :func:`unsupported` names a reason."""
-    from .metrics import compute_metrics
-    from .runner import CycleRecorder, RunResult, attach_human, build_run, no_cyclic_gc
+    from .runner import CycleRecorder, attach_human, build_run, finish_run, no_cyclic_gc
 
     why = unsupported(scen)
     if why:
@@ -507,15 +506,5 @@ def run_compiled(scen, progress=None):
     for i, name in enumerate(("human_mass", "human_damping", "human_stiffness")):
         log[name] = np.tile(hp[i], (m, 1))
     log = {k_: log[k_] for k_ in rec.log}     # CycleRecorder's key order
-    metrics = compute_metrics(log, wall_time=wall, fault=fault,
-                              v_limit=scen["limits"]["max_tcp_speed"], dt=scen.dt)
-    metrics["ik_failures"] = int(backend.ik_failures)
-    metrics["torque_saturated_steps"] = int(backend.torque_saturated)
-    if backend.ik_failures > 0.01 * m and not fault:
-        metrics["fault"] = f"IK missed the compliant pose in {backend.ik_failures} cycles"
-        metrics["stable"] = False
-    metrics["engine"] = "compiled"
-    metrics["engine_reason"] = "every part of the scenario has a compiled mirror"
-    return RunResult(scenario=scen, log=log, metrics=metrics,
-                     info={"n_planned": n, "model_timestep": model.opt.timestep,
-                           "engine": "compiled"})
+    return finish_run(scen, log, backend, model, n, wall=wall, fault=fault, engine="compiled",
+                      reason="every part of the scenario has a compiled mirror")

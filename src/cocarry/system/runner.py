@@ -320,8 +320,15 @@ def run_scenario(scen: Scenario, progress: Callable[[float], None] | None = None
     backend.stop()
     if progress is not None:
         progress(1.0)
-    m = k + 1
-    log = rec.rows(m)
+    return finish_run(scen, rec.rows(k + 1), backend, model, n, wall=wall, fault=fault,
+                      engine="python", reason=why)
+
+
+def finish_run(scen: Scenario, log: dict, backend, model, n: int, *, wall: float, fault: str,
+               engine: str, reason: str) -> RunResult:
+    """The :class:`RunResult` of a finished loop (either engine): metrics from the log, the
+    backend's IK and torque counters (more than 1 % IK misses is a fault), which loop ran."""
+    m = len(log["t"])
     metrics = compute_metrics(log, wall_time=wall, fault=fault,
                               v_limit=scen["limits"]["max_tcp_speed"], dt=scen.dt)
     metrics["ik_failures"] = int(backend.ik_failures)
@@ -329,11 +336,11 @@ def run_scenario(scen: Scenario, progress: Callable[[float], None] | None = None
     if backend.ik_failures > 0.01 * m and not fault:
         metrics["fault"] = f"IK missed the compliant pose in {backend.ik_failures} cycles"
         metrics["stable"] = False
-    metrics["engine"] = "python"
-    metrics["engine_reason"] = why
+    metrics["engine"] = engine
+    metrics["engine_reason"] = reason
     return RunResult(scenario=scen, log=log, metrics=metrics,
                      info={"n_planned": n, "model_timestep": model.opt.timestep,
-                           "engine": "python"})
+                           "engine": engine})
 
 
 def write_run(result: RunResult, out: str | Path, *, plots: bool = True, csv: bool = True,
