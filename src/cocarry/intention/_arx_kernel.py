@@ -46,7 +46,7 @@ import numpy as np
 
 from .._jit import jit
 from ..errors import CocarryError
-from .arx import WindowedARX, _gelsy_fit
+from .arx import WindowedARX, _gain_row, _gelsy_fit
 
 __all__ = ["arx_refit", "arx_reset", "arx_step", "pack_arx", "warm_up"]
 
@@ -137,40 +137,6 @@ def _roots_within(a, radius):
             c[i] = d[i]
         m -= 1
     return True
-
-
-@jit
-def _gain_row(a, b, nk, p, q, horizon, out):
-    """One axis of :func:`cocarry.intention.arx._forecast_rows` (the first row of ``T^H``),
-    the same loops in the same order, written into ``out`` (p + q + 1,)."""
-    na = a.shape[0]
-    nb = b.shape[0]
-    n = p + q + 1
-    T = np.zeros((n, n))
-    g = np.zeros(n)
-    h = np.empty(n)
-    for j in range(na):
-        T[0, j] = -a[j]
-    for j in range(na, p):          # na = 0: the zero y slot (-0.0, as -A[i, j] of a zero A)
-        T[0, j] = -0.0
-    for j in range(nb):
-        d = nk + j - 1
-        T[0, p + d if d >= 0 else n - 1] += b[j]
-    for r in range(1, p):
-        T[r, r - 1] = 1.0
-    T[p, n - 1] = 1.0
-    for r in range(1, q):
-        T[p + r, p + r - 1] = 1.0
-    T[n - 1, n - 1] = 1.0
-    g[0] = 1.0
-    for _ in range(horizon):
-        for c in range(n):
-            acc = 0.0
-            for r in range(n):
-                acc += g[r] * T[r, c]
-            h[c] = acc
-        g[:] = h
-    out[:] = g
 
 
 @jit

@@ -103,41 +103,52 @@ def _gelsy_fit(Y, U, col, na, nb, nk, start, eps, lwork):
 
 
 @jit
+def _gain_row(a, b, nk, p, q, horizon, out):
+    """First row of ``T^horizon`` for one axis with ``A(q)`` coefficients ``a`` (``na <= p``;
+    the missing y slots are zero) and ``B(q)`` coefficients ``b``, written into ``out``
+    (``p + q + 1``,): ``horizon`` row-vector products ``g <- g T`` (see
+    :func:`_forecast_rows`). Also the compiled ARX mirror's forecast map
+    (:mod:`cocarry.intention._arx_kernel`)."""
+    na = a.shape[0]
+    nb = b.shape[0]
+    n = p + q + 1
+    T = np.zeros((n, n))
+    g = np.zeros(n)
+    h = np.empty(n)
+    for j in range(na):
+        T[0, j] = -a[j]
+    for j in range(na, p):          # na = 0: the zero y slot (-0.0, as -A[i, j] of a zero A)
+        T[0, j] = -0.0
+    for j in range(nb):
+        d = nk + j - 1
+        T[0, p + d if d >= 0 else n - 1] += b[j]
+    for r in range(1, p):
+        T[r, r - 1] = 1.0
+    T[p, n - 1] = 1.0
+    for r in range(1, q):
+        T[p + r, p + r - 1] = 1.0
+    T[n - 1, n - 1] = 1.0
+    g[0] = 1.0
+    for _ in range(horizon):
+        for c in range(n):
+            acc = 0.0
+            for r in range(n):
+                acc += g[r] * T[r, c]
+            h[c] = acc
+        g[:] = h
+    out[:] = g
+
+
+@jit
 def _forecast_rows(A, B, nk, q, horizon):
     """First row of ``T^horizon`` for each axis' one-step map ``T`` (see
-    :meth:`WindowedARX._forecast_gain`): ``horizon`` row-vector products ``g <- g T``, exploiting
-    that ``T`` is a companion/shift matrix (hand-written: numpy's ``matrix_power`` of a 7x7
-    costs ~15 µs of call overhead in the 2 ms loop, this ~1 µs)."""
+    :meth:`WindowedARX._forecast_gain`), one :func:`_gain_row` per axis, exploiting that ``T``
+    is a companion/shift matrix (hand-written: numpy's ``matrix_power`` of a 7x7 costs ~15 µs
+    of call overhead in the 2 ms loop, this ~1 µs)."""
     k, p = A.shape
-    nb = B.shape[1]
-    n = p + q + 1
-    out = np.zeros((k, n))
-    T = np.zeros((n, n))
-    g = np.empty(n)
-    h = np.empty(n)
+    out = np.zeros((k, p + q + 1))
     for i in range(k):
-        T[:, :] = 0.0
-        for j in range(p):
-            T[0, j] = -A[i, j]
-        for j in range(nb):
-            d = nk + j - 1          # u_{t+1-nk-j}: lag d of u, or the held force if d < 0
-            T[0, p + d if d >= 0 else n - 1] += B[i, j]
-        for r in range(1, p):
-            T[r, r - 1] = 1.0
-        T[p, n - 1] = 1.0           # the new input is the held force
-        for r in range(1, q):
-            T[p + r, p + r - 1] = 1.0
-        T[n - 1, n - 1] = 1.0
-        g[:] = 0.0
-        g[0] = 1.0
-        for _ in range(horizon):
-            for c in range(n):
-                acc = 0.0
-                for r in range(n):
-                    acc += g[r] * T[r, c]
-                h[c] = acc
-            g[:] = h
-        out[i] = g
+        _gain_row(A[i], B[i], nk, p, q, horizon, out[i])
     return out
 
 
