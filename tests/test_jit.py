@@ -35,27 +35,36 @@ def test_kernels_import_and_run_without_a_writable_cache_location():
     assert abs(float(v0) - 1.0 / 1001.001) < 1e-15
 
 
-def test_cache_is_invalidated_when_a_called_kernel_in_another_module_changes(tmp_path):
-    # numba stamps a cached function with its own source file only; the cached code of g
-    # contains f from another module, so without cocarry._jit's dependency stamp an edit of f
-    # would keep returning the old value from the cache
-    pkg = tmp_path / "cocarry_jit_probe"
+def _probe_package(tmp_path, name: str, files: dict[str, str]):
+    """A package ``name`` with ``files`` in ``tmp_path`` and ``run()``: a fresh process that
+    imports its module ``b`` and returns ``b.g()`` (numba's cache next to the modules)."""
+    pkg = tmp_path / name
     pkg.mkdir()
     (pkg / "__init__.py").write_text("")
-    (pkg / "a.py").write_text("from cocarry._jit import jit\n\n@jit\ndef f():\n    return 1\n")
-    (pkg / "b.py").write_text("from cocarry._jit import jit\nfrom . import a\n\n"
-                              "@jit\ndef g():\n    return a.f() * 10\n")
+    for fname, text in files.items():
+        (pkg / fname).write_text(text)
     env = dict(os.environ, PYTHONPATH=os.pathsep.join(
         [str(tmp_path), str(SRC), os.environ.get("PYTHONPATH", "")]))
     env.pop("NUMBA_CACHE_DIR", None)
-    code = "from cocarry_jit_probe import b\nprint(b.g())\n"
+    code = f"from {name} import b\nprint(b.g())\n"
 
-    def run():
+    def run() -> int:
         out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True,
                              text=True, timeout=300, cwd=tmp_path)
         assert out.returncode == 0, out.stderr
         return int(out.stdout.split()[-1])
 
+    return pkg, run
+
+
+def test_cache_is_invalidated_when_a_called_kernel_in_another_module_changes(tmp_path):
+    # numba stamps a cached function with its own source file only; the cached code of g
+    # contains f from another module, so without cocarry._jit's dependency stamp an edit of f
+    # would keep returning the old value from the cache
+    pkg, run = _probe_package(tmp_path, "cocarry_jit_probe", {
+        "a.py": "from cocarry._jit import jit\n\n@jit\ndef f():\n    return 1\n",
+        "b.py": "from cocarry._jit import jit\nfrom . import a\n\n"
+                "@jit\ndef g():\n    return a.f() * 10\n"})
     assert run() == 10
     assert run() == 10                                      # loaded from the disk cache
     assert list((pkg / "__pycache__").glob("b.g-*.nbi"))
@@ -68,23 +77,10 @@ def test_cache_is_invalidated_when_a_constant_derived_from_another_module_change
     # import from another module's data (the compiled 500 Hz loop's log columns come from
     # runner.LOG_LAYOUT), neither source file of the compiled function changes, so without the
     # derived values in the stamp a cached g() would keep returning the old column
-    pkg = tmp_path / "cocarry_jit_probe2"
-    pkg.mkdir()
-    (pkg / "__init__.py").write_text("")
-    (pkg / "a.py").write_text('LAYOUT = {"a": 1, "b": 2}\n')
-    (pkg / "b.py").write_text("from cocarry._jit import jit\nfrom .a import LAYOUT\n\n"
-                              'IDX = LAYOUT["b"]\n\n@jit\ndef g():\n    return IDX\n')
-    env = dict(os.environ, PYTHONPATH=os.pathsep.join(
-        [str(tmp_path), str(SRC), os.environ.get("PYTHONPATH", "")]))
-    env.pop("NUMBA_CACHE_DIR", None)
-    code = "from cocarry_jit_probe2 import b\nprint(b.g())\n"
-
-    def run():
-        out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True,
-                             text=True, timeout=300, cwd=tmp_path)
-        assert out.returncode == 0, out.stderr
-        return int(out.stdout.split()[-1])
-
+    pkg, run = _probe_package(tmp_path, "cocarry_jit_probe2", {
+        "a.py": 'LAYOUT = {"a": 1, "b": 2}\n',
+        "b.py": "from cocarry._jit import jit\nfrom .a import LAYOUT\n\n"
+                'IDX = LAYOUT["b"]\n\n@jit\ndef g():\n    return IDX\n'})
     assert run() == 2
     assert run() == 2                                       # loaded from the disk cache
     assert list((pkg / "__pycache__").glob("b.g-*.nbi"))
