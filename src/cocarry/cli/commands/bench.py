@@ -17,9 +17,11 @@ def add_arguments(parser):
     parser.add_argument("--json", default=None, help="write the numbers to this JSON file")
     parser.add_argument("--scenario", default="thesis-ch6",
                         help="shipped scenario name or TOML file (default: thesis-ch6)")
-    parser.add_argument("--engine", choices=("auto", "python", "compiled"), default="auto",
-                        help="loop whose numbers are the headline (default auto: compiled when "
-                             "the scenario is covered); the Python loop is always timed too")
+    from ...system.cli_support import add_engine_argument
+
+    add_engine_argument(parser, "loop whose numbers are the headline (default auto: compiled "
+                                "when the scenario is covered); the Python loop is always timed "
+                                "too")
     parser.add_argument("--repeat", type=int, default=3,
                         help="full-loop runs per engine (median real-time factor; default 3)")
 

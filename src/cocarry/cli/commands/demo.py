@@ -28,10 +28,9 @@ def add_arguments(parser):
                         help="shipped scenario name or TOML file (default: thesis-ch6)")
     parser.add_argument("--no-animation", action="store_true", help="skip the GIF")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
-    parser.add_argument("--engine", choices=("auto", "python", "compiled"), default="auto",
-                        help="500 Hz loop: compiled (numba, bit-identical to the Python loop) "
-                             "when the scenario's parts all have compiled mirrors (auto, the "
-                             "default), or the Python reference loop (see docs/system.md)")
+    from ...system.cli_support import add_engine_argument
+
+    add_engine_argument(parser)
 
 
 def run(args) -> int:
