@@ -82,11 +82,12 @@ L_TANK, L_LIM, L_US = _COLS["tank"], _COLS["speed_limited"], _COLS["ctrl_us"]
 # --- the pipeline glue's constants (fpar) and state (fstate) ---------------------------------
 G_MASS, G_COM, G_ALPHA, G_DEADBAND2, G_FMAX2, G_MG = 0, 1, 4, 5, 6, 7
 G_MAXLEAD, G_MAXLEAD2, G_VGAIN, G_LEAK, G_RMIN2, G_HALF = 8, 9, 10, 11, 12, 13
-G_HAS_PRED, G_HAS_EST, G_DEADBAND = 14, 15, 16
-# predictor kind (P_*), use = "rates", payload adds m * a_hat (compensate_inertia on, m > 0),
-# compensate_inertia = "predicted", gain, gain * dt, 1 / (H dt), 1 / dt
-G_KIND, G_RATES, G_INERTIA, G_PREDICTED, G_GAIN, G_GAIN_DT, G_INV_T, G_INV_DT = range(17, 25)
-N_G = 25
+G_HAS_EST, G_DEADBAND = 14, 15
+# predictor kind (P_*; P_NONE: no predictor), use = "rates", payload adds m * a_hat
+# (compensate_inertia on, m > 0), compensate_inertia = "predicted", gain, gain * dt,
+# 1 / (H dt), 1 / dt
+G_KIND, G_RATES, G_INERTIA, G_PREDICTED, G_GAIN, G_GAIN_DT, G_INV_T, G_INV_DT = range(16, 24)
+N_G = 24
 P_NONE, P_ARX, P_MINJERK = 0, 1, 2
 # state: wf (6), wf started, p_c (3), p_d_prev (3), p_start (3), q_d (4), last fn2, x_hat (3),
 # the (x, f) the predictor / estimator rejected (6) and the estimate (mass, damping, stiffness:
@@ -152,7 +153,6 @@ def _pack_glue(pipeline) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     g[G_VGAIN], g[G_LEAK] = pl._vgain, pl._leak
     g[G_RMIN2] = pl.r_min ** 2
     g[G_HALF] = 0.5                 # a run-time 0.5: Python's n2 ** 0.5 is libm pow
-    g[G_HAS_PRED] = 0.0 if pl.predictor is None else 1.0
     g[G_HAS_EST] = 0.0 if isinstance(pl.estimator, ConstantImpedance) else 1.0
     if pl.predictor is None:
         g[G_KIND] = P_NONE
@@ -242,7 +242,7 @@ def _pipeline_step(g, z, gemv, st, arx, mj, vd, adm, R, c, w, f, tau, x, x_hat, 
     if fn2 > g[G_FMAX2]:
         code = R_FORCE
     # intention -> desired position
-    if g[G_HAS_PRED] != 0.0:
+    if g[G_KIND] != P_NONE:
         if g[G_KIND] == P_ARX:
             if xk.arx_step(arx[0], arx[1], arx[2], arx[3], arx[4], arx[5], arx[6], arx[7], x, f,
                            x_hat) != 0:
