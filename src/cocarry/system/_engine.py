@@ -388,17 +388,18 @@ def _loop(k0, k1, sim, g, z, gemv, arx, mj, vd, adm, L, status):
 
 
 def _fault_text(code: int, pipeline, z) -> str:
+    from .pipeline import NONFINITE_OUTPUT, force_fault, radius_fault
+
     if code == R_FORCE:
-        return (f"force {float(z[Z_FN2]) ** 0.5:.1f} N above limits.max_force "
-                f"{pipeline.f_max:g} N")
+        return force_fault(float(z[Z_FN2]), pipeline.f_max)
     if code == R_RADIUS:
-        c0, c1 = (float(v) for v in z[Z_PC:Z_PC + 2])
-        return (f"TCP within {np.hypot(c0, c1):.2f} m of the base axis "
-                f"(limits.min_radius {pipeline.r_min:g} m)")
+        return radius_fault(float(z[Z_PC]), float(z[Z_PC + 1]), pipeline.r_min)
     if code == R_NONFINITE:
-        return "admittance output is not finite"
+        return NONFINITE_OUTPUT
     if code == R_PHYSICS:
-        return "physics diverged (non-finite joint angles)"
+        from .runner import PHYSICS_DIVERGED
+
+        return PHYSICS_DIVERGED
     if R_ADMITTANCE < code < R_ADMITTANCE + 256:
         ctrl = pipeline.ctrl
         return "admittance fault: " + ak.fault_text(code - R_ADMITTANCE, ctrl.max_force,

@@ -45,6 +45,21 @@ from .scenario import Scenario
 __all__ = ["CycleOutput", "Pipeline", "PayloadCompensation"]
 
 
+NONFINITE_OUTPUT = "admittance output is not finite"
+
+
+def force_fault(fn2: float, f_max: float) -> str:
+    """The fault text for a compensated force of squared norm ``fn2`` above ``f_max`` [N]."""
+    return f"force {fn2 ** 0.5:.1f} N above limits.max_force {f_max:g} N"
+
+
+def radius_fault(c0: float, c1: float, r_min: float) -> str:
+    """The fault text for a compliant position ``(c0, c1, ·)`` inside ``r_min`` of the base
+    z axis."""
+    return (f"TCP within {np.hypot(c0, c1):.2f} m of the base axis "
+            f"(limits.min_radius {r_min:g} m)")
+
+
 class PayloadCompensation:
     """Remove the carried object's weight (and optionally its inertial force) from the wrench.
 
@@ -262,7 +277,7 @@ class Pipeline:
             f[:] = 0.0
         fault = ""
         if fn2 > self.f_max ** 2:
-            fault = f"force {fn2 ** 0.5:.1f} N above limits.max_force {self.f_max:g} N"
+            fault = force_fault(fn2, self.f_max)
         x = state.tcp_position
         # intention: desired TCP position
         if self.predictor is not None:
@@ -309,11 +324,10 @@ class Pipeline:
             fault = fault or f"admittance fault: {ctrl.fault}"
         c0, c1, c2 = p_c.tolist()
         if c0 * c0 + c1 * c1 < self.r_min ** 2:
-            fault = fault or (f"TCP within {np.hypot(c0, c1):.2f} m of the base axis "
-                              f"(limits.min_radius {self.r_min:g} m)")
+            fault = fault or radius_fault(c0, c1, self.r_min)
         # one float sum is finite iff every element is (inf - inf and nan propagate)
         if not math.isfinite(c0 + c1 + c2 + sum(q_c.tolist())):
-            fault = "admittance output is not finite"
+            fault = NONFINITE_OUTPUT
         if mode == "commanded":     # the commanded acceleration is only needed for this
             v = ctrl.v_c
             self.a_c = (v - self._v_prev) * self._inv_dt

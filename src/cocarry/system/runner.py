@@ -249,6 +249,7 @@ def warm_up_kernels() -> None:
 
 
 ENGINES = ("auto", "python", "compiled")
+PHYSICS_DIVERGED = "physics diverged (non-finite joint angles)"
 
 
 def run_scenario(scen: Scenario, progress: Callable[[float], None] | None = None,
@@ -312,7 +313,7 @@ def run_scenario(scen: Scenario, progress: Callable[[float], None] | None = None
                 fault = out.fault
                 break
             if not np.all(np.isfinite(backend.data.qpos)):
-                fault = "physics diverged (non-finite joint angles)"
+                fault = PHYSICS_DIVERGED
                 break
             if progress is not None and k % every == 0:
                 progress(k / n)
