@@ -96,12 +96,28 @@ def test_minjerk_predicts_the_end_of_a_point_to_point_movement():
                                [0.0, 0.0, 0.5, 1.0, 1.0])
 
 
+def _score_numpy(lag, X, durations, phases):
+    """Residual and amplitude of the minimum-jerk fit for every (duration, phase) pair,
+    ``(D, P)``, ``(D, P, 3)``: the numpy version of ``minjerk._score_grid``."""
+    T = durations[:, None, None]                             # (D, 1, 1)
+    tau = phases[None, :, None] - lag[None, None, :] / T     # (D, P, p)
+    sc = minjerk_profile(tau)
+    sc = sc - sc.mean(axis=2, keepdims=True)
+    Xc = X - X.mean(axis=0)
+    sxx = np.einsum("dpk,dpk->dp", sc, sc)
+    sxy = np.einsum("dpk,kc->dpc", sc, Xc)                   # (D, P, 3)
+    ok = sxx > 1e-12
+    delta = np.where(ok[..., None], sxy / np.where(ok, sxx, 1.0)[..., None], 0.0)
+    explained = np.where(ok, np.einsum("dpc,dpc->dp", sxy, delta), 0.0)
+    return np.sum(Xc**2) - explained, delta
+
+
 def _refit_numpy(pred, X):
     """The minjerk refit as it was written in numpy (the reference of the compiled one)."""
     Ts, taus = pred.durations, pred.phases
     lo_T, hi_T = Ts[0], Ts[-1]
     for _stage in range(6):
-        resid, delta = pred._score(X, Ts, taus)
+        resid, delta = _score_numpy(pred._lag, X, Ts, taus)
         i, j = np.unravel_index(int(np.argmin(resid)), resid.shape)
         best = (delta[i, j], float(Ts[i]), float(taus[j]), float(resid[i, j]))
         dT = (Ts[min(i + 1, len(Ts) - 1)] - Ts[max(i - 1, 0)]) / 2 or Ts[i] * 0.1

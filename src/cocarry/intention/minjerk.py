@@ -46,7 +46,7 @@ def _profile1(t):
 
 @jit
 def _score_grid(X, lag, durations, phases, resid, delta):
-    """:meth:`MinJerkPredictor._score` written out: for every (duration, phase) the least-squares
+    """The minimum-jerk fit on a grid: for every (duration, phase) the least-squares
     amplitude ``delta[d, j]`` (3,) of the centred profile against the centred positions and the
     residual ``resid[d, j]`` (sum of squares left)."""
     p = X.shape[0]
@@ -171,23 +171,10 @@ class MinJerkPredictor(OnlinePredictor):
         self._k = 0
         self._fit = None  # (delta (3,), T, tau_now)
 
-    def _score(self, X, durations, phases):
-        """Residual and amplitude for every (duration, phase) pair: ``(D, P)``, ``(D, P, 3)``."""
-        T = durations[:, None, None]                             # (D, 1, 1)
-        tau = phases[None, :, None] - self._lag[None, None, :] / T  # (D, P, p)
-        sc = minjerk_profile(tau)
-        sc = sc - sc.mean(axis=2, keepdims=True)
-        Xc = X - X.mean(axis=0)
-        sxx = np.einsum("dpk,dpk->dp", sc, sc)
-        sxy = np.einsum("dpk,kc->dpc", sc, Xc)                   # (D, P, 3)
-        ok = sxx > 1e-12
-        delta = np.where(ok[..., None], sxy / np.where(ok, sxx, 1.0)[..., None], 0.0)
-        explained = np.where(ok, np.einsum("dpc,dpc->dp", sxy, delta), 0.0)
-        return np.sum(Xc**2) - explained, delta
-
     def _refit(self):
         """Coarse grid over (T, τ_now), then five zoomed 7×7 grids around the best cell
-        (compiled, :func:`_refit_grid`; :meth:`_score` is the same fit in numpy)."""
+        (compiled, :func:`_refit_grid`; ``tests/intention/test_predictors.py`` keeps the
+        numpy version it replaced as its reference)."""
         X = np.ascontiguousarray(self._hist.ordered()[self._idx])   # (p, 3), oldest first
         delta = np.empty(3)
         T, tau = _refit_grid(X, self._lag, self.durations, self.phases, delta)
