@@ -22,7 +22,7 @@ from types import SimpleNamespace
 
 import numpy as np
 
-from cocarry._jit import jit
+from cocarry.core.jit import jit
 from cocarry.control._admittance_kernel import (
     I_NFALL,
     N_OUT,

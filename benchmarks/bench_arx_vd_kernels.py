@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from cocarry._jit import jit
+from cocarry.core.jit import jit
 from cocarry.impedance import make_estimator
 from cocarry.impedance._vd_kernel import pack_vd, vd_step
 from cocarry.intention import make_predictor

@@ -30,7 +30,7 @@ import time
 import mujoco
 import numpy as np
 
-from cocarry._jit import jit
+from cocarry.core.jit import jit
 from cocarry._mujoco_c import mj_forward, mj_step
 from cocarry.robot._sim_kernel import (
     STATE_SIZE,

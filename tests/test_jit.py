@@ -1,4 +1,4 @@
-"""cocarry._jit: importing the compiled kernels never fails because of numba's disk cache."""
+"""cocarry.core.jit: importing the compiled kernels never fails because of numba's disk cache."""
 
 from __future__ import annotations
 
@@ -59,16 +59,16 @@ def _probe_package(tmp_path, name: str, files: dict[str, str]):
 
 def test_cache_is_invalidated_when_a_called_kernel_in_another_module_changes(tmp_path):
     # numba stamps a cached function with its own source file only; the cached code of g
-    # contains f from another module, so without cocarry._jit's dependency stamp an edit of f
+    # contains f from another module, so without cocarry.core.jit's dependency stamp an edit of f
     # would keep returning the old value from the cache
     pkg, run = _probe_package(tmp_path, "cocarry_jit_probe", {
-        "a.py": "from cocarry._jit import jit\n\n@jit\ndef f():\n    return 1\n",
-        "b.py": "from cocarry._jit import jit\nfrom . import a\n\n"
+        "a.py": "from cocarry.core.jit import jit\n\n@jit\ndef f():\n    return 1\n",
+        "b.py": "from cocarry.core.jit import jit\nfrom . import a\n\n"
                 "@jit\ndef g():\n    return a.f() * 10\n"})
     assert run() == 10
     assert run() == 10                                      # loaded from the disk cache
     assert list((pkg / "__pycache__").glob("b.g-*.nbi"))
-    (pkg / "a.py").write_text("from cocarry._jit import jit\n\n@jit\ndef f():\n    return 2\n")
+    (pkg / "a.py").write_text("from cocarry.core.jit import jit\n\n@jit\ndef f():\n    return 2\n")
     assert run() == 20
 
 
@@ -79,7 +79,7 @@ def test_cache_is_invalidated_when_a_constant_derived_from_another_module_change
     # derived values in the stamp a cached g() would keep returning the old column
     pkg, run = _probe_package(tmp_path, "cocarry_jit_probe2", {
         "a.py": 'LAYOUT = {"a": 1, "b": 2}\n',
-        "b.py": "from cocarry._jit import jit\nfrom .a import LAYOUT\n\n"
+        "b.py": "from cocarry.core.jit import jit\nfrom .a import LAYOUT\n\n"
                 'IDX = LAYOUT["b"]\n\n@jit\ndef g():\n    return IDX\n'})
     assert run() == 2
     assert run() == 2                                       # loaded from the disk cache

@@ -101,7 +101,7 @@ llvm.load_library_permanently(_BLAS_PATH)
 _BLASINT = types.int64 if "64" in _DGEMV else types.int32
 
 # cached kernels refer to these symbols by name and to MuJoCo's structs: another numpy build or
-# MuJoCo version must not load them (cocarry._jit adds this key to the cache stamp)
+# MuJoCo version must not load them (cocarry.core.jit adds this key to the cache stamp)
 JIT_CACHE_KEY = f"mujoco {mujoco.__version__}, numpy {np.__version__}, {_BLAS_PATH}:{_DGEMV}"
 
 _p, _i, _c = types.intp, types.int32, types.voidptr

@@ -89,7 +89,7 @@ import math
 
 import numpy as np
 
-from .._jit import jit
+from ..core.jit import jit
 from .._mujoco_c import ddot, mju_mulQuat
 from ..errors import CocarryError
 from ._kernels import midpoint_velocities

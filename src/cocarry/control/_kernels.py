@@ -12,7 +12,7 @@ import math
 
 import numpy as np
 
-from .._jit import jit
+from ..core.jit import jit
 
 __all__ = ["midpoint_velocities", "rotation_midpoint"]
 

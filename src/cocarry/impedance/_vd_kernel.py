@@ -32,7 +32,7 @@ import math
 import numpy as np
 from scipy import signal
 
-from .._jit import jit
+from ..core.jit import jit
 from ..errors import CocarryError
 from .variable_damping import VariableDamping
 

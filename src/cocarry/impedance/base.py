@@ -1,4 +1,14 @@
-"""Shared types of the impedance estimators: the estimate, a time track, causal filters."""
+"""Shared types of the impedance estimators: the online contract, the estimate, a time track,
+causal filters.
+
+An online estimator is a thin Python object over a compiled core estimator
+(:mod:`cocarry.core.estimator`): its ``__init__`` validates the settings and builds two float64
+arrays, parameters ``_p`` and state ``_s``; :meth:`OnlineEstimator.reset` /
+:meth:`~OnlineEstimator.step` check the input and call the core. The pipeline hands the same
+arrays to the compiled 500 Hz cycle. An estimator with no compiled form (``iefd``, ``bayes``)
+implements ``_reset()`` and ``_step(x, f) -> ImpedanceEstimate`` in Python; the compiled cycle
+then calls it back (``python`` kind, :mod:`cocarry.core.est_python`).
+"""
 
 from __future__ import annotations
 
@@ -9,9 +19,15 @@ import numpy as np
 from scipy import signal
 
 from .._validation import as_samples, positive, same_length
+from ..core import est_python
+from ..core.est_common import KIND, OUT
+from ..core.estimator import estimator_reset, estimator_step
 from ..errors import CocarryError
 
-__all__ = ["CausalFilter", "ImpedanceEstimate", "ImpedanceTrack", "check_xf", "check_xf_step"]
+__all__ = ["CausalFilter", "ConstantImpedance", "ImpedanceEstimate", "ImpedanceTrack",
+           "OnlineEstimator", "check_xf", "check_xf_step"]
+
+_O = OUT.ix
 
 
 @dataclass
@@ -149,3 +165,109 @@ def check_dt(dt) -> float:
     if dt > 0.1:
         raise CocarryError(f"dt: {dt} s is too coarse for impedance estimation (max 0.1 s)")
     return dt
+
+
+class OnlineEstimator:
+    """Base class of the online estimators (see the module docstring).
+
+    Compiled estimators call :meth:`_build` at the end of ``__init__``; Python-only ones
+    implement ``_reset()`` and ``_step(x, f) -> ImpedanceEstimate``.
+    """
+
+    name = "base"
+
+    def __init__(self, dt: float):
+        self.dt = check_dt(dt)
+        self._out = np.zeros(OUT.size)
+        self._compiled = False
+        self._p = est_python.PY_PARAMS.new(kind=KIND["python"], dt=self.dt,
+                                           ref=est_python.register(self))
+        self._s = est_python.PY_STATE.new()
+
+    def _build(self, kind: str, params, state, **values) -> None:
+        """Make the core arrays (``params`` extends :data:`~cocarry.core.est_common.HEADER`);
+        ``values``: fields of either layout by name (dynamic fields take their shape)."""
+        pv = {k: v for k, v in values.items() if k in params.shapes}
+        sv = {k: v for k, v in values.items() if k in state.shapes}
+        unknown = set(values) - set(pv) - set(sv)
+        if unknown:
+            raise CocarryError(f"{self.name}: no core field {sorted(unknown)}")
+        est_python.unregister(self._p[est_python.PY_PARAMS.ix.ref])
+        self._p = params.new(kind=KIND[kind], dt=self.dt, **pv)
+        self._s = state.new(**sv)
+        self._compiled = True
+
+    @property
+    def core_arrays(self) -> tuple[np.ndarray, np.ndarray]:
+        """``(params, state)``: the arrays the compiled cycle steps (shared with this object)."""
+        return self._p, self._s
+
+    def reset(self) -> None:
+        """Forget everything (start of a run)."""
+        self._out[:] = 0.0
+        if self._compiled:
+            estimator_reset(self._p, self._s)
+        else:
+            self._reset()
+
+    def step(self, x, f) -> ImpedanceEstimate | None:
+        """One sample: position ``x`` (3,) [m], force ``f`` (3,) [N] → the estimate (``None``
+        for an estimator that gives none, ``constant``)."""
+        x, f = check_xf_step(x, f)
+        if not self._compiled:
+            return self._step(x, f)
+        estimator_step(self._p, self._s, np.array(x, float), np.array(f, float), self._out)
+        return estimate_from_out(self._out)
+
+    def _callback_step(self, x, f, out) -> None:
+        """One step of a Python-only estimator into the core's output array (what the compiled
+        cycle calls back)."""
+        write_estimate(self._step(x, f), out)
+
+    def _reset(self) -> None:  # pragma: no cover - interface
+        raise NotImplementedError
+
+    def _step(self, x, f) -> ImpedanceEstimate | None:  # pragma: no cover - interface
+        raise NotImplementedError
+
+
+def estimate_from_out(out: np.ndarray) -> ImpedanceEstimate | None:
+    """The :class:`ImpedanceEstimate` of a core output array (``None`` when not valid)."""
+    if out[_O.valid] == 0.0:
+        return None
+    std = out[_O.has_std] != 0.0
+    return ImpedanceEstimate(
+        mass=out[_O.mass].copy(), damping=out[_O.damping].copy(),
+        stiffness=out[_O.stiffness].copy(),
+        mass_std=out[_O.mass_std].copy() if std else None,
+        damping_std=out[_O.damping_std].copy() if std else None,
+        stiffness_std=out[_O.stiffness_std].copy() if std else None)
+
+
+def write_estimate(est: ImpedanceEstimate | None, out: np.ndarray) -> None:
+    """Write an :class:`ImpedanceEstimate` into a core output array (a missing field is NaN; an
+    estimate without mass, damping or stiffness cannot drive the admittance: not valid)."""
+    out[:] = 0.0
+    if est is None or est.mass is None or est.damping is None or est.stiffness is None:
+        return
+    out[_O.valid] = 1.0
+    out[_O.mass], out[_O.damping], out[_O.stiffness] = est.mass, est.damping, est.stiffness
+    if est.mass_std is not None and est.damping_std is not None \
+            and est.stiffness_std is not None:
+        out[_O.has_std] = 1.0
+        out[_O.mass_std] = est.mass_std
+        out[_O.damping_std] = est.damping_std
+        out[_O.stiffness_std] = est.stiffness_std
+
+
+class ConstantImpedance(OnlineEstimator):
+    """The ``constant`` estimator: no estimate, the controller keeps its admittance values."""
+
+    name = "constant"
+
+    def __init__(self, dt: float = 0.002):
+        from ..core.est_common import HEADER
+        from ..core.est_python import PY_STATE
+
+        super().__init__(dt)
+        self._build("constant", HEADER, PY_STATE)

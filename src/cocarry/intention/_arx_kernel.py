@@ -44,7 +44,7 @@ import math
 
 import numpy as np
 
-from .._jit import jit
+from ..core.jit import jit
 from ..errors import CocarryError
 from .arx import WindowedARX, _gain_row, _gelsy_fit
 

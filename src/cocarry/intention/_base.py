@@ -1,4 +1,15 @@
-"""Shared machinery of the online predictors: the contract, input checks, a ring buffer."""
+"""Shared machinery of the online predictors: the contract, input checks, a ring buffer.
+
+A predictor is a thin Python object over a compiled core predictor (:mod:`cocarry.core.predictor`):
+its ``__init__`` validates the settings and builds two float64 arrays, parameters ``_p`` and
+state ``_s`` (layouts in the ``cocarry.core.pred_*`` modules); :meth:`OnlinePredictor.reset` /
+:meth:`~OnlinePredictor.step` check the input and call the core. The pipeline hands the same two
+arrays to the compiled 500 Hz cycle, so the object and the loop share one state.
+
+A predictor with no compiled form (e.g. ``sbl``) implements ``_reset(x0)`` and ``_step(x, f)``
+in Python instead; the compiled cycle then calls it back (``python`` kind,
+:mod:`cocarry.core.pred_python`).
+"""
 
 from __future__ import annotations
 
@@ -8,9 +19,14 @@ import numpy as np
 
 from .. import DEFAULT_DT
 from .._validation import as_samples, positive, same_length
+from ..core import pred_python
+from ..core.pred_common import KIND, OUT
+from ..core.predictor import predictor_reset, predictor_run, predictor_step
 from ..errors import CocarryError
 
 __all__ = ["OnlinePredictor", "Ring", "check_horizon", "check_pair"]
+
+_X_HAT, _VEL, _ACC = OUT.ix.x_hat, OUT.ix.velocity, OUT.ix.acceleration
 
 
 def check_horizon(horizon, name: str = "horizon") -> int:
@@ -34,14 +50,13 @@ def check_pair(position, force, n_axes: int | None = 3) -> tuple[np.ndarray, np.
 
 
 def _vec3(value, name: str) -> np.ndarray:
-    # a private writable float64 copy: predictors may keep it, and compiled kernels get one
+    # a private writable float64 copy: predictors may keep it, and compiled code gets one
     # array type (a read-only or strided view would compile a new specialisation)
     arr = np.array(value, dtype=float)
     if arr.shape != (3,):
         raise CocarryError(f"{name}: expected shape (3,), got {arr.shape}")
-    # one float sum instead of np.isfinite(...).all(): it is finite iff every element is
-    # (or the sum overflows, which is a fault too); Python floats, so inf - inf or an overflow
-    # gives nan/inf without a numpy warning; ~1 us instead of ~3 us, twice a cycle
+    # one float sum instead of np.isfinite(...).all(): finite iff every element is (or the sum
+    # overflows, which is a fault too)
     a0, a1, a2 = arr.tolist()
     if not math.isfinite(a0 + a1 + a2):
         raise CocarryError(f"{name}: contains non-finite values {arr.tolist()}")
@@ -49,11 +64,8 @@ def _vec3(value, name: str) -> np.ndarray:
 
 
 class Ring:
-    """Fixed-size history of ``(3,)`` samples; ``last(k)`` is the sample ``k`` steps back.
-
-    Written by hand because it is the whole per-sample cost of several predictors: one row
-    write and an index increment, no allocation (``collections.deque`` of arrays would allocate).
-    """
+    """Fixed-size history of ``(3,)`` samples for predictors written in Python;
+    ``last(k)`` is the sample ``k`` steps back (one row write per sample, no allocation)."""
 
     def __init__(self, size: int, fill: np.ndarray):
         self.size = int(size)
@@ -76,27 +88,79 @@ class Ring:
 class OnlinePredictor:
     """Base class: predicts the position ``horizon`` samples ahead from position and force.
 
-    Subclasses implement ``_reset(x0)`` and ``_step(x, f) -> (3,)``; this class checks the input
-    (shapes ``(3,)``, finite values) and offers :meth:`predict_batch`.
+    Compiled predictors call :meth:`_build` at the end of ``__init__`` with their layouts and
+    values; Python-only ones implement ``_reset(x0)`` and ``_step(x, f) -> (3,)`` (they report
+    no rates). This class checks the input (shapes ``(3,)``, finite values) and offers
+    :meth:`predict_batch`.
 
     Attributes
     ----------
     name: method name as used by :func:`cocarry.intention.make_predictor`.
     horizon: samples ahead.
     dt: sample time [s].
+    reports_rates: whether :attr:`velocity` / :attr:`acceleration` (the predictor's estimate of
+        the intended motion now) are meaningful.
     """
 
     name = "base"
+    reports_rates = False
 
     def __init__(self, horizon: int, dt: float = DEFAULT_DT):
         self.horizon = check_horizon(horizon)
         self.dt = positive(dt, "dt")
         self._started = False
+        self._out = np.zeros(OUT.size)
+        self._compiled = False
+        # Python-only predictors: the core calls this object back (replaced by _build)
+        self._p = pred_python.PY_PARAMS.new(kind=KIND["python"], horizon=self.horizon,
+                                            dt=self.dt, ref=pred_python.register(self))
+        self._s = pred_python.PY_STATE.new()
+
+    def _build(self, kind: str, params, state, **values) -> None:
+        """Make the core arrays: ``params`` / ``state`` layouts (``params`` extends
+        :data:`~cocarry.core.pred_common.HEADER`), ``values`` the fields to fill (a field of
+        either layout by name; dynamic fields take their shape)."""
+        pv = {k: v for k, v in values.items() if k in params.shapes}
+        sv = {k: v for k, v in values.items() if k in state.shapes}
+        unknown = set(values) - set(pv) - set(sv)
+        if unknown:
+            raise CocarryError(f"{self.name}: no core field {sorted(unknown)}")
+        pred_python.unregister(self._p[pred_python.PY_PARAMS.ix.ref])
+        self._p = params.new(kind=KIND[kind], horizon=self.horizon, dt=self.dt, **pv)
+        self._s = state.new(**sv)
+        self._compiled = True
+
+    @property
+    def core_arrays(self) -> tuple[np.ndarray, np.ndarray]:
+        """``(params, state)``: the arrays the compiled cycle steps (shared with this object)."""
+        return self._p, self._s
+
+    @property
+    def velocity(self) -> np.ndarray:
+        """The intended velocity now [m/s] (``reports_rates`` predictors), else zeros."""
+        return self._out[_VEL].copy()
+
+    @velocity.setter
+    def velocity(self, value) -> None:      # Python-only predictors that report rates
+        self._out[_VEL] = value
+
+    @property
+    def acceleration(self) -> np.ndarray:
+        """The intended acceleration now [m/s²] (``reports_rates`` predictors), else zeros."""
+        return self._out[_ACC].copy()
+
+    @acceleration.setter
+    def acceleration(self, value) -> None:
+        self._out[_ACC] = value
 
     def reset(self, x0) -> None:
         """Start a new run at position ``x0`` (``(3,)``, base frame, at rest)."""
         x0 = _vec3(x0, "x0")
-        self._reset(x0)
+        self._out[:] = 0.0
+        if self._compiled:
+            predictor_reset(self._p, self._s, x0)
+        else:
+            self._reset(x0)
         self._started = True
 
     def step(self, x, f) -> np.ndarray:
@@ -106,18 +170,38 @@ class OnlinePredictor:
         f = _vec3(f, "f")
         if not self._started:
             self.reset(x)
-        return self._step(x, f)
+        if self._compiled:
+            predictor_step(self._p, self._s, x, f, self._out)
+        else:
+            self._callback_step(x, f, self._out)
+        return self._out[_X_HAT].copy()
 
     def predict_batch(self, position, force) -> np.ndarray:
         """Run over a whole recording: row t of the result is x̂(t + H | t), ``(n, 3)``."""
         pos, frc = check_pair(position, force)
         self.reset(pos[0])
+        if self._compiled:
+            out = np.empty((pos.shape[0], OUT.size))
+            predictor_run(self._p, self._s, np.ascontiguousarray(pos),
+                          np.ascontiguousarray(frc), out)
+            self._out[:] = out[-1] if len(out) else 0.0
+            return out[:, _X_HAT].copy()
         out = np.empty_like(pos)
         for k in range(pos.shape[0]):
-            out[k] = self._step(pos[k], frc[k])
+            self._callback_step(pos[k], frc[k], self._out)
+            out[k] = self._out[_X_HAT]
         return out
 
-    # subclass hooks ------------------------------------------------------
+    def _callback_step(self, x, f, out) -> None:
+        """One step of a Python-only predictor into the core's output array (also what the
+        compiled cycle calls back)."""
+        xh = self._step(x, f)
+        if out is not self._out and self.reports_rates:
+            out[_VEL], out[_ACC] = self._out[_VEL], self._out[_ACC]
+            out[OUT.ix.rates] = 1.0
+        out[_X_HAT] = xh
+
+    # subclass hooks (Python-only predictors) ----------------------------------------
     def _reset(self, x0: np.ndarray) -> None:  # pragma: no cover - interface
         raise NotImplementedError
 

@@ -50,7 +50,7 @@ import math
 
 import numpy as np
 
-from .._jit import jit
+from ..core.jit import jit
 from .._mujoco_c import ddot as _ddot
 from ..errors import CocarryError
 from .minjerk import MinJerkPredictor, _refit_grid

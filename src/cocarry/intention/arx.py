@@ -38,7 +38,7 @@ from numba import types as nbtypes
 from numba.extending import get_cython_function_address
 
 from .. import DEFAULT_DT
-from .._jit import jit
+from ..core.jit import jit
 from .._validation import positive
 from ..errors import CocarryError
 from ._base import OnlinePredictor, Ring

@@ -1,10 +1,12 @@
-"""Naive baselines every predictor must beat: hold-position and constant velocity."""
+"""Naive baselines every predictor must beat: hold-position and constant velocity
+(compiled: :mod:`cocarry.core.pred_basic`)."""
 
 from __future__ import annotations
 
 from .. import DEFAULT_DT
+from ..core import pred_basic as core
 from ..errors import CocarryError
-from ._base import OnlinePredictor, Ring
+from ._base import OnlinePredictor
 
 __all__ = ["ConstantVelocity", "HoldPosition"]
 
@@ -14,11 +16,9 @@ class HoldPosition(OnlinePredictor):
 
     name = "hold"
 
-    def _reset(self, x0):
-        pass
-
-    def _step(self, x, f):
-        return x.copy()
+    def __init__(self, horizon: int, dt: float = DEFAULT_DT):
+        super().__init__(horizon, dt)
+        self._build("hold", core.HOLD_PARAMS, core.HOLD_STATE)
 
 
 class ConstantVelocity(OnlinePredictor):
@@ -29,14 +29,8 @@ class ConstantVelocity(OnlinePredictor):
 
     def __init__(self, horizon: int, dt: float = DEFAULT_DT, window: int = 1):
         super().__init__(horizon, dt)
-        if int(window) != window or window < 1:
+        if isinstance(window, bool) or int(window) != window or window < 1:
             raise CocarryError(f"window: must be an integer >= 1 (samples), got {window!r}")
         self.window = int(window)
-
-    def _reset(self, x0):
-        self._hist = Ring(self.window + 1, x0)
-
-    def _step(self, x, f):
-        self._hist.push(x)
-        v = (x - self._hist.last(self.window)) / self.window
-        return x + self.horizon * v
+        self._build("cv", core.CV_PARAMS, core.CV_STATE, window=self.window,
+                    hist=(self.window + 1, 3))

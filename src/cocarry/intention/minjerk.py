@@ -24,7 +24,7 @@ from __future__ import annotations
 import numpy as np
 
 from .. import DEFAULT_DT
-from .._jit import jit
+from ..core.jit import jit
 from .._validation import positive
 from ..errors import CocarryError
 from ._base import OnlinePredictor, Ring

@@ -18,7 +18,7 @@ import math
 import mujoco
 import numpy as np
 
-from .._jit import jit
+from ..core.jit import jit
 from ..errors import CocarryError
 
 __all__ = ["Chain", "chain_from_model", "ik_solve"]

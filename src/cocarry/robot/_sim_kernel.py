@@ -67,7 +67,7 @@ import mujoco
 import numpy as np
 
 from .. import GRAVITY
-from .._jit import jit
+from ..core.jit import jit
 from .._mujoco_c import (
     dgemv,
     disableflags_view,

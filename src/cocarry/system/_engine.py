@@ -46,7 +46,7 @@ import numpy as np
 from numba import types
 
 from .. import GRAVITY
-from .._jit import jit
+from ..core.jit import jit
 from .._mujoco_c import ddot as _ddot
 from .._mujoco_c import mju_quat2Mat, numpy_gemv_args
 from ..control import _admittance_kernel as ak

@@ -12,6 +12,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..errors import CocarryError
+from ..impedance.base import ConstantImpedance
 
 __all__ = [
     "ConstantImpedance",
@@ -21,19 +22,6 @@ __all__ = [
     "make_estimator_or_constant",
     "make_predictor_or_none",
 ]
-
-
-class ConstantImpedance:
-    """The ``constant`` estimator: the pipeline keeps the scenario's admittance values."""
-
-    name = "constant"
-
-    def reset(self) -> None:
-        """Nothing to reset."""
-
-    def step(self, x, f):
-        """Always ``None`` (no estimate: use the configured admittance)."""
-        return None
 
 
 class HumanModelInverse:

@@ -92,6 +92,10 @@ def _external_owner(fn, root: str) -> str | None:
 _SCALARS = (bool, int, float, complex, str, bytes, type(None))
 
 
+def _slice_parts(value: slice) -> tuple:
+    return (value.start, value.stop, value.step)
+
+
 def _is_constant(value) -> bool:
     """A global numba would freeze as a compile-time constant (and whose bytes are the same in
     every process: no object reprs with addresses)."""
@@ -99,7 +103,9 @@ def _is_constant(value) -> bool:
 
     if isinstance(value, _SCALARS) or isinstance(value, np.generic):
         return True
-    if isinstance(value, tuple):
+    if isinstance(value, slice):        # the field slices of a core.layout.Layout
+        return all(_is_constant(v) for v in _slice_parts(value))
+    if isinstance(value, tuple):        # namedtuples too (a Layout's field table)
         return all(_is_constant(v) for v in value)
     return isinstance(value, np.ndarray) and value.dtype.kind in "biufcSU"
 
@@ -109,8 +115,12 @@ def _constant_bytes(value) -> bytes:
 
     if isinstance(value, np.ndarray):
         return f"{value.dtype.str}{value.shape}".encode() + np.ascontiguousarray(value).tobytes()
+    if isinstance(value, slice):
+        return b"slice" + _constant_bytes(_slice_parts(value))
     if isinstance(value, tuple):
-        return b"(" + b",".join(_constant_bytes(v) for v in value) + b")"
+        fields = getattr(value, "_fields", ())       # a namedtuple: its field names count too
+        return (",".join(fields).encode() + b"(" + b",".join(_constant_bytes(v) for v in value)
+                + b")")
     return f"{type(value).__name__}:{value!r}".encode()
 
 
