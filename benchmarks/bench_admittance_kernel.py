@@ -22,7 +22,6 @@ from types import SimpleNamespace
 
 import numpy as np
 
-from cocarry.core.jit import jit
 from cocarry.control._admittance_kernel import (
     I_NFALL,
     N_OUT,
@@ -34,6 +33,7 @@ from cocarry.control._admittance_kernel import (
 from cocarry.control.admittance import AdmittanceController
 from cocarry.control.safety import SafetyLimits
 from cocarry.control.tank import EnergyTank
+from cocarry.core.jit import jit
 from cocarry.system.pipeline import Pipeline
 
 QD = np.array([0.5, 0.5, -0.5, 0.5])

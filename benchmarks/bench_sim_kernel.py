@@ -30,8 +30,8 @@ import time
 import mujoco
 import numpy as np
 
-from cocarry.core.jit import jit
 from cocarry._mujoco_c import mj_forward, mj_step
+from cocarry.core.jit import jit
 from cocarry.robot._sim_kernel import (
     STATE_SIZE,
     WORLD_SIZE,

@@ -89,8 +89,8 @@ import math
 
 import numpy as np
 
-from ..core.jit import jit
 from .._mujoco_c import ddot, mju_mulQuat
+from ..core.jit import jit
 from ..errors import CocarryError
 from ._kernels import midpoint_velocities
 

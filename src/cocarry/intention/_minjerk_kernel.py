@@ -50,8 +50,8 @@ import math
 
 import numpy as np
 
-from ..core.jit import jit
 from .._mujoco_c import ddot as _ddot
+from ..core.jit import jit
 from ..errors import CocarryError
 from .minjerk import MinJerkPredictor, _refit_grid
 

@@ -38,8 +38,8 @@ from numba import types as nbtypes
 from numba.extending import get_cython_function_address
 
 from .. import DEFAULT_DT
-from ..core.jit import jit
 from .._validation import positive
+from ..core.jit import jit
 from ..errors import CocarryError
 from ._base import OnlinePredictor, Ring
 

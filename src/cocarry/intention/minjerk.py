@@ -24,8 +24,8 @@ from __future__ import annotations
 import numpy as np
 
 from .. import DEFAULT_DT
-from ..core.jit import jit
 from .._validation import positive
+from ..core.jit import jit
 from ..errors import CocarryError
 from ._base import OnlinePredictor, Ring
 

@@ -67,7 +67,6 @@ import mujoco
 import numpy as np
 
 from .. import GRAVITY
-from ..core.jit import jit
 from .._mujoco_c import (
     dgemv,
     disableflags_view,
@@ -83,6 +82,7 @@ from .._mujoco_c import (
     numpy_gemv_args,
     time_view,
 )
+from ..core.jit import jit
 from ..errors import CocarryError
 from ._chain import ik_solve
 

@@ -46,10 +46,10 @@ import numpy as np
 from numba import types
 
 from .. import GRAVITY
-from ..core.jit import jit
 from .._mujoco_c import ddot as _ddot
 from .._mujoco_c import mju_quat2Mat, numpy_gemv_args
 from ..control import _admittance_kernel as ak
+from ..core.jit import jit
 from ..errors import CocarryError
 from ..impedance import _vd_kernel as vk
 from ..intention import _arx_kernel as xk
