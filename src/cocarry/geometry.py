@@ -1,8 +1,8 @@
 """Quaternion and rotation helpers for the whole project (quaternions [w, x, y, z], Hamilton
 product, active rotations, base-frame vectors).
 
-Public alias of :mod:`cocarry.control._math`, the one implementation (MuJoCo's C quaternion
-routines where they exist, plain floats elsewhere; fast enough for the 2 ms loop):
+The one implementation is the compiled core's (:mod:`cocarry.core.quat`, through
+:mod:`cocarry.control._math`, which converts the arguments):
 
 >>> from cocarry.geometry import quat_mul, quat_to_mat, quat_to_rotvec, rotvec_to_quat
 >>> q = rotvec_to_quat([0.0, 0.0, 0.5])          # 0.5 rad about z

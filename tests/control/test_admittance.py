@@ -291,8 +291,10 @@ def test_step_never_returns_a_non_finite_command():
                                 rot_stiffness=7)
     z = np.zeros(3)
     p0, q0 = ctrl.step([1.0, 0, 0], [0, 0, 0.1], PD, QD)
+    from cocarry.core.admittance import STATE
+
     for corrupt in ("dv", "dw", "dp", "q_cd", "p_c", "q_c"):    # corrupted state
-        getattr(ctrl, corrupt)[0] = np.nan
+        STATE.view(ctrl.core_arrays[1], corrupt)[0] = np.nan
         tank0 = ctrl.tank_level
         p, q = ctrl.step(z, z, PD, QD)
         assert np.all(np.isfinite(p)) and np.all(np.isfinite(q)), corrupt
@@ -328,34 +330,12 @@ def test_diagonal_fast_path_accepts_and_rejects_like_as_matrix3():
                 assert np.array_equal(getattr(ctrl, name), ref), (name, v)
 
 
-def test_used_parameter_views_never_change_after_their_step():
-    from cocarry.control import EnergyTank, RateLimiter
-
-    ctrl = AdmittanceController(mass=3.0, damping=10.0, stiffness=15.0, rot_mass=1.5,
-                                rot_damping=6.0, rot_stiffness=7.0,
-                                tank=EnergyTank(initial=0.05), rate_limiter=RateLimiter())
-    p_d, q_d = np.array([0.5, 0.1, 0.4]), np.array([1.0, 0.0, 0.0, 0.0])
-    ctrl.reset(p_d, q_d, p_d, q_d)
-    kept = []
-    for k in range(400):
-        ctrl.damping = np.array([10.0 - 40.0 * np.sin(0.05 * k), 5.0, 20.0])   # dips negative
-        ctrl.step(np.array([30.0 * np.sin(0.02 * k), 2.0, 0.0]), np.array([0.0, 0.0, 0.3]),
-                  p_d, q_d)
-        v = ctrl.used_parameters_view
-        kept.append((v, {key: m.copy() for key, m in v.items()}))
-        with pytest.raises(TypeError):
-            v["damping"] = np.eye(3)                     # read-only mapping
-    assert ctrl.tank.n_fallback > 0                       # the fallback path was exercised
-    for v, snapshot in kept:
-        assert all(np.array_equal(v[key], m) for key, m in snapshot.items())
-
-
 def test_singular_midpoint_system_takes_numpys_least_squares():
     """A (numerically) singular midpoint system falls back to least squares with numpy's
     default cutoff (rcond = eps * 3), as the Python path's np.linalg.lstsq(..., rcond=None) did;
     this matrix has sigma_min / sigma_max = 4e-16, between numba's default cutoff (eps) and
     numpy's, so the two defaults give 4e-23 vs 2.5e10 for v_x."""
-    from cocarry.control._kernels import midpoint_velocities
+    from cocarry.core.admittance import midpoint_velocities_arrays
 
     h = 0.002
     M = 1e-3 * np.eye(3)                       # 2M/h = I: A's entries survive 2M/h + D
@@ -365,7 +345,7 @@ def test_singular_midpoint_system_takes_numpys_least_squares():
     K = np.zeros((3, 3))
     z = np.zeros(3)
     f = np.array([1.0, 2.0, 3.0])
-    v = midpoint_velocities(M, D, K, M, np.eye(3), K, *f, 0.0, 0.0, 0.0, 0.0, 0.0, z, z,
-                            np.array([1.0, 0.0, 0.0, 0.0]), z, h)
+    v, _ = midpoint_velocities_arrays(M, D, K, M, np.eye(3), K, f, z, 0.0, 0.0, z, z,
+                                      np.array([1.0, 0.0, 0.0, 0.0]), z, h)
     ref = np.linalg.lstsq(A, f, rcond=None)[0]
-    assert np.allclose(v[:3], ref, rtol=1e-9, atol=1e-15)
+    assert np.allclose(v, ref, rtol=1e-9, atol=1e-15)

@@ -1,4 +1,4 @@
-"""Quaternion / 3x3 helpers (cocarry.control._math, public as cocarry.geometry) vs scipy."""
+"""Quaternion / 3x3 helpers (cocarry.core.quat, public as cocarry.geometry) vs scipy."""
 
 from __future__ import annotations
 
@@ -31,7 +31,7 @@ def test_quaternion_helpers_match_scipy():
 
 
 def test_solve3_matches_numpy_and_handles_singular_systems():
-    from cocarry.control._kernels import _solve3
+    from cocarry.core.admittance import _solve3
 
     rng = np.random.default_rng(1)
     for _ in range(50):

@@ -85,20 +85,6 @@ if __name__ == "__main__" and "--record" in sys.argv:
         print(k, np.load(REF)[k][-1])
 
 
-def test_float_diagonal_rate_limit_equals_matrix_path():
-    rl = RateLimiter()
-    rng = np.random.default_rng(3)
-    for _ in range(200):
-        cur, req = rng.uniform(-30, 30, 3), rng.uniform(-30, 30, 3)
-        for name in ("damping", "rot_damping", "mass"):
-            dt = float(rng.choice([1e-4, 0.002, 0.05]))
-            lm = rl.limit_diag(name, cur.tolist(), req.tolist(), dt)
-            full = rl.limit(name, np.diag(cur), np.diag(req), dt)
-            want = req if lm is None else np.array(lm)
-            assert np.array_equal(np.diag(want), full)
-    assert RateLimiter(damping=None).limit_diag("damping", [1.0] * 3, [99.0] * 3, 1.0) is None
-
-
 @pytest.mark.parametrize("name,value", [("mass", 0.0), ("mass", -1.0), ("rot_mass", 0.0),
                                         ("stiffness", -1e-9), ("rot_stiffness", -2.0),
                                         ("damping", float("nan")), ("rot_damping", np.inf),

@@ -8,7 +8,8 @@ import pytest
 
 from cocarry.errors import CocarryError
 from cocarry.robot import ur10e_model as um
-from cocarry.robot._chain import _fk, _jacobian, chain_from_model
+from cocarry.core.ik import _fk, _jacobian
+from cocarry.robot._chain import chain_from_model
 from cocarry.robot.kinematics import RobotModel
 from cocarry.system.scene import SceneSpec, build_scene
 
@@ -29,7 +30,7 @@ def test_chain_pose_and_jacobian_equal_mujoco(name, model, site):
     zw, pw = np.empty((6, 3)), np.empty((6, 3))
     R, p, J = np.empty((3, 3)), np.empty(3), np.empty((6, 6))
     for q in rng.uniform(-np.pi, np.pi, (50, 6)):
-        _fk(q, c.pre_R, c.pre_p, c.axis, c.anchor, c.q0, c.site_R, c.site_p, zw, pw, R, p)
+        _fk(q, c.array, zw, pw, R, p)
         _jacobian(zw, pw, p, J)
         p_ref, R_ref = robot.site_pose(q)
         assert np.max(np.abs(p - p_ref)) < 1e-12

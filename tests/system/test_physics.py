@@ -7,14 +7,13 @@ import pytest
 
 from cocarry import GRAVITY
 from cocarry.human.arm import HumanArm
+from cocarry.human.coupling import HumanCoupling
 from cocarry.robot.sim_backend import SimBackend
 from cocarry.system import PayloadCompensation
 from cocarry.system.scene import SceneSpec, build_scene
-from cocarry.system.world import HumanCoupling
 
 QUAT = np.array([0.5, 0.5, 0.5, 0.5])      # tool z along base +x
 HOME = np.array([0.5, 0.0, 0.4])
-R_HOME = np.array([[0, 0, 1], [1, 0, 0], [0, 1, 0]], float)   # rotation of QUAT
 
 
 def _rig(mass=3.0, length=1.0, human=None, kind="bar"):
@@ -27,7 +26,7 @@ def _rig(mass=3.0, length=1.0, human=None, kind="bar"):
     coupling = None
     if human is not None:
         coupling = HumanCoupling(model, human)
-        be.world_hook = coupling
+        be.human = coupling
     return model, be, coupling
 
 
@@ -48,7 +47,7 @@ def test_sensor_reads_object_weight_and_its_torque_about_the_tcp():
     assert st.wrench[3:] == pytest.approx([0, m * GRAVITY * L / 2, 0], abs=0.05)
     assert np.linalg.norm(st.tcp_position - HOME) < 1e-3
     comp = PayloadCompensation(m, [0, 0, L / 2])
-    assert comp(st.wrench, R_HOME) == pytest.approx(np.zeros(6), abs=0.05)
+    assert comp(st.wrench, QUAT) == pytest.approx(np.zeros(6), abs=0.05)
 
 
 def test_human_force_reaches_the_sensor_with_the_lever_torque():
@@ -60,18 +59,14 @@ def test_human_force_reaches_the_sensor_with_the_lever_torque():
     human = HumanArm(2.0, 30.0, k, intention=hand0 + np.array([0, 0, off]))
     _, be, coupling = _rig(3.0, L, human)
     st = _hold(be, 600)
-    f_h = coupling.interaction_force(be.data)
+    f_h = coupling.interaction
     x_hand, v_hand = coupling.hand_state(be.data)
     # at rest the force is the arm's spring on the remaining offset (the robot's joint PD
     # yields a few mm at the end of a 1 m lever, so not all of the 1 cm)
     assert np.linalg.norm(v_hand) < 1e-3
     assert f_h == pytest.approx(k * (hand0 + [0, 0, off] - x_hand), abs=0.05)
     assert f_h[2] > 0.3 * k * off
-    R = np.empty(9)
-    import mujoco
-
-    mujoco.mju_quat2Mat(R, st.tcp_quat)
-    comp = PayloadCompensation(3.0, [0, 0, L / 2])(st.wrench, R.reshape(3, 3))
+    comp = PayloadCompensation(3.0, [0, 0, L / 2])(st.wrench, st.tcp_quat)
     assert comp[:3] == pytest.approx(f_h, abs=0.1)
     lever = x_hand - st.tcp_position
     assert comp[3:] == pytest.approx(np.cross(lever, f_h), abs=0.1)
@@ -83,7 +78,7 @@ def test_massless_object_passes_the_human_force_unchanged():
     human = HumanArm(1.0, 20.0, 300.0, intention=hand0 + np.array([0.0, 0.02, 0.0]))
     _, be, coupling = _rig(0.0, L, human, kind="massless")
     st = _hold(be, 600)
-    f_h = coupling.interaction_force(be.data)
+    f_h = coupling.interaction
     x_hand, _ = coupling.hand_state(be.data)
     assert f_h == pytest.approx(300.0 * (hand0 + [0, 0.02, 0] - x_hand), abs=0.05)
     assert f_h[1] > 3.0

@@ -1,95 +1,54 @@
-"""Small quaternion / matrix helpers for the 500 Hz path (numpy + MuJoCo's C quaternion ops).
+"""Quaternion and 3x3 parameter helpers for the Python side.
 
-The project's one home of these helpers; :mod:`cocarry.geometry` re-exports the public ones
-(quaternions are [w, x, y, z], Hamilton convention, active rotations).
-
-Hand-written on purpose: scipy's ``Rotation`` costs tens of microseconds per call, these cost a
-few; MuJoCo's ``mju_*`` functions are used where they exist.
+The quaternion functions are the core's (:mod:`cocarry.core.quat`, compiled, callable from
+Python); :mod:`cocarry.geometry` re-exports the public ones (quaternions are [w, x, y, z],
+Hamilton convention, active rotations). Here: their argument conversion, the vectorised Euler
+angles for plots, and the validation of admittance parameter matrices.
 """
 
 from __future__ import annotations
 
 import math
 
-import mujoco
 import numpy as np
 
 from .._validation import as_array
+from ..core import quat as _q
 from ..errors import CocarryError
 
 
-def quat_mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+def _f4(q) -> np.ndarray:
+    return np.array(q, dtype=float).reshape(4)
+
+
+def quat_mul(a, b) -> np.ndarray:
     """Hamilton product a * b, scalar-first."""
-    out = np.empty(4)
-    mujoco.mju_mulQuat(out, a, b)
-    return out
+    return _q.quat_mul(_f4(a), _f4(b))
 
 
-def quat_conj(q: np.ndarray) -> np.ndarray:
+def quat_conj(q) -> np.ndarray:
     """Conjugate (the inverse of a unit quaternion)."""
-    return np.array([q[0], -q[1], -q[2], -q[3]])
+    return _q.quat_conj(_f4(q))
 
 
-def quat_to_mat(q: np.ndarray) -> np.ndarray:
+def quat_to_mat(q) -> np.ndarray:
     """(3, 3) rotation matrix of a unit quaternion [w, x, y, z]."""
-    m = np.empty(9)
-    mujoco.mju_quat2Mat(m, np.asarray(q, dtype=float))
-    return m.reshape(3, 3)
+    return _q.quat_to_mat(_f4(q))
 
 
-def mat_to_quat(R: np.ndarray) -> np.ndarray:
-    """Unit quaternion [w, x, y, z] of a (3, 3) rotation matrix."""
-    q = np.empty(4)
-    mujoco.mju_mat2Quat(q, np.ascontiguousarray(R).reshape(9))
-    return q
+def mat_to_quat(R) -> np.ndarray:
+    """Unit quaternion [w, x, y, z] (w >= 0) of a (3, 3) rotation matrix."""
+    return _q.mat_to_quat(np.array(R, dtype=float).reshape(3, 3))
 
 
-def quat_to_rotvec(q: np.ndarray) -> np.ndarray:
+def quat_to_rotvec(q) -> np.ndarray:
     """Rotation vector (axis * angle, angle in [0, pi]) of a unit quaternion."""
-    v = np.empty(3)
-    qq = q if q[0] >= 0 else -q
-    mujoco.mju_quat2Vel(v, qq, 1.0)
-    return v
+    return _q.quat_to_rotvec(_f4(q))
 
 
-def rotvec_to_quat(r: np.ndarray) -> np.ndarray:
+def rotvec_to_quat(r) -> np.ndarray:
     """Unit quaternion [w, x, y, z] of a rotation vector ``r`` (axis * angle) [rad]."""
-    return np.array(qexp_f(np.asarray(r, dtype=float).tolist(), 1.0))   # angle dt*|r|
-
-
-# --- plain-float versions (lists/tuples of floats) for the 500 Hz path -----------------------
-def qmul_f(a, b) -> list[float]:
-    """Hamilton product of two 4-float quaternions."""
-    aw, ax, ay, az = a
-    bw, bx, by, bz = b
-    return [aw * bw - ax * bx - ay * by - az * bz, aw * bx + ax * bw + ay * bz - az * by,
-            aw * by - ax * bz + ay * bw + az * bx, aw * bz + ax * by - ay * bx + az * bw]
-
-
-def qconj_f(q) -> list[float]:
-    return [q[0], -q[1], -q[2], -q[3]]
-
-
-def qexp_f(omega, dt: float) -> list[float]:
-    """Eq. 4.4 on floats: rotation by dt*|omega| about omega."""
-    rx, ry, rz = 0.5 * dt * omega[0], 0.5 * dt * omega[1], 0.5 * dt * omega[2]
-    n = math.sqrt(rx * rx + ry * ry + rz * rz)
-    if n < 1e-12:
-        return [1.0, rx, ry, rz]
-    s = math.sin(n) / n
-    return [math.cos(n), rx * s, ry * s, rz * s]
-
-
-def rotvec_f(q) -> list[float]:
-    """Rotation vector (angle in [0, pi]) of a 4-float unit quaternion."""
-    w, x, y, z = q
-    if w < 0:
-        w, x, y, z = -w, -x, -y, -z
-    s = math.sqrt(x * x + y * y + z * z)
-    if s < 1e-12:
-        return [2.0 * x, 2.0 * y, 2.0 * z]
-    g = 2.0 * math.atan2(s, w) / s
-    return [x * g, y * g, z * g]
+    return _q.rotvec_to_quat(np.array(r, dtype=float).reshape(3))
 
 
 def diag_or_none(M: np.ndarray):

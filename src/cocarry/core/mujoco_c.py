@@ -23,7 +23,8 @@ Functions (C prototypes in ``mujoco/include/mujoco/mujoco.h``)::
     mj_objectVelocity(m, d, objtype, objid, res6, flg_local)
     mj_jac(m, d, jacp, jacr, point3, body)
     mj_rne(m, d, flg_acc, result)
-    mj_fullM(m, dst, M)                  (dense joint-space inertia from d->qM)
+    mj_kinematics(m, d)    mj_comPos(m, d)    mj_crb(m, d)
+    mj_fullM(m, d, dst)                  (dense joint-space inertia after mj_crb)
     mju_mat2Quat(quat4, mat9)            mju_quat2Mat(mat9, quat4)
 
 A caveat: MuJoCo reports fatal errors through ``mju_error``, which the Python bindings turn into a
@@ -44,9 +45,9 @@ import numba
 import numpy as np
 from numba import types
 
-__all__ = ["disableflags_view", "mj_forward", "mj_fullM", "mj_jac", "mj_objectVelocity",
-           "mj_rne", "mj_step", "mj_step2", "mju_isBad", "mju_mat2Quat", "mju_quat2Mat",
-           "time_view"]
+__all__ = ["disableflags_view", "mj_comPos", "mj_crb", "mj_forward", "mj_fullM", "mj_jac",
+           "mj_kinematics", "mj_objectVelocity", "mj_rne", "mj_step", "mj_step2", "mju_isBad",
+           "mju_mat2Quat", "mju_quat2Mat", "time_view"]
 
 
 def _mujoco_library() -> str:
@@ -73,7 +74,10 @@ mj_jac = types.ExternalFunction("mj_jac", types.void(_p, _p, _c, _c, _c, _i))
 mj_rne = types.ExternalFunction("mj_rne", types.void(_p, _p, _i, _c))
 mju_mat2Quat = types.ExternalFunction("mju_mat2Quat", types.void(_c, _c))
 mju_quat2Mat = types.ExternalFunction("mju_quat2Mat", types.void(_c, _c))
-mj_fullM = types.ExternalFunction("mj_fullM", types.void(_p, _c, _c))
+mj_fullM = types.ExternalFunction("mj_fullM", types.void(_p, _p, _c))
+mj_kinematics = types.ExternalFunction("mj_kinematics", types.void(_p, _p))
+mj_comPos = types.ExternalFunction("mj_comPos", types.void(_p, _p))
+mj_crb = types.ExternalFunction("mj_crb", types.void(_p, _p))
 
 if numba.config.DISABLE_JIT:
     # plain Python: the same functions through ctypes (numpy's ``arr.ctypes`` and int
@@ -95,7 +99,10 @@ if numba.config.DISABLE_JIT:
     mj_rne = _fn("mj_rne", None, _P, _P, _I, _C)
     mju_mat2Quat = _fn("mju_mat2Quat", None, _C, _C)
     mju_quat2Mat = _fn("mju_quat2Mat", None, _C, _C)
-    mj_fullM = _fn("mj_fullM", None, _P, _C, _C)
+    mj_fullM = _fn("mj_fullM", None, _P, _P, _C)
+    mj_kinematics = _fn("mj_kinematics", None, _P, _P)
+    mj_comPos = _fn("mj_comPos", None, _P, _P)
+    mj_crb = _fn("mj_crb", None, _P, _P)
 
 
 def _field_view(addr: int, set_value, get_value, dtype, probes, what: str) -> np.ndarray:

@@ -32,6 +32,7 @@ import numpy as np
 
 from .. import DEFAULT_DT
 from .._validation import as_array, as_samples, positive, same_length
+from ..core import human as _core
 from ..errors import CocarryError
 from ..trajectories.forces import SensorNoise
 
@@ -89,11 +90,14 @@ class Intention:
     :class:`~cocarry.trajectories.SampledMotion` (anything with ``t``, ``position`` and optionally
     ``velocity``), a :class:`~cocarry.trajectories.MinimumJerkTrajectory` (sampled at 1 kHz), a
     constant ``(3,)`` position, or a callable ``t -> (position, velocity)``.
-    Sampled sources are linearly interpolated and held constant outside their time span.
+    Sampled sources are linearly interpolated and held constant outside their time span (by the
+    core, :func:`cocarry.core.human.intention_at`; its array is :attr:`core_array`); a callable
+    is called (it cannot drive the compiled simulation).
     """
 
     def __init__(self, source):
         self._fn = None
+        self.core_array = None
         if hasattr(source, "evaluate") and hasattr(source, "sample"):
             # a MinimumJerkTrajectory: sample it at 1 kHz (cheap lookups in the 500 Hz loop)
             source = source.sample(1000.0)
@@ -108,44 +112,30 @@ class Intention:
             if vel is None:
                 vel = (np.gradient(pos, t, axis=0) if len(t) > 1 else np.zeros_like(pos))
             vel = as_samples(vel, "intention.velocity", n_axes=3)
-            self.t, self.pos, self.vel = t, pos, vel
-            if len(t) > 1:
-                dts = np.diff(t)
-                self._uniform = bool(np.allclose(dts, dts[0], rtol=1e-6))
-                self._t0, self._h = float(t[0]), float(dts[0])
-            else:
-                self._uniform, self._t0, self._h = True, float(t[0]), 1.0
-            return
-        p = as_array(source, "intention", shape=(3,))
-        self.t = np.array([0.0])
-        self.pos, self.vel = p[None, :], np.zeros((1, 3))
-        self._uniform, self._t0, self._h = True, 0.0, 1.0
+        else:
+            pos = as_array(source, "intention", shape=(3,))[None, :]
+            t, vel = np.array([0.0]), np.zeros((1, 3))
+        if len(t) > 1 and np.any(np.diff(t) <= 0):
+            raise CocarryError("intention.t: must be strictly increasing")
+        self.t, self.pos, self.vel = t, pos, vel
+        if len(t) > 1:
+            dts = np.diff(t)
+            uniform, t0, h = bool(np.allclose(dts, dts[0], rtol=1e-6)), float(t[0]), float(dts[0])
+        else:
+            uniform, t0, h = True, float(t[0]), 1.0
+        self.core_array = _core.INTENTION.new(uniform=uniform, t0=t0, h=h, t=t.shape,
+                                              pos=pos.shape, vel=vel.shape)
+        for key, val in (("t", t), ("pos", pos), ("vel", vel)):
+            _core.INTENTION.set(self.core_array, key, val)
 
     def __call__(self, t: float) -> tuple[np.ndarray, np.ndarray]:
         """``(x_h, ẋ_h)`` at time ``t``, each ``(3,)``."""
         if self._fn is not None:
             p, v = self._fn(t)
             return np.asarray(p, float), np.asarray(v, float)
-        n = len(self.t)
-        if n == 1:
-            return self.pos[0], self.vel[0]
-        if self._uniform:
-            u = (t - self._t0) / self._h
-            if u <= 0:
-                return self.pos[0], self.vel[0]
-            if u >= n - 1:
-                return self.pos[-1], self.vel[-1]
-            i = int(u)
-            w = u - i
-        else:
-            i = int(np.searchsorted(self.t, t, side="right")) - 1
-            if i < 0:
-                return self.pos[0], self.vel[0]
-            if i >= n - 1:
-                return self.pos[-1], self.vel[-1]
-            w = (t - self.t[i]) / (self.t[i + 1] - self.t[i])
-        return (self.pos[i] + w * (self.pos[i + 1] - self.pos[i]),
-                self.vel[i] + w * (self.vel[i + 1] - self.vel[i]))
+        x, v = np.empty(3), np.empty(3)
+        _core.intention_at(self.core_array, float(t), x, v)
+        return x, v
 
     def sample(self, t) -> tuple[np.ndarray, np.ndarray]:
         """Vectorised lookup: ``(n, 3)`` positions and velocities at times ``t``."""
@@ -153,11 +143,9 @@ class Intention:
         if self._fn is not None:
             pv = [self._fn(float(tk)) for tk in t]
             return (np.array([p for p, _ in pv], float), np.array([v for _, v in pv], float))
-        if len(self.t) == 1:
-            return np.repeat(self.pos, len(t), 0), np.repeat(self.vel, len(t), 0)
-        pos = np.column_stack([np.interp(t, self.t, self.pos[:, j]) for j in range(3)])
-        vel = np.column_stack([np.interp(t, self.t, self.vel[:, j]) for j in range(3)])
-        return pos, vel
+        x, v = np.empty((len(t), 3)), np.empty((len(t), 3))
+        _core.intention_sample(self.core_array, np.ascontiguousarray(t, dtype=float), x, v)
+        return x, v
 
 
 class HumanArm:
@@ -228,21 +216,35 @@ class HumanArm:
         self.noise = noise
         if noise is not None and len(noise.std) != 3:
             raise CocarryError("noise: SensorNoise must have 3 axes")
-        self._breaks = sorted({t for t, _, _ in self._changes} |
-                              {t + r for t, r, _ in self._changes})
+        rows = np.zeros((len(self._changes), _core.CHANGE_WIDTH))
+        for r, (tc, ramp, vals) in enumerate(self._changes):
+            rows[r, :2] = tc, ramp
+            for k, key in enumerate(("mass", "damping", "stiffness")):
+                if key in vals:
+                    rows[r, 2 + k] = 1.0
+                    rows[r, 5 + 9 * k:14 + 9 * k] = vals[key].ravel()
+        self._p = _core.ARM_PARAMS.new(mass=self._base["mass"], damping=self._base["damping"],
+                                       stiffness=self._base["stiffness"], changes=rows.shape)
+        _core.ARM_PARAMS.set(self._p, "changes", rows)
+        self._s = _core.ARM_STATE.new()
         self.reset()
+
+    @property
+    def core_arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(params, state, intention)``: the arrays of the core's arm law (three-parameter
+        model with a sampled intention; shared with the compiled simulation)."""
+        if self.grip is not None or self.intention.core_array is None:
+            raise CocarryError("the compiled simulation needs the three-parameter arm with a "
+                               "sampled intention (not a grip model or a callable intention)")
+        return self._p, self._s, self.intention.core_array
 
     # ------------------------------------------------------------------ parameters
     def parameters(self, t: float) -> dict[str, np.ndarray]:
-        """``{'mass', 'damping', 'stiffness'}`` → ``(3, 3)`` matrices in force at time ``t``."""
-        cur = dict(self._base)
-        for tc, ramp, vals in self._changes:
-            if t < tc:
-                break
-            w = 1.0 if ramp == 0.0 or t >= tc + ramp else (t - tc) / ramp
-            for k, v in vals.items():
-                cur[k] = v if w == 1.0 else cur[k] + w * (v - cur[k])
-        return cur
+        """``{'mass', 'damping', 'stiffness'}`` → ``(3, 3)`` matrices in force at time ``t``
+        (:func:`cocarry.core.human.arm_parameters`)."""
+        s = _core.ARM_STATE.new()
+        _core.arm_parameters(self._p, float(t), s)
+        return {k: _core.ARM_STATE.get(s, k) for k in ("mass", "damping", "stiffness")}
 
     def truth(self, t: float) -> dict[str, list]:
         """Per-axis true parameters at time ``t`` (JSON-friendly): diagonals, plus the
@@ -257,23 +259,9 @@ class HumanArm:
             out["static_stiffness"] = (k1 * k2 / (k1 + k2)).tolist()
         return out
 
-    def _refresh(self, t: float) -> None:
-        p = self.parameters(t)
-        self._M, self._D, self._K = p["mass"], p["damping"], p["stiffness"]
-        self._diag = all(np.count_nonzero(m - np.diag(np.diag(m))) == 0 for m in p.values())
-        self._m, self._d, self._k = np.diag(self._M), np.diag(self._D), np.diag(self._K)
-        self._pver = getattr(self, "_pver", 0) + 1      # parameter version (caches)
-        # the parameters are constant on [lo, hi) unless a ramp is active
-        i = int(np.searchsorted(self._breaks, t, side="right"))
-        lo = self._breaks[i - 1] if i > 0 else -np.inf
-        hi = self._breaks[i] if i < len(self._breaks) else np.inf
-        ramping = any(tc <= t < tc + r for tc, r, _ in self._changes if r > 0)
-        self._valid = (t, t) if ramping else (lo, hi)
-
     # ------------------------------------------------------------------ step by step
     def reset(self) -> None:
         """Forget the internal state (5-parameter arm mass, sensor-noise stream)."""
-        self._valid = (np.inf, -np.inf)
         self._y = None          # 5-parameter model: arm-mass position and velocity (3,) each
         self._prev = None       # previous inputs (x, v, x_h, v_h) for the trapezoidal rule
         self._tz_key = None     # cache of the trapezoidal-rule matrix
@@ -293,18 +281,25 @@ class HumanArm:
         In the five-parameter model the call advances the arm-mass state to ``t``; call it once
         per time step, with increasing ``t``.
         """
-        if not (self._valid[0] <= t < self._valid[1]):
-            self._refresh(t)
-        xh, vh = self.intention(t)
-        if self.grip is None:
-            if self._diag:
-                return self._k * (xh - x) + self._d * (vh - v) - self._m * a
-            return self._K @ (xh - x) + self._D @ (vh - v) - self._M @ a
-        return self._grip_step(t, np.asarray(x, float), np.asarray(v, float), xh, vh)
+        t = float(t)
+        x, v, a = (np.asarray(u, dtype=float) for u in (x, v, a))
+        if self.grip is not None:
+            _core.arm_parameters(self._p, t, self._s)
+            xh, vh = self.intention(t)
+            return self._grip_step(t, x, v, xh, vh)
+        f = np.empty(3)
+        if self.intention.core_array is not None:
+            _core.arm_force(self._p, self._s, self.intention.core_array, t, x, v, a, f)
+        else:                                   # a callable intention
+            _core.arm_parameters(self._p, t, self._s)
+            xh, vh = self.intention(t)
+            _core.arm_law(self._s, x, v, a, xh, vh, f)
+        return f
 
     def _grip_step(self, t, x, v, xh, vh):
         k1, b1 = self.grip
-        m, b2, k2 = self._m, self._d, self._k
+        S = _core.ARM_STATE
+        m, b2, k2 = (np.diag(S.get(self._s, k)) for k in ("mass", "damping", "stiffness"))
         if self._y is None:
             # start at rest in equilibrium: k1 (y − x) = k2 (x_h − y)
             y = (k1 * x + k2 * xh) / (k1 + k2)
@@ -318,7 +313,7 @@ class HumanArm:
                 # solve (I − h/2 A) s1 = s0 + h/2 (A s0 + B u0) + h/2 B u1, 2×2 per axis. The
                 # matrix depends only on (h, parameters): cached between calls.
                 y, yd = self._y
-                key = (h, self._pver)
+                key = (h, self._s.tobytes())
                 if self._tz_key != key:
                     kk, bb = k1 + k2, b1 + b2
                     a21, a22 = 0.5 * h * kk / m, 1.0 + 0.5 * h * bb / m
@@ -378,27 +373,14 @@ class HumanArm:
         a = np.gradient(v, t, axis=0, edge_order=2) if a is None else as_samples(a, "a", 3)
         same_length(t=t, x=x, v=v, a=a)
         self.reset()
-        if self.grip is not None:
+        if self.grip is not None or self.intention.core_array is None:
             f = np.array([self.force(float(tk), x[k], v[k], a[k]) for k, tk in enumerate(t)])
         else:
-            xh, vh = self.intention.sample(t)
             f = np.empty_like(x)
-            # piecewise: evaluate the parameters at every sample only where they change
-            seg_edges = [0]
-            for b in self._breaks:
-                seg_edges.append(int(np.searchsorted(t, b)))
-            seg_edges.append(len(t))
-            seg_edges = sorted(set(seg_edges))
-            for lo, hi in zip(seg_edges[:-1], seg_edges[1:], strict=True):
-                if hi <= lo:
-                    continue
-                ramping = any(tc <= t[lo] < tc + r for tc, r, _ in self._changes if r > 0)
-                idx = range(lo, hi) if ramping else [lo]
-                for k in idx:
-                    p = self.parameters(float(t[k]))
-                    sl = slice(k, k + 1) if ramping else slice(lo, hi)
-                    f[sl] = ((xh[sl] - x[sl]) @ p["stiffness"].T + (vh[sl] - v[sl])
-                             @ p["damping"].T - a[sl] @ p["mass"].T)
+            c = np.ascontiguousarray
+            _core.arm_forces(self._p, _core.ARM_STATE.new(), self.intention.core_array,
+                             c(t, dtype=float), c(x, dtype=float), c(v, dtype=float),
+                             c(a, dtype=float), f)
         if noisy and self.noise is not None:
             err = self._ar_noise.sample(len(t), float(np.median(np.diff(t))) if len(t) > 1
                                         else self.dt)

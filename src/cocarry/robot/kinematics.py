@@ -19,9 +19,10 @@ import mujoco
 import numpy as np
 
 from .._validation import as_array, as_vector, positive
+from ..core.ik import ik_solve
 from ..errors import CocarryError
 from . import ur10e_model as um
-from ._chain import chain_from_model, ik_solve
+from ._chain import chain_from_model
 
 __all__ = ["IKResult", "IKSolver", "RobotModel", "pose_error"]
 
@@ -275,8 +276,7 @@ class IKSolver:
         copy = np.array
         it, ep2, eo2, lam, w = ik_solve(
             q, copy(position, dtype=float), copy(qt, dtype=float), copy(lo, dtype=float),
-            copy(hi, dtype=float), c.pre_R, c.pre_p, c.axis, c.anchor, c.q0, c.site_R,
-            c.site_p, float(tp * tp), float(to * to), int(max_iterations),
+            copy(hi, dtype=float), c.array, float(tp * tp), float(to * to), int(max_iterations),
             self.damping == "error", float(self.lambda_min), float(self.lambda_max),
             float(self.w_threshold), float(self.max_step))
         self.last_manipulability = w

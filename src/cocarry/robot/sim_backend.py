@@ -1,35 +1,31 @@
 """The simulated UR10e behind the :class:`~cocarry.robot.backend.RobotBackend` interface.
 
-``command_pose`` runs inverse kinematics (warm-started damped least squares,
-:class:`cocarry.robot.kinematics.IKSolver`) to a joint target; ``wait_period`` runs the joint PD
-with gravity compensation on the MuJoCo plant for one control period (``substeps`` physics steps;
-the PD is a MuJoCo affine servo evaluated at every physics step)
-and advances time by ``dt``. ``read`` returns the state with the flange force/torque sensor's
-wrench, rotated to the base frame and signed as the *external* wrench on the tool (a payload of
-mass ``m`` at rest reads ``-m g`` along base z), like the UR's ``getActualTCPForce``.
+``command_pose`` runs inverse kinematics (warm-started damped least squares) to a joint target;
+``wait_period`` runs the joint PD with gravity compensation on the MuJoCo plant for one control
+period (``substeps`` physics steps; the PD is a MuJoCo affine servo evaluated at every physics
+step) and advances time by ``dt``. ``read`` returns the state with the flange force/torque
+sensor's wrench, rotated to the base frame and signed as the *external* wrench on the tool (a
+payload of mass ``m`` at rest reads ``-m g`` along base z), like the UR's ``getActualTCPForce``.
+The computation is :mod:`cocarry.core.plant` (compiled; the simulation's own loop calls the same
+functions); this class validates, owns the arrays and the MuJoCo data, and starts a run.
 
-Anything else in the world (the simulated human) acts through ``world_hook(model, data, t)``,
-called once per control period before the physics steps, so the backend stays independent of
-what it carries.
-
-Gravity compensation: in the co-carrying scene the link bodies have ``gravcomp = 1`` (the engine
-applies the links' ``g(q)`` exactly); the payload's holding torque ``J_comᵀ m g`` is computed
-here from the configured payload (mass and centre of mass in the flange frame), as the real
-robot does from its payload setting. For a model without link ``gravcomp`` the full ``g(q)`` is
-computed with ``mj_rne`` instead.
+The simulated human (:class:`cocarry.human.HumanCoupling`, ``human=``) acts on the hand body once
+per control period, before the physics steps, so the backend stays independent of what it
+carries.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
-
 import mujoco
 import numpy as np
 
-from .. import DEFAULT_DT
+from .. import DEFAULT_DT, GRAVITY
 from .._validation import as_vector, positive
+from ..core import plant as core
+from ..core.mujoco_c import disableflags_view, time_view
+from ..core.quat import quat_to_mat
+from ..core.state import ROBOT_STATE
 from ..errors import CocarryError
-from ..geometry import quat_to_mat
 from .backend import RobotState
 
 __all__ = ["DEFAULT_KD", "DEFAULT_KP", "SimBackend"]
@@ -42,6 +38,8 @@ for every joint with the model's armature."""
 DEFAULT_KD = np.array([300.0, 300.0, 120.0, 30.0, 30.0, 18.0])
 """Joint PD damping [N·m·s/rad] (about critical for the joint inertias at the home pose)."""
 
+_P, _S, _R = core.PLANT_PARAMS, core.PLANT_STATE, ROBOT_STATE
+_NO_HUMAN = tuple(np.zeros(8) for _ in range(5))
 
 
 class SimBackend:
@@ -66,8 +64,11 @@ class SimBackend:
         Joint PD gains (default :data:`DEFAULT_KP`, :data:`DEFAULT_KD`).
     wrench_noise:
         Optional ``(n, 6)`` sensor error added to the wrench read at cycle ``k`` (row ``k % n``).
-    world_hook:
-        Optional ``hook(model, data, t)`` applying other forces (e.g. the human) each period.
+    wrench_bias:
+        Optional ``(m, 4)`` rows ``[t, fx, fy, fz]``: a force offset of the sensor [N, base
+        frame] added from time ``t`` [s] on (an F/T offset step).
+    human:
+        Optional :class:`cocarry.human.HumanCoupling` applying the simulated human's force.
     acceleration_feedforward:
         Add ``M_arm(q) q̈_d`` to the servo input, with ``q̈_d`` the finite difference of the IK
         joint velocity and ``M_arm`` the *bare arm's* joint inertia (no payload, no human: what a
@@ -79,7 +80,7 @@ class SimBackend:
     def __init__(self, model: mujoco.MjModel, home_position, home_quat, *, q_seed=None,
                  dt: float = DEFAULT_DT, substeps: int = 4, payload_mass: float = 0.0,
                  payload_com=(0.0, 0.0, 0.0), kp=None, kd=None, wrench_noise=None,
-                 world_hook: Callable | None = None, acceleration_feedforward: bool = False):
+                 wrench_bias=None, human=None, acceleration_feedforward: bool = False):
         from . import ur10e_model as um
         from .kinematics import IKSolver, RobotModel
 
@@ -100,43 +101,71 @@ class SimBackend:
         self.payload_com = as_vector(payload_com, "payload_com", 3)
         self.kp = DEFAULT_KP.copy() if kp is None else as_vector(kp, "kp", 6)
         self.kd = DEFAULT_KD.copy() if kd is None else as_vector(kd, "kd", 6)
-        self.world_hook = world_hook
-        self._noise = None if wrench_noise is None else np.asarray(wrench_noise, float)
-        if self._noise is not None and (self._noise.ndim != 2 or self._noise.shape[1] != 6):
-            raise CocarryError(f"wrench_noise: expected shape (n, 6), got {self._noise.shape}")
+        noise = np.zeros((0, 6)) if wrench_noise is None else np.asarray(wrench_noise, float)
+        if noise.ndim != 2 or noise.shape[1] != 6 or not np.all(np.isfinite(noise)):
+            raise CocarryError(f"wrench_noise: expected a finite (n, 6) array, got shape "
+                               f"{noise.shape}")
+        bias = np.zeros((0, 4)) if wrench_bias is None else np.asarray(wrench_bias, float)
+        if bias.ndim != 2 or bias.shape[1] != 4 or not np.all(np.isfinite(bias)):
+            raise CocarryError(f"wrench_bias: expected finite rows [t, fx, fy, fz], got shape "
+                               f"{bias.shape}")
         self.max_torque = um.MAX_TORQUE.copy()
-        self._setup_servo(model)
+        self.acceleration_feedforward = bool(acceleration_feedforward)
+        act = self._setup_servo(model)
         # kinematics on a private copy of the bare arm model (the IK target is the flange)
         self._ik = IKSolver(RobotModel(um.load_model(), site=um.FLANGE_SITE))
-        self._ik_max_step = um.MAX_JOINT_SPEED * self.dt * 1.5
-        self.acceleration_feedforward = bool(acceleration_feedforward)
-        self._dyn = RobotModel(um.load_model(), site=um.FLANGE_SITE) \
-            if self.acceleration_feedforward else None
-        self._qdd_des = np.zeros(6)
+        ik, rob = self._ik, self._ik.robot
         self._flange_site = model.site(um.FLANGE_SITE).id
         self._flange_body = model.body(um.FLANGE_BODY).id
-        self._fs_adr = model.sensor(um.FT_FORCE_SENSOR).adr[0]
-        self._ts_adr = model.sensor(um.FT_TORQUE_SENSOR).adr[0]
-        self._link_gravcomp = bool(np.all(model.body_gravcomp[
+        gravcomp = bool(np.all(model.body_gravcomp[
             [model.body(f"{n}_link").id for n in um.LINK_NAMES]] == 1.0))
-        self._jacp = np.zeros((3, model.nv))
-        self._jacr = np.zeros((3, model.nv))
-        self._g = np.array([0.0, 0.0, -9.81])
-        self._q_des = np.zeros(6)
-        self._qd_des = np.zeros(6)
-        self._cycle = 0
+        contact_free = bool(np.all(model.geom_contype == 0) and np.all(model.geom_conaffinity == 0)
+                            and model.npair == 0 and model.nflex == 0)
+        step2 = (model.opt.integrator != mujoco.mjtIntegrator.mjINT_RK4
+                 and not model.opt.enableflags & mujoco.mjtEnableBit.mjENBL_SLEEP
+                 and mujoco.get_mjcb_control() is None and mujoco.get_mjcb_passive() is None)
+        self.p = _P.new(
+            dt=self.dt, substeps=self.substeps, flange_site=self._flange_site,
+            flange_body=self._flange_body, fs_adr=model.sensor(um.FT_FORCE_SENSOR).adr[0],
+            ts_adr=model.sensor(um.FT_TORQUE_SENSOR).adr[0], gravcomp=gravcomp, nv=model.nv,
+            nq=model.nq, step2=step2, nosens=model.nplugin == 0,
+            sensbit=int(mujoco.mjtDisableBit.mjDSBL_SENSOR),
+            nocoll=int(mujoco.mjtDisableBit.mjDSBL_CONTACT) if contact_free else 0,
+            payload_mass=self.payload_mass, payload_com=self.payload_com, gravity=GRAVITY,
+            kp=self.kp, kd=self.kd, max_torque=self.max_torque, act=act,
+            ik_step=um.MAX_JOINT_SPEED * self.dt * 1.5, q_min=rob.q_min, q_max=rob.q_max,
+            ik_tp2=ik.tol_position ** 2, ik_to2=ik.tol_orientation ** 2,
+            ik_lambda_min=ik.lambda_min, ik_lambda_max=ik.lambda_max,
+            ik_w_threshold=ik.w_threshold, ik_max_step=ik.max_step, ik_iterations=4,
+            fail_position=5e-3, fail_orientation=0.05, acc_ff=self.acceleration_feedforward,
+            chain=rob.chain.array, noise=noise.shape, bias=bias.shape)
+        _P.set(self.p, "noise", noise)
+        _P.set(self.p, "bias", bias[np.argsort(bias[:, 0], kind="stable")])
+        self.s = _S.new()
+        arm_ptrs = (0, 0)
+        self._arm = None
+        if self.acceleration_feedforward:
+            arm_model = um.load_model()
+            self._arm = (arm_model, mujoco.MjData(arm_model))
+            arm_ptrs = (arm_model._address, self._arm[1]._address)
+        d = self.data
+        self.mj = core.MJ(
+            ptr=np.array([model._address, d._address, *arm_ptrs], np.int64),
+            time=time_view(d), flags=disableflags_view(model), qpos=d.qpos, qvel=d.qvel,
+            ctrl=d.ctrl, sensordata=d.sensordata, actuator_force=d.actuator_force,
+            site_xpos=d.site_xpos, site_xmat=d.site_xmat, xpos=d.xpos, xmat=d.xmat,
+            xfrc=d.xfrc_applied, body_mass=model.body_mass,
+            arm_qpos=self._arm[1].qpos if self._arm else np.zeros(6))
+        self.human = human
+        self._st = _R.new()
         self._started = False
         self._stopped = False
-        self.ik_failures = 0
-        self.torque_saturated = 0
-        self.last_ik_error = 0.0
-        self.tau = np.zeros(6)
 
-    def _setup_servo(self, model) -> None:
+    def _setup_servo(self, model) -> np.ndarray:
         """Turn the six torque motors into MuJoCo affine servos: ``τ = u − Kp q − Kd q̇`` with
-        ``u = Kp q_d + Kd q̇_d + τ_g`` set once per period. The PD then runs inside every
-        physics step in C (and its damping is integrated implicitly by ``implicitfast``),
-        instead of in Python per sub-step; torques are clipped to the UR10e's limits."""
+        ``u = Kp q_d + Kd q̇_d + τ_g`` set once per period, clipped to the UR10e's torque
+        limits; the PD then runs inside every physics step (its damping integrated implicitly by
+        ``implicitfast``). Returns the actuator ids."""
         from . import ur10e_model as um
 
         ids = np.array([model.actuator(n).id for n in um.ACTUATOR_NAMES])
@@ -151,11 +180,16 @@ class SimBackend:
         model.actuator_forcelimited[ids] = 1
         model.actuator_forcerange[ids, 0] = -self.max_torque
         model.actuator_forcerange[ids, 1] = self.max_torque
-        self._act = ids
+        return ids
+
+    def _human_arrays(self):
+        return (*self.human.core_arrays, True) if self.human is not None else (*_NO_HUMAN, False)
 
     # ------------------------------------------------------------------ interface
     def start(self) -> RobotState:
         """Reset the physics, put the arm at the IK solution of the home pose, at rest."""
+        from ..core.human import coupling_apply
+
         m, d = self.model, self.data
         mujoco.mj_resetData(m, d)
         R = quat_to_mat(self.home_quat)
@@ -167,104 +201,81 @@ class SimBackend:
         d.qvel[:] = 0.0
         mujoco.mj_kinematics(m, d)
         mujoco.mj_comPos(m, d)
-        # hold the arm from the first instant (gravity torque, and the world's forces), so the
-        # first sensor reading is the arm at rest, not a free fall
-        if self.world_hook is not None:
-            self.world_hook(m, d, d.time)
-        d.ctrl[self._act] = self.kp * res.q + self.gravity_torque()
-        mujoco.mj_forward(m, d)
-        self._q_des[:] = res.q
-        self._qd_des[:] = 0.0
-        self._qdd_des[:] = 0.0
-        self._cycle = 0
+        self.s[:] = 0.0
+        _S.set(self.s, "q_des", res.q)
+        if self.human is not None:
+            # hold the arm from the first instant (the human's force too), so the first sensor
+            # reading is the arm at rest, not a free fall
+            self.human.reset()
+            cp, cs, ap, as_, ip = self.human.core_arrays
+            coupling_apply(self.mj, cp, cs, ap, as_, ip, float(d.time))
+        core.plant_hold(self.mj, self.p, self.s)
         self._started = True
         self._stopped = False
-        self.ik_failures = 0
-        self.torque_saturated = 0
         # the simulated sensor has no offset, so zeroing it changes nothing: the raw reading
         # contains the payload's weight, as on a UR zeroed before the payload was attached
         return self.read()
 
     def read(self) -> RobotState:
         """The newest state (base frame; wrench = external wrench on the tool at the TCP)."""
-        d = self.data
-        R = d.site_xmat[self._flange_site].reshape(3, 3)
-        s = d.sensordata
-        f = -(R @ s[self._fs_adr:self._fs_adr + 3])
-        tq = -(R @ s[self._ts_adr:self._ts_adr + 3])
-        wrench = np.concatenate([f, tq])
-        if self._noise is not None:
-            wrench += self._noise[self._cycle % len(self._noise)]
-        quat = np.empty(4)
-        mujoco.mju_mat2Quat(quat, d.site_xmat[self._flange_site])
-        return RobotState(t=float(d.time), q=d.qpos[:6].copy(), qd=d.qvel[:6].copy(),
-                          tcp_position=d.site_xpos[self._flange_site].copy(), tcp_quat=quat,
-                          wrench=wrench)
+        st = self._st
+        core.plant_read(self.mj, self.p, self.s, st)
+        g = _R.get
+        return RobotState(t=g(st, "t"), q=g(st, "q"), qd=g(st, "qd"),
+                          tcp_position=g(st, "tcp_position"), tcp_quat=g(st, "tcp_quat"),
+                          wrench=g(st, "wrench"))
 
     def command_pose(self, position, quat) -> None:
         """IK to the compliant pose; the joint target moves at most the joint-speed limit."""
         if not self._started or self._stopped:
             raise CocarryError("command_pose: backend is not running (call start first)")
-        R = quat_to_mat(quat)
-        res = self._ik.solve(position, R, self._q_des, max_iterations=4,
-                             max_joint_step=self._ik_max_step)
-        self.last_ik_error = res.position_error
-        if res.position_error > 5e-3 or res.orientation_error > 0.05:
-            self.ik_failures += 1
-        qd = (res.q - self._q_des) / self.dt
-        if self.acceleration_feedforward:
-            self._qdd_des[:] = (qd - self._qd_des) / self.dt
-        self._qd_des[:] = qd
-        self._q_des[:] = res.q
-
-    @property
-    def q_desired(self) -> np.ndarray:
-        """The IK joint target (6,) [rad] of the last :meth:`command_pose`."""
-        return self._q_des.copy()
-
-    def gravity_torque(self) -> np.ndarray:
-        """Joint torques holding the arm (payload share, or full g(q) without link gravcomp)."""
-        m, d = self.model, self.data
-        if not self._link_gravcomp:
-            rne = np.zeros(m.nv)
-            qvel = d.qvel.copy()
-            d.qvel[:] = 0.0
-            mujoco.mj_rne(m, d, 0, rne)
-            d.qvel[:] = qvel
-            return rne[:6]
-        if self.payload_mass <= 0:
-            return np.zeros(6)
-        R = d.xmat[self._flange_body].reshape(3, 3)
-        point = d.xpos[self._flange_body] + R @ self.payload_com
-        mujoco.mj_jac(m, d, self._jacp, self._jacr, point, self._flange_body)
-        return -(self._jacp[:, :6].T @ (self.payload_mass * self._g))
+        q = np.array(quat, dtype=float)
+        n = float(np.linalg.norm(q)) if q.shape == (4,) else 0.0
+        if not n > 0:
+            q, n = np.full(4, np.nan), 1.0             # a failed IK, as for a NaN target
+        core.plant_command(self.mj, self.p, self.s, np.array(position, dtype=float), q / n)
 
     def wait_period(self) -> None:
-        """Advance the physics by ``dt``: joint PD + gravity at every physics step."""
+        """Advance the physics by ``dt``: the human's force, then joint PD + gravity at every
+        physics step."""
         if not self._started or self._stopped:
             raise CocarryError("wait_period: backend is not running (call start first)")
-        m, d = self.model, self.data
-        if self.world_hook is not None:
-            self.world_hook(m, d, d.time)
-        u = self.kp * self._q_des + self.kd * self._qd_des + self.gravity_torque()
-        if self._dyn is not None:
-            u += self._dyn.mass_matrix(d.qpos[:6]) @ self._qdd_des
-        d.ctrl[self._act] = u
-        step = mujoco.mj_step
-        for _ in range(self.substeps):
-            step(m, d)
-        tau = d.actuator_force[self._act]
-        if np.max(np.abs(tau) - self.max_torque) >= -1e-9:
-            self.torque_saturated += 1
-        self.tau = tau.copy()
-        # sensors are computed at the start of mj_step; refresh them for the new state
-        mujoco.mj_forward(m, d)
-        self._cycle += 1
+        core.plant_wait(self.mj, self.p, self.s, *self._human_arrays())
 
     def stop(self) -> None:
         """Hold the current position (idempotent)."""
         if self._started and not self._stopped:
-            self._q_des[:] = self.data.qpos[:6]
-            self._qd_des[:] = 0.0
-            self._qdd_des[:] = 0.0
+            _S.set(self.s, "q_des", self.data.qpos[:6])
+            _S.set(self.s, "qd_des", 0.0)
+            _S.set(self.s, "qdd_des", 0.0)
         self._stopped = True
+
+    # ------------------------------------------------------------------ inspection
+    @property
+    def q_desired(self) -> np.ndarray:
+        """The IK joint target (6,) [rad] of the last :meth:`command_pose`."""
+        return _S.get(self.s, "q_des")
+
+    @property
+    def ik_failures(self) -> int:
+        """Cycles whose IK missed the pose by more than 5 mm / 0.05 rad."""
+        return int(_S.get(self.s, "ik_failures"))
+
+    @property
+    def torque_saturated(self) -> int:
+        """Cycles in which a joint torque reached its limit."""
+        return int(_S.get(self.s, "torque_saturated"))
+
+    @property
+    def last_ik_error(self) -> float:
+        """Position error [m] of the last IK solve."""
+        return _S.get(self.s, "last_ik_error")
+
+    @property
+    def tau(self) -> np.ndarray:
+        """Actuator torques (6,) [N·m] of the last physics step."""
+        return _S.get(self.s, "tau")
+
+    def gravity_torque(self) -> np.ndarray:
+        """Joint torques holding the arm (payload share, or full g(q) without link gravcomp)."""
+        return core.plant_gravity(self.mj, self.p)

@@ -1,14 +1,15 @@
 """Timing of the 500 Hz loop: the controller, the simulated robot and the bare plant.
 
-:func:`bench` runs a scenario (default: the demo, ``thesis-ch6``) through the full loop and times
+:func:`bench` runs scenarios (default: the demo, ``thesis-ch6``) through the full loop and times
 
-* the controller step per cycle (p50 / p99 / max) and the whole loop's real-time factor
-  (simulated / wall time, logging included; median of ``repeat`` runs), for the loop
-  ``run_scenario`` would use (compiled when the scenario is covered) and for the Python
-  reference loop (:meth:`Pipeline.step` per cycle),
-* the sim backend alone (IK + joint PD + gravity + physics for one control period),
-* the bare plant (``substeps`` × ``mj_step`` per control period, constant torques) as the
-  reference of what the physics costs by itself.
+* the controller step per cycle (p50 / p99 / max, timed inside the compiled loop) and the whole
+  loop's real-time factor (simulated / wall time, logging included; median of ``repeat`` runs);
+* the controller called from Python once per cycle on the run's own measured states, as the
+  real robot's loop calls it (:meth:`Pipeline.step`: state conversion + the same compiled step),
+  in wall-clock and in this thread's CPU time;
+* the simulated robot alone (IK + joint PD + gravity + physics for one control period) and the
+  bare plant (``substeps`` × ``mj_step`` per control period) as the reference of what the
+  physics costs by itself.
 
 Wall-clock numbers depend on the machine and on its load; the JSON records both.
 """
@@ -20,55 +21,17 @@ import time
 
 import numpy as np
 
-__all__ = ["bench"]
+__all__ = ["bench", "bench_loop"]
 
 
 def _pct(a, q):
     return float(np.percentile(np.asarray(a), q))
 
 
-def _components(scen, log, n: int = 1500) -> dict:
-    """p50 time of each part of the controller on the run's own logged inputs [µs]."""
-    from .components import make_estimator_or_constant, make_predictor_or_none
-    from .pipeline import Pipeline
-
-    x, f = log["tcp"], log["force"]
-    n = min(n, len(x))
-    perf = time.perf_counter
-    out = {}
-    p, e = scen["predictor"], scen["estimator"]
-    pred = make_predictor_or_none(p["name"], p["horizon"], scen.dt, p["settings"],
-                                  scenario=scen)
-    est = make_estimator_or_constant(e["name"], scen.dt, e["settings"])
-    ctrl = Pipeline(scen).ctrl
-    q = log["tcp_quat"][0]
-    for name, obj in (("predictor", pred), ("estimator", est)):
-        if obj is None:
-            out[name] = 0.0
-            continue
-        obj.reset(x[0]) if name == "predictor" else obj.reset()
-        ts = np.empty(n)
-        for k in range(n):
-            t0 = perf()
-            obj.step(x[k], f[k])
-            ts[k] = perf() - t0
-        out[name] = _pct(ts * 1e6, 50)
-    ctrl.reset(x[0], q, x[0], q)
-    ts = np.empty(n)
-    tq = np.zeros(3)
-    for k in range(n):
-        t0 = perf()
-        ctrl.step(f[k], tq, x[k], q)
-        ts[k] = perf() - t0
-    out["admittance"] = _pct(ts * 1e6, 50)
-    return out
-
-
-def _replay_cpu(scen, log) -> dict:
-    """Replay the run's measured states through a fresh :class:`Pipeline` (same inputs, so the
-    same outputs) and time each step in wall-clock and in this thread's CPU time [µs]. The CPU
-    time leaves out the time the operating system gave to other processes (on a shared machine
-    a preempted cycle shows up as a multi-millisecond wall-clock step)."""
+def _python_calls(scen, log) -> dict:
+    """Replay the run's measured states through a fresh :class:`Pipeline`, one Python call per
+    cycle (what ``cocarry run --robot`` does), timing each step in wall-clock and in this
+    thread's CPU time [µs] (the CPU time leaves out time the OS gave to other processes)."""
     from ..robot.backend import RobotState
     from .pipeline import Pipeline
     from .runner import no_cyclic_gc
@@ -82,7 +45,7 @@ def _replay_cpu(scen, log) -> dict:
     pipe.reset(states[0])
     wall, cpu = np.empty(n), np.empty(n)
     perf, tt = time.perf_counter_ns, time.thread_time_ns
-    with no_cyclic_gc():    # as in the run loop (runner.run_scenario)
+    with no_cyclic_gc():    # as in the run loop
         for k, st in enumerate(states):
             c0, w0 = tt(), perf()
             pipe.step(st)
@@ -93,63 +56,42 @@ def _replay_cpu(scen, log) -> dict:
             "cpu_us_p50": _pct(cpu, 50), "cpu_us_p99": _pct(cpu, 99)}
 
 
-def _loop_runs(scen, engine: str, repeat: int) -> dict:
-    """``repeat`` full-loop runs of ``scen`` with ``engine``: median real-time factor and the
-    controller-step percentiles over all cycles of all runs."""
+def bench_loop(scen, repeat: int = 3) -> dict:
+    """``repeat`` full-loop runs of ``scen``: median real-time factor and the controller-step
+    percentiles over all cycles of all runs (``log``: the first run's log)."""
     from .runner import run_scenario
 
-    runs = [run_scenario(scen, engine=engine) for _ in range(max(1, int(repeat)))]
-    us = np.concatenate([r.log["ctrl_us"] for r in runs])
+    runs = [run_scenario(scen) for _ in range(max(1, int(repeat)))]
+    us = np.concatenate([r.log["ctrl_us"][:, 0] for r in runs])
     rtf = [r.metrics["realtime_factor"] for r in runs]
     return {
-        "engine": runs[0].metrics["engine"],
+        "scenario": scen.name,
         "control_step_us_p50": _pct(us, 50),
         "control_step_us_p99": _pct(us, 99),
         "control_step_us_max": float(np.max(us)),
         "realtime_factor": float(np.median(rtf)),
         "realtime_factor_runs": [float(v) for v in rtf],
         "stable": all(r.metrics["stable"] for r in runs),
+        "max_tcp_speed": max(r.metrics["max_tcp_speed"] for r in runs),
+        "tcp_speed_limit": runs[0].metrics["tcp_speed_limit"],
         "cycles_per_run": int(len(runs[0].log["t"])),
         "log": runs[0].log,
     }
 
 
-def bench(scenario=None, *, plant_cycles: int = 2000, engine: str = "auto",
-          repeat: int = 3) -> dict:
-    """Run the benchmark; returns the dict written by ``cocarry bench --json``.
-
-    The headline keys (``control_step_us_*``, ``realtime_factor``) are those of ``engine``
-    (``auto``: the compiled loop when the scenario is covered, see
-    :func:`cocarry.system.runner.run_scenario`); ``python_loop`` has the Python reference
-    loop's numbers in any case, and ``components_us_p50`` / ``replay`` time the Python
-    pipeline's parts on the run's own inputs."""
+def bench(scenario=None, *, plant_cycles: int = 2000, repeat: int = 3) -> dict:
+    """Run the benchmark of one scenario; returns the dict written by ``cocarry bench --json``
+    (headline keys ``control_step_us_*``, ``realtime_factor``)."""
     import mujoco
 
     from .builtin import builtin_scenario
     from .runner import build_run
 
     scen = scenario if scenario is not None else builtin_scenario("thesis-ch6")
-    head = _loop_runs(scen, engine, repeat)
-    py = head if head["engine"] == "python" else _loop_runs(scen, "python", repeat)
-    res_log = py.pop("log")
-    head.pop("log", None)
-    out = {
-        "scenario": scen.name,
-        "engine": head["engine"],
-        "control_step_us_p50": head["control_step_us_p50"],
-        "control_step_us_p99": head["control_step_us_p99"],
-        "control_step_us_max": head["control_step_us_max"],
-        "realtime_factor": head["realtime_factor"],
-        "realtime_factor_runs": head["realtime_factor_runs"],
-        "stable": head["stable"],
-        "cycles_per_run": head["cycles_per_run"],
-        "python_loop": {k: v for k, v in py.items() if k != "engine"},
-    }
-    out["components_us_p50"] = _components(scen, res_log)
-    rp = _replay_cpu(scen, res_log)
-    out["replay"] = rp
-    out["python_replay_cpu_us_p50"] = rp["cpu_us_p50"]
-    out["python_replay_cpu_us_p99"] = rp["cpu_us_p99"]
+    head = bench_loop(scen, repeat)
+    log = head.pop("log")
+    out = dict(head)
+    out["python_call"] = _python_calls(scen, log)
     # the simulated robot alone: hold the start pose (IK + PD + gravity + physics per cycle)
     model, backend, _pipeline, _n = build_run(scen)
     st = backend.start()

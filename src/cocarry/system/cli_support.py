@@ -16,16 +16,6 @@ def resolve_scenario(text: str):
     return builtin_scenario(text)
 
 
-def add_engine_argument(parser, help_text: str | None = None) -> None:
-    """``--engine auto|python|compiled`` (see :func:`cocarry.system.runner.run_scenario`)."""
-    from .runner import ENGINES
-
-    parser.add_argument("--engine", choices=ENGINES, default="auto", help=help_text or (
-        "500 Hz loop: compiled (numba, bit-identical to the Python loop) when the scenario's "
-        "parts all have compiled mirrors (auto, the default), or the Python reference loop "
-        "(see docs/system.md)"))
-
-
 def progress_bar(desc: str, enabled: bool = True):
     """A ``progress(fraction)`` callback drawing a tqdm bar on stderr, and a closer."""
     if not enabled:

@@ -2,13 +2,13 @@
 
 :func:`run_scenario` returns a :class:`RunResult` (per-cycle log, metrics); :func:`write_run`
 writes a run folder (``metrics.json``, ``signals.csv``, ``signals.npz``, ``scenario.json`` and the
-figures of :mod:`cocarry.system.plots`).
+figures of :mod:`cocarry.system.plots`). The loop is the compiled one,
+:func:`cocarry.core.driver.run_cycles`, over the arrays of the Python objects built here.
 """
 
 from __future__ import annotations
 
 import contextlib
-import functools
 import gc
 import json
 import time
@@ -19,40 +19,17 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
+from ..core import driver
+from ..core.log import COLUMNS, LOG
 from ..errors import CocarryError
 from .metrics import compute_metrics
 from .scenario import Scenario
 
-__all__ = ["CONTROLLER_KEYS", "ENGINES", "LOG_LAYOUT", "WORLD_KEYS", "CycleRecorder", "RunResult",
+__all__ = ["CONTROLLER_KEYS", "LOG_LAYOUT", "WORLD_KEYS", "CycleRecorder", "RunResult",
            "SimulatedHuman", "attach_human", "build_run", "run_scenario", "write_run"]
 
-# name -> column names in signals.csv (project CSV: t,x,y,z,fx..,qw..,tx..,q1..q6 then extras)
-LOG_LAYOUT: dict[str, tuple[str, ...]] = {
-    "tcp": ("x", "y", "z"),                               # measured TCP position [m]
-    "force": ("fx", "fy", "fz"),                          # compensated + filtered force [N]
-    "tcp_quat": ("qw", "qx", "qy", "qz"),                 # measured TCP orientation
-    "torque": ("tx", "ty", "tz"),                         # compensated + filtered torque [N·m]
-    "q": ("q1", "q2", "q3", "q4", "q5", "q6"),            # measured joints (PD output) [rad]
-    "wrench_raw": ("fx_raw", "fy_raw", "fz_raw", "tx_raw", "ty_raw", "tz_raw"),
-    "p_c": ("pc_x", "pc_y", "pc_z"),                      # compliant position (admittance)
-    "q_c": ("qc_w", "qc_x", "qc_y", "qc_z"),              # compliant orientation
-    "p_d": ("pd_x", "pd_y", "pd_z"),                      # desired position of the admittance
-    "x_hat": ("xhat_x", "xhat_y", "xhat_z"),              # raw prediction of x(t + H) (nan: none)
-    "q_ik": ("qik_1", "qik_2", "qik_3", "qik_4", "qik_5", "qik_6"),   # IK joint target [rad]
-    "hand": ("hand_x", "hand_y", "hand_z"),               # object's human end [m]
-    "hand_intended": ("hint_x", "hint_y", "hint_z"),      # human's intended hand position [m]
-    "human_force": ("fh_x", "fh_y", "fh_z"),              # force human -> object (truth) [N]
-    "adm_mass": ("M_x", "M_y", "M_z"),                    # admittance parameters used
-    "adm_damping": ("D_x", "D_y", "D_z"),
-    "adm_stiffness": ("K_x", "K_y", "K_z"),
-    "human_mass": ("Mh_x", "Mh_y", "Mh_z"),               # true human impedance (diagonal)
-    "human_damping": ("Dh_x", "Dh_y", "Dh_z"),
-    "human_stiffness": ("Kh_x", "Kh_y", "Kh_z"),
-    "tank": ("tank",),                                    # energy tank [J]
-    "speed_limited": ("speed_limited",),                  # 1 when the safety clamp acted
-    "ctrl_us": ("ctrl_us",),                              # controller time this cycle [µs]
-}
-
+LOG_LAYOUT: dict[str, tuple[str, ...]] = COLUMNS
+"""name -> column names in signals.csv (declared once, :data:`cocarry.core.log.COLUMNS`)."""
 
 # which LOG_LAYOUT entries come from the controller side (state + pipeline output, what the real
 # robot's loop logs too) and which from the simulated world (IK target, prediction, human)
@@ -74,21 +51,22 @@ class SimulatedHuman:
 
 def attach_human(scen: Scenario, model, backend, n: int) -> SimulatedHuman:
     """Build the scenario's simulated human (:class:`cocarry.human.HumanArm` following its
-    intended path, with the ``[human]`` table's impedance and changes) and install it as the
-    backend's ``world_hook``. Call before ``backend.start()``; ``n`` is the number of cycles.
+    intended path, with the ``[human]`` table's impedance and changes) and install its
+    coupling as the backend's ``human``. Call before ``backend.start()``; ``n`` is the number
+    of cycles.
 
     The one place that sets the human up: :func:`run_scenario` and ``cocarry run --dry-run``
     both use it, so the two runs are the same simulation."""
-    from .world import HumanCoupling
+    from ..human.coupling import HumanCoupling
 
     # the human's hand starts at the far end of the object, along the tool z axis
     R0 = np.empty(9)
     mujoco.mju_quat2Mat(R0, np.asarray(scen["robot"]["home_quat"], float))
     hand0 = scen.start_position() + R0.reshape(3, 3)[:, 2] * scen["object"]["length"]
     human, intended = _human_for(scen, hand0, n, scen.dt)
-    coupling = HumanCoupling(model, human, constant_parameters=not scen["human"]["changes"])
+    coupling = HumanCoupling(model, human)
     coupling.reset()
-    backend.world_hook = coupling
+    backend.human = coupling
     return SimulatedHuman(coupling=coupling, intended=intended)
 
 
@@ -138,7 +116,7 @@ class CycleRecorder:
         log["q_ik"][k] = backend.q_desired
         log["hand"][k] = c.last_x
         log["hand_intended"][k] = human.intended[k]
-        log["human_force"][k] = c.interaction_force(backend.data)
+        log["human_force"][k] = c.interaction
         hp = c.last_params
         log["human_mass"][k] = hp[0]
         log["human_damping"][k] = hp[1]
@@ -210,9 +188,11 @@ def build_run(scen: Scenario):
         noise = np.hstack([fn, tn])
     massless = obj["kind"] == "massless"
     rb = scen["robot"]
+    bias = [[b["t"], *b["force"]] for b in s["bias"]] or None
     backend = SimBackend(model, scen.start_position(), scen["robot"]["home_quat"], dt=dt,
                          substeps=sub, payload_mass=0.0 if massless else obj["mass"],
                          payload_com=[0.0, 0.0, obj["length"] / 2], wrench_noise=noise,
+                         wrench_bias=bias,
                          kp=DEFAULT_KP * rb["pd_gain_scale"] ** 2,
                          kd=DEFAULT_KD * rb["pd_gain_scale"],
                          acceleration_feedforward=rb["acceleration_feedforward"])
@@ -235,100 +215,55 @@ def no_cyclic_gc():
             gc.enable()
 
 
-@functools.cache
-def warm_up_kernels() -> None:
-    """Compile (or load from numba's on-disk cache) the loop's compiled kernels before the
-    timed loop: the first call otherwise costs 0.3 s (cache) to ~10 s (fresh install). Once per
-    process (compiled kernels stay compiled)."""
-    from ..control._kernels import warm_up as control_kernels
-    from ..intention.arx import warm_up as arx_kernels
-    from ..robot._chain import warm_up as ik_kernels
-
-    for fn in (ik_kernels, control_kernels, arx_kernels):
-        fn()
-
-
-ENGINES = ("auto", "python", "compiled")
 PHYSICS_DIVERGED = "physics diverged (non-finite joint angles)"
 
 
-def run_scenario(scen: Scenario, progress: Callable[[float], None] | None = None,
-                 engine: str = "auto") -> RunResult:
+def run_scenario(scen: Scenario, progress: Callable[[float], None] | None = None) -> RunResult:
     """Simulate a scenario at 500 Hz and return its log and metrics.
 
-    ``progress(fraction)`` is called about 50 times during the run.
-
-    ``engine``: ``"python"`` runs the loop below (the reference: :class:`Pipeline`,
-    :class:`~cocarry.robot.sim_backend.SimBackend`, the human coupling); ``"compiled"`` runs the
-    same cycle inside numba (:mod:`cocarry.system._engine`, bit-identical logs, ~7x faster;
-    raises :class:`CocarryError` for a scenario with a part it does not mirror); ``"auto"``
-    (default) takes the compiled loop when the scenario is covered and the Python loop
-    otherwise. ``metrics["engine"]`` says which one ran.
+    ``progress(fraction)`` is called about 50 times during the run. The cycle is the compiled
+    one (:func:`cocarry.core.driver.run_cycles`): the controller, the simulated UR10e and the
+    human; a predictor or estimator that exists only in Python is called back from it.
     """
-    if engine not in ENGINES:
-        raise CocarryError(f"engine: expected one of {', '.join(ENGINES)}, got {engine!r}")
-    why = "engine = python"
-    if engine != "python":
-        try:
-            from . import _engine
-        except (CocarryError, OSError, ImportError, RuntimeError) as exc:
-            # no C library / BLAS symbol found, or LLVM could not load a library
-            if engine == "compiled":
-                raise CocarryError(f"engine compiled: not available here ({exc})") from exc
-            why = f"compiled loop not available ({exc})"
-        else:
-            why = _engine.unsupported(scen)
-            if why is None:
-                try:
-                    return _engine.run_compiled(scen, progress)
-                except _engine.CompiledLoopUnavailable as exc:
-                    if engine == "compiled":
-                        raise
-                    why = str(exc)
-            elif engine == "compiled":
-                raise CocarryError(f"engine compiled: {why}; use engine auto or python")
     model, backend, pipeline, n = build_run(scen)
     human = attach_human(scen, model, backend, n)
-    warm_up_kernels()
     state = backend.start()
     pipeline.reset(state)
-    rec = CycleRecorder(n)
-    fault = ""
+    L = np.full((n, LOG.size), np.nan)
+    status = np.zeros(1, np.int64)
+    args = (pipeline.controller, backend.mj, backend.p, backend.s,
+            *human.coupling.core_arrays)
+    driver.run_cycles(0, 0, *args, L, status)   # compile (first run after an install) or load
     every = max(1, n // 50)
-    perf = time.perf_counter
-    wall0 = perf()
     k = 0
+    perf = time.perf_counter
     with no_cyclic_gc():
-        for k in range(n):
-            state = backend.read()
-            t0 = perf()
-            out = pipeline.step(state)
-            t1 = perf()
-            backend.command_pose(out.p_c, out.q_c)
-            backend.wait_period()
-            # log row k: state at t_k, the controller's output, the human during [t_k, t_k+1)
-            rec.controller(k, state, out, (t1 - t0) * 1e6)
-            rec.world(k, pipeline, backend, human)
-            if out.fault:
-                fault = out.fault
+        wall0 = perf()
+        while k < n:
+            k = driver.run_cycles(k, min(n, k + every), *args, L, status)
+            if status[0] != 0:
                 break
-            if not np.all(np.isfinite(backend.data.qpos)):
-                fault = PHYSICS_DIVERGED
-                break
-            if progress is not None and k % every == 0:
+            if progress is not None:
                 progress(k / n)
-    wall = perf() - wall0
+        wall = perf() - wall0
     backend.stop()
     if progress is not None:
         progress(1.0)
-    return finish_run(scen, rec.rows(k + 1), backend, model, n, wall=wall, fault=fault,
-                      engine="python", reason=why)
+    code = int(status[0])
+    if code == driver.PHYSICS_DIVERGED:
+        fault = PHYSICS_DIVERGED
+    else:
+        fault = pipeline.last_fault_text() if code else ""
+    log = {"t": L[:k, LOG.offsets["t"]].copy()}
+    for name in COLUMNS:
+        log[name] = L[:k, LOG.ix._asdict()[name]].reshape(k, -1).copy()
+    return finish_run(scen, log, backend, model, n, wall=wall, fault=fault)
 
 
-def finish_run(scen: Scenario, log: dict, backend, model, n: int, *, wall: float, fault: str,
-               engine: str, reason: str) -> RunResult:
-    """The :class:`RunResult` of a finished loop (either engine): metrics from the log, the
-    backend's IK and torque counters (more than 1 % IK misses is a fault), which loop ran."""
+def finish_run(scen: Scenario, log: dict, backend, model, n: int, *, wall: float,
+               fault: str) -> RunResult:
+    """The :class:`RunResult` of a finished loop: metrics from the log, the backend's IK and
+    torque counters (more than 1 % IK misses is a fault)."""
     m = len(log["t"])
     metrics = compute_metrics(log, wall_time=wall, fault=fault,
                               v_limit=scen["limits"]["max_tcp_speed"], dt=scen.dt)
@@ -337,11 +272,8 @@ def finish_run(scen: Scenario, log: dict, backend, model, n: int, *, wall: float
     if backend.ik_failures > 0.01 * m and not fault:
         metrics["fault"] = f"IK missed the compliant pose in {backend.ik_failures} cycles"
         metrics["stable"] = False
-    metrics["engine"] = engine
-    metrics["engine_reason"] = reason
     return RunResult(scenario=scen, log=log, metrics=metrics,
-                     info={"n_planned": n, "model_timestep": model.opt.timestep,
-                           "engine": engine})
+                     info={"n_planned": n, "model_timestep": model.opt.timestep})
 
 
 def write_run(result: RunResult, out: str | Path, *, plots: bool = True, csv: bool = True,

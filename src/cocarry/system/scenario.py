@@ -129,6 +129,21 @@ def _check(key: Key, v, where):
         if any(b <= a for a, b in zip(ts, ts[1:], strict=False)):
             raise CocarryError(f"{where}: times must be strictly increasing, got {ts}")
         return ts
+    if k == "bias":
+        if not isinstance(v, list):
+            raise CocarryError(f"{where}: expected an array of tables [[sensor.bias]] with t "
+                               "and force")
+        out = []
+        for i, item in enumerate(v):
+            w = f"{where}[{i}]"
+            if not isinstance(item, dict) or set(item) != {"t", "force"}:
+                raise CocarryError(f"{w}: expected a table with exactly t (s) and force "
+                                   "([fx, fy, fz], N, base frame)")
+            out.append({"t": _check(Key("number0+", 0, ""), item["t"], f"{w}.t"),
+                        "force": _vec(item["force"], f"{w}.force", 3)})
+            if max(abs(x) for x in out[-1]["force"]) > 1e4:
+                raise CocarryError(f"{w}.force: |force| must be <= 1e4 N")
+        return sorted(out, key=lambda c: c["t"])
     if k == "changes":
         if not isinstance(v, list):
             raise CocarryError(f"{where}: expected an array of tables [[human.changes]]")
@@ -208,6 +223,27 @@ SCHEMA: dict[str, dict[str, Key]] = {
                              "Hz"),
         "deadband": Key("number0+", 0.0, "force magnitude below which the wrench is zeroed",
                         "N"),
+        "bias": Key("bias", [], "[[sensor.bias]] tables: t plus force = [fx, fy, fz], an offset "
+                    "of the F/T sensor added from time t on (drift, a pulled cable: what the "
+                    "guard must catch)", "s, N"),
+    },
+    "guard": {
+        "enabled": Key("bool", True, "stop the run when the F/T sensor's offset changed (an "
+                       "offset step at rest, or a steady force creeping the robot)"),
+        "step_force": Key("number+", 3.0, "change of the compensated force within step_window "
+                          "that counts as an offset step when the TCP is at rest", "N"),
+        "step_window": Key("number+", 0.02, "window of the step test (a hand's force rises over "
+                           "~0.1 s; a sensor step within one sample)", "s"),
+        "rest_speed": Key("number+", 0.01, "TCP speed below which the robot is at rest", "m/s"),
+        "rest_time": Key("number0+", 0.3, "how long the TCP must have been at rest before a "
+                         "step counts", "s"),
+        "creep_time": Key("number+", 1.5, "how long a steady force may move the robot", "s"),
+        "creep_speed": Key("number+", 0.03, "TCP speed above which the robot creeps", "m/s"),
+        "steady_force": Key("number+", 0.3, "mean deviation of the force from its 0.2 s average "
+                            "below which it is steady (a sensor offset; a hand's force varies)",
+                            "N"),
+        "min_force": Key("number+", 2.0, "force magnitude below which a steady force is not "
+                         "counted", "N"),
     },
     "predictor": {
         "name": Key("str", "none", "intention predictor from cocarry.intention (e.g. "
@@ -258,10 +294,13 @@ SCHEMA: dict[str, dict[str, Key]] = {
                    "parameters", "J"),
     },
     "limits": {
-        "max_tcp_speed": Key("number+", 0.5, "TCP speed limit on the commanded pose "
-                             "(SafetyLimits.max_speed)", "m/s"),
+        "max_tcp_speed": Key("number+", 0.5, "TCP speed limit (of the measured TCP speed: the "
+                             "command is limited with speed_margin)", "m/s"),
         "max_tcp_acc": Key("number+", 5.0, "TCP acceleration limit on the commanded pose",
                            "m/s²"),
+        "speed_margin": Key("number0+", 0.05, "the commanded TCP speed is limited to "
+                            "max_tcp_speed × (1 − speed_margin): the margin the tracking lag "
+                            "needs for the *measured* speed to stay within max_tcp_speed"),
         "max_force": Key("number+", 100.0, "compensated force above which the run faults "
                          "(and the admittance holds); default = the UR10e sensor range", "N"),
         "workspace_radius": Key("number+", 1.2, "reach limit around the shoulder: a stiffening "
@@ -443,6 +482,9 @@ def _cross_checks(d: dict, source: str) -> None:
     if d["object"]["compensate_inertia"] == "predicted" and d["predictor"]["name"] == "none":
         raise CocarryError(f"{source}: object.compensate_inertia = \"predicted\" needs a "
                            "predictor (predictor.name is \"none\")")
+    if d["limits"]["speed_margin"] >= 0.5:
+        raise CocarryError(f"{source}: limits.speed_margin: must be < 0.5, got "
+                           f"{d['limits']['speed_margin']}")
     if d["predictor"]["gain"] > 1.0:
         raise CocarryError(f"{source}: predictor.gain: must be in [0, 1], got "
                            f"{d['predictor']['gain']}")

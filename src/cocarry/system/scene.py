@@ -33,14 +33,12 @@ import mujoco
 import numpy as np
 
 from ..errors import CocarryError
+from ..human.coupling import HAND_BODY, HAND_FORCE_SENSOR, HAND_SITE
 
 __all__ = ["HAND_BODY", "HAND_FORCE_SENSOR", "HAND_SITE", "OBJECT_BODY", "SceneSpec",
            "build_scene"]
 
 OBJECT_BODY = "object"
-HAND_BODY = "hand"
-HAND_SITE = "hand"
-HAND_FORCE_SENSOR = "hand_force"
 
 
 @dataclass(frozen=True)

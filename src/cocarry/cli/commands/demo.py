@@ -28,9 +28,6 @@ def add_arguments(parser):
                         help="shipped scenario name or TOML file (default: thesis-ch6)")
     parser.add_argument("--no-animation", action="store_true", help="skip the GIF")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
-    from ...system.cli_support import add_engine_argument
-
-    add_engine_argument(parser)
 
 
 def run(args) -> int:
@@ -48,7 +45,7 @@ def run(args) -> int:
           f"{scen.duration:.1f} s")
     cb, close = progress_bar("simulating", not args.quiet)
     try:
-        result = run_scenario(scen, progress=cb, engine=args.engine)
+        result = run_scenario(scen, progress=cb)
     finally:
         close()
     print("writing figures, log and animation ...")

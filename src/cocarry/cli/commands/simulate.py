@@ -26,9 +26,6 @@ def add_arguments(parser):
     parser.add_argument("--no-plots", action="store_true", help="skip the figures")
     parser.add_argument("--no-csv", action="store_true", help="skip signals.csv (npz only)")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
-    from ...system.cli_support import add_engine_argument
-
-    add_engine_argument(parser)
 
 
 def run(args) -> int:
@@ -40,7 +37,7 @@ def run(args) -> int:
     out = args.out or f"runs/{scen.name}"
     cb, close = progress_bar(f"simulating {scen.name}", not args.quiet)
     try:
-        result = run_scenario(scen, progress=cb, engine=args.engine)
+        result = run_scenario(scen, progress=cb)
     finally:
         close()
     folder = write_run(result, out, plots=not args.no_plots, csv=not args.no_csv,

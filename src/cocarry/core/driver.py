@@ -1,0 +1,87 @@
+"""The simulation's 500 Hz loop, compiled: read → controller → IK → human + physics → log.
+
+:func:`run_cycles` runs cycles ``k0 .. k1 − 1`` of a run (the Python caller runs it in chunks and
+reports progress between them; all state lives in the arrays, so a chunk boundary changes
+nothing). Row ``k`` of the log holds the state at ``t_k``, what the controller computed from it,
+and the human during ``[t_k, t_k+1)``. The loop stops after the cycle in which the controller
+reports a fault or the physics diverges.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .clock import now_ns
+from .human import ARM_STATE, COUPLING_STATE, intention_at
+from .jit import jit
+from .log import LOG
+from .pipeline import CYCLE_OUT, controller_step
+from .plant import PLANT_STATE, plant_command, plant_read, plant_wait
+from .state import ROBOT_STATE
+
+__all__ = ["PHYSICS_DIVERGED", "run_cycles"]
+
+PHYSICS_DIVERGED = 100
+"""The stop code of :func:`run_cycles` when a joint angle became non-finite."""
+
+_L = LOG.ix
+_O = CYCLE_OUT.ix
+_R = ROBOT_STATE.ix
+_PS = PLANT_STATE.ix
+_AS = ARM_STATE.ix
+_CS = COUPLING_STATE.ix
+_STATE_SIZE = ROBOT_STATE.size
+_OUT_SIZE = CYCLE_OUT.size
+
+
+@jit
+def run_cycles(k0, k1, C, mj, plant_p, plant_s, cp, cs, ap, as_, ip, L, status):
+    """Cycles ``k0 .. k1 − 1`` into the log rows ``L[k]`` (:data:`LOG`); returns the number of
+    the last cycle run + 1 and writes the stop code to ``status[0]`` (0: ran to ``k1``; a
+    controller fault code; :data:`PHYSICS_DIVERGED`)."""
+    st = np.zeros(_STATE_SIZE)
+    out = np.zeros(_OUT_SIZE)
+    xh = np.empty(3)
+    vh = np.empty(3)
+    status[0] = 0
+    for k in range(k0, k1):
+        plant_read(mj, plant_p, plant_s, st)
+        t0 = now_ns()
+        fault = controller_step(C, st, out)
+        t1 = now_ns()
+        plant_command(mj, plant_p, plant_s, out[_O.p_c], out[_O.q_c])
+        diverged = plant_wait(mj, plant_p, plant_s, cp, cs, ap, as_, ip, True)
+        row = L[k]
+        row[_L.t] = st[_R.t]
+        row[_L.tcp] = st[_R.tcp_position]
+        row[_L.tcp_quat] = st[_R.tcp_quat]
+        row[_L.q] = st[_R.q]
+        row[_L.wrench_raw] = st[_R.wrench]
+        row[_L.force] = out[_O.force]
+        row[_L.torque] = out[_O.torque]
+        row[_L.p_c] = out[_O.p_c]
+        row[_L.q_c] = out[_O.q_c]
+        row[_L.p_d] = out[_O.p_d]
+        row[_L.x_hat] = out[_O.x_hat]
+        row[_L.adm_mass] = out[_O.adm_mass]
+        row[_L.adm_damping] = out[_O.adm_damping]
+        row[_L.adm_stiffness] = out[_O.adm_stiffness]
+        row[_L.tank] = out[_O.tank]
+        row[_L.speed_limited] = out[_O.speed_limited]
+        row[_L.ctrl_us] = (t1 - t0) * 1e-3
+        row[_L.q_ik] = plant_s[_PS.q_des]
+        row[_L.hand] = cs[_CS.last_x]
+        intention_at(ip, st[_R.t], xh, vh)
+        row[_L.hand_intended] = xh
+        row[_L.human_force] = cs[_CS.interaction]
+        for i in range(3):
+            row[_L.human_mass][i] = as_[_AS.mass][4 * i]
+            row[_L.human_damping][i] = as_[_AS.damping][4 * i]
+            row[_L.human_stiffness][i] = as_[_AS.stiffness][4 * i]
+        if fault != 0:
+            status[0] = fault
+            return k + 1
+        if diverged:
+            status[0] = PHYSICS_DIVERGED
+            return k + 1
+    return k1
