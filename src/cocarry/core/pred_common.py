@@ -14,7 +14,8 @@ __all__ = ["HEADER", "KIND", "OUT"]
 
 KIND = {"hold": 1, "cv": 2, "arx-window": 3, "arx-rls": 4, "minjerk": 5, "narx": 6,
         "human-inverse": 7, "oracle": 8, "python": 9}
-"""Dispatcher codes (``p[HEADER.ix.kind]``); ``python`` calls a Python object back."""
+"""Dispatcher codes (``p[HEADER.ix.kind]``, the table in :mod:`.predictor`); ``python`` calls a
+Python object back."""
 
 HEADER = Layout("predictor", kind=1, horizon=1, dt=1)
 """The first fields of every predictor's parameter array."""

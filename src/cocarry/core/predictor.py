@@ -5,22 +5,42 @@ out)`` consumes the TCP position ``x`` (3,) [m] and the human force ``f`` (3,) [
 of one sample and writes :data:`~cocarry.core.pred_common.OUT` into ``out``;
 ``predictor_run(p, s, X, F, out)`` steps over whole ``(n, 3)`` recordings (row ``k`` of ``out``:
 the prediction made at sample ``k``). Inputs are finite (the callers check).
+
+=================  ====================================  ==========================================
+kind               module                                predictors (``cocarry.intention`` names)
+=================  ====================================  ==========================================
+``hold``, ``cv``   :mod:`.pred_basic`                    hold, cv
+``arx-window``     :mod:`.pred_arx`                      arx-thesis, arx
+``arx-rls``        :mod:`.pred_rls`                      arx-online
+``minjerk``        :mod:`.pred_minjerk`                  minjerk, minjerk-rates
+``narx``           :mod:`.pred_narx`                     narx
+``human-inverse``  :mod:`.pred_human`                    human-inverse
+``oracle``         :mod:`.pred_oracle`                   oracle, oracle-freehand
+``python``         :mod:`.pred_python`                   sbl (a Python object called back)
+=================  ====================================  ==========================================
 """
 
 from __future__ import annotations
 
 import numpy as np
 
+from . import pred_arx as arx
 from . import pred_basic as basic
+from . import pred_human as human
+from . import pred_minjerk as minjerk
+from . import pred_narx as narx
+from . import pred_oracle as oracle
 from . import pred_python as py
+from . import pred_rls as rls
 from .jit import jit
 from .pred_common import HEADER, KIND, OUT
 
 __all__ = ["predictor_reset", "predictor_run", "predictor_step"]
 
 _H = HEADER.ix
-_O = OUT.ix
-_HOLD, _CV, _PY = KIND["hold"], KIND["cv"], KIND["python"]
+_HOLD, _CV, _ARX, _RLS = KIND["hold"], KIND["cv"], KIND["arx-window"], KIND["arx-rls"]
+_MJ, _NARX, _HI, _ORACLE = KIND["minjerk"], KIND["narx"], KIND["human-inverse"], KIND["oracle"]
+_PY = KIND["python"]
 _OUT_SIZE = OUT.size
 
 
@@ -29,6 +49,18 @@ def predictor_reset(p, s, x0):
     kind = int(p[_H.kind])
     if kind == _CV:
         basic.cv_reset(p, s, x0)
+    elif kind == _ARX:
+        arx.arx_reset(p, s, x0)
+    elif kind == _RLS:
+        rls.rls_reset(p, s, x0)
+    elif kind == _MJ:
+        minjerk.minjerk_reset(p, s, x0)
+    elif kind == _NARX:
+        narx.narx_reset(p, s, x0)
+    elif kind == _HI:
+        human.human_inverse_reset(p, s, x0)
+    elif kind == _ORACLE:
+        oracle.oracle_reset(p, s, x0)
     elif kind == _PY:
         py.python_reset(p, s, x0)
 
@@ -41,6 +73,18 @@ def predictor_step(p, s, x, f, out):
         basic.hold_step(p, s, x, f, out)
     elif kind == _CV:
         basic.cv_step(p, s, x, f, out)
+    elif kind == _ARX:
+        arx.arx_step(p, s, x, f, out)
+    elif kind == _RLS:
+        rls.rls_step(p, s, x, f, out)
+    elif kind == _MJ:
+        minjerk.minjerk_step(p, s, x, f, out)
+    elif kind == _NARX:
+        narx.narx_step(p, s, x, f, out)
+    elif kind == _HI:
+        human.human_inverse_step(p, s, x, f, out)
+    elif kind == _ORACLE:
+        oracle.oracle_step(p, s, x, f, out)
     elif kind == _PY:
         py.python_step(p, s, x, f, out)
 
@@ -50,4 +94,5 @@ def predictor_run(p, s, X, F, out):
     o = np.zeros(_OUT_SIZE)
     for k in range(X.shape[0]):
         predictor_step(p, s, X[k], F[k], o)
-        out[k] = o
+        for c in range(_OUT_SIZE):
+            out[k, c] = o[c]
