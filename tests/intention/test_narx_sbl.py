@@ -5,7 +5,7 @@ import pytest
 
 from cocarry.errors import CocarryError, DataFormatError
 from cocarry.intention import load_narx, make_predictor, sparse_bayes, train_narx
-from cocarry.intention.narx import NarxNet, regressor_block
+from cocarry.intention.narx import DEFAULT_MODEL_PATH, NarxNet, regressor_block
 from cocarry.intention.sbl import ard_oracle
 from cocarry.trajectories import thesis_trajectory
 
@@ -85,6 +85,80 @@ def test_narx_online_predictor_equals_closed_loop_rollout():
                        u0=(tr.force[t - 1][0],))
     # simulate() takes scalar u0; compare axis 0 only
     np.testing.assert_allclose(out[t][0], sim[20][0], atol=1e-12)
+
+
+def _numpy_mlp(W1, b1, W2, Z):
+    """The network written out: W2 . (tanh(W1 z + b1) - tanh(b1)) for every row z of Z."""
+    return (np.tanh(Z @ W1.T + b1) - np.tanh(b1)) @ W2
+
+
+def test_forward_pass_equals_a_numpy_mlp_of_the_shipped_weights():
+    with np.load(DEFAULT_MODEL_PATH) as z:
+        W1, b1, W2 = z["W1"], z["b1"], z["W2"]
+        u_scale, d_scale, a_scale, _ = z["scales"]
+    net = load_narx()
+    Z = np.random.default_rng(3).normal(0, 1.0, (500, 4))
+    np.testing.assert_allclose(net.forward_scaled(Z), _numpy_mlp(W1, b1, W2, Z),
+                               rtol=1e-12, atol=1e-15)
+    # the online predictor's rollout: H network steps from the last two increments and
+    # forces, the force held, written here with the numpy network
+    tr = thesis_trajectory("mjt3", mass=5.0)
+    H = 15
+    out = make_predictor("narx", H).predict_batch(tr.position, tr.force)
+    r = a_scale / d_scale
+    for t in (3, 700, 2500, 4000):
+        x, f = tr.position, tr.force
+        d1 = (x[t] - x[t - 1]) / d_scale
+        d2 = (x[t - 1] - x[t - 2]) / d_scale
+        u_now, u_prev = f[t] / u_scale, f[t - 1] / u_scale
+        total = np.zeros(3)
+        for k in range(H):
+            Zk = np.stack([u_now, u_prev if k == 0 else u_now, d1, d2], axis=1)
+            d = d1 + r * _numpy_mlp(W1, b1, W2, Zk)
+            total += d
+            d1, d2 = d, d1
+        np.testing.assert_allclose(out[t], x[t] + total * d_scale, rtol=0, atol=1e-13)
+
+
+def test_thesis_protocol_forecast_is_the_closed_loop_of_the_same_network():
+    """NarxBatch (the thesis protocol) forecasts with the network's closed loop: here the numpy
+    network from the last two increments, force taps u(t-1), u(t-2) of each forecast sample."""
+    from cocarry.intention import batch_model
+
+    net = load_narx()
+    tr = thesis_trajectory("mjt2", mass=5.0)
+    y, u, u_fut = tr.position[:300], tr.force[:300], tr.force[300:340]
+    got = batch_model("narx").forecast(net, y, u, u_fut)
+    us = np.vstack([u, u_fut]) / net.u_scale
+    d1, d2 = (y[-1] - y[-2]) / net.d_scale, (y[-2] - y[-3]) / net.d_scale
+    pos = y[-1].copy()
+    r = net.a_scale / net.d_scale
+    for i in range(len(u_fut)):
+        t = 300 + i                                 # the sample being forecast
+        Z = np.stack([us[t - 1], us[t - 2], d1, d2], axis=1)
+        d = d1 + r * _numpy_mlp(net.W1, net.b1, net.W2, Z)
+        pos = pos + d * net.d_scale
+        np.testing.assert_allclose(got[i], pos, rtol=0, atol=1e-13)
+        d1, d2 = d, d1
+
+
+def test_sbl_runs_as_a_python_callback_of_the_compiled_dispatcher():
+    """sbl stays Python: the core's dispatcher (python kind) calls it back through its
+    core_arrays and gets what step() gives."""
+    from cocarry.core.pred_common import KIND, OUT
+    from cocarry.core.predictor import predictor_reset, predictor_run
+
+    tr = thesis_trajectory("mjt2", mass=5.0)
+    pos, frc = tr.position[:400], tr.force[:400]
+    ref = make_predictor("sbl", 10).predict_batch(pos, frc)
+    p = make_predictor("sbl", 10)
+    P, S = p.core_arrays
+    assert P[0] == KIND["python"]
+    out = np.zeros((len(pos), OUT.size))
+    predictor_reset(P, S, pos[0].copy())
+    predictor_run(P, S, np.ascontiguousarray(pos), np.ascontiguousarray(frc), out)
+    np.testing.assert_array_equal(out[:, OUT.ix.x_hat], ref)
+    assert np.abs(ref - pos).max() > 1e-4          # it predicts motion, not the position
 
 
 def test_sbl_prunes_irrelevant_regressors_and_matches_sklearn_ard():

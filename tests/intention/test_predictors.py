@@ -1,4 +1,4 @@
-"""Contract of every predictor: shapes, input checks, minjerk, CLI."""
+"""Contract of every predictor: shapes, input checks, baselines, CLI."""
 
 import json
 
@@ -9,6 +9,7 @@ from cocarry.cli import main
 from cocarry.errors import CocarryError
 from cocarry.intention import (
     METHODS,
+    NAMES,
     THESIS_METHODS,
     batch_model,
     make_predictor,
@@ -16,13 +17,18 @@ from cocarry.intention import (
     thesis_protocol,
     thesis_tables,
 )
-from cocarry.intention.minjerk import minjerk_profile
-from cocarry.trajectories import MinimumJerkTrajectory, Trajectory, thesis_trajectory
+from cocarry.trajectories import Trajectory, thesis_trajectory
+
+_MOTION = {"position": np.zeros((30, 3)), "velocity": np.zeros((30, 3)),
+           "acceleration": np.zeros((30, 3))}
+_SETTINGS = {"oracle": _MOTION,
+             "oracle-freehand": {"position": _MOTION["position"], "velocity": _MOTION["velocity"],
+                                 "mass": 2.0, "damping": 40.0, "stiffness": 400.0}}
 
 
-@pytest.mark.parametrize("method", METHODS)
+@pytest.mark.parametrize("method", NAMES)
 def test_contract_and_input_checks(method):
-    p = make_predictor(method, 5)
+    p = make_predictor(method, 5, **_SETTINGS.get(method, {}))
     p.reset(np.zeros(3))
     out = p.step(np.zeros(3), np.zeros(3))
     assert out.shape == (3,) and np.isfinite(out).all()
@@ -42,7 +48,23 @@ def test_contract_and_input_checks(method):
     with pytest.raises(CocarryError, match="position"):
         online_protocol(p, pos, np.zeros((20, 3)))
     with pytest.raises(CocarryError, match="horizon"):
-        make_predictor(method, 0)
+        make_predictor(method, -1 if method == "human-inverse" else 0,
+                       **_SETTINGS.get(method, {}))
+    # the compiled cycle steps the same two arrays: the dispatcher on core_arrays gives step()
+    from cocarry.core.pred_common import OUT
+    from cocarry.core.predictor import predictor_reset, predictor_step
+
+    rng = np.random.default_rng(1)
+    X, F = np.cumsum(rng.normal(0, 1e-3, (60, 3)), axis=0), rng.normal(0, 3, (60, 3))
+    p.reset(X[0])
+    ref = np.array([p.step(X[k], F[k]) for k in range(60)])
+    P, S = p.core_arrays
+    predictor_reset(P, S, X[0].copy())
+    o = np.zeros(OUT.size)
+    for k in range(60):
+        predictor_step(P, S, X[k].copy(), F[k].copy(), o)
+        np.testing.assert_array_equal(o[OUT.ix.x_hat], ref[k])
+    assert (o[OUT.ix.rates] == 1.0) == p.reports_rates
 
 
 @pytest.mark.parametrize("method", THESIS_METHODS)
@@ -59,8 +81,15 @@ def test_thesis_protocol_input_checks(method):
 
 
 def test_unknown_method_and_settings():
-    with pytest.raises(CocarryError, match="unknown predictor"):
+    with pytest.raises(CocarryError, match="unknown predictor") as err:
+        make_predictor("crystal-ball", 5)
+    assert all(name in str(err.value) for name in NAMES)
+    assert set(METHODS) < set(NAMES)
+    with pytest.raises(CocarryError, match="intended motion"):
         make_predictor("oracle", 5)
+    with pytest.raises(CocarryError, match="mass, damping and stiffness"):
+        make_predictor("oracle-freehand", 5, position=np.zeros((3, 3)),
+                       velocity=np.zeros((3, 3)))
     with pytest.raises(CocarryError, match="bad settings"):
         make_predictor("cv", 5, colour="red")
     with pytest.raises(CocarryError, match="window"):
@@ -77,82 +106,6 @@ def test_baselines_closed_form():
     np.testing.assert_allclose(cv["error"][1:], 0.0, atol=1e-14)   # exact on a ramp
     hold = online_protocol(make_predictor("hold", 10), pos, frc)
     np.testing.assert_allclose(hold["error"], pos[10:] - pos[:-10], atol=0)
-
-
-def test_minjerk_predicts_the_end_of_a_point_to_point_movement():
-    traj = MinimumJerkTrajectory([[0.0, 0.0, 0.0], [0.3, -0.2, 0.1]], [0.0, 1.5])
-    motion = traj.sample(500)
-    pos = np.vstack([motion.position, np.repeat(motion.position[-1:], 300, axis=0)])
-    frc = np.zeros_like(pos)
-    H = 100
-    mj = online_protocol(make_predictor("minjerk", H), pos, frc)
-    cv = online_protocol(make_predictor("cv", H), pos, frc)
-    # second half of the movement (deceleration): minjerk knows the motion stops
-    sl = slice(400, 750 - H)
-    e_mj = np.linalg.norm(mj["error"][sl], axis=1)
-    e_cv = np.linalg.norm(cv["error"][sl], axis=1)
-    assert np.sqrt(np.mean(e_mj**2)) < 0.15 * np.sqrt(np.mean(e_cv**2))
-    np.testing.assert_allclose(minjerk_profile([-1.0, 0.0, 0.5, 1.0, 2.0]),
-                               [0.0, 0.0, 0.5, 1.0, 1.0])
-
-
-def _score_numpy(lag, X, durations, phases):
-    """Residual and amplitude of the minimum-jerk fit for every (duration, phase) pair,
-    ``(D, P)``, ``(D, P, 3)``: the numpy version of ``minjerk._score_grid``."""
-    T = durations[:, None, None]                             # (D, 1, 1)
-    tau = phases[None, :, None] - lag[None, None, :] / T     # (D, P, p)
-    sc = minjerk_profile(tau)
-    sc = sc - sc.mean(axis=2, keepdims=True)
-    Xc = X - X.mean(axis=0)
-    sxx = np.einsum("dpk,dpk->dp", sc, sc)
-    sxy = np.einsum("dpk,kc->dpc", sc, Xc)                   # (D, P, 3)
-    ok = sxx > 1e-12
-    delta = np.where(ok[..., None], sxy / np.where(ok, sxx, 1.0)[..., None], 0.0)
-    explained = np.where(ok, np.einsum("dpc,dpc->dp", sxy, delta), 0.0)
-    return np.sum(Xc**2) - explained, delta
-
-
-def _refit_numpy(pred, X):
-    """The minjerk refit as it was written in numpy (the reference of the compiled one)."""
-    Ts, taus = pred.durations, pred.phases
-    lo_T, hi_T = Ts[0], Ts[-1]
-    for _stage in range(6):
-        resid, delta = _score_numpy(pred._lag, X, Ts, taus)
-        i, j = np.unravel_index(int(np.argmin(resid)), resid.shape)
-        best = (delta[i, j], float(Ts[i]), float(taus[j]), float(resid[i, j]))
-        dT = (Ts[min(i + 1, len(Ts) - 1)] - Ts[max(i - 1, 0)]) / 2 or Ts[i] * 0.1
-        dtau = (taus[min(j + 1, len(taus) - 1)] - taus[max(j - 1, 0)]) / 2 or 0.05
-        Ts = np.clip(np.linspace(Ts[i] - dT, Ts[i] + dT, 7), lo_T, hi_T)
-        taus = np.clip(np.linspace(taus[j] - dtau, taus[j] + dtau, 7), 0.01, 1.0)
-    return best
-
-
-@pytest.mark.parametrize("window", [1.0, 0.2])
-def test_minjerk_compiled_refit_matches_the_numpy_fit(window):
-    # windows of noisy minimum-jerk movements at every phase, and at rest: the compiled grid
-    # search finds the numpy grid search's cell (T, tau) and amplitude, to rounding
-    from cocarry.intention.minjerk import _refit_grid
-
-    pred = make_predictor("minjerk", 50, window=window)
-    rng = np.random.default_rng(5)
-    p = len(pred._lag)
-    n_moving = 0
-    for trial in range(60):
-        T = rng.uniform(0.5, 4.0)
-        tau_now = rng.uniform(0.0, 1.3)
-        amp = rng.uniform(-0.4, 0.4, 3) * (trial % 6 != 0)         # every 6th: at rest
-        tau = tau_now - pred._lag / T
-        X = rng.uniform(-0.5, 0.5, 3) + minjerk_profile(tau)[:, None] * amp
-        X = X + rng.normal(0, 2e-4, (p, 3))
-        d_ref, T_ref, tau_ref, _ = _refit_numpy(pred, X)
-        delta = np.empty(3)
-        T_k, tau_k = _refit_grid(np.ascontiguousarray(X), pred._lag, pred.durations,
-                                 pred.phases, delta)
-        assert T_k == pytest.approx(T_ref, rel=1e-9) and tau_k == pytest.approx(tau_ref,
-                                                                               rel=1e-9)
-        np.testing.assert_allclose(delta, d_ref, rtol=1e-7, atol=1e-12)
-        n_moving += np.linalg.norm(amp) > 0
-    assert n_moving >= 40
 
 
 def test_thesis_tables_are_shipped_data():

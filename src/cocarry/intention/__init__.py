@@ -13,8 +13,15 @@ Methods (docs/intention.md has the equations, assumptions and measured numbers):
 ``arx-online``  recursive least squares with forgetting on the velocity increment, O(1)/sample
 ``narx``        NARX network ``narxnet(1:2, 1:2, 10)``-equivalent (shipped model), closed loop
 ``sbl``         sparse Bayesian learning (Tipping RVM) NARX of K. Li et al., O(1)/sample
-``minjerk``     online minimum-jerk movement fit and extrapolation
+``minjerk``     online minimum-jerk movement fit and extrapolation (``minjerk-rates``: also
+                its velocity and acceleration now)
 ``hold``, ``cv`` baselines: hold position, constant velocity
+``human-inverse`` the human's intended position from an arm model (its stiffness, damping)
+``oracle``, ``oracle-freehand`` the simulation's ground truth (the intended motion sampled by
+                the caller; ``cocarry.system.components`` builds them from a scenario)
+
+Every predictor runs in the compiled core (:mod:`cocarry.core.predictor`) except ``sbl``, whose
+online step stays Python (the core calls it back).
 
 The thesis' offline protocol (Algorithm 1, Tables 3.2–3.4) is :func:`thesis_protocol` with a
 model from :func:`batch_model` (the algorithm as intended); :func:`thesis_protocol_literal` is
@@ -29,8 +36,10 @@ from ..errors import CocarryError
 from ._base import OnlinePredictor
 from .arx import IMPROVED_ARX, THESIS_ARX, ArxOnline, ARXSpec, BatchARX, WindowedARX, fit_arx
 from .baselines import ConstantVelocity, HoldPosition
-from .minjerk import MinJerkPredictor
+from .human_inverse import HumanModelInverse
+from .minjerk import MinJerkPredictor, MinJerkRates
 from .narx import NarxBatch, NarxNet, NarxPredictor, load_narx, train_narx
+from .oracles import FreeHandOracle, IntentionOracle
 from .protocols import (
     THESIS_LENGTHS,
     error_stats,
@@ -42,6 +51,8 @@ from .sbl import SBLPredictor, sparse_bayes
 
 __all__ = [
     "METHODS",
+    "NAMES",
+    "PYTHON_ONLY",
     "THESIS_METHODS",
     "ARXSpec",
     "NarxNet",
@@ -62,17 +73,27 @@ __all__ = [
 ]
 
 METHODS = ("arx-thesis", "arx", "arx-online", "narx", "sbl", "minjerk", "hold", "cv")
-"""Names accepted by :func:`make_predictor`."""
+"""The methods compared on recordings (position and force only; ``cocarry predict``, the
+thesis-prediction experiment)."""
+
+NAMES = METHODS + ("minjerk-rates", "human-inverse", "oracle", "oracle-freehand")
+"""Every name :func:`make_predictor` accepts (the oracles need the intended motion as
+settings)."""
+
+PYTHON_ONLY = ("sbl",)
+"""Predictors whose online step is Python, called back from the compiled cycle (``python``
+kind); every other one runs in the core."""
 
 THESIS_METHODS = ("arx-thesis", "arx", "narx")
 """Methods that run under the thesis protocol (:func:`batch_model`)."""
 
 
 def make_predictor(name: str, horizon: int, dt: float = DEFAULT_DT, **settings) -> OnlinePredictor:
-    """An online predictor ``name`` (one of :data:`METHODS`) for ``horizon`` samples ahead.
+    """An online predictor ``name`` (one of :data:`NAMES`) for ``horizon`` samples ahead.
 
     ``settings`` go to the method's class (e.g. ``lam=0.99`` for ``arx-online``, ``window=3``
-    for ``cv``, ``model=path`` for ``narx``); unknown settings raise :class:`CocarryError`.
+    for ``cv``, ``model=path`` for ``narx``, ``position=…`` for the oracles); unknown settings
+    raise :class:`CocarryError`.
     """
     key = str(name).lower()
     try:
@@ -83,11 +104,9 @@ def make_predictor(name: str, horizon: int, dt: float = DEFAULT_DT, **settings) 
         if key == "arx":
             settings.setdefault("spec", IMPROVED_ARX)
             return WindowedARX(horizon, dt, name="arx", **settings)
-        classes = {"arx-online": ArxOnline, "narx": NarxPredictor, "sbl": SBLPredictor,
-                   "minjerk": MinJerkPredictor, "hold": HoldPosition, "cv": ConstantVelocity}
-        if key not in classes:
-            raise CocarryError(f"unknown predictor {name!r}; choose from {', '.join(METHODS)}")
-        return classes[key](horizon, dt, **settings)
+        if key not in _ONLINE_CLASSES:
+            raise CocarryError(f"unknown predictor {name!r}; choose from {', '.join(NAMES)}")
+        return _ONLINE_CLASSES[key](horizon, dt, **settings)
     except TypeError as exc:
         raise CocarryError(f"predictor {name!r}: bad settings ({exc})") from None
 
@@ -107,7 +126,9 @@ def batch_model(name: str, **settings):
 
 _ONLINE_CLASSES = {"arx-thesis": WindowedARX, "arx": WindowedARX, "arx-online": ArxOnline,
                    "narx": NarxPredictor, "sbl": SBLPredictor, "minjerk": MinJerkPredictor,
-                   "hold": HoldPosition, "cv": ConstantVelocity}
+                   "hold": HoldPosition, "cv": ConstantVelocity, "minjerk-rates": MinJerkRates,
+                   "human-inverse": HumanModelInverse, "oracle": IntentionOracle,
+                   "oracle-freehand": FreeHandOracle}
 _BATCH_CLASSES = {"arx-thesis": BatchARX, "arx": BatchARX, "narx": NarxBatch}
 # arguments fixed by make_predictor / batch_model, not user settings
 _NOT_SETTINGS = {"self", "horizon", "dt", "name"}
@@ -125,7 +146,7 @@ def setting_types(name: str, protocol: str = "online") -> dict:
     key = str(name).lower()
     table = _ONLINE_CLASSES if protocol == "online" else _BATCH_CLASSES
     if key not in table:
-        choices = METHODS if protocol == "online" else THESIS_METHODS
+        choices = NAMES if protocol == "online" else THESIS_METHODS
         raise CocarryError(f"method {name!r} is not available under the {protocol} protocol; "
                            f"choose from {', '.join(choices)}")
     cls = table[key]

@@ -24,20 +24,21 @@ from ..core.pred_common import KIND, OUT
 from ..core.predictor import predictor_reset, predictor_run, predictor_step
 from ..errors import CocarryError
 
-__all__ = ["OnlinePredictor", "Ring", "check_horizon", "check_pair"]
+__all__ = ["OnlinePredictor", "Ring", "check_horizon", "check_pair", "warm_up"]
 
 _X_HAT, _VEL, _ACC = OUT.ix.x_hat, OUT.ix.velocity, OUT.ix.acceleration
 
 
-def check_horizon(horizon, name: str = "horizon") -> int:
-    """A horizon (or other sample count, named ``name`` in errors) in samples: an integer >= 1."""
+def check_horizon(horizon, name: str = "horizon", low: int = 1) -> int:
+    """A horizon (or other sample count, named ``name`` in errors) in samples: an integer >=
+    ``low``."""
     try:
         h = int(horizon)
     except (TypeError, ValueError):
         raise CocarryError(
             f"{name}: expected an integer number of samples, got {horizon!r}") from None
-    if h != horizon or h < 1:
-        raise CocarryError(f"{name}: must be an integer >= 1 (samples), got {horizon!r}")
+    if isinstance(horizon, bool) or h != horizon or h < low:
+        raise CocarryError(f"{name}: must be an integer >= {low} (samples), got {horizon!r}")
     return h
 
 
@@ -104,9 +105,11 @@ class OnlinePredictor:
 
     name = "base"
     reports_rates = False
+    min_horizon = 1
+    """The smallest horizon [samples] the predictor accepts."""
 
     def __init__(self, horizon: int, dt: float = DEFAULT_DT):
-        self.horizon = check_horizon(horizon)
+        self.horizon = check_horizon(horizon, low=self.min_horizon)
         self.dt = positive(dt, "dt")
         self._started = False
         self._out = np.zeros(OUT.size)
@@ -210,3 +213,16 @@ class OnlinePredictor:
 
     def __repr__(self) -> str:
         return f"{type(self).__name__}(name={self.name!r}, horizon={self.horizon}, dt={self.dt})"
+
+
+def warm_up() -> None:
+    """Compile (or load from numba's disk cache) the core's predictor dispatcher
+    (:mod:`cocarry.core.predictor`, every kind at once) now, not in a timed cycle."""
+    from ..core import pred_basic
+
+    p = pred_basic.HOLD_PARAMS.new(kind=KIND["hold"], horizon=1, dt=DEFAULT_DT)
+    s = pred_basic.HOLD_STATE.new()
+    z = np.zeros(3)
+    predictor_reset(p, s, z)
+    predictor_step(p, s, z, z, np.zeros(OUT.size))
+    predictor_run(p, s, np.zeros((1, 3)), np.zeros((1, 3)), np.zeros((1, OUT.size)))

@@ -11,7 +11,10 @@ i.e. ``y(t) = −a1 y(t−1) − … − a_na y(t−na) + b1 u(t−nk) + … + b
 ``arx`` (MATLAB, ``InitialCondition='auto'`` for data that start at rest) is the least-squares
 fit of that equation over the samples where all regressors exist; we solve it with
 column-pivoted QR (LAPACK ``gelsy``), the factorisation MATLAB's backslash uses for
-rectangular systems, without any scaling — exactly the numerics the thesis got.
+rectangular systems, without any scaling — exactly the numerics the thesis got. The fit, the
+forecast recursion and the online predictors are computed by the compiled core
+(:mod:`cocarry.core.pred_arx`, :mod:`cocarry.core.pred_rls`); the classes here check the
+settings and the input, own the core's arrays and read the results back.
 ``forecast(sys, past, K, future_u)`` of an ARX model is the noise-free recursion of the equation
 above started from the last ``na`` past outputs (the optimal K-step predictor of an ARX model
 whose future inputs are known is the simulation with e = 0), which is what :meth:`ARXModel.forecast`
@@ -28,20 +31,16 @@ Numerov's formula ``Δ²x(t) = dt²/12m (f(t) + 10 f(t−1) + f(t−2))``, exact
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
-import llvmlite.binding
 import numpy as np
-import scipy.linalg
-from numba import types as nbtypes
-from numba.extending import get_cython_function_address
 
 from .. import DEFAULT_DT
 from .._validation import positive
-from ..core.jit import jit
+from ..core import pred_arx as core
+from ..core import pred_rls as rls
 from ..errors import CocarryError
-from ._base import OnlinePredictor, Ring
+from ._base import OnlinePredictor, warm_up
 
 __all__ = [
     "ARXModel",
@@ -51,6 +50,8 @@ __all__ = [
     "THESIS_ARX",
     "WindowedARX",
     "fit_arx",
+    "roots_within",
+    "warm_up",
 ]
 
 
@@ -60,150 +61,11 @@ def _int(value, name: str, low: int) -> int:
     return int(value)
 
 
-# scipy's LAPACK ``dgelsy`` (the routine behind ``scipy.linalg.lstsq(..., "gelsy")``): the C
-# entry point scipy.linalg.cython_lapack exports, registered with LLVM under a name of our own
-# and called as an external symbol. Compiled code refers to the symbol by name, not by address,
-# so it can be cached on disk (a ctypes pointer cannot: its address changes per process); the
-# name is re-registered at every import, before any cached kernel is loaded.
-llvmlite.binding.add_symbol(
-    "cocarry_scipy_dgelsy",
-    get_cython_function_address("scipy.linalg.cython_lapack", "dgelsy"))
-_DGELSY = nbtypes.ExternalFunction("cocarry_scipy_dgelsy",
-                                   nbtypes.void(*([nbtypes.voidptr] * 13)))
-
-
-@jit
-def _gelsy_fit(Y, U, col, na, nb, nk, start, eps, lwork):
-    """Least squares ``X theta = y`` of one axis' ARX regression (regressors of
-    :func:`_regressors`: ``-y(t-1) .. -y(t-na), u(t-nk) .. u(t-nk-nb+1)``) by ``dgelsy`` with
-    all columns free and ``rcond = eps``. ``Y``, ``U``: (m, 3) windows, ``col`` the axis."""
-    m = Y.shape[0]
-    n_par = na + nb
-    rows = m - start
-    X = np.empty((n_par, rows))          # C (n_par, rows) = Fortran (rows, n_par)
-    for j in range(1, na + 1):
-        for r in range(rows):
-            X[j - 1, r] = -Y[start - j + r, col]
-    for j in range(nb):
-        for r in range(rows):
-            X[na + j, r] = U[start - nk - j + r, col]
-    b = np.empty(rows)
-    for r in range(rows):
-        b[r] = Y[start + r, col]
-    iv = np.empty(7, np.int32)          # m, n, nrhs, lda, ldb, lwork, rank
-    iv[0], iv[1], iv[2], iv[3], iv[4], iv[5], iv[6] = rows, n_par, 1, rows, rows, lwork, 0
-    info = np.zeros(1, np.int32)
-    jpvt = np.zeros(n_par, np.int32)
-    rc = np.array([eps])
-    work = np.empty(lwork)
-    _DGELSY(iv[0:].ctypes, iv[1:].ctypes, iv[2:].ctypes, X.ctypes, iv[3:].ctypes, b.ctypes,
-            iv[4:].ctypes, jpvt.ctypes, rc.ctypes, iv[6:].ctypes, work.ctypes, iv[5:].ctypes,
-            info.ctypes)
-    return b[:n_par].copy(), info[0]
-
-
-@jit
-def _gain_row(a, b, nk, p, q, horizon, out):
-    """First row of ``T^horizon`` for one axis with ``A(q)`` coefficients ``a`` (``na <= p``;
-    the missing y slots are zero) and ``B(q)`` coefficients ``b``, written into ``out``
-    (``p + q + 1``,): ``horizon`` row-vector products ``g <- g T`` (see
-    :func:`_forecast_rows`). Also the compiled ARX mirror's forecast map
-    (:mod:`cocarry.intention._arx_kernel`)."""
-    na = a.shape[0]
-    nb = b.shape[0]
-    n = p + q + 1
-    T = np.zeros((n, n))
-    g = np.zeros(n)
-    h = np.empty(n)
-    for j in range(na):
-        T[0, j] = -a[j]
-    for j in range(na, p):          # na = 0: the zero y slot (-0.0, as -A[i, j] of a zero A)
-        T[0, j] = -0.0
-    for j in range(nb):
-        d = nk + j - 1
-        T[0, p + d if d >= 0 else n - 1] += b[j]
-    for r in range(1, p):
-        T[r, r - 1] = 1.0
-    T[p, n - 1] = 1.0
-    for r in range(1, q):
-        T[p + r, p + r - 1] = 1.0
-    T[n - 1, n - 1] = 1.0
-    g[0] = 1.0
-    for _ in range(horizon):
-        for c in range(n):
-            acc = 0.0
-            for r in range(n):
-                acc += g[r] * T[r, c]
-            h[c] = acc
-        g[:] = h
-    out[:] = g
-
-
-@jit
-def _forecast_rows(A, B, nk, q, horizon):
-    """First row of ``T^horizon`` for each axis' one-step map ``T`` (see
-    :meth:`WindowedARX._forecast_gain`), one :func:`_gain_row` per axis, exploiting that ``T``
-    is a companion/shift matrix (hand-written: numpy's ``matrix_power`` of a 7x7 costs ~15 µs
-    of call overhead in the 2 ms loop, this ~1 µs)."""
-    k, p = A.shape
-    out = np.zeros((k, p + q + 1))
-    for i in range(k):
-        _gain_row(A[i], B[i], nk, p, q, horizon, out[i])
-    return out
-
-
-@jit
-def _forecast_apply(gy, gu, gf, Y, U, f, x):
-    """``sum_k gy[k] Y[-1-k] + sum_k gu[k] U[-1-k] + gf f`` per axis (newest sample first), in
-    numpy's summation order (row by row); ``x`` itself when the result is not finite or more
-    than 10 m away from it."""
-    p, q, n = gy.shape[0], gu.shape[0], Y.shape[0]
-    out = np.empty(3)
-    ok = True
-    for c in range(3):
-        a = gy[0, c] * Y[n - 1, c]
-        for k in range(1, p):
-            a += gy[k, c] * Y[n - 1 - k, c]
-        b = gu[0, c] * U[n - 1, c]
-        for k in range(1, q):
-            b += gu[k, c] * U[n - 1 - k, c]
-        v = a + b + gf[c] * f[c]
-        out[c] = v
-        if not (abs(v - x[c]) <= 10.0):
-            ok = False
-    if not ok:
-        return x.copy()
-    return out
-
-
-def warm_up() -> None:
-    """Compile (or load from numba's cache) the windowed ARX's kernels (:func:`_gelsy_fit`,
-    :func:`_forecast_rows`, :func:`_forecast_apply`) now, not in a timed cycle."""
-    g = _forecast_rows(np.zeros((1, 2)), np.ones((1, 1)), 1, 1, 2)
-    _gelsy_fit(np.ones((8, 3)), np.ones((8, 3)), 0, 1, 1, 1, 1, 2.2e-16, 64)
-    z = np.zeros((4, 3))
-    _forecast_apply(np.ascontiguousarray(g[:, :2].T), np.ones((1, 3)), np.ones(3), z, z,
-                    np.zeros(3), np.zeros(3))
-
-
 def roots_within(a, radius: float) -> bool:
-    """True iff every root of ``A(z) = z^n + a_1 z^(n-1) + ... + a_n`` has ``|z| < radius``.
-
-    The Schur–Cohn step-down test on ``A(radius w)``: ``n`` divisions instead of the
-    eigenvalues of the companion matrix (``np.roots``: ~30 µs per call, in the refit of an ARX
-    predictor inside the 2 ms loop). Same decision as ``max |np.roots(...)| < radius`` except
-    for roots within rounding of the radius (tested).
-    """
-    n = len(a)
-    c = [1.0] + [float(a[j]) / radius ** (j + 1) for j in range(n)]
-    if not math.isfinite(sum(c)):
-        return False
-    while len(c) > 1:
-        k = c[-1] / c[0]
-        if not abs(k) < 1.0:
-            return False
-        c = [c[i] - k * c[-1 - i] for i in range(len(c) - 1)]
-    return True
+    """True iff every root of ``A(z) = z^n + a_1 z^(n-1) + ... + a_n`` has ``|z| < radius``
+    (the Schur–Cohn test of the core, :func:`cocarry.core.pred_arx.roots_within`; False for
+    non-finite coefficients)."""
+    return bool(core.roots_within(np.array(a, dtype=float).ravel(), float(radius)))
 
 
 @dataclass(frozen=True)
@@ -227,7 +89,7 @@ class ARXSpec:
         _int(self.nb, "nb", 1)
         _int(self.nk, "nk", 0)
         _int(self.integrators, "integrators", 0)
-        if self.solver not in ("qr", "svd"):
+        if self.solver not in core.SOLVER:
             raise CocarryError(f"solver: expected 'qr' or 'svd', got {self.solver!r}")
         positive(self.rcond, "rcond")
 
@@ -254,73 +116,67 @@ class ARXModel:
     nk: int
 
     def forecast(self, y_past: np.ndarray, u_past: np.ndarray, u_future: np.ndarray):
-        """MATLAB ``forecast``: simulate ``len(u_future)`` samples after the past data.
+        """MATLAB ``forecast``: simulate ``len(u_future)`` samples after the past data
+        (:func:`cocarry.core.pred_arx.arx_simulate`).
 
         ``y_past``/``u_past`` are aligned (sample k of each), ``u_future`` the inputs of the
         forecast samples. Needs ``len(y_past) >= len(a)``.
         """
-        na, nb, nk = len(self.a), len(self.b), self.nk
-        n_past, n_fut = len(y_past), len(u_future)
-        u = np.concatenate([u_past, u_future])
-        y = np.concatenate([y_past, np.zeros(n_fut)])
-        a, b = self.a, self.b
-        # A plain loop: every output depends on the previous ones (an IIR recursion). With
-        # nk = 0 and the input known, scipy.signal.lfilter would do the same; we keep one code
-        # path for all (na, nb, nk) and the explicit initial conditions MATLAB uses.
-        for t in range(n_past, n_past + n_fut):
-            acc = 0.0
-            for i in range(na):
-                acc -= a[i] * y[t - 1 - i]
-            for j in range(nb):
-                k = t - nk - j
-                if k >= 0:
-                    acc += b[j] * u[k]
-            y[t] = acc
-        return y[n_past:]
+        y = np.ascontiguousarray(y_past, dtype=float)
+        u = np.concatenate([np.asarray(u_past, dtype=float), np.asarray(u_future, dtype=float)])
+        if y.ndim != 1 or u.ndim != 1 or len(u) != len(y) + len(u_future):
+            raise CocarryError(f"forecast: 1-D y_past, u_past of equal length and 1-D u_future "
+                               f"expected, got {np.shape(y_past)}, {np.shape(u_past)}, "
+                               f"{np.shape(u_future)}")
+        if len(y) < len(self.a):
+            raise CocarryError(f"forecast: needs at least {len(self.a)} past samples, got "
+                               f"{len(y)}")
+        out = np.empty(len(u_future))
+        core.arx_simulate(np.ascontiguousarray(self.a, dtype=float),
+                          np.ascontiguousarray(self.b, dtype=float), int(self.nk), y, u, out)
+        return out
 
 
 def _regressors(w: np.ndarray, u: np.ndarray, na: int, nb: int, nk: int):
-    """Rows t = start..n-1 of ``[-w(t-1..t-na), u(t-nk..t-nk-nb+1)]`` and targets ``w(t)``."""
-    n = len(w)
-    start = max(na, nk + nb - 1)
-    if n - start < 1:
+    """Rows t = start..n-1 of ``[-w(t-1..t-na), u(t-nk..t-nk-nb+1)]`` and targets ``w(t)``
+    (:func:`cocarry.core.pred_arx.arx_regressors`); ``(None, None)`` without a row."""
+    XT, t = core.arx_regressors(np.ascontiguousarray(w, dtype=float),
+                                np.ascontiguousarray(u, dtype=float), int(na), int(nb), int(nk))
+    if t.shape[0] < 1:
         return None, None
-    cols = [-w[start - i: n - i] for i in range(1, na + 1)]
-    cols += [u[start - nk - j: n - nk - j] for j in range(nb)]
-    return np.column_stack(cols), w[start:]
+    return XT.T, t
+
+
+def _fit_columns(y: np.ndarray, u: np.ndarray, spec: ARXSpec) -> list[ARXModel]:
+    """One core fit per column of the ``(n, k)`` arrays ``y``, ``u``."""
+    n_a = spec.na + spec.integrators
+    y = np.ascontiguousarray(y, dtype=float)
+    u = np.ascontiguousarray(u, dtype=float)
+    models = []
+    for col in range(y.shape[1]):
+        a, b = np.empty(n_a), np.empty(spec.nb)
+        code = core.arx_fit(y, u, col, spec.na, spec.nb, spec.nk, spec.integrators,
+                            core.SOLVER[spec.solver], float(spec.rcond), a, b)
+        if code == core.FIT["too-few-rows"]:
+            raise CocarryError(f"fit_arx: need more than {spec.na + spec.nb + spec.lag} "
+                               f"samples, got {len(y)}")
+        if code != core.FIT["ok"]:
+            raise CocarryError("fit_arx: the least-squares solver failed (LAPACK)")
+        models.append(ARXModel(a=a, b=b, nk=spec.nk))
+    return models
 
 
 def fit_arx(y, u, spec: ARXSpec = THESIS_ARX) -> ARXModel:
-    """Least-squares ARX fit of output ``y`` (n,) on input ``u`` (n,) (see module docstring)."""
+    """Least-squares ARX fit of output ``y`` (n,) on input ``u`` (n,) (see module docstring;
+    the core's :func:`~cocarry.core.pred_arx.arx_fit`, the fit the online predictor uses)."""
     y = np.asarray(y, dtype=float)
     u = np.asarray(u, dtype=float)
     if y.shape != u.shape or y.ndim != 1:
         raise CocarryError(f"fit_arx: y and u must be 1-D of equal length, got {y.shape}, "
                            f"{u.shape}")
-    w, uw = y, u
-    for _ in range(spec.integrators):
-        w = np.diff(w)
-        uw = uw[1:]
-    X, target = _regressors(w, uw, spec.na, spec.nb, spec.nk)
-    n_par = spec.na + spec.nb
-    if X is None or X.shape[0] < n_par:
-        raise CocarryError(f"fit_arx: need more than {n_par + spec.lag} samples, got {len(y)}")
-    if spec.solver == "qr":
-        theta = scipy.linalg.lstsq(X, target, lapack_driver="gelsy", check_finite=False)[0]
-    else:
-        scale = np.sqrt(np.mean(X**2, axis=0))
-        used = scale > 0
-        theta = np.zeros(n_par)
-        if used.any():
-            Xs = X[:, used] / scale[used]
-            sol = np.linalg.lstsq(Xs, target, rcond=spec.rcond)[0]
-            theta[used] = sol / scale[used]
-    a_fit = theta[: spec.na]
-    b = theta[spec.na:]
-    poly = np.concatenate([[1.0], a_fit])
-    for _ in range(spec.integrators):
-        poly = np.convolve(poly, [1.0, -1.0])
-    return ARXModel(a=poly[1:].copy(), b=b.copy(), nk=spec.nk)
+    if not (np.isfinite(y).all() and np.isfinite(u).all()):
+        raise CocarryError("fit_arx: y and u must be finite")
+    return _fit_columns(y[:, None], u[:, None], spec)[0]
 
 
 class BatchARX:
@@ -331,7 +187,7 @@ class BatchARX:
         self.spec = spec
 
     def fit(self, y: np.ndarray, u: np.ndarray) -> list[ARXModel]:
-        return [fit_arx(y[:, i], u[:, i], self.spec) for i in range(y.shape[1])]
+        return _fit_columns(y, u, self.spec)
 
     @staticmethod
     def forecast(models, y, u, u_future) -> np.ndarray:
@@ -341,11 +197,11 @@ class BatchARX:
 
 class WindowedARX(OnlinePredictor):
     """Online H-step prediction with a batch ARX refitted every ``refit`` samples on the last
-    ``window`` samples; the future force is held at its last value over the horizon.
+    ``window`` samples; the future force is held at its last value over the horizon
+    (compiled: :mod:`cocarry.core.pred_arx`).
 
-    Cost per sample: the ``H``-step forecast, reduced to three dot products by precomputing its
-    linear map once per refit (:meth:`_forecast_gain`), plus, every ``refit`` samples, a
-    least-squares fit of ``window`` rows. With
+    Cost per sample: the ``H``-step forecast, a precomputed linear map (three dot products),
+    plus, every ``refit`` samples, a least-squares fit of ``window`` rows per axis. With
     ``stable_only`` a refit whose ``A(q)`` has a mode growing more than 2× over the horizon
     is discarded (the previous model is kept). ``arx-thesis`` runs without the guard (faithful).
 
@@ -359,6 +215,8 @@ class WindowedARX(OnlinePredictor):
                  refit: int = 20, name: str = "arx", stable_only: bool = True,
                  stagger: bool = False):
         super().__init__(horizon, dt)
+        if not isinstance(spec, ARXSpec):
+            raise CocarryError(f"spec: expected an ARXSpec, got {type(spec).__name__}")
         self.stable_only = bool(stable_only)
         self.stagger = bool(stagger)
         self.spec = spec
@@ -367,138 +225,49 @@ class WindowedARX(OnlinePredictor):
         if self.stagger and self.refit < 3:
             raise CocarryError(f"refit: must be >= 3 samples with stagger, got {refit}")
         self.name = name
-
-    def _reset(self, x0):
-        # the window as a view into a buffer of twice its length: every sample is written at
-        # i and i + window, so buf[i + 1 : i + 1 + window] is the window, oldest first, without
-        # the copy of np.roll (hand-written: numpy has no ring buffer)
+        na, nb, nk, r = spec.na, spec.nb, spec.nk, spec.integrators
+        p, q = max(na + r, 1), max(nk + nb - 1, 1)
         w = self.window
-        self._ybuf = np.tile(x0, (2 * w, 1))
-        self._ubuf = np.zeros((2 * w, 3))
-        self._i = w - 1
-        self._y = self._ybuf[w:]
-        self._u = self._ubuf[w:]
-        self._n = 0
-        self._models = None
-        self._gain = None
-        self._lapack = None
+        # an H-step forecast of an unstable A(q) explodes. Allowed: modes that at most double
+        # over the horizon (integrator-like roots slightly above 1 are harmless; chosen from
+        # 1.01, 1.1, 2 and no guard on mjt1/2 and the recordings, docs/intention.md).
+        self._build("arx-window", core.ARX_PARAMS, core.ARX_STATE, window=w,
+                    refit=self.refit, na=na, nb=nb, nk=nk, integrators=r,
+                    solver=core.SOLVER[spec.solver], rcond=float(spec.rcond),
+                    stable_only=float(self.stable_only), radius=2.0 ** (1.0 / self.horizon),
+                    stagger=float(self.stagger), p=p, q=q, thresh=2 * (na + nb + spec.lag),
+                    ybuf=(2 * w, 3), ubuf=(2 * w, 3), a=(3, na + r), b=(3, nb),
+                    gain=(3, p + q + 1), new_a=(3, na + r), new_b=(3, nb))
 
-    def _refit(self, axes) -> None:
-        """Refit the models of ``axes`` on their current windows (all of them at once, or kept
-        if a fit fails or, with ``stable_only``, is unstable)."""
-        m = min(self._n, self.window)
-        try:
-            if self.spec.solver == "qr" and self.spec.integrators == 0:
-                new = self._fit_qr(m, axes)
-            else:
-                new = [fit_arx(self._y[-m:, i], self._u[-m:, i], self.spec) for i in axes]
-        except (CocarryError, np.linalg.LinAlgError):
-            return
-        if self.stable_only:
-            # an H-step forecast of an unstable A(q) explodes: keep the previous model.
-            # Allowed: modes that at most double over the horizon (integrator-like roots
-            # slightly above 1 are harmless; chosen from 1.01, 1.1, 2 and no guard on
-            # mjt1/2 and the recordings, docs/intention.md).
-            limit = 2.0 ** (1.0 / self.horizon)
-            if not all(roots_within(mdl.a, limit) for mdl in new):
-                return
-        if self._models is None:
-            if len(new) != 3:
-                return
-            models = new
-        else:
-            models = list(self._models)
-            for i, mdl in zip(axes, new, strict=True):
-                models[i] = mdl
-        self._models = models
-        if self._gain is None or len(axes) == 3:
-            self._gain = self._forecast_gain(models)
-        else:                       # only the refitted axes' forecast maps change
-            p, q, gy, gu, gf = self._forecast_gain(new)
-            if p != self._gain[0] or q != self._gain[1]:
-                self._gain = self._forecast_gain(models)
-            else:
-                _, _, GY, GU, GF = self._gain
-                for j, i in enumerate(axes):
-                    GY[:, i], GU[:, i], GF[i] = gy[:, j], gu[:, j], gf[j]
+    @property
+    def models(self) -> list[ARXModel] | None:
+        """The current per-axis models (copies), ``None`` before the first fit."""
+        S = core.ARX_STATE
+        if S.get(self._s, "have") == 0.0:
+            return None
+        A, B = S.view(self._s, "a"), S.view(self._s, "b")
+        return [ARXModel(a=A[i].copy(), b=B[i].copy(), nk=self.spec.nk) for i in range(3)]
 
-    def _fit_qr(self, m: int, axes=(0, 1, 2)) -> list[ARXModel]:
-        """:func:`fit_arx` of the last ``m`` samples of each axis for the ``qr`` solver without
-        integrators, bit for bit: the same regressors and the same LAPACK ``dgelsy`` (scipy's)
-        with the same ``cond`` and work size as ``scipy.linalg.lstsq(..., lapack_driver=
-        "gelsy")``, called from one compiled function (:func:`_gelsy_fit`) instead of through
-        the wrapper's checks and work-size query (18 µs instead of 27 µs per axis)."""
-        sp = self.spec
-        na, nb, nk = sp.na, sp.nb, sp.nk
-        n_par = na + nb
-        start = max(na, nk + nb - 1)
-        rows = m - start
-        if rows < n_par:
-            raise CocarryError(f"fit_arx: need more than {n_par + sp.lag} samples, got {m}")
-        if self._lapack is None or self._lapack[0] != rows:
-            from scipy.linalg import lapack
-            from scipy.linalg._basic import _compute_lwork
+    @property
+    def refit_event(self) -> str:
+        """What the last step's refit did: ``none`` (no refit), ``accepted``, ``failed`` or
+        ``unstable`` (discarded by ``stable_only``)."""
+        code = int(core.ARX_STATE.get(self._s, "event"))
+        return next(k for k, v in core.EVENT.items() if v == code)
 
-            X = np.zeros((rows, n_par), order="F")
-            fn_lw = lapack.get_lapack_funcs("gelsy_lwork", (X, X[:, 0]))
-            eps = float(np.finfo(float).eps)
-            self._lapack = (rows, eps, int(_compute_lwork(fn_lw, rows, n_par, 1, eps)))
-        _, eps, lwork = self._lapack
-        Y, U = self._y[-m:], self._u[-m:]
-        models = []
-        for i in axes:
-            theta, info = _gelsy_fit(Y, U, i, na, nb, nk, start, eps, lwork)
-            if info < 0:
-                raise np.linalg.LinAlgError(f"gelsy: illegal argument {-info}")
-            models.append(ARXModel(a=theta[:na].copy(), b=theta[na:].copy(), nk=nk))
-        return models
-
-    def _forecast_gain(self, models):
-        """The H-step forecast with the force held is linear in the last samples: with the state
-        ``z = [y_t .. y_{t-p+1}, u_t .. u_{t-q+1}, f]`` one step is ``z' = T z`` and
-        ``x̂(t + H) = (T^H)[0] · z``. Returns the first rows of ``T^H`` per axis, split into
-        the y, u and f parts; computed once per refit (compiled, :func:`_forecast_rows`), so a
-        sample costs three dot products instead of three H-step Python recursions
-        (:meth:`ARXModel.forecast`, same result to rounding)."""
-        nk, nb = self.spec.nk, self.spec.nb
-        p = max(max(len(m.a) for m in models), 1)   # na = 0 still gets a (zero) y slot
-        q = max(nk + nb - 1, 1)
-        A = np.zeros((len(models), p))
-        B = np.zeros((len(models), nb))
-        for i, m in enumerate(models):
-            A[i, : len(m.a)] = m.a
-            B[i] = m.b[:nb]
-        g = _forecast_rows(A, B, nk, q, self.horizon)
-        return p, q, g[:, :p].T.copy(), g[:, p:p + q].T.copy(), g[:, p + q].copy()
-
-    def _step(self, x, f):
+    def window_samples(self) -> tuple[np.ndarray, np.ndarray]:
+        """The positions and forces the next refit sees, ``(m, 3)`` each, oldest first."""
+        S = core.ARX_STATE
         w = self.window
-        i = self._i = (self._i + 1) % w
-        yb, ub = self._ybuf, self._ubuf
-        yb[i] = yb[i + w] = x
-        ub[i] = ub[i + w] = f
-        self._y = yb[i + 1: i + 1 + w]
-        self._u = ub[i + 1: i + 1 + w]
-        self._n += 1
-        if self._n >= 2 * (self.spec.na + self.spec.nb + self.spec.lag):
-            if self._models is None:
-                self._refit((0, 1, 2))
-            elif self.stagger:
-                phase = self._n % self.refit
-                if phase < 3:
-                    self._refit((phase,))
-            elif self._n % self.refit == 0:
-                self._refit((0, 1, 2))
-        if self._models is None:
-            return x.copy()
-        _, _, gy, gu, gf = self._gain
-        # x̂ = sum_k gy[k] y[t-k] + sum_k gu[k] u[t-k] + gf f (compiled; an unstable refit
-        # returns x itself: it must not send the robot away)
-        return _forecast_apply(gy, gu, gf, self._y, self._u, f, x)
+        m = min(int(S.get(self._s, "n")), w)
+        i = int(S.get(self._s, "newest"))
+        rows = slice(i + 1 + w - m, i + 1 + w)
+        return S.view(self._s, "ybuf")[rows].copy(), S.view(self._s, "ubuf")[rows].copy()
 
 
 class ArxOnline(OnlinePredictor):
-    """Recursive-least-squares ARX on the velocity increment, O(1) time and memory per sample.
+    """Recursive-least-squares ARX on the velocity increment, O(1) time and memory per sample
+    (compiled: :mod:`cocarry.core.pred_rls`).
 
     Model per axis (``d(t) = x(t) − x(t−1)``, one known integrator)::
 
@@ -542,97 +311,24 @@ class ArxOnline(OnlinePredictor):
         self.dead_zone = positive(dead_zone, "dead_zone", allow_zero=True)
         self.max_speed = positive(max_speed, "max_speed")
         self.n_par = self.na + self._nf * self.nb + int(self.bias)
-
-    def _reset(self, x0):
         n = self.n_par
-        self.theta = np.zeros((3, n))
-        self.P = np.tile(np.eye(n) * self.p0, (3, 1, 1))
-        self._x = x0.copy()
-        self._d = Ring(max(self.na, 1) + 1, np.zeros(3))          # scaled increments
-        self._f = Ring(self.nk + self.nb + 1, np.zeros(3))        # scaled forces
-        self._phi = np.zeros((3, n))
-        self._active = np.zeros(3, dtype=bool)
+        self._build("arx-rls", rls.RLS_PARAMS, rls.RLS_STATE, na=self.na, nb=self.nb,
+                    nk=self.nk, bias=float(self.bias), coupled=float(self.coupled), n_par=n,
+                    lam=self.lam, p0=self.p0, p_max=self.p_max, d_scale=self.d_scale,
+                    f_scale=self.f_scale, dead_zone=self.dead_zone, max_speed=self.max_speed,
+                    theta=(3, n), P=(3, n, n), d_ring=(max(self.na, 1) + 1, 3),
+                    f_ring=(self.nk + self.nb + 1, 3), phi=(3, n), Pphi=(n,),
+                    hist=(max(self.na, 1),))
 
-    def _step(self, x, f):
-        d_new = (x - self._x) / self.d_scale
-        self._x = x.copy()
-        self._f.push(f / self.f_scale)  # f_ring.last(k) = f(t - k)
-        phi = self._phi                 # regressor of d(t); d_ring.last(i) = d(t - 1 - i)
-        for i in range(self.na):
-            phi[:, i] = self._d.last(i)
-        for j in range(self.nb):
-            if self.coupled:  # every axis sees all three force components
-                phi[:, self.na + 3 * j: self.na + 3 * j + 3] = self._f.last(self.nk + j)
-            else:
-                phi[:, self.na + j] = self._f.last(self.nk + j)
-        if self.bias:
-            phi[:, -1] = 1.0
-        self._update(phi, d_new)
-        self._d.push(d_new)
-        return self._predict(x, f)
+    @property
+    def theta(self) -> np.ndarray:
+        """The scaled coefficients per axis, ``(3, n_par)`` (a copy)."""
+        return rls.RLS_STATE.get(self._s, "theta")
 
-    def _update(self, phi: np.ndarray, y: np.ndarray) -> None:
-        energy = np.abs(phi[:, : self.n_par - int(self.bias)]).max(axis=1)
-        active = (energy > self.dead_zone) | (np.abs(y) > self.dead_zone)
-        self._active = active
-        if not active.any():
-            return
-        P = self.P
-        Pphi = np.einsum("aij,aj->ai", P, phi)
-        denom = self.lam + np.einsum("ai,ai->a", phi, Pphi)
-        K = Pphi / denom[:, None]
-        err = y - np.einsum("ai,ai->a", self.theta, phi)
-        m = active[:, None]
-        self.theta += np.where(m, K * err[:, None], 0.0)
-        newP = (P - K[:, :, None] * Pphi[:, None, :]) / self.lam
-        newP = 0.5 * (newP + newP.transpose(0, 2, 1))
-        tr = np.einsum("aii->a", newP)
-        cap = self.p_max * self.n_par
-        over = tr > cap
-        if over.any():
-            newP[over] *= (cap / tr[over])[:, None, None]
-        self.P = np.where(m[:, :, None], newP, P)
-
-    def _predict(self, x, f):
-        """Sum of the next ``H`` increments of the fitted model, future force held at f(t).
-
-        The increments obey the IIR recursion ``d(k) = Σ a_i d(k−i) + g(k)`` with a known
-        input term ``g``; scipy's ``lfilter`` runs it (initial state from the newest
-        increments) instead of a Python loop over the horizon.
-        """
-        from scipy.signal import lfilter
-
-        H, na, nb, nk = self.horizon, self.na, self.nb, self.nk
-        th = self.theta
-        fs = f / self.f_scale
-        # input term g(k), k = 1..H: force taps f(t+k-nk-j) — held value once in the future
-        g = np.empty((3, H))
-        g[:] = th[:, -1:] if self.bias else 0.0
-        for j in range(nb):
-            lag = nk + j - 1          # f(t + k - nk - j) with k = 1 is f(t - lag)
-            # tap matrix: axis <- force component (diagonal unless coupled)
-            M = (th[:, na + 3 * j: na + 3 * j + 3] if self.coupled
-                 else np.diag(th[:, na + j]))
-            n_past = min(max(lag, 0), H)
-            if n_past:
-                past = np.array([self._f.last(lag - k) for k in range(n_past)])
-                g[:, :n_past] += M @ past.T
-            g[:, n_past:] += (M @ fs)[:, None]
-        total = np.empty(3)
-        den = np.concatenate([[1.0], np.zeros(na)])
-        for ax in range(3):
-            if not self._active[ax]:
-                total[ax] = 0.0       # at rest with no force: no motion predicted
-                continue
-            a = th[ax, :na]
-            den[1:] = -a
-            zi = np.array([sum(a[i] * self._d.last(i - k)[ax] for i in range(k, na))
-                           for k in range(na)])
-            dk = lfilter([1.0], den, g[ax], zi=zi)[0] if na else g[ax]
-            total[ax] = dk.sum()
-        dmax = self.max_speed * self.dt / self.d_scale * H
-        np.clip(total, -dmax, dmax, out=total)
-        return x + total * self.d_scale
+    @property
+    def P(self) -> np.ndarray:
+        """The RLS covariance per axis, ``(3, n_par, n_par)`` (a copy)."""
+        return rls.RLS_STATE.get(self._s, "P")
 
     @property
     def coefficients(self) -> dict:
@@ -645,3 +341,4 @@ class ArxOnline(OnlinePredictor):
             b = b.reshape(3, self.nb, 3)
         c = th[:, -1] * self.d_scale if self.bias else np.zeros(3)
         return {"a": a, "b": b, "c": c}
+

@@ -27,7 +27,10 @@ Deviations from MATLAB's ``narxnet`` and why (each closes one failure the thesis
 
 Training: :func:`train_narx` — per-trajectory regressor blocks (never concatenated across
 trajectories), held-out blocks for validation with MATLAB's early stop (6 validation failures),
-trainlm's μ schedule (1e-3, ×0.1 on success, ×10 on failure, stop above 1e10).
+trainlm's μ schedule (1e-3, ×0.1 on success, ×10 on failure, stop above 1e10). Training is
+offline and stays numpy; the forward pass (evaluation, closed-loop simulation, the online
+predictor, the thesis protocol's forecast) is the compiled core's
+(:mod:`cocarry.core.pred_narx`).
 """
 
 from __future__ import annotations
@@ -40,6 +43,7 @@ import numpy as np
 
 from .. import DEFAULT_DT
 from .._validation import positive
+from ..core import pred_narx as core
 from ..errors import CocarryError, DataFormatError
 from ._base import OnlinePredictor, check_pair
 
@@ -88,25 +92,38 @@ class NarxNet:
         self.W2 = p[h * N_IN + h:].copy()
 
     # ---------------------------------------------------------------- evaluation
+    def _weights(self):
+        """``(W1, b1, h0, W2)`` as the core takes them (contiguous float64, ``h0 = tanh(b1)``)."""
+        W1 = np.ascontiguousarray(self.W1, dtype=float)
+        b1 = np.ascontiguousarray(self.b1, dtype=float)
+        W2 = np.ascontiguousarray(self.W2, dtype=float)
+        h0 = np.empty_like(b1)
+        core.narx_h0(b1, h0)
+        return W1, b1, h0, W2
+
     def forward_scaled(self, Z: np.ndarray) -> np.ndarray:
-        """Network output (scaled increment) for scaled regressors ``Z`` (n, 4)."""
-        H = np.tanh(Z @ self.W1.T + self.b1)
-        return (H - np.tanh(self.b1)) @ self.W2
+        """Network output (scaled increment) for scaled regressors ``Z`` (n, 4)
+        (:func:`cocarry.core.pred_narx.narx_out` per row)."""
+        Z = np.ascontiguousarray(Z, dtype=float)
+        out = np.empty(Z.shape[0])
+        core.narx_forward_rows(*self._weights(), Z, out)
+        return out
 
     def jacobian(self, Z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Output and its analytic Jacobian w.r.t. the parameter vector, ``(n,)``, ``(n, P)``."""
+        """Output and its analytic Jacobian w.r.t. the parameter vector, ``(n,)``, ``(n, P)``
+        (training)."""
         H = np.tanh(Z @ self.W1.T + self.b1)
         h0 = np.tanh(self.b1)
-        out = (H - h0) @ self.W2
         G = (1.0 - H**2) * self.W2                    # d out / d (pre-activation), (n, h)
         dW1 = G[:, :, None] * Z[:, None, :]           # (n, h, 4)
         db1 = G - (1.0 - h0**2) * self.W2              # minus the h(0) term
         dW2 = H - h0
         J = np.concatenate([dW1.reshape(Z.shape[0], -1), db1, dW2], axis=1)
-        return out, J
+        return self.forward_scaled(Z), J
 
     def simulate(self, force, y0, d0=(0.0, 0.0), u0=(0.0, 0.0)) -> np.ndarray:
-        """Closed-loop (parallel) simulation: positions ``(n, k)`` from forces ``(n, k)`` [N].
+        """Closed-loop (parallel) simulation: positions ``(n, k)`` from forces ``(n, k)`` [N]
+        (:func:`cocarry.core.pred_narx.narx_simulate`).
 
         ``y0`` (k,) is the position at sample 0; ``d0`` the increments d(0), d(−1) and ``u0``
         the forces before sample 0 — zeros mean the motion starts at rest. Row t of the result
@@ -115,26 +132,22 @@ class NarxNet:
         f = np.asarray(force, dtype=float)
         if f.ndim == 1:
             f = f[:, None]
+        k = f.shape[1]
+        return self._simulate(f, np.broadcast_to(np.asarray(y0, dtype=float), (k,)),
+                              d0[0], d0[1], np.full(k, float(u0[0])))
+
+    def _simulate(self, f, y0, d1, d2, u_before) -> np.ndarray:
+        """:meth:`simulate` with ``d1``, ``d2`` [m/sample] and ``u_before`` [N] per axis."""
         n, k = f.shape
-        y = np.empty((n, k))
-        y[0] = y0
-        us = f / self.u_scale
-        d1 = np.full(k, d0[0] / self.d_scale)
-        d2 = np.full(k, d0[1] / self.d_scale)
-        u1 = us[0]
-        u2 = np.full(k, u0[0] / self.u_scale)
-        W1, b1, W2 = self.W1, self.b1, self.W2
-        h0 = np.tanh(b1)
-        # The recursion is inherently sequential (closed loop): a loop over samples, vectorised
-        # over axes.
-        r = self.a_scale / self.d_scale
-        for t in range(1, n):
-            z = np.stack([u1, u2, d1, d2], axis=1)
-            d = d1 + r * ((np.tanh(z @ W1.T + b1) - h0) @ W2)
-            y[t] = y[t - 1] + d * self.d_scale
-            d2, d1 = d1, d
-            u2, u1 = u1, us[t]
-        return y
+        out = np.empty((n, k))
+        ones = np.ones(k)
+        core.narx_simulate(*self._weights(), self.a_scale / self.d_scale, self.d_scale,
+                           np.ascontiguousarray(f / self.u_scale),
+                           np.ascontiguousarray(u_before / self.u_scale * ones),
+                           np.asarray(d1, dtype=float) / self.d_scale * ones,
+                           np.asarray(d2, dtype=float) / self.d_scale * ones,
+                           np.array(y0, dtype=float), out)
+        return out
 
     # ---------------------------------------------------------------- persistence
     def save(self, path: str | Path) -> Path:
@@ -341,7 +354,8 @@ def train_narx(blocks, hidden: int = 10, epochs: int = 200, seed: int = 0,
 # ====================================================================== online / batch use
 class NarxPredictor(OnlinePredictor):
     """Online H-step prediction with a NARX network: the last two measured increments and forces
-    start a closed-loop rollout of ``H`` steps with the force held at ``f(t)``.
+    start a closed-loop rollout of ``H`` steps with the force held at ``f(t)`` (compiled:
+    :mod:`cocarry.core.pred_narx`).
 
     ``model`` is a :class:`NarxNet` or a path (default: the shipped model). ``force_gain``
     multiplies the measured force before it enters the network (e.g. to use a network trained
@@ -354,37 +368,13 @@ class NarxPredictor(OnlinePredictor):
         super().__init__(horizon, dt)
         self.net = model if isinstance(model, NarxNet) else load_narx(model)
         self.force_gain = positive(force_gain, "force_gain")
-
-    def _reset(self, x0):
-        self._x = x0.copy()
-        self._d1 = np.zeros(3)
-        self._d2 = np.zeros(3)
-        self._u1 = np.zeros(3)
-
-    def _step(self, x, f):
-        net = self.net
-        d_new = (x - self._x) / net.d_scale
-        self._x = x.copy()
-        self._d2, self._d1 = self._d1, d_new
-        u_now = f * self.force_gain / net.u_scale
-        u1, u2 = u_now, self._u1          # for d(t+1): u(t), u(t-1)
-        self._u1 = u_now
-        d1, d2 = self._d1, self._d2
-        W1, b1, W2 = net.W1, net.b1, net.W2
-        h0 = np.tanh(b1)
-        r = net.a_scale / net.d_scale
-        wd1, wd2 = W1[:, 2], W1[:, 3]
-        # first step: u(t), u(t-1); afterwards both force taps are the held f(t), so the
-        # force part of the pre-activation is a constant computed once
-        pre_u = np.outer(u1, W1[:, 0]) + np.outer(u2, W1[:, 1]) + b1
-        pre_held = np.outer(u1, W1[:, 0] + W1[:, 1]) + b1
-        total = np.zeros(3)
-        for k in range(self.horizon):
-            pre = (pre_u if k == 0 else pre_held) + np.outer(d1, wd1) + np.outer(d2, wd2)
-            d = d1 + r * ((np.tanh(pre) - h0) @ W2)
-            total += d
-            d2, d1 = d1, d
-        return x + total * net.d_scale
+        W1, b1, h0, W2 = self.net._weights()
+        h = b1.shape[0]
+        self._build("narx", core.NARX_PARAMS, core.NARX_STATE, u_scale=self.net.u_scale,
+                    d_scale=self.net.d_scale, a_scale=self.net.a_scale,
+                    force_gain=self.force_gain, W1=(h, 4), b1=(h,), W2=(h,), h0=(h,))
+        for key, val in (("W1", W1), ("b1", b1), ("W2", W2), ("h0", h0)):
+            core.NARX_PARAMS.set(self._p, key, val)
 
 
 class NarxBatch:
@@ -399,28 +389,11 @@ class NarxBatch:
         return self.net
 
     def forecast(self, net, y, u, u_future):
+        """Positions of the ``len(u_future)`` samples after ``y``: the closed loop from the
+        last sample of ``y`` and its last two increments; the first forecast sample's force
+        taps are the last two forces of ``u``, then ``u_future``."""
         g = self.force_gain
         f_all = np.vstack([u[-2:], u_future]) * g  # rows: t-2, t-1, t, t+1, ...
-        d0 = (y[-1] - y[-2], y[-2] - y[-3]) if len(y) >= 3 else (0.0, 0.0)
-        sim = _simulate_from(net, y[-1], d0, f_all)
-        return sim
-
-
-def _simulate_from(net: NarxNet, y_last, d0, f_all) -> np.ndarray:
-    """Closed loop from the last known sample: ``f_all`` rows are forces at t−2, t−1, t, …;
-    returns the positions at t, t+1, … (``len(f_all) − 2`` rows)."""
-    k = f_all.shape[1]
-    us = f_all / net.u_scale
-    d1 = np.asarray(d0[0], dtype=float) / net.d_scale * np.ones(k)
-    d2 = np.asarray(d0[1], dtype=float) / net.d_scale * np.ones(k)
-    y = np.asarray(y_last, dtype=float).copy()
-    h0 = np.tanh(net.b1)
-    r = net.a_scale / net.d_scale
-    out = np.empty((f_all.shape[0] - 2, k))
-    for i in range(out.shape[0]):
-        z = np.stack([us[i + 1], us[i], d1, d2], axis=1)
-        d = d1 + r * ((np.tanh(z @ net.W1.T + net.b1) - h0) @ net.W2)
-        y = y + d * net.d_scale
-        out[i] = y
-        d2, d1 = d1, d
-    return out
+        d1, d2 = (y[-1] - y[-2], y[-2] - y[-3]) if len(y) >= 3 else (0.0, 0.0)
+        sim = net._simulate(f_all[1:], y[-1], d1, d2, f_all[0])
+        return sim[1:]
