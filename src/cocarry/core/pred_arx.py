@@ -45,7 +45,7 @@ from numba.extending import get_cython_function_address
 
 from .jit import jit
 from .layout import Layout, dyn2, dynamic
-from .pred_common import HEADER, OUT
+from .pred_common import HEADER, OUT, copy_into
 
 __all__ = ["ARX_PARAMS", "ARX_STATE", "EVENT", "FIT", "SOLVER", "arx_fit", "arx_gain_row",
            "arx_regressors", "arx_reset", "arx_simulate", "arx_step", "roots_within"]
@@ -170,7 +170,7 @@ def _gelsd(A, t, rcond, x):
     query = np.zeros(1)
     iquery = np.zeros(1, np.int32)
     b = np.zeros(max(rows, k))
-    b[:rows] = t
+    copy_into(b, t)
     _DGELSD(iv[0:].ctypes, iv[1:].ctypes, iv[2:].ctypes, A.ctypes, iv[3:].ctypes, b.ctypes,
             iv[4:].ctypes, sv.ctypes, rc.ctypes, iv[6:].ctypes, query.ctypes, iv[5:].ctypes,
             iquery.ctypes, info.ctypes)
@@ -315,7 +315,7 @@ def arx_simulate(a, b, nk, y_past, u, out):
     na, nb = a.shape[0], b.shape[0]
     n_past, n_fut = y_past.shape[0], out.shape[0]
     y = np.zeros(n_past + n_fut)
-    y[:n_past] = y_past
+    copy_into(y, y_past)
     for t in range(n_past, n_past + n_fut):
         acc = 0.0
         for i in range(na):
@@ -325,7 +325,7 @@ def arx_simulate(a, b, nk, y_past, u, out):
             if k >= 0:
                 acc += b[j] * u[k]
         y[t] = acc
-    out[:] = y[n_past:]
+        out[t - n_past] = acc
 
 
 @jit
@@ -358,8 +358,8 @@ def arx_gain_row(a, b, nk, p, q, horizon, out):
             for r in range(n):
                 acc += g[r] * T[r, c]
             h[c] = acc
-        g[:] = h
-    out[:] = g
+        copy_into(g, h)
+    copy_into(out, g)
 
 
 # ------------------------------------------------------------------------------ the predictor
@@ -368,7 +368,7 @@ def arx_reset(p, s, x0):
     yb = dyn2(s, _S.ybuf)
     ub = dyn2(s, _S.ubuf)
     for r in range(yb.shape[0]):
-        yb[r] = x0
+        copy_into(yb[r], x0)
         ub[r] = 0.0
     dyn2(s, _S.a)[:] = 0.0
     dyn2(s, _S.b)[:] = 0.0
@@ -404,8 +404,8 @@ def _refit(p, s, a0, a1):
     G = dyn2(s, _S.gain)
     pp, qq, H = int(p[_P.p]), int(p[_P.q]), int(p[_P.horizon])
     for ax in range(a0, a1):
-        A[ax] = new_a[ax]
-        B[ax] = new_b[ax]
+        copy_into(A[ax], new_a[ax])
+        copy_into(B[ax], new_b[ax])
         arx_gain_row(A[ax], B[ax], nk, pp, qq, H, G[ax])
     s[_S.have] = 1.0
     return _EV_OK
@@ -418,10 +418,10 @@ def arx_step(p, s, x, f, out):
     s[_S.newest] = i
     yb = dyn2(s, _S.ybuf)
     ub = dyn2(s, _S.ubuf)
-    yb[i] = x
-    yb[i + w] = x
-    ub[i] = f
-    ub[i + w] = f
+    copy_into(yb[i], x)
+    copy_into(yb[i + w], x)
+    copy_into(ub[i], f)
+    copy_into(ub[i + w], f)
     n = int(s[_S.n]) + 1
     s[_S.n] = n
     a0 = a1 = 0                 # the axes a0 … a1 − 1 to refit this sample
@@ -438,7 +438,7 @@ def arx_step(p, s, x, f, out):
     s[_S.event] = _refit(p, s, a0, a1) if a1 > a0 else _EV_NONE
     xh = out[_O.x_hat]
     if s[_S.have] == 0.0:
-        xh[:] = x
+        copy_into(xh, x)
         return
     G = dyn2(s, _S.gain)
     pp, qq = int(p[_P.p]), int(p[_P.q])
@@ -457,4 +457,4 @@ def arx_step(p, s, x, f, out):
         if not abs(v - x[c]) <= 10.0:
             ok = False
     if not ok:
-        xh[:] = x
+        copy_into(xh, x)

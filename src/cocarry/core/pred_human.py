@@ -14,7 +14,7 @@ from __future__ import annotations
 
 from .jit import jit
 from .layout import Layout
-from .pred_common import HEADER, OUT
+from .pred_common import HEADER, OUT, copy_into
 
 __all__ = ["HI_PARAMS", "HI_STATE", "human_inverse_reset", "human_inverse_step"]
 
@@ -33,7 +33,7 @@ _O = OUT.ix
 @jit
 def human_inverse_reset(p, s, x0):
     s[_S.e] = 0.0
-    s[_S.x1] = x0
+    copy_into(s[_S.x1], x0)
     s[_S.v1] = 0.0
     s[_S.a] = 0.0
 

@@ -21,7 +21,7 @@ import numpy as np
 
 from .jit import jit
 from .layout import Layout, dyn1, dyn2, dynamic
-from .pred_common import HEADER, OUT
+from .pred_common import HEADER, OUT, copy_into
 
 __all__ = ["MJ_PARAMS", "MJ_STATE", "minjerk_reset", "minjerk_step", "profile", "profile_many",
            "refit_grid"]
@@ -152,7 +152,7 @@ def refit_grid(X, lag, durations, phases, best_delta):
 def minjerk_reset(p, s, x0):
     hist = dyn2(s, _S.hist)
     for r in range(hist.shape[0]):
-        hist[r] = x0
+        copy_into(hist[r], x0)
     s[_S.newest] = hist.shape[0] - 1
     s[_S.k] = 0.0
     s[_S.have] = 0.0
@@ -165,7 +165,7 @@ def minjerk_step(p, s, x, f, out):
     nw = hist.shape[0]
     i = (int(s[_S.newest]) + 1) % nw
     s[_S.newest] = i
-    hist[i] = x
+    copy_into(hist[i], x)
     k = int(s[_S.k]) + 1
     s[_S.k] = k
     refit = int(p[_P.refit])
@@ -174,7 +174,7 @@ def minjerk_step(p, s, x, f, out):
         idx = dyn1(p, _P.idx)
         X = dyn2(s, _S.X)
         for j in range(idx.shape[0]):
-            X[j] = hist[(i + 1 + int(idx[j])) % nw]
+            copy_into(X[j], hist[(i + 1 + int(idx[j])) % nw])
         T, tau = refit_grid(X, dyn1(p, _P.lag), dyn1(p, _P.durations), dyn1(p, _P.phases),
                             fit[0:3])
         fit[3] = T
@@ -184,7 +184,7 @@ def minjerk_step(p, s, x, f, out):
     if rated:
         out[_O.rates] = 1.0
     xh = out[_O.x_hat]
-    xh[:] = x
+    copy_into(xh, x)
     if s[_S.have] == 0.0:
         return
     dt = p[_P.dt]

@@ -22,7 +22,7 @@ import math
 
 from .jit import jit
 from .layout import Layout, dyn1, dyn2, dynamic
-from .pred_common import HEADER, OUT
+from .pred_common import HEADER, OUT, copy_into
 
 __all__ = ["NARX_PARAMS", "NARX_STATE", "narx_forward_rows", "narx_h0", "narx_out",
            "narx_reset", "narx_simulate", "narx_step"]
@@ -76,7 +76,7 @@ def narx_simulate(W1, b1, h0, W2, r, d_scale, us, u_before, d1, d2, y0, out):
     n, k = us.shape
     if n == 0:
         return
-    out[0] = y0
+    copy_into(out[0], y0)
     for t in range(1, n):
         for c in range(k):
             u2 = us[t - 2, c] if t >= 2 else u_before[c]
@@ -88,7 +88,7 @@ def narx_simulate(W1, b1, h0, W2, r, d_scale, us, u_before, d1, d2, y0, out):
 
 @jit
 def narx_reset(p, s, x0):
-    s[_S.x_prev] = x0
+    copy_into(s[_S.x_prev], x0)
     s[_S.d1] = 0.0
     s[_S.d2] = 0.0
     s[_S.u1] = 0.0

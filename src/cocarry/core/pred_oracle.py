@@ -14,7 +14,7 @@ from __future__ import annotations
 
 from .jit import jit
 from .layout import Layout, dyn2, dynamic
-from .pred_common import HEADER, OUT
+from .pred_common import HEADER, OUT, copy_into
 
 __all__ = ["ORACLE_PARAMS", "ORACLE_STATE", "oracle_reset", "oracle_step"]
 
@@ -48,6 +48,6 @@ def oracle_step(p, s, x, f, out):
     for c in range(3):
         xh[c] = x[c] + ahead[c] - now[c]
     if 0 <= j < n:
-        out[_O.velocity] = now[3:6]
-        out[_O.acceleration] = now[6:9]
+        copy_into(out[_O.velocity], now[3:6])
+        copy_into(out[_O.acceleration], now[6:9])
     out[_O.rates] = 1.0

@@ -18,9 +18,11 @@ forces while the tap still reaches back before ``t``) — and sums the increment
 
 from __future__ import annotations
 
+import numpy as np
+
 from .jit import jit
 from .layout import Layout, dyn1, dyn2, dyn3, dynamic
-from .pred_common import HEADER, OUT
+from .pred_common import HEADER, OUT, copy_into
 
 __all__ = ["RLS_PARAMS", "RLS_STATE", "rls_reset", "rls_step"]
 
@@ -51,7 +53,7 @@ def rls_reset(p, s, x0):
     for a in range(3):
         for i in range(n):
             P[a, i, i] = p[_P.p0]
-    s[_S.x_prev] = x0
+    copy_into(s[_S.x_prev], x0)
     dr = dyn2(s, _S.d_ring)
     fr = dyn2(s, _S.f_ring)
     dr[:] = 0.0
@@ -119,8 +121,10 @@ def rls_step(p, s, x, f, out):
     n = int(p[_P.n_par])
     ds, fs = p[_P.d_scale], p[_P.f_scale]
     xp = s[_S.x_prev]
-    y = (x - xp) / ds               # the new increment d(t), (3,)
-    xp[:] = x
+    y = np.empty(3)                 # the new increment d(t)
+    for c in range(3):
+        y[c] = (x[c] - xp[c]) / ds
+        xp[c] = x[c]
     fr = dyn2(s, _S.f_ring)
     nf = fr.shape[0]
     fi = (int(s[_S.f_newest]) + 1) % nf
@@ -145,7 +149,7 @@ def rls_step(p, s, x, f, out):
             phi[a, n - 1] = 1.0
     _update(p, s, phi, y)
     di = (di + 1) % nd
-    dr[di] = y
+    copy_into(dr[di], y)
     s[_S.d_newest] = di
     # the H-step forecast, force held at f(t)
     H = int(p[_P.horizon])

@@ -217,7 +217,9 @@ class OnlinePredictor:
 
 def warm_up() -> None:
     """Compile (or load from numba's disk cache) the core's predictor dispatcher
-    (:mod:`cocarry.core.predictor`, every kind at once) now, not in a timed cycle."""
+    (:func:`~cocarry.core.predictor.predictor_reset` / ``predictor_step``, every kind at once)
+    now, not in a timed cycle. (``predictor_run``, of :meth:`OnlinePredictor.predict_batch`,
+    compiles on its first use.)"""
     from ..core import pred_basic
 
     p = pred_basic.HOLD_PARAMS.new(kind=KIND["hold"], horizon=1, dt=DEFAULT_DT)
@@ -225,4 +227,3 @@ def warm_up() -> None:
     z = np.zeros(3)
     predictor_reset(p, s, z)
     predictor_step(p, s, z, z, np.zeros(OUT.size))
-    predictor_run(p, s, np.zeros((1, 3)), np.zeros((1, 3)), np.zeros((1, OUT.size)))
