@@ -197,6 +197,19 @@ def test_sbl_online_learns_increment_model():
     assert np.sqrt(np.mean(err**2)) < 0.1 * np.sqrt(np.mean(hold**2))
 
 
+def test_narx_predictor_refuses_an_inconsistent_network():
+    net = load_narx()
+    bad = NarxNet(W1=net.W1[:, :3], b1=net.b1, W2=net.W2, u_scale=1, d_scale=1, a_scale=1)
+    with pytest.raises(CocarryError, match="shapes"):
+        make_predictor("narx", 5, model=bad)
+    bad = NarxNet(W1=net.W1, b1=net.b1 * np.nan, W2=net.W2, u_scale=1, d_scale=1, a_scale=1)
+    with pytest.raises(CocarryError, match="non-finite"):
+        make_predictor("narx", 5, model=bad)
+    bad = NarxNet(W1=net.W1, b1=net.b1, W2=net.W2, u_scale=1, d_scale=0.0, a_scale=1)
+    with pytest.raises(CocarryError, match="d_scale"):
+        make_predictor("narx", 5, model=bad)
+
+
 def test_narx_training_validates():
     with pytest.raises(CocarryError):
         train_narx([(np.zeros(10), np.zeros(10))], progress=False)

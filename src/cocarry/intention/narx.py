@@ -366,7 +366,7 @@ class NarxPredictor(OnlinePredictor):
 
     def __init__(self, horizon, dt=DEFAULT_DT, model=None, force_gain: float = 1.0):
         super().__init__(horizon, dt)
-        self.net = model if isinstance(model, NarxNet) else load_narx(model)
+        self.net = _checked(model if isinstance(model, NarxNet) else load_narx(model))
         self.force_gain = positive(force_gain, "force_gain")
         W1, b1, h0, W2 = self.net._weights()
         h = b1.shape[0]
@@ -377,12 +377,27 @@ class NarxPredictor(OnlinePredictor):
             core.NARX_PARAMS.set(self._p, key, val)
 
 
+def _checked(net: NarxNet) -> NarxNet:
+    """``net`` if its weights have consistent shapes and are finite and its scales positive
+    (the compiled forward pass indexes them without checks)."""
+    W1, b1, W2 = (np.asarray(v, dtype=float) for v in (net.W1, net.b1, net.W2))
+    if W1.ndim != 2 or W1.shape[1] != N_IN or b1.shape != (W1.shape[0],) or W2.shape != b1.shape:
+        raise CocarryError(f"narx model: inconsistent weight shapes W1 {W1.shape}, b1 "
+                           f"{b1.shape}, W2 {W2.shape} (expected (h, {N_IN}), (h,), (h,))")
+    for name, arr in (("W1", W1), ("b1", b1), ("W2", W2)):
+        if not np.isfinite(arr).all():
+            raise CocarryError(f"narx model: non-finite weights in {name}")
+    for name in ("u_scale", "d_scale", "a_scale"):
+        positive(getattr(net, name), f"narx model: {name}")
+    return net
+
+
 class NarxBatch:
     """Thesis-protocol use of a trained network: no refit, a closed-loop forecast from the
     newest two samples of the (predicted) history."""
 
     def __init__(self, model=None, force_gain: float = 1.0):
-        self.net = model if isinstance(model, NarxNet) else load_narx(model)
+        self.net = _checked(model if isinstance(model, NarxNet) else load_narx(model))
         self.force_gain = positive(force_gain, "force_gain")
 
     def fit(self, y, u):
