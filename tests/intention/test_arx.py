@@ -191,6 +191,24 @@ def test_rls_no_windup_when_motion_stops():
     np.testing.assert_allclose(out[-1], pos[-1], atol=1e-9)  # at rest: predicts rest
 
 
+@pytest.mark.parametrize("solver", ["qr", "svd"])
+def test_fit_is_scale_invariant_up_to_huge_finite_data(solver):
+    """A diverged thesis-protocol forecast feeds the refit huge finite values: the least
+    squares still solves them (scaling y and u together leaves the coefficients unchanged);
+    only non-finite data fail."""
+    rng = np.random.default_rng(1)
+    u = rng.normal(size=400)
+    y = _simulate([-1.5, 0.7], [0.5, 0.25], 1, u)
+    spec = ARXSpec(na=2, nb=2, nk=1, solver=solver)
+    ref = fit_arx(y, u, spec)
+    scale = 1e306 if solver == "qr" else 1e150     # (svd: the column RMS squares the data)
+    big = fit_arx(scale * y, scale * u, spec)      # qr: sum(|y|) overflows, the data do not
+    np.testing.assert_allclose(big.a, ref.a, rtol=1e-9)
+    np.testing.assert_allclose(big.b, ref.b, rtol=1e-9)
+    with pytest.raises(CocarryError, match="finite"):
+        fit_arx(np.r_[y[:-1], np.inf], u, spec)
+
+
 def test_arx_spec_validation():
     with pytest.raises(CocarryError, match="na"):
         ARXSpec(na=-1)

@@ -248,13 +248,12 @@ def arx_fit(Y, U, col, na, nb, nk, integrators, solver, rcond, a_out, b_out):
     n_par = na + nb
     if XT.shape[1] < n_par:
         return _FEW
-    total = 0.0
-    for r in range(t.shape[0]):
-        total += t[r]
+    for r in range(t.shape[0]):     # overflowed data: LAPACK must not see inf or NaN
+        if not np.isfinite(t[r]):
+            return _LAPACK
         for j in range(n_par):
-            total += XT[j, r]
-    if not np.isfinite(total):      # overflowed data (LAPACK must not see inf or NaN)
-        return _LAPACK
+            if not np.isfinite(XT[j, r]):
+                return _LAPACK
     theta = np.empty(n_par)
     if solver == _QR:
         info = _gelsy(XT, t, _EPS, theta)
