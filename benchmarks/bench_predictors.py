@@ -18,7 +18,8 @@ Run: ``OPENBLAS_NUM_THREADS=1 PYTHONPATH=src python benchmarks/bench_predictors.
 3. ``--cold``: deletes numba's cache files (``*.nbi``, ``*.nbc``) of ``src/cocarry/core`` and
    times, in a fresh process, the import of ``cocarry.intention`` and the first call of the
    dispatcher (``cocarry.intention._base.warm_up``: every predictor kind compiles at once),
-   then the same in a second process (loaded from the cache).
+   then the same in a second process (loaded from the cache); wall and CPU time (on the shared
+   machine the wall time depends on the other load).
 BLAS is pinned to one thread (multi-threaded BLAS makes tiny matrix operations 10–100× slower
 on a shared 2-core machine).
 """
@@ -105,8 +106,9 @@ def cold_start() -> None:
         f.unlink()
     code = ("import time\nt0 = time.perf_counter()\n"
             "from cocarry.intention._base import warm_up\n"
-            "t1 = time.perf_counter()\nwarm_up()\nt2 = time.perf_counter()\n"
-            "print(f'{t1 - t0:.2f} {t2 - t1:.2f}')\n")
+            "t1, c1 = time.perf_counter(), time.process_time()\nwarm_up()\n"
+            "t2, c2 = time.perf_counter(), time.process_time()\n"
+            "print(f'{t1 - t0:.2f} {t2 - t1:.2f} {c2 - c1:.2f}')\n")
     env = dict(os.environ, PYTHONPATH=str(CORE.parents[1]) + os.pathsep
                + os.environ.get("PYTHONPATH", ""))
     env.pop("NUMBA_CACHE_DIR", None)
@@ -115,9 +117,9 @@ def cold_start() -> None:
     for label in ("cold (compile)", "warm (cache)"):
         out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True,
                              text=True, check=True)
-        imp, first = out.stdout.split()
+        imp, first, cpu = out.stdout.split()
         print(f"  {label:15s} import cocarry.intention {imp} s, first dispatcher call "
-              f"{first} s")
+              f"{first} s (CPU {cpu} s)")
 
 
 def main() -> None:
