@@ -133,7 +133,7 @@ def test_plain_python_gives_the_compiled_result(replays, tmp_path):
     x, f = replays["x"][:N_PLAIN], replays["f"][:N_PLAIN]
     assert set(plain_cases()) == set(NAMES)
     out = tmp_path / "plain.npz"
-    code = ("import sys, numpy as np\n"
+    _python("import sys, numpy as np\n"
             f"sys.path.insert(0, {str(HERE)!r})\n"
             "import numba\n"
             "assert numba.config.DISABLE_JIT\n"
@@ -142,12 +142,7 @@ def test_plain_python_gives_the_compiled_result(replays, tmp_path):
             "from test_reference_replays import run_plain_cases, REF, N_PLAIN\n"
             "z = np.load(REF)\n"
             "res = run_plain_cases(z['x'][:N_PLAIN], z['f'][:N_PLAIN])\n"
-            f"np.savez({str(out)!r}, **res)\n")
-    env = dict(os.environ, NUMBA_DISABLE_JIT="1",
-               PYTHONPATH=str(SRC) + os.pathsep + os.environ.get("PYTHONPATH", ""))
-    proc = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True,
-                          text=True, timeout=900)
-    assert proc.returncode == 0, proc.stderr[-3000:]
+            f"np.savez({str(out)!r}, **res)\n", NUMBA_DISABLE_JIT="1")
     compiled = run_plain_cases(x, f)
     with np.load(out) as plain:
         for key, got in compiled.items():
@@ -160,13 +155,18 @@ def test_predictor_dispatcher_cache_stamp_is_the_same_in_every_process():
     """numba's disk cache of the dispatcher must load in the next process: its stamp holds
     nothing process-specific (e.g. the address of the LAPACK routine; a recompile costs
     ~20 s)."""
-    env = dict(os.environ, PYTHONPATH=str(SRC) + os.pathsep + os.environ.get("PYTHONPATH", ""))
     code = ("from cocarry.core import predictor\n"
             "print(predictor.predictor_step._cache._cache_file._source_stamp[1])\n")
-    stamps = []
-    for _ in range(2):
-        out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True,
-                             text=True, timeout=300)
-        assert out.returncode == 0, out.stderr
-        stamps.append(out.stdout.split()[-1])
-    assert stamps[0] == stamps[1] and len(stamps[0]) == 40
+    first, second = (_python(code).split()[-1] for _ in range(2))
+    assert first == second and len(first) == 40
+
+
+def _python(code: str, **env) -> str:
+    """Run ``code`` in a fresh interpreter (this ``src`` first on the path, ``env`` added);
+    its stdout."""
+    env = dict(os.environ, **env,
+               PYTHONPATH=str(SRC) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    proc = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True,
+                          text=True, timeout=900)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    return proc.stdout

@@ -176,14 +176,20 @@ def load_narx(path: str | Path | None = None) -> NarxNet:
             meta = json.loads(str(z["meta"]))
     except (KeyError, ValueError, OSError) as exc:
         raise DataFormatError(f"{p}: not a readable NARX model ({exc})") from None
-    if W1.ndim != 2 or W1.shape[1] != N_IN or b1.shape != (W1.shape[0],) or W2.shape != b1.shape:
-        raise DataFormatError(f"{p}: inconsistent weight shapes {W1.shape}, {b1.shape}, "
-                              f"{W2.shape}")
-    for name, arr in (("W1", W1), ("b1", b1), ("W2", W2)):
-        if not np.isfinite(arr).all():
-            raise DataFormatError(f"{p}: non-finite weights in {name}")
+    _check_weights(W1, b1, W2, str(p), DataFormatError)
     return NarxNet(W1=W1, b1=b1, W2=W2, u_scale=u_scale, d_scale=d_scale, a_scale=a_scale,
                    dt=dt, meta=meta)
+
+
+def _check_weights(W1, b1, W2, what: str, error=CocarryError) -> None:
+    """Raise ``error`` naming ``what`` unless the weights have consistent shapes ``(h, 4)``,
+    ``(h,)``, ``(h,)`` and are finite (the compiled forward pass indexes them unchecked)."""
+    if W1.ndim != 2 or W1.shape[1] != N_IN or b1.shape != (W1.shape[0],) or W2.shape != b1.shape:
+        raise error(f"{what}: inconsistent weight shapes W1 {W1.shape}, b1 {b1.shape}, W2 "
+                    f"{W2.shape} (expected (h, {N_IN}), (h,), (h,))")
+    for name, arr in (("W1", W1), ("b1", b1), ("W2", W2)):
+        if not np.isfinite(arr).all():
+            raise error(f"{what}: non-finite weights in {name}")
 
 
 # ====================================================================== training
@@ -378,15 +384,10 @@ class NarxPredictor(OnlinePredictor):
 
 
 def _checked(net: NarxNet) -> NarxNet:
-    """``net`` if its weights have consistent shapes and are finite and its scales positive
-    (the compiled forward pass indexes them without checks)."""
-    W1, b1, W2 = (np.asarray(v, dtype=float) for v in (net.W1, net.b1, net.W2))
-    if W1.ndim != 2 or W1.shape[1] != N_IN or b1.shape != (W1.shape[0],) or W2.shape != b1.shape:
-        raise CocarryError(f"narx model: inconsistent weight shapes W1 {W1.shape}, b1 "
-                           f"{b1.shape}, W2 {W2.shape} (expected (h, {N_IN}), (h,), (h,))")
-    for name, arr in (("W1", W1), ("b1", b1), ("W2", W2)):
-        if not np.isfinite(arr).all():
-            raise CocarryError(f"narx model: non-finite weights in {name}")
+    """``net`` if its weights are consistent and finite (:func:`_check_weights`) and its
+    scales positive."""
+    _check_weights(*(np.asarray(v, dtype=float) for v in (net.W1, net.b1, net.W2)),
+                   "narx model")
     for name in ("u_scale", "d_scale", "a_scale"):
         positive(getattr(net, name), f"narx model: {name}")
     return net
