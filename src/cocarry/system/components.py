@@ -58,9 +58,10 @@ def make_predictor_or_none(name: str, horizon: int, dt: float, settings: dict | 
     human's initial mass, damping and stiffness); their horizon is at least 1 sample.
     ``human-inverse`` accepts a horizon of 0, every other predictor needs >= 1.
 
-    Every predictor runs in the compiled core except ``sbl`` (Python-only: its online step is
-    called back from the compiled cycle, ~3–5 ms per sample). Errors (unknown name, bad
-    settings) are :class:`CocarryError` naming them."""
+    Every predictor runs in the compiled core except ``sbl``, which is Python-only: the
+    compiled cycle calls its online step back (0.4–2.5 ms per sample on average, several ms
+    on some; docs/intention.md). Errors (unknown name, bad settings) are
+    :class:`CocarryError` naming them."""
     if name == "none":
         if settings:
             raise CocarryError(f"predictor 'none' takes no settings, got {sorted(settings)}")
