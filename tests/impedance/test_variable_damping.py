@@ -2,6 +2,7 @@
 
 import numpy as np
 import pytest
+from scipy import signal
 
 from cocarry.errors import CocarryError
 from cocarry.impedance import (
@@ -87,25 +88,89 @@ def test_impossible_parameters_are_rejected(kw):
         VariableDamping(**kw)
 
 
-def test_fast_step_equals_the_reference_filter_and_damping_law():
-    # step() is hand-written in floats for the 500 Hz loop; it must equal the vectorised
-    # reference path (CausalFilter differentiator + damping_law, eq. 3.31) to rounding.
-    import numpy as np
+def _thesis_reference(x, dt, s, b_ub, b_lb, b_c, p_max, p_min, mass, cutoff=10.0):
+    """Eqs. 3.31, 3.32 (corrected signs) and 3.35 in plain numpy, the filter by scipy: the
+    causal 2nd-order Butterworth started at the first sample's steady state, backward
+    differences, p = ẋẍ."""
+    sos = signal.butter(2, cutoff, "lowpass", fs=1 / dt, output="sos")
+    xf = signal.sosfilt(sos, x, axis=0, zi=signal.sosfilt_zi(sos)[:, :, None] * x[0])[0]
+    v = np.diff(xf, axis=0, prepend=x[:1]) / dt
+    a = np.diff(v, axis=0, prepend=np.zeros((1, 3))) / dt
+    p = v * a
+    k_p = np.log((1 + s) / (1 - s)) / np.asarray(p_max)        # eq. 3.32, signs corrected
+    k_n = np.log((1 - s) / (1 + s)) / np.asarray(p_min)
+    with np.errstate(over="ignore"):
+        b = np.where(p >= 0, -b_lb + 2 * b_lb / (1 + np.exp(-k_p * p)) + b_c,      # eq. 3.31
+                     b_ub - 2 * b_ub / (1 + np.exp(-k_n * p)) + b_c)
+    k = np.maximum(b, 0) ** 2 / (4 * np.asarray(mass))                          # eq. 3.35
+    return p, b, k
 
-    from cocarry.impedance.variable_damping import VariableDamping, critically_damped_stiffness
+
+@pytest.mark.parametrize("settings", [
+    {},
+    {"p_max": [0.05, 0.1, 0.02], "p_min": [-0.04, -0.1, -0.03], "mass": [1, 2, 3], "b_c": 5.0,
+     "cutoff": 6.0, "s": 0.9, "b_ub": 45.0, "b_lb": -10.0},
+])
+def test_step_run_and_intent_follow_the_thesis_equations(settings):
+    """The compiled step, ``run`` and ``user_intent`` against eqs. 3.31/3.35 in numpy with
+    scipy's filter. Tolerance 1e-9 of the damping range: the same filter recursion in another
+    summation order differs by ~1e-16 m, which the two divisions by dt = 2 ms amplify to
+    ~1e-11 in p (measured: damping within 3e-14 N·s/m)."""
+    from cocarry.impedance import user_intent
+    from cocarry.trajectories import Trajectory
 
     rng = np.random.default_rng(5)
-    t = np.arange(3000) * 0.002
+    dt = 0.002
+    t = np.arange(3000) * dt
     x = np.column_stack([0.3 * np.sin(1.3 * t), 0.2 * np.cos(0.7 * t), 0.05 * t]) \
         + rng.normal(0, 1e-4, (t.size, 3))
-    fast = VariableDamping(p_max=[0.05, 0.1, 0.02], p_min=[-0.04, -0.1, -0.03], mass=[1, 2, 3])
-    ref = VariableDamping(p_max=[0.05, 0.1, 0.02], p_min=[-0.04, -0.1, -0.03], mass=[1, 2, 3])
-    for xk in x:
-        est = fast.step(xk)
-        b = ref.damping(ref._intent(xk))
-        np.testing.assert_allclose(fast.intent, ref.intent, rtol=1e-9, atol=1e-12)
-        np.testing.assert_allclose(est.damping, b, rtol=1e-12, atol=1e-9)
-        np.testing.assert_allclose(
-            est.stiffness, critically_damped_stiffness(np.maximum(b, 0), ref.mass),
-            rtol=1e-12, atol=1e-9)
-    assert est.damping.min() >= -20 - 1e-9 and est.damping.max() <= 60 + 1e-9
+    law = dict(TABLE_3_8, p_max=0.1, p_min=-0.1, mass=1.0)
+    law.update({k: v for k, v in settings.items() if k != "cutoff"})
+    p, b, k = _thesis_reference(x, dt, **law, cutoff=settings.get("cutoff", 10.0))
+    assert b.min() < 0 < b.max()                       # both branches of eq. 3.31 are exercised
+    vd = VariableDamping(dt, **settings)
+    tol = 1e-9 * (law["b_ub"] - law["b_lb"])
+    intents = []
+    for j, xk in enumerate(x):
+        e = vd.step(xk)
+        intents.append(vd.intent)
+        np.testing.assert_allclose(e.damping, b[j], rtol=0, atol=tol)
+        np.testing.assert_allclose(e.stiffness, k[j], rtol=1e-9, atol=tol)
+        np.testing.assert_array_equal(e.mass, np.broadcast_to(law["mass"], (3,)))
+        assert e.mass_std is None and e.stiffness_std is None
+    np.testing.assert_allclose(intents, p, rtol=1e-9, atol=1e-9 * np.abs(p).max())
+    track = vd.run(Trajectory(t=t, position=x))
+    np.testing.assert_allclose(track.damping, b, rtol=0, atol=tol)
+    np.testing.assert_allclose(track.stiffness, k, rtol=1e-9, atol=tol)
+    np.testing.assert_allclose(track.final.damping, b[-1], rtol=0, atol=tol)
+    ui = user_intent(Trajectory(t=t, position=x), cutoff=settings.get("cutoff", 10.0))
+    np.testing.assert_allclose(ui, p, rtol=1e-9, atol=1e-9 * np.abs(p).max())
+    # the batch law is the step's law
+    np.testing.assert_allclose(vd.damping(p), b, rtol=0, atol=tol)
+
+
+def test_run_and_calibrate_refuse_another_sample_time():
+    from cocarry.trajectories import Trajectory
+
+    t = np.arange(100) * 0.004
+    tr = Trajectory(t=t, position=np.zeros((100, 3)))
+    for call in (VariableDamping(0.002).run, VariableDamping(0.002).calibrate):
+        with pytest.raises(CocarryError, match="sample time"):
+            call(tr)
+
+
+@pytest.mark.parametrize("x", [[np.nan, 0, 0], [0, np.inf, 0], [0, 0], [[0, 0, 0]]])
+def test_step_rejects_bad_samples(x):
+    vd = VariableDamping()
+    with pytest.raises(CocarryError, match="finite|shape"):
+        vd.step(x)
+    with pytest.raises(CocarryError, match="finite|shape"):
+        vd.step(np.zeros(3), x)
+
+
+@pytest.mark.parametrize("kw", [{"p_max": [0.1, 0.2]}, {"p_min": np.full((2, 3), -0.1)},
+                                {"p_max": "a"}, {"cutoff": 300.0}, {"mass": [1.0, 2.0]},
+                                {"b_ub": "x"}])
+def test_bad_ranges_and_shapes_are_rejected(kw):
+    with pytest.raises(CocarryError):
+        VariableDamping(**kw)

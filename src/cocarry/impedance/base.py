@@ -22,6 +22,7 @@ from .._validation import as_samples, positive, same_length
 from ..core import est_python
 from ..core.est_common import KIND, OUT
 from ..core.estimator import estimator_reset, estimator_step
+from ..core.filt import sos_start, sos_step
 from ..errors import CocarryError
 
 __all__ = ["CausalFilter", "ConstantImpedance", "ImpedanceEstimate", "ImpedanceTrack",
@@ -97,31 +98,41 @@ class ImpedanceTrack:
 
 
 class CausalFilter:
-    """A causal IIR filter (second-order sections) applied sample by sample to a vector of
-    channels. Hand-written direct form II transposed because ``scipy.signal.sosfilt`` costs
-    ~20 µs per call, too much for one sample at 500 Hz; the coefficients come from scipy."""
+    """A causal IIR filter (second-order sections ``sos``, rows ``[b0, b1, b2, 1, a1, a2]``)
+    applied sample by sample to a vector of ``n_channels`` channels: the core's
+    :func:`~cocarry.core.filt.sos_step` (``scipy.signal.sosfilt`` costs ~20 µs per call, too much
+    for one sample at 500 Hz; the coefficients come from scipy)."""
 
     def __init__(self, sos, n_channels: int):
-        self.sos = np.asarray(sos, float)
+        sos = np.array(sos, dtype=float, ndmin=2)
+        if sos.ndim != 2 or sos.shape[1] != 6 or len(sos) == 0 or not np.all(np.isfinite(sos)):
+            raise CocarryError(f"sos: expected finite second-order sections of shape (n, 6), "
+                               f"got {sos.shape}")
+        if np.any(sos[:, 3] != 1.0):
+            raise CocarryError("sos: every section needs a0 = 1 (scipy.signal.butter(..., "
+                               "output='sos') designs them so)")
+        if isinstance(n_channels, bool) or int(n_channels) != n_channels or n_channels < 1:
+            raise CocarryError(f"n_channels: must be an integer >= 1, got {n_channels!r}")
+        self.sos = sos
         self.n = int(n_channels)
+        self._zi = np.ascontiguousarray(signal.sosfilt_zi(sos))
         self.reset()
 
     def reset(self, value=None) -> None:
         """Zero the state, or set it to the steady state for a constant input ``value``."""
         self.z = np.zeros((len(self.sos), 2, self.n))
         if value is not None:
-            zi = signal.sosfilt_zi(self.sos)  # (n_sections, 2) for unit step
-            self.z = zi[:, :, None] * np.asarray(value, float)[None, None, :]
+            sos_start(self._zi, self._channels(value), self.z)
+
+    def _channels(self, u) -> np.ndarray:
+        u = np.array(u, dtype=float)
+        if u.shape != (self.n,):
+            raise CocarryError(f"filter input: expected shape ({self.n},), got {u.shape}")
+        return u
 
     def __call__(self, u) -> np.ndarray:
-        y = np.asarray(u, float)
-        z = self.z
-        for i, (b0, b1, b2, _a0, a1, a2) in enumerate(self.sos):
-            zi = z[i]
-            out = b0 * y + zi[0]
-            zi[0] = b1 * y - a1 * out + zi[1]
-            zi[1] = b2 * y - a2 * out
-            y = out
+        y = self._channels(u)
+        sos_step(self.sos, self.z, y, y)
         return y
 
 

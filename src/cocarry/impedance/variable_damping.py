@@ -20,24 +20,33 @@ with negative damping is not passive, so a controller using it needs an energy t
 at zero); :attr:`VariableDamping.damping_lower_bound` gives the bound it must be prepared for.
 Velocity and acceleration come from a causal filtered differentiator (2nd-order Butterworth low
 pass on position, then backward differences).
+
+The computation is :mod:`cocarry.core.est_vd` (compiled); this module validates the settings,
+designs the filter, owns the core arrays and runs the core over recordings (:func:`user_intent`,
+:meth:`VariableDamping.run`), so the online step, the batch helpers and the compiled 500 Hz cycle
+share one implementation.
 """
 
 from __future__ import annotations
-
-import math
 
 import numpy as np
 from scipy import signal
 
 from .. import DEFAULT_DT
 from .._validation import as_array, in_range, positive
+from ..core import est_vd as core
+from ..core.est_common import OUT
+from ..core.estimator import estimator_run
 from ..errors import CocarryError
-from .base import CausalFilter, ImpedanceEstimate, ImpedanceTrack, check_dt, check_xf, check_xf_step
+from .base import ImpedanceTrack, OnlineEstimator, check_xf, estimate_from_out
 
 __all__ = ["VariableDamping", "critically_damped_stiffness", "damping_law", "user_intent"]
 
 TABLE_3_8 = {"b_ub": 60.0, "b_lb": -20.0, "b_c": 0.0, "s": 0.95}
 """Thesis Table 3.8 (from Bitz et al.)."""
+
+_O = OUT.ix
+_ZERO3 = np.zeros(3)
 
 
 def critically_damped_stiffness(damping, mass):
@@ -62,21 +71,18 @@ def critically_damped_stiffness(damping, mass):
     return d**2 / (4.0 * m)
 
 
-_ZERO3 = np.zeros(3)
-
-
-def _expit(u: float) -> float:
-    """Logistic 1 / (1 + exp(-u)) for one float without overflow."""
-    if u >= 0:
-        return 1.0 / (1.0 + math.exp(-u))
-    e = math.exp(u)
-    return e / (1.0 + e)
-
-
 def _gains(s, p_max, p_min):
     k_p = np.log((1 + s) / (1 - s)) / p_max
     k_n = np.log((1 - s) / (1 + s)) / p_min
     return k_p, k_n
+
+
+def _check_range(p_max, p_min):
+    p_max = as_array(p_max, "p_max")
+    p_min = as_array(p_min, "p_min")
+    if np.any(p_max <= 0) or np.any(p_min >= 0):
+        raise CocarryError(f"p_max must be > 0 and p_min < 0, got {p_max}, {p_min}")
+    return p_max, p_min
 
 
 def damping_law(p, b_ub=60.0, b_lb=-20.0, b_c=0.0, s=0.95, p_max=0.1, p_min=-0.1):
@@ -89,17 +95,18 @@ def damping_law(p, b_ub=60.0, b_lb=-20.0, b_c=0.0, s=0.95, p_max=0.1, p_min=-0.1
     p = as_array(p, "user intent")
     b_ub, b_lb, b_c = float(b_ub), float(b_lb), float(b_c)
     _check_law(b_ub, b_lb, b_c, s)
-    p_max = as_array(p_max, "p_max")
-    p_min = as_array(p_min, "p_min")
-    if np.any(p_max <= 0) or np.any(p_min >= 0):
-        raise CocarryError(f"p_max must be > 0 and p_min < 0, got {p_max}, {p_min}")
+    p_max, p_min = _check_range(p_max, p_min)
     k_p, k_n = _gains(s, p_max, p_min)
-    # logistic written with scipy's expit: no overflow for any |k p|
-    from scipy.special import expit
-
-    pos = -b_lb + 2 * b_lb * expit(k_p * p) + b_c
-    neg = b_ub - 2 * b_ub * expit(k_n * p) + b_c
-    return np.where(p >= 0, pos, neg)
+    try:
+        p, k_p, k_n = np.broadcast_arrays(p, k_p, k_n)
+    except ValueError:
+        raise CocarryError(f"p_max/p_min: shapes {p_max.shape}, {p_min.shape} do not broadcast "
+                           f"with the intent's {p.shape}") from None
+    out = np.empty(p.size)
+    core.damping_law_many(np.ascontiguousarray(p, float).ravel(),
+                          b_ub, b_lb, b_c, np.ascontiguousarray(k_p, float).ravel(),
+                          np.ascontiguousarray(k_n, float).ravel(), out)
+    return out.reshape(p.shape) if p.ndim else float(out[0])
 
 
 def _check_law(b_ub, b_lb, b_c, s):
@@ -119,13 +126,12 @@ def _check_law(b_ub, b_lb, b_c, s):
 
 def user_intent(traj, cutoff: float = 10.0) -> np.ndarray:
     """``ẋ ẍ`` per axis ``(n, 3)`` from a trajectory's position, with the same causal
-    filtered differentiator the online object uses."""
-    t, x, _, dt = check_xf(traj, need_force=False, min_samples=3)
-    vd = VariableDamping(dt=dt, cutoff=cutoff)
-    return np.array([vd._intent(xk) for xk in x])
+    filtered differentiator the online object uses (the core stepped over the recording)."""
+    _, x, _, dt = check_xf(traj, need_force=False, min_samples=3)
+    return VariableDamping(dt=dt, cutoff=cutoff)._intents(x)
 
 
-class VariableDamping:
+class VariableDamping(OnlineEstimator):
     """Online variable damping (see the module docstring).
 
     Parameters
@@ -144,17 +150,30 @@ class VariableDamping:
     def __init__(self, dt: float = DEFAULT_DT, b_ub: float = 60.0, b_lb: float = -20.0,
                  b_c: float = 0.0, s: float = 0.95, p_max=0.1, p_min=-0.1, mass=1.0,
                  cutoff: float = 10.0):
-        self.dt = check_dt(dt)
-        _check_law(float(b_ub), float(b_lb), float(b_c), float(s))
-        self.b_ub, self.b_lb, self.b_c, self.s = float(b_ub), float(b_lb), float(b_c), float(s)
-        self.set_range(p_max, p_min)
-        m = np.broadcast_to(as_array(mass, "mass"), (3,)).astype(float)
+        super().__init__(dt)
+        try:
+            b_ub, b_lb, b_c, s = float(b_ub), float(b_lb), float(b_c), float(s)
+        except (TypeError, ValueError):
+            raise CocarryError(f"b_ub, b_lb, b_c, s: must be numbers, got {b_ub!r}, {b_lb!r}, "
+                               f"{b_c!r}, {s!r}") from None
+        _check_law(b_ub, b_lb, b_c, s)
+        self.b_ub, self.b_lb, self.b_c, self.s = b_ub, b_lb, b_c, s
+        try:
+            m = np.broadcast_to(as_array(mass, "mass"), (3,)).astype(float)
+        except ValueError:
+            raise CocarryError(f"mass: expected a scalar or 3 values (per axis), got "
+                               f"{mass!r}") from None
         if np.any(m <= 0):
             raise CocarryError(f"mass: must be > 0, got {mass}")
         self.mass = m
         cutoff = positive(cutoff, "cutoff")
-        cutoff = in_range(cutoff, "cutoff", 1e-3, 0.45 / self.dt)
-        self._sos = signal.butter(2, cutoff, "lowpass", fs=1 / self.dt, output="sos")
+        self.cutoff = in_range(cutoff, "cutoff", 1e-3, 0.45 / self.dt)
+        sos = signal.butter(2, self.cutoff, "lowpass", fs=1 / self.dt, output="sos")
+        self._build("variable-damping", core.VD_PARAMS, core.VD_STATE, b_ub=b_ub, b_lb=b_lb,
+                    b_c=b_c, mass=m, sos=sos.shape, zi=(len(sos), 2), z=(len(sos), 2, 3))
+        core.VD_PARAMS.view(self._p, "sos")[...] = sos
+        core.VD_PARAMS.view(self._p, "zi")[...] = signal.sosfilt_zi(sos)
+        self.set_range(p_max, p_min)
         self.reset()
 
     @property
@@ -168,22 +187,34 @@ class VariableDamping:
         """``b_ub + b_c`` per axis."""
         return np.full(3, self.b_ub + self.b_c)
 
+    @property
+    def intent(self) -> np.ndarray:
+        """The user intent ``ẋẍ`` (3,) of the last sample [m²/s³] (0 after :meth:`reset`)."""
+        return core.VD_STATE.get(self._s, "intent")
+
     def set_range(self, p_max, p_min) -> None:
         """Set ``(ẋẍ)max`` / ``(ẋẍ)min`` (scalars or ``(3,)``)."""
-        pmax = np.broadcast_to(as_array(p_max, "p_max"), (3,)).astype(float)
-        pmin = np.broadcast_to(as_array(p_min, "p_min"), (3,)).astype(float)
-        if np.any(pmax <= 0) or np.any(pmin >= 0):
-            raise CocarryError(f"p_max must be > 0 and p_min < 0, got {p_max}, {p_min}")
+        pmax, pmin = _check_range(p_max, p_min)
+        try:
+            pmax = np.broadcast_to(pmax, (3,)).astype(float)
+            pmin = np.broadcast_to(pmin, (3,)).astype(float)
+        except ValueError:
+            raise CocarryError(f"p_max/p_min: expected scalars or 3 values (per axis), got "
+                               f"{p_max!r}, {p_min!r}") from None
         self.p_max, self.p_min = pmax, pmin
         k_p, k_n = _gains(self.s, pmax, pmin)
-        self._k_f = (k_p.tolist(), k_n.tolist())  # plain floats for the 500 Hz step
+        core.VD_PARAMS.set(self._p, "k_p", k_p)
+        core.VD_PARAMS.set(self._p, "k_n", k_n)
 
     def calibrate(self, traj, quantile: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
         """Set ``p_max``/``p_min`` per axis from the intent of a recorded normal movement (its
-        ``quantile`` of the positive / negative values; 1 = the extremes). Axes without
-        movement keep their current values. Returns ``(p_max, p_min)``."""
+        ``quantile`` of the positive / negative values; 1 = the extremes), measured with this
+        object's differentiator. Axes without movement keep their current values. Returns
+        ``(p_max, p_min)``. Resets the object."""
         q = in_range(quantile, "quantile", 0.5, 1.0)
-        p = user_intent(traj)
+        _, x, _, dt = check_xf(traj, need_force=False, min_samples=3)
+        self._check_rate(dt)
+        p = self._intents(x)
         pmax, pmin = self.p_max.copy(), self.p_min.copy()
         for j in range(3):
             pos, neg = p[:, j][p[:, j] > 0], p[:, j][p[:, j] < 0]
@@ -194,89 +225,41 @@ class VariableDamping:
         self.set_range(pmax, pmin)
         return self.p_max, self.p_min
 
-    def reset(self) -> None:
-        """Forget the differentiator state."""
-        self._filt = CausalFilter(self._sos, 3)
-        self._xf = None
-        self._vf = None
-        self.intent = np.zeros(3)
-        self._fast = None  # float state of step(): (filter state, last x_f, last v)
+    def _check_rate(self, dt: float) -> None:
+        if abs(dt - self.dt) > 1e-3 * self.dt:
+            raise CocarryError(f"trajectory sample time {dt} s differs from dt={self.dt} s")
 
-    def _intent(self, x) -> np.ndarray:
-        if self._xf is None:
-            self._filt.reset(x)
-            self._xf = np.asarray(x, float).copy()
-            self._vf = np.zeros(3)
-        xf = self._filt(x)
-        v = (xf - self._xf) / self.dt
-        a = (v - self._vf) / self.dt
-        self._xf, self._vf = xf, v
-        self.intent = v * a
-        return self.intent
+    def _intents(self, x) -> np.ndarray:
+        """The intent of every sample of the positions ``x`` ``(n, 3)``, from a reset."""
+        self.reset()
+        out = np.empty((len(x), 3))
+        core.vd_intents(self._p, self._s, np.ascontiguousarray(x, float), out)
+        self.reset()
+        return out
 
     def damping(self, intent) -> np.ndarray:
         """Eq. 3.31 for an intent ``(3,)`` or ``(n, 3)``."""
         return damping_law(intent, self.b_ub, self.b_lb, self.b_c, self.s, self.p_max,
                            self.p_min)
 
-    def step(self, x, f=None) -> ImpedanceEstimate:
+    def step(self, x, f=None):
         """One sample of position ``x`` (3,) [m] (the force is not used) → damping, the
-        critically damped stiffness (eq. 3.35) and the admittance mass.
-
-        Runs every 2 ms in the controller, so it is written in plain floats (the same filter,
-        differentiator and eq. 3.31 as :meth:`_intent` / :func:`damping_law`, which ``run`` and
-        the tests compare it with); numpy calls on 3-vectors cost ~1 µs each.
-        """
-        if f is None:
-            f = _ZERO3
-        x, _ = check_xf_step(x, f)
-        xs = x.tolist()
-        dt = self.dt
-        if self._fast is None:
-            zi = signal.sosfilt_zi(self._sos)
-            state = [[[float(zi[i, j]) * xs[c] for c in range(3)] for j in range(2)]
-                     for i in range(len(self._sos))]
-            self._fast = (state, list(xs), [0.0, 0.0, 0.0], self._sos.tolist())
-        state, x_prev, v_prev, sos = self._fast
-        k_p, k_n = self._k_f
-        b_ub, b_lb, b_c = self.b_ub, self.b_lb, self.b_c
-        b = [0.0, 0.0, 0.0]
-        intent = [0.0, 0.0, 0.0]
-        for c in range(3):
-            y = xs[c]
-            for i, (b0, b1, b2, _a0, a1, a2) in enumerate(sos):  # DF-II transposed
-                z = state[i]
-                out = b0 * y + z[0][c]
-                z[0][c] = b1 * y - a1 * out + z[1][c]
-                z[1][c] = b2 * y - a2 * out
-                y = out
-            v = (y - x_prev[c]) / dt
-            p = v * (v - v_prev[c]) / dt
-            x_prev[c], v_prev[c] = y, v
-            intent[c] = p
-            # eq. 3.31 with a logistic that cannot overflow (as scipy's expit)
-            if p >= 0:
-                b[c] = -b_lb + 2.0 * b_lb * _expit(k_p[c] * p) + b_c
-            else:
-                b[c] = b_ub - 2.0 * b_ub * _expit(k_n[c] * p) + b_c
-        self.intent = np.array(intent)
-        m = self.mass
-        damping = np.array(b)
-        # stiffness of the damping clipped at 0: eq. 3.35 has no solution for b < 0 (see
-        # critically_damped_stiffness); the damping itself is reported unclipped
-        stiffness = np.array([(bb * bb / (4.0 * m[c]) if bb > 0 else 0.0)
-                              for c, bb in enumerate(b)])
-        return ImpedanceEstimate(mass=m.copy(), damping=damping, stiffness=stiffness)
+        critically damped stiffness (eq. 3.35) and the admittance mass."""
+        return super().step(x, _ZERO3 if f is None else f)
 
     def run(self, traj, calibrate: bool = False) -> ImpedanceTrack:
         """Apply to a whole trajectory (optionally calibrating ``p_max``/``p_min`` on it)."""
-        t, x, _, _ = check_xf(traj, need_force=False, min_samples=3)
+        t, x, _, dt = check_xf(traj, need_force=False, min_samples=3)
+        self._check_rate(dt)
         if calibrate:
             self.calibrate(traj)
         self.reset()
-        ests = [self.step(xk) for xk in x]
-        return ImpedanceTrack.from_steps(self.name, t, ests,
-                                         info={"p_max": self.p_max.tolist(),
-                                               "p_min": self.p_min.tolist(),
-                                               "damping_lower_bound":
-                                                   self.damping_lower_bound.tolist()})
+        x = np.ascontiguousarray(x, float)
+        out = np.empty((len(x), OUT.size))
+        estimator_run(self._p, self._s, x, np.zeros_like(x), out)
+        track = ImpedanceTrack(self.name, t, mass=out[:, _O.mass], damping=out[:, _O.damping],
+                               stiffness=out[:, _O.stiffness],
+                               info={"p_max": self.p_max.tolist(), "p_min": self.p_min.tolist(),
+                                     "damping_lower_bound": self.damping_lower_bound.tolist()})
+        track.final = estimate_from_out(out[-1])
+        return track
