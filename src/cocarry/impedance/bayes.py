@@ -31,12 +31,12 @@ from scipy import signal
 from .. import DEFAULT_DT
 from .._validation import positive
 from ..errors import CocarryError
-from .base import CausalFilter, ImpedanceEstimate, check_dt, check_xf_step
+from .base import CausalFilter, ImpedanceEstimate, OnlineEstimator
 
 __all__ = ["BayesStiffness"]
 
 
-class BayesStiffness:
+class BayesStiffness(OnlineEstimator):
     """Online Bayesian stiffness (see the module docstring).
 
     Parameters
@@ -55,7 +55,7 @@ class BayesStiffness:
     def __init__(self, dt: float = DEFAULT_DT, mu0: float = 500.0, sigma0: float = 500.0,
                  sigma: float = 2000.0, v_min: float = 0.01, memory: float | None = None,
                  cutoff: float = 20.0):
-        self.dt = check_dt(dt)
+        super().__init__(dt)
         try:
             self.mu0 = float(mu0)
         except (TypeError, ValueError):
@@ -72,19 +72,20 @@ class BayesStiffness:
             raise CocarryError(f"cutoff: {cutoff} Hz must be below Nyquist ({0.5 / self.dt} Hz)")
         self._sos = signal.butter(2, cutoff, "lowpass", fs=1 / self.dt, output="sos")
         self._lam = 1.0 if self.memory is None else float(np.exp(-self.dt / self.memory))
+        self._filt = CausalFilter(self._sos, 6)
         self.reset()
 
-    def reset(self) -> None:
-        """Back to the prior."""
-        self._filt = CausalFilter(self._sos, 6)
+    def _reset(self) -> None:
+        """Back to the prior (:meth:`reset`)."""
+        self._filt.reset()
         self._prev = None
         self.n = np.zeros(3)        # (discounted) number of observations
         self.total = np.zeros(3)    # (discounted) sum of observations
         self.total_sq = np.zeros(3)  # (discounted) sum of squared observations (consistency)
 
-    def step(self, x, f) -> ImpedanceEstimate:
-        """One sample of position ``x`` (3,) [m] and force ``f`` (3,) [N] → posterior."""
-        x, f = check_xf_step(x, f)
+    def _step(self, x, f) -> ImpedanceEstimate:
+        """One sample of position ``x`` (3,) [m] and force ``f`` (3,) [N] → posterior
+        (:meth:`step`, input checked)."""
         u = np.concatenate([x, f])
         if self._prev is None:
             self._filt.reset(u)

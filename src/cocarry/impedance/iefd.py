@@ -40,7 +40,7 @@ from scipy import optimize, signal
 from .. import DEFAULT_DT
 from .._validation import as_samples, positive
 from ..errors import CocarryError
-from .base import ImpedanceEstimate, ImpedanceTrack, check_dt, check_xf, check_xf_step
+from .base import ImpedanceEstimate, ImpedanceTrack, OnlineEstimator, check_xf
 
 __all__ = ["IEFDFit", "IEFDWindowed", "iefd", "mscohere", "spectral_args", "tfestimate",
            "time_domain_fit", "validate"]
@@ -399,16 +399,17 @@ def fits_to_estimate(fits) -> ImpedanceEstimate:
     return ImpedanceEstimate(**get)
 
 
-class IEFDWindowed:
+class IEFDWindowed(OnlineEstimator):
     """Windowed IEFD for online use: refit the last ``window`` seconds every ``hop`` seconds.
 
     ``step`` is cheap between refits; a refit costs a few milliseconds (run it off the 500 Hz
-    thread in a real controller). Until the first window is full the estimate is NaN.
+    thread in a real controller). Until the first window is full the estimate is NaN. Python
+    only: the compiled cycle calls it back (``python`` kind of :mod:`cocarry.core.estimator`).
     """
 
     def __init__(self, dt: float = DEFAULT_DT, model: str = "3", window: float = 4.0,
                  hop: float = 0.5, **fit_kw):
-        self.dt = check_dt(dt)
+        super().__init__(dt)
         if model not in ("3", "5"):
             raise CocarryError(f"model: expected '3' or '5', got {model!r}")
         self.model = model
@@ -422,14 +423,13 @@ class IEFDWindowed:
         self.fit_kw = fit_kw
         self.reset()
 
-    def reset(self) -> None:
+    def _reset(self) -> None:
         self._buf = np.zeros((self._n, 6))
         self._k = 0
         nan = np.full(3, np.nan)
         self._est = ImpedanceEstimate(mass=nan, damping=nan, stiffness=nan)
 
-    def step(self, x, f) -> ImpedanceEstimate:
-        x, f = check_xf_step(x, f)
+    def _step(self, x, f) -> ImpedanceEstimate:
         self._buf[self._k % self._n, :3] = x
         self._buf[self._k % self._n, 3:] = f
         self._k += 1
