@@ -159,8 +159,11 @@ def check_xf(traj, need_force: bool = True, min_samples: int = 16):
 
 def check_xf_step(x, f):
     """Validate one ``(3,)`` position and force sample (cheap)."""
-    x = np.asarray(x, float)
-    f = np.asarray(f, float)
+    try:
+        x = np.asarray(x, float)
+        f = np.asarray(f, float)
+    except (TypeError, ValueError):
+        raise CocarryError(f"step: x and f must be (3,) numbers, got {x!r} and {f!r}") from None
     if x.shape != (3,) or f.shape != (3,):
         raise CocarryError(f"step: expected x and f of shape (3,), got {x.shape} and {f.shape}")
     # a float sum is finite iff every term is (cheaper than two numpy reductions per cycle)
