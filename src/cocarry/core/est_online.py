@@ -241,12 +241,6 @@ def _update(p, s, phi, y, xb):
 
 
 @jit
-def _scaled_s2(p, s, r):
-    """Row ``r``'s residual variance × ``kappa / (1 + λ)``: the variance factor of its θ."""
-    return s[_S.s2][r] / max(s[_S.wsum][r], 1e-12) * p[_P.kappa] / (1 + p[_P.lam][r])
-
-
-@jit
 def online_std(p, s):
     """``s.std`` ← the standard deviation of every row's (K, D, M) (cached until the next
     update). RLS carries the prior in σ²-normalised units (P⁻¹ = P0⁻¹ + Σφφᵀ), so σ² P would
@@ -260,13 +254,15 @@ def online_std(p, s):
     sc, p0 = p[_P.scale], p[_P.p0]
     P = s[_S.P].reshape((6, 3, 3))
     std = s[_S.std].reshape((6, 3))
+    s2, wsum, lam, kappa = s[_S.s2], s[_S.wsum], p[_P.lam], p[_P.kappa]
     var = np.empty(3)
     Pinv = np.empty((3, 3))
     C = np.empty((3, 3))
     w = np.empty(3)
     V = np.empty((3, 3))
     for r in range(rows):
-        s2k = max(_scaled_s2(p, s, r), 1e-300)
+        # residual variance × kappa / (1 + λ): the variance factor of θ
+        s2k = max(s2[r] / max(wsum[r], 1e-12) * kappa / (1 + lam[r]), 1e-300)
         for i in range(3):
             var[i] = max(P[r, i, i], 0.0) * sc[i] ** 2
             std[r, i] = math.sqrt(var[i] * s2k)
@@ -286,7 +282,7 @@ def online_std(p, s):
                         acc += V[i, k] * max(w[k], 0.0) * V[j, k]
                     C[i, j] = acc / s2k
                 C[i, i] += 1.0 / p0[i]
-            if inverse(C.copy(), C):
+            if inverse(C, C):
                 for i in range(3):
                     std[r, i] = math.sqrt(max(C[i, i], 0.0)) * sc[i]
         if not s[_S.wsum][r] > 0.05:
@@ -302,6 +298,7 @@ def _disagree(p, s):
     theta = s[_S.theta].reshape((6, 3))
     P = s[_S.P].reshape((6, 3, 3))
     thr = p[_P.threshold]
+    s2, wsum, lam, kappa = s[_S.s2], s[_S.wsum], p[_P.lam], p[_P.kappa]
     bad = np.zeros(3, np.bool_)
     if p[_P.marginal] == 0.0:
         # d² = Δθᵀ (C_fast + C_slow)⁻¹ Δθ in scaled coordinates, C = P σ² κ / (1 + λ): the
@@ -310,7 +307,8 @@ def _disagree(p, s):
         d = np.empty(3)
         sol = np.empty(3)
         for a in range(3):
-            ss, sf = _scaled_s2(p, s, a), _scaled_s2(p, s, a + 3)
+            ss = s2[a] / max(wsum[a], 1e-12) * kappa / (1 + lam[a])
+            sf = s2[a + 3] / max(wsum[a + 3], 1e-12) * kappa / (1 + lam[a + 3])
             for i in range(3):
                 d[i] = theta[a + 3, i] - theta[a, i]
                 for j in range(3):
@@ -331,7 +329,6 @@ def _disagree(p, s):
                     std[a + 3, i] ** 2 + std[a, i] ** 2 + 1e-30)
                 zmax = max(zmax, z)
             bad[a] = zmax > thr
-    wsum = s[_S.wsum]
     e2s, ws, e2l, wl = s[_S.e2s], s[_S.ws], s[_S.e2l], s[_S.wl]
     over = s[_S.over]
     for a in range(3):
@@ -417,7 +414,7 @@ def _refit(p, s, a):
             A[i, i] += ridge
         if not solve(A, cb[k - 1], th):
             continue
-        pre = cc[k - 1] - _dot3(cb[k - 1], th)
+        pre = cc[k - 1] - (cb[k - 1, 0] * th[0] + cb[k - 1, 1] * th[1] + cb[k - 1, 2] * th[2])
         for i in range(3):
             for j in range(3):
                 A[i, j] = cA[n - 1, i, j] - cA[k - 1, i, j]
@@ -425,7 +422,7 @@ def _refit(p, s, a):
             b[i] = cb[n - 1, i] - cb[k - 1, i]
         if not solve(A, b, th):
             continue
-        post = (cc[n - 1] - cc[k - 1]) - _dot3(b, th)
+        post = (cc[n - 1] - cc[k - 1]) - (b[0] * th[0] + b[1] * th[1] + b[2] * th[2])
         if pre + post < best:
             best, k_best = pre + post, k
     if k_best < 0:
@@ -496,11 +493,6 @@ def _refit(p, s, a):
     s[_S.wsum][a] = wsum
     s[_S.delay] = m * p[_P.dt]
     return True
-
-
-@jit
-def _dot3(a, b):
-    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
 
 
 @jit
