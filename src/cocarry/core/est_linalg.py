@@ -72,10 +72,20 @@ def lu_solve(lu, piv, b):
 
 
 @jit
+def _copy2(a):
+    n, m = a.shape
+    out = np.empty((n, m))
+    for i in range(n):
+        for j in range(m):
+            out[i, j] = a[i, j]
+    return out
+
+
+@jit
 def solve(a, b, x):
     """``x`` ← ``a⁻¹ b`` (``a`` and ``b`` unchanged); False if ``a`` is singular."""
     n = a.shape[0]
-    lu = a.copy()
+    lu = _copy2(a)
     piv = np.empty(n, np.int64)
     if not lu_factor(lu, piv):
         return False
@@ -87,9 +97,9 @@ def solve(a, b, x):
 
 @jit
 def inverse(a, out):
-    """``out`` ← ``a⁻¹`` (``a`` unchanged); False if ``a`` is singular."""
+    """``out`` ← ``a⁻¹`` (``a`` unchanged, ``out`` may be ``a``); False if ``a`` is singular."""
     n = a.shape[0]
-    lu = a.copy()
+    lu = _copy2(a)
     piv = np.empty(n, np.int64)
     if not lu_factor(lu, piv):
         return False
@@ -110,7 +120,7 @@ def sym_eig(a, w, v):
     Cyclic Jacobi rotations until the off-diagonal part is below rounding (at most 60 sweeps;
     a 3×3 matrix needs 3–5)."""
     n = a.shape[0]
-    m = a.copy()
+    m = _copy2(a)
     v[:, :] = 0.0
     for i in range(n):
         v[i, i] = 1.0

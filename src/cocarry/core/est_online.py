@@ -73,7 +73,9 @@ _HEADERS = tuple((ONLINE_STATE.offsets[k], 1 + v.ndim) for k, v in ONLINE_STATE.
 
 @jit
 def online_reset(p, s):
-    keep = s[:ONLINE_STATE_SIZE].copy()
+    keep = np.empty(ONLINE_STATE_SIZE)
+    for i in range(ONLINE_STATE_SIZE):
+        keep[i] = s[i]
     s[:] = 0.0
     for h, width in _HEADERS:
         for i in range(h, h + width):
@@ -121,7 +123,7 @@ def online_step(p, s, x, f, out):
         for a in range(3):
             x0, x1, x2, x3, x4 = h[0, a], h[1, a], h[2, a], h[3, a], h[4, a]
             v = (-x0 + 8 * x1 - 8 * x3 + x4) / (12 * dt)
-            acc = (-x0 + 16 * x1 - 30 * x2 + 16 * x3 - x4) / (12 * dt**2)
+            acc = (-x0 + 16 * x1 - 30 * x2 + 16 * x3 - x4) / (12 * (dt * dt))
             phi[a, 0] = x2 * sc[0]
             phi[a, 1] = v * sc[1]
             phi[a, 2] = acc * sc[2]
@@ -154,12 +156,13 @@ def _update(p, s, phi, y, xb):
     lam = p[_P.lam]
     lf = lam[rows - 1]
     exc = s[_S.exc]
-    active = np.empty(3, np.bool_)
+    active = np.empty(3)                # 1.0: the axis moves in the band
     anyone = False
     for a in range(3):
-        exc[a] = lf * exc[a] + (1 - lf) * xb[a] ** 2
-        active[a] = math.sqrt(exc[a]) >= p[_P.min_excitation]
-        anyone = anyone or active[a]
+        exc[a] = lf * exc[a] + (1 - lf) * (xb[a] * xb[a])
+        on = math.sqrt(exc[a]) >= p[_P.min_excitation]
+        active[a] = 1.0 if on else 0.0
+        anyone = anyone or on
     if not anyone:
         return False
     s[_S.std_ok] = 0.0
@@ -171,7 +174,7 @@ def _update(p, s, phi, y, xb):
             for j in range(3):
                 bphi[i, a, j] = phi[a, j]
             by[i, a] = y[a]
-            bact[i, a] = 1.0 if active[a] else 0.0
+            bact[i, a] = active[a]
         s[_S.bi] = (i + 1) % nbuf
         s[_S.bfill] = min(s[_S.bfill] + 1.0, float(nbuf))
     theta = s[_S.theta].reshape((6, 3))
@@ -185,7 +188,7 @@ def _update(p, s, phi, y, xb):
     shrink = np.empty(3)
     for r in range(rows):
         a = r % 3
-        if not active[a]:
+        if active[a] == 0.0:
             continue
         lr_ = lam[r]
         ph = phi[a]
@@ -223,15 +226,15 @@ def _update(p, s, phi, y, xb):
             for j in range(3):
                 Pr[i, j] = newP[i, j] * (shrink[i] * shrink[j])
             Pr[i, i] = min(d[i], pmax[i])
-        s2[r] = lr_ * s2[r] + (1 - lr_) * err**2 * lr_ / denom
+        s2[r] = lr_ * s2[r] + (1 - lr_) * (err * err) * lr_ / denom
         wsum[r] = lr_ * wsum[r] + (1 - lr_)
         if r < 3:
-            e2[r] = err**2
+            e2[r] = err * err
     if rows == 6:
         lr, ll = p[_P.lr], lam[0]
         e2s, ws, e2l, wl = s[_S.e2s], s[_S.ws], s[_S.e2l], s[_S.wl]
         for a in range(3):
-            if active[a]:
+            if active[a] != 0.0:
                 e2s[a] = lr * e2s[a] + (1 - lr) * e2[a]
                 ws[a] = lr * ws[a] + (1 - lr)
                 e2l[a] = ll * e2l[a] + (1 - ll) * e2[a]
@@ -264,7 +267,7 @@ def online_std(p, s):
         # residual variance × kappa / (1 + λ): the variance factor of θ
         s2k = max(s2[r] / max(wsum[r], 1e-12) * kappa / (1 + lam[r]), 1e-300)
         for i in range(3):
-            var[i] = max(P[r, i, i], 0.0) * sc[i] ** 2
+            var[i] = max(P[r, i, i], 0.0) * (sc[i] * sc[i])
             std[r, i] = math.sqrt(var[i] * s2k)
         if r < 3 and inverse(P[r], Pinv):
             for i in range(3):
@@ -299,7 +302,7 @@ def _disagree(p, s):
     P = s[_S.P].reshape((6, 3, 3))
     thr = p[_P.threshold]
     s2, wsum, lam, kappa = s[_S.s2], s[_S.wsum], p[_P.lam], p[_P.kappa]
-    bad = np.zeros(3, np.bool_)
+    bad = np.empty(3)                   # 1.0: the banks disagree
     if p[_P.marginal] == 0.0:
         # d² = Δθᵀ (C_fast + C_slow)⁻¹ Δθ in scaled coordinates, C = P σ² κ / (1 + λ): the
         # whole vector, so a change hidden in the K–M correlation of one bank still counts
@@ -317,7 +320,7 @@ def _disagree(p, s):
             if solve(C, d, sol):
                 for i in range(3):
                     d2 += d[i] * sol[i]
-            bad[a] = d2 > thr**2
+            bad[a] = 1.0 if d2 > thr * thr else 0.0
     else:
         online_std(p, s)
         std = s[_S.std].reshape((6, 3))
@@ -326,15 +329,15 @@ def _disagree(p, s):
             zmax = 0.0
             for i in range(3):
                 z = abs(theta[a + 3, i] * sc[i] - theta[a, i] * sc[i]) / math.sqrt(
-                    std[a + 3, i] ** 2 + std[a, i] ** 2 + 1e-30)
+                    std[a + 3, i] * std[a + 3, i] + std[a, i] * std[a, i] + 1e-30)
                 zmax = max(zmax, z)
-            bad[a] = zmax > thr
+            bad[a] = 1.0 if zmax > thr else 0.0
     e2s, ws, e2l, wl = s[_S.e2s], s[_S.ws], s[_S.e2l], s[_S.wl]
     over = s[_S.over]
     for a in range(3):
         # the fast bank is trusted only once its own window has filled; the residual test once
         # the long-run residual has about a second of data
-        b = bad[a] and wsum[a + 3] > 0.9
+        b = bad[a] != 0.0 and wsum[a + 3] > 0.9
         ratio = (e2s[a] / max(ws[a], 1e-12)) / max(e2l[a] / max(wl[a], 1e-12), 1e-30)
         b = b or (ratio > p[_P.residual_ratio] and wl[a] > p[_P.wl_min])
         over[a] = over[a] + 1.0 if b else 0.0
@@ -392,17 +395,17 @@ def _refit(p, s, a):
         for i in range(3):
             Phi[k, i] = bphi[j, a, i] * act[k]
         Y[k] = by[j, a] * act[k]
-    cA = np.empty((n, 3, 3))
+    cA = np.empty((n, 9))                                # Σ φφᵀ up to each row, row-major
     cb = np.empty((n, 3))
     cc = np.empty(n)
     for k in range(n):
         for i in range(3):
             for j in range(3):
-                prev = cA[k - 1, i, j] if k > 0 else 0.0
-                cA[k, i, j] = prev + Phi[k, i] * Phi[k, j]
+                prev = cA[k - 1, 3 * i + j] if k > 0 else 0.0
+                cA[k, 3 * i + j] = prev + Phi[k, i] * Phi[k, j]
             cb[k, i] = (cb[k - 1, i] if k > 0 else 0.0) + Phi[k, i] * Y[k]
-        cc[k] = (cc[k - 1] if k > 0 else 0.0) + Y[k] ** 2
-    ridge = 1e-9 * (cA[n - 1, 0, 0] + cA[n - 1, 1, 1] + cA[n - 1, 2, 2]) + 1e-300
+        cc[k] = (cc[k - 1] if k > 0 else 0.0) + Y[k] * Y[k]
+    ridge = 1e-9 * (cA[n - 1, 0] + cA[n - 1, 4] + cA[n - 1, 8]) + 1e-300
     A = np.empty((3, 3))
     b = np.empty(3)
     th = np.empty(3)
@@ -410,14 +413,14 @@ def _refit(p, s, a):
     for k in range(2 * blk, n - 2 * blk + 1, blk):       # τ = buffer index k
         for i in range(3):
             for j in range(3):
-                A[i, j] = cA[k - 1, i, j]
+                A[i, j] = cA[k - 1, 3 * i + j]
             A[i, i] += ridge
         if not solve(A, cb[k - 1], th):
             continue
         pre = cc[k - 1] - (cb[k - 1, 0] * th[0] + cb[k - 1, 1] * th[1] + cb[k - 1, 2] * th[2])
         for i in range(3):
             for j in range(3):
-                A[i, j] = cA[n - 1, i, j] - cA[k - 1, i, j]
+                A[i, j] = cA[n - 1, 3 * i + j] - cA[k - 1, 3 * i + j]
             A[i, i] += ridge
             b[i] = cb[n - 1, i] - cb[k - 1, i]
         if not solve(A, b, th):
@@ -440,8 +443,10 @@ def _refit(p, s, a):
         for i in range(npsi):
             R[k, 3 + i] = psi[k, i]
         w[k] = decay[m - 1 - k]                          # the slow bank's forgetting
-    G = np.zeros((nr, nr))
-    rhs = np.zeros(nr)
+    G = np.empty((nr, nr))
+    rhs = np.empty(nr)
+    G[:, :] = 0.0
+    rhs[:] = 0.0
     for k in range(m):
         wy = w[k] * Y[k_best + k]
         for i in range(nr):
@@ -454,8 +459,12 @@ def _refit(p, s, a):
     # limb's mass does not change when the human co-contracts (K, D are neural)
     theta = s[_S.theta].reshape((6, 3))
     P = s[_S.P].reshape((6, 3, 3))
-    th0 = theta[a + 3].copy()
-    p0 = p[_P.p0].copy()
+    th0 = np.empty(3)
+    p0 = np.empty(3)
+    prior_var = p[_P.p0]
+    for i in range(3):
+        th0[i] = theta[a + 3, i]
+        p0[i] = prior_var[i]
     if p[_P.carry_mass] != 0.0:
         th0[2] = theta[a, 2]
         p0[2] = min(p0[2], 4.0 * P[a, 2, 2])
@@ -470,8 +479,9 @@ def _refit(p, s, a):
     Ginv = np.empty((nr, nr))
     if not inverse(G, Ginv):
         return False
-    sol = np.zeros(nr)
+    sol = np.empty(nr)
     for i in range(nr):
+        sol[i] = 0.0
         for j in range(nr):
             sol[i] += Ginv[i, j] * rhs[j]
     rss, wtot, cnt = 0.0, 0.0, 0.0
@@ -480,7 +490,7 @@ def _refit(p, s, a):
         for i in range(nr):
             fit += R[k, i] * sol[i]
         res = Y[k_best + k] - fit
-        rss += w[k] * res**2
+        rss += w[k] * (res * res)
         wtot += w[k]
         cnt += act[k_best + k]
     for i in range(3):

@@ -102,7 +102,7 @@ def vd_step(p, s, x, f, out):
 def vd_intents(p, s, X, intent):
     """Step over positions ``X`` ``(n, 3)`` and write the intent ``ẋẍ`` of every sample into
     ``intent`` ``(n, 3)``."""
-    o = np.zeros(_OUT_SIZE)
+    o = np.empty(_OUT_SIZE)
     for k in range(X.shape[0]):
         vd_step(p, s, X[k], X[k], o)
         for c in range(3):

@@ -49,7 +49,7 @@ def estimator_step(p, s, x, f, out):
 
 @jit
 def estimator_run(p, s, X, F, out):
-    o = np.zeros(_OUT_SIZE)
+    o = np.empty(_OUT_SIZE)
     for k in range(X.shape[0]):
         estimator_step(p, s, X[k], F[k], o)
         for i in range(_OUT_SIZE):
