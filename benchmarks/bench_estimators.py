@@ -16,7 +16,8 @@ Run: ``PYTHONPATH=src python benchmarks/bench_estimators.py [--repeat 5] [--no-c
 4. The object's ``step()`` from Python (input checks, the estimate object) for comparison.
 5. Cold compile of the estimator dispatcher (``estimator_reset`` + ``estimator_step``, every
    kind): a fresh process with an empty ``NUMBA_CACHE_DIR`` (what deleting the ``*.nbi``/
-   ``*.nbc`` files does), wall and CPU seconds; then a second process loading that cache.
+   ``*.nbc`` files does), wall and CPU seconds; a second process loading that cache; and a
+   fresh one that compiles the predictor dispatcher first (the estimators' marginal share).
 """
 
 from __future__ import annotations
@@ -89,13 +90,21 @@ def object_step_us(est, X, F):
 
 
 _COLD = """
-import time
+import sys, time
 w0, c0 = time.perf_counter(), time.process_time()
 import numpy as np
 from cocarry.core.est_common import OUT
 from cocarry.core.estimator import estimator_reset, estimator_step
 from cocarry.impedance import make_estimator
 w1, c1 = time.perf_counter(), time.process_time()
+if sys.argv[1] == "after-predictor":      # numba's shared first-time work done by another stage
+    from cocarry.intention import make_predictor
+    from cocarry.core.predictor import predictor_reset, predictor_step
+    from cocarry.core.pred_common import OUT as POUT
+    pp, ps = make_predictor("cv", 10, 0.002).core_arrays
+    predictor_reset(pp, ps, np.zeros(3))
+    predictor_step(pp, ps, np.zeros(3), np.zeros(3), np.zeros(POUT.size))
+    w1, c1 = time.perf_counter(), time.process_time()
 est = make_estimator("variable-damping", 0.002)
 p, s = est.core_arrays
 estimator_reset(p, s)
@@ -106,17 +115,23 @@ print(f"{w1 - w0:.2f} {c1 - c0:.2f} {w2 - w1:.2f} {c2 - c1:.2f}")
 
 
 def cold_compile():
-    with tempfile.TemporaryDirectory() as cache:
-        env = dict(os.environ, NUMBA_CACHE_DIR=cache)
-        rows = []
-        for label in ("cold (empty cache)", "warm (cache loaded)"):
-            res = subprocess.run([sys.executable, "-c", _COLD], env=env, capture_output=True,
-                                 text=True, check=True)
-            rows.append((label, *map(float, res.stdout.split())))
+    rows = []
+    for label, mode, fresh in (("cold (empty cache)", "alone", True),
+                               ("warm (cache loaded)", "alone", False),
+                               ("cold, after predictor", "after-predictor", True)):
+        if fresh:
+            cache = tempfile.TemporaryDirectory()
+        env = dict(os.environ, NUMBA_CACHE_DIR=cache.name)
+        res = subprocess.run([sys.executable, "-c", _COLD, mode], env=env, capture_output=True,
+                             text=True, check=True)
+        rows.append((label, *map(float, res.stdout.split())))
+    cache.cleanup()
     print("\nestimator dispatcher (every kind), first estimator_reset + estimator_step:")
     for label, wi, _ci, wc, cc in rows:
-        print(f"  {label:20s} compile/load {wc:6.2f} s wall, {cc:6.2f} s CPU   (import "
+        print(f"  {label:22s} compile/load {wc:6.2f} s wall, {cc:6.2f} s CPU   (import "
               f"{wi:.2f} s wall)")
+    print("  ('after predictor': the predictor dispatcher compiled first in the same process, "
+          "so numba's one-off work is not counted)")
 
 
 def main() -> None:
