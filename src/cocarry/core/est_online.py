@@ -1,9 +1,9 @@
 """``online``: exponentially weighted RLS on band-passed signals, with change detection.
 
-Per axis the regression ``y = φᵀθ`` with ``y = −B f`` (two samples late), ``φ = [B x, B ẋ, B ẍ] ·
-scale`` (five-point central differences of the band-passed position ``B x`` at the same sample;
-``scale = [w0², w0, 1]`` makes the columns of one size at the band centre ``w0``) and ``θ = [K,
-D, M] / scale`` (the Python class :class:`cocarry.impedance.online.OnlineRLS` documents the
+Per axis the regression ``y = φᵀθ`` at sample ``k − 2``: ``y = −B f``, ``φ = [B x, B ẋ, B ẍ] ·
+scale`` (``B`` the band-pass, ẋ and ẍ five-point central differences of ``B x``; ``scale =
+[w0², w0, 1]`` makes the columns of one size at the band centre ``w0``) and ``θ = [K, D, M] /
+scale`` (the Python class :class:`cocarry.impedance.online.OnlineRLS` documents the
 method and designs ``B``, the zero-input responses ``psi`` and the noise correlation factor
 ``kappa``). Rows ``0..2`` of ``theta``/``P`` are the reported slow bank (x, y, z), rows ``3..5``
 the fast bank (``rows`` = 6; 3 when it is disabled).
@@ -43,8 +43,8 @@ band-passed noise's correlation; ``lr`` the residual test's short forgetting fac
 ``wl_min`` the long weight it needs; ``marginal`` = 1: per-parameter test (0: Mahalanobis);
 ``inflate`` = 1: a change inflates the covariance (0: restart / refit); ``nbuf`` the change-point
 buffer in samples (0: no refit), ``blk`` its block; ``sos`` the band-pass ``(n, 6)``; ``psi``
-``(nbuf + 8, n_psi)`` its normalised zero-input responses; ``decay[j] = λ_slow^j``-like weights
-``exp(−j dt / tau)`` of the refit."""
+``(nbuf + 8, n_psi)`` its normalised zero-input responses; ``decay[j] = exp(−j dt / tau)`` the
+refit's weight of the sample ``j`` samples old (the slow bank's forgetting)."""
 
 ONLINE_STATE = Layout(
     "online.state", started=1, offset=6, hist=(5, 6), n=1, theta=(6, 3), P=(6, 3, 3), s2=6,
