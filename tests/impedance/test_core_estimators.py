@@ -280,6 +280,8 @@ def test_online_bad_settings_and_samples():
 _NO_JIT = """
 import json, sys
 import numpy as np
+from cocarry.core.est_common import OUT
+from cocarry.core.estimator import estimator_reset, estimator_run
 from cocarry.impedance import make_estimator
 d = np.load(sys.argv[1])
 out = {}
@@ -291,6 +293,10 @@ for name, settings in json.loads(sys.argv[3]):
         rows.append(np.concatenate([e.mass, e.damping, e.stiffness]))
     out[name] = np.array(rows)
     out[name + "/changes"] = np.array(getattr(est, "changes", 0))
+    run = np.empty((len(d["x"]), OUT.size))          # the dispatcher's path
+    estimator_reset(*est.core_arrays)
+    estimator_run(*est.core_arrays, d["x"], d["f"], run)
+    out[name + "/run"] = run
 np.savez(sys.argv[2], **out)
 """
 
@@ -302,7 +308,8 @@ def test_the_same_source_runs_without_numba(sim, tmp_path):
     tr = sim(1.2, 12.0, 110.0, False, duration=5.0, stiffen=(3.5, 220.0))
     x, f = tr.position[:2200], tr.force[:2200]
     cases = [("variable-damping", {"p_max": 0.05}), ("online", {}),
-             ("online", {"test": "marginal", "restart": "inflate", "tau_fast": 0.2})]
+             ("online", {"test": "marginal", "restart": "inflate", "tau_fast": 0.2}),
+             ("iefd", {"window": 1.0, "hop": 0.5})]           # the python call-back kind
     np.savez(tmp_path / "in.npz", x=x, f=f)
     src = Path(__file__).resolve().parents[2] / "src"
     env = dict(os.environ, NUMBA_DISABLE_JIT="1",
@@ -316,4 +323,10 @@ def test_the_same_source_runs_without_numba(sim, tmp_path):
         est = make_estimator(case[0], DT, **case[1])
         np.testing.assert_allclose(_rows(est, x, f), plain[case[0]], rtol=1e-9, atol=1e-9)
         assert int(plain[case[0] + "/changes"]) == getattr(est, "changes", 0)
-    assert est.changes > 0                       # the detection and restart ran in both
+        if case[0] == "online":
+            assert est.changes > 0               # the detection and restart ran in both
+        run = np.empty((len(x), OUT.size))
+        estimator_reset(*est.core_arrays)
+        estimator_run(*est.core_arrays, np.ascontiguousarray(x), np.ascontiguousarray(f), run)
+        np.testing.assert_allclose(run, plain[case[0] + "/run"], rtol=1e-9, atol=1e-9)
+        assert np.isfinite(run[-1, OUT.ix.stiffness]).all()
