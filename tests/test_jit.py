@@ -18,12 +18,11 @@ def test_kernels_import_and_run_without_a_writable_cache_location():
                PYTHONPATH=str(SRC) + os.pathsep + os.environ.get("PYTHONPATH", ""))
     env.pop("NUMBA_CACHE_DIR", None)
     code = ("import numpy as np\n"
-            "from cocarry.robot import _chain\n"
-            "from cocarry.control import _kernels\n"
+            "from cocarry.core import admittance, ik\n"
             "from cocarry.intention import arx\n"
-            "print(type(_chain.ik_solve._cache).__name__)\n"
+            "print(type(ik.ik_solve._cache).__name__)\n"
             "e, z = np.eye(3), np.zeros(3)\n"
-            "v = _kernels.midpoint_velocities(e, e, e, e, e, e, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, "
+            "v = admittance.midpoint_velocities(e, e, e, e, e, e, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, "
             "0.0, 0.0, z, z, np.array([1.0, 0, 0, 0]), z, 0.002)\n"
             "print(v[0])\n")
     out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True,
@@ -90,10 +89,10 @@ def test_cache_is_invalidated_when_a_constant_derived_from_another_module_change
 
 def test_dependency_stamp_is_the_same_in_every_process():
     # the stamp must not contain anything process-specific (an address, an object repr), or
-    # every process would recompile the compiled loop (~35 s)
+    # every process would recompile the compiled loop
     env = dict(os.environ, PYTHONPATH=str(SRC) + os.pathsep + os.environ.get("PYTHONPATH", ""))
-    code = ("from cocarry.system import _engine\n"
-            "print(_engine._loop._cache._cache_file._source_stamp[1])\n")
+    code = ("from cocarry.core import driver\n"
+            "print(driver.run_cycles._cache._cache_file._source_stamp[1])\n")
     stamps = []
     for _ in range(2):
         out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True,
@@ -104,17 +103,16 @@ def test_dependency_stamp_is_the_same_in_every_process():
 
 
 def test_compiled_loop_stamp_follows_the_log_layout():
-    # _engine writes the log columns of runner.LOG_LAYOUT from constants frozen into _loop: a
-    # changed layout must not load the old cached loop (it would fill the wrong columns)
+    # the loop writes the log columns at the offsets of core.log.LOG, frozen into its code as a
+    # namedtuple of slices: a changed layout must not load the old cached loop (it would fill
+    # the wrong columns)
     env = dict(os.environ, PYTHONPATH=str(SRC) + os.pathsep + os.environ.get("PYTHONPATH", ""))
     code = ("import sys\n"
-            "from cocarry.system import runner\n"
+            "from cocarry.core import log, layout\n"
             "if sys.argv[1] == '1':\n"
-            "    lay = dict(runner.LOG_LAYOUT)\n"
-            "    runner.LOG_LAYOUT.clear()\n"
-            "    runner.LOG_LAYOUT.update({'extra': ('e',), **lay})\n"
-            "from cocarry.system import _engine\n"
-            "print(_engine.L_TCP, _engine._loop._cache._cache_file._source_stamp[1])\n")
+            "    log.LOG = layout.Layout('log', extra=1, **log.LOG.shapes)\n"
+            "from cocarry.core import driver\n"
+            "print(driver._L.tcp.start, driver.run_cycles._cache._cache_file._source_stamp[1])\n")
     res = []
     for arg in ("0", "1"):
         out = subprocess.run([sys.executable, "-c", code, arg], env=env, capture_output=True,

@@ -6,9 +6,9 @@ import mujoco
 import numpy as np
 import pytest
 
+from cocarry.core.ik import _fk, _jacobian
 from cocarry.errors import CocarryError
 from cocarry.robot import ur10e_model as um
-from cocarry.core.ik import _fk, _jacobian
 from cocarry.robot._chain import chain_from_model
 from cocarry.robot.kinematics import RobotModel
 from cocarry.system.scene import SceneSpec, build_scene

@@ -131,7 +131,7 @@ def _dependency_stamp(module_name: str) -> str:
     mods = _dependency_modules(module_name)
     for name in sorted(mods):
         key = getattr(sys.modules[name], "JIT_CACHE_KEY", None)
-        if key is not None:         # e.g. the C libraries' versions and symbols (_mujoco_c)
+        if key is not None:         # e.g. the C libraries' versions and symbols (core.mujoco_c)
             h.update(f"{name}={key}".encode())
     for name in sorted(mods):
         # numba freezes global numbers, strings, tuples and arrays into the compiled code; one

@@ -26,7 +26,8 @@ from .metrics import compute_metrics
 from .scenario import Scenario
 
 __all__ = ["CONTROLLER_KEYS", "LOG_LAYOUT", "WORLD_KEYS", "CycleRecorder", "RunResult",
-           "SimulatedHuman", "attach_human", "build_run", "run_scenario", "write_run"]
+           "SimulatedHuman", "attach_human", "build_run", "run_scenario", "warm_up_kernels",
+           "write_run"]
 
 LOG_LAYOUT: dict[str, tuple[str, ...]] = COLUMNS
 """name -> column names in signals.csv (declared once, :data:`cocarry.core.log.COLUMNS`)."""
@@ -216,6 +217,22 @@ def no_cyclic_gc():
 
 
 PHYSICS_DIVERGED = "physics diverged (non-finite joint angles)"
+
+
+def warm_up_kernels() -> None:
+    """Compile (or load from numba's disk cache) the controller's compiled step now — before a
+    real-time loop connects to a robot (a first compile takes tens of seconds; loading the
+    cache well under a second). Every scenario's controller runs the same compiled functions,
+    so one dummy cycle of the demo's pipeline is enough."""
+    from ..robot.backend import RobotState
+    from .builtin import builtin_scenario
+    from .pipeline import Pipeline
+
+    pipe = Pipeline(builtin_scenario("thesis-ch6"))
+    st = RobotState(t=0.0, q=np.zeros(6), qd=np.zeros(6), tcp_position=np.array([0.5, 0, 0.5]),
+                    tcp_quat=np.array([1.0, 0.0, 0.0, 0.0]), wrench=np.zeros(6))
+    pipe.reset(st)
+    pipe.step(st)
 
 
 def run_scenario(scen: Scenario, progress: Callable[[float], None] | None = None) -> RunResult:
