@@ -96,7 +96,7 @@ FAULT_CASES = [
     ("protective_stop", None, K, "protective stop"),
     ("emergency_stop", None, K, "emergency stop"),
     ("safety_fault", None, K, "violation"),
-    ("disconnect", None, K, "lost the RTDE connection"),
+    ("disconnect", None, K, "lost connection"),
     ("raise", None, K, "reading the robot failed"),
     ("drop", None, K, "non-finite"),
     ("script_stopped", None, K, "control script"),

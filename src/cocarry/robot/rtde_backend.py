@@ -46,6 +46,7 @@ import logging
 import math
 import re
 import socket
+import threading
 import time
 from dataclasses import dataclass
 
@@ -54,6 +55,15 @@ import numpy as np
 from .._validation import as_vector, in_range, positive
 from ..errors import CocarryError
 from .backend import RobotBackend, RobotState
+from .rtde_calls import (
+    CallRunner,
+    CallTimeout,
+    ConstructionTimeout,
+    PreflightError,
+    abandon,
+    guarded_construction,
+    preflight,
+)
 from .rtde_frames import quat_to_rotvec, rotvec_to_quat, wrench_base_to_tcp
 from .rtde_safety import (
     Fault,
@@ -84,7 +94,7 @@ RTDE_PORT = 30004
 
 _HOSTNAME = r"(?=.{1,253}$)[A-Za-z0-9]([A-Za-z0-9-]{0,61}[A-Za-z0-9])?(\.[A-Za-z0-9-]{1,63})*"
 
-INSTALL_HINT = "install the optional dependency: pip install 'ur-rtde>=1.5,<2'"
+INSTALL_HINT = "install the optional dependency: pip install 'ur-rtde>=1.6.5,<2'"
 
 
 class RobotConnectionError(CocarryError):
@@ -177,52 +187,106 @@ class RtdeConnection:
 
     Use :class:`RtdeBackend` (which wraps it in :class:`SafeBackend`) to drive a robot.
 
+    Every control-interface call that can block runs through a
+    :class:`~cocarry.robot.rtde_calls.CallRunner` with a deadline; the constructors are guarded
+    (:func:`~cocarry.robot.rtde_calls.guarded_construction`) after a
+    :func:`~cocarry.robot.rtde_calls.preflight` of the controller; ``disconnect`` is left running
+    in the background. A call that misses its deadline raises :class:`RobotConnectionError`
+    naming it.
+
+    Watchdog: ``setWatchdog(watchdog_hz)`` makes the control script stop when no RTDE input
+    package reaches ``input_int_register_0`` for ``1/watchdog_hz`` s. Every command updates that
+    register, servoL included, so the loop kicks the watchdog (``kickWatchdog``, which writes 0
+    there) only in cycles that sent nothing else: a kick right after a servoL would overwrite
+    the servoL command before the script read it. Between ``setWatchdog`` and the first cycle
+    (zeroing the sensor, the caller's warm-up) a keep-alive thread kicks it.
+
     Parameters
     ----------
     host: robot IP address or host name.
     dt: cycle period [s] (0.002 for the e-Series' 500 Hz RTDE).
     servo: :class:`ServoSettings`.
-    connect_timeout: seconds before an unreachable robot is reported.
-    watchdog_hz: minimum rate of ``kickWatchdog`` before the robot's control script shuts down
+    connect_timeout: seconds for each step of reaching the robot (TCP probe, each pre-flight
+        step, each interface's construction).
+    watchdog_hz: minimum rate of RTDE input packages before the robot's control script stops
         (``setWatchdog``); 10 Hz stops the robot within about 100 ms if this process hangs or dies.
     zero_ft: call ``zeroFtSensor()`` in :meth:`start` (nobody may touch the tool then).
     modules: ``(rtde_control, rtde_receive)`` modules (tests pass fakes); default: ur-rtde.
-    probe: check the RTDE port answers before handing over to ur_rtde.
+    probe: check the RTDE port answers and pre-flight the controller before ur_rtde gets it.
+    stop_timeout: deadline of ``servoStop`` and of ``stopScript`` [s].
     """
+
+    COMMAND_TIMEOUT = 1.0
+    """Deadline of one-off commands (setWatchdog, zeroFtSensor, free drive) [s]."""
 
     def __init__(self, host: str, dt: float = 0.002, servo: ServoSettings | None = None,
                  connect_timeout: float = 2.0, watchdog_hz: float = 10.0, zero_ft: bool = True,
-                 modules=None, probe: bool = True):
+                 modules=None, probe: bool = True, stop_timeout: float = 0.5):
         self.host = validate_host(host)
         self.dt = positive(dt, "dt")
         self.servo = servo or ServoSettings()
         self.connect_timeout = positive(connect_timeout, "connect_timeout")
         self.watchdog_hz = in_range(watchdog_hz, "watchdog_hz", 1.0, 1.0 / self.dt)
         self.zero_ft = bool(zero_ft)
+        self.stop_timeout = positive(stop_timeout, "stop_timeout")
+        self.servo_timeout = max(0.02, 5.0 * self.dt)
+        """Deadline of servoL and kickWatchdog [s]: longer means ur_rtde is reconnecting."""
         self._modules = modules
         self._probe = bool(probe)
         self.rc = None
         self.rr = None
+        self.calls: CallRunner | None = None
         self._t_cycle = None
         self._health = RobotHealth()
         self._last_rotvec = None
         self._free_axes = None
         self.free_drive_active = False
+        self._sent = False
+        self._keepalive: threading.Thread | None = None
+        self._keepalive_stop = threading.Event()
+        self.n_kicks = 0
+        """kickWatchdog calls (keep-alive and idle cycles)."""
 
     # ------------------------------------------------------------------ connect
-    def connect(self) -> None:
-        """Open both RTDE interfaces, arm the watchdog (no motion)."""
-        control, receive = self._modules or load_rtde()
-        if self._probe:
-            probe_robot(self.host, RTDE_PORT, self.connect_timeout)
-        freq = 1.0 / self.dt
+    def _call(self, what: str, timeout: float, fn, *args):
         try:
-            self.rr = receive.RTDEReceiveInterface(self.host, freq)
+            return self.calls.call(what, timeout, fn, *args)
+        except CallTimeout as exc:
+            raise RobotConnectionError(f"the robot at {self.host} did not answer: {exc}") from None
+
+    def connect(self) -> None:
+        """Pre-flight the controller, open both RTDE interfaces, arm the watchdog (no motion)."""
+        control, receive = self._modules or load_rtde()
+        t = self.connect_timeout
+        if self._probe:
+            probe_robot(self.host, RTDE_PORT, t)
+            try:
+                preflight(self.host, t)
+            except PreflightError as exc:
+                raise RobotConnectionError(str(exc)) from None
+        freq = 1.0 / self.dt
+        guard = guarded_construction if self._probe else (lambda fn, timeout, message: fn())
+        self.calls = CallRunner()
+        try:
+            self.rr = guard(lambda: receive.RTDEReceiveInterface(self.host, freq), t,
+                            f"cocarry: the robot at {self.host} did not finish the RTDE receive "
+                            f"interface's start-up within {t:g} s; exiting")
+        except ConstructionTimeout:
+            raise RobotConnectionError(f"the robot at {self.host} did not finish the RTDE "
+                                       f"handshake (receive interface) within {t:g} s") from None
         except RuntimeError as exc:
             raise RobotConnectionError(f"could not reach the robot at {self.host}: RTDE receive "
                                        f"interface failed: {exc}") from None
+        # the control interface uploads the control script and waits up to 5 s for it to run
+        tc = t + 5.0
         try:
-            self.rc = control.RTDEControlInterface(self.host, freq)
+            self.rc = guard(lambda: control.RTDEControlInterface(self.host, freq), tc,
+                            f"cocarry: the robot at {self.host} did not finish the RTDE control "
+                            f"interface's start-up within {tc:g} s; exiting")
+        except ConstructionTimeout:
+            self._disconnect()
+            raise RobotConnectionError(f"the robot at {self.host} did not start the RTDE control "
+                                       f"script within {tc:g} s") from None
         except RuntimeError as exc:
             self._disconnect()
             msg = str(exc)
@@ -234,9 +298,43 @@ class RtdeConnection:
             raise RobotConnectionError(f"could not start the RTDE control script on {self.host}: "
                                        f"{msg} (is the robot powered on, brakes released, and no "
                                        "other program running?)") from None
-        if not self.rc.setWatchdog(self.watchdog_hz):
+        try:
+            ok = self._call("setWatchdog", self.COMMAND_TIMEOUT, self.rc.setWatchdog,
+                            self.watchdog_hz)
+        except BaseException:
+            self._disconnect()
+            raise
+        if not ok:
             self._disconnect()
             raise RobotConnectionError("the robot refused setWatchdog; not starting without it")
+        self._start_keepalive()
+
+    def _start_keepalive(self) -> None:
+        period = min(0.02, 0.25 / self.watchdog_hz)
+        self._keepalive_stop.clear()
+
+        def _run():
+            while not self._keepalive_stop.wait(period):
+                try:
+                    # a generous deadline: the caller's warm-up may hold the GIL for a while
+                    self._kick(self.COMMAND_TIMEOUT)
+                except Exception as exc:  # noqa: BLE001 - the loop's own calls will report it
+                    log.info("keep-alive kick failed: %s", exc)
+                    return
+
+        self._keepalive = threading.Thread(target=_run, daemon=True, name="rtde-keepalive")
+        self._keepalive.start()
+
+    def _stop_keepalive(self) -> None:
+        if self._keepalive is not None:
+            self._keepalive_stop.set()
+            self._keepalive.join(0.5)
+            self._keepalive = None
+
+    def _kick(self, timeout: float | None = None) -> None:
+        self.n_kicks += 1
+        if not self._call("kickWatchdog", timeout or self.servo_timeout, self.rc.kickWatchdog):
+            raise RuntimeError("kickWatchdog failed (connection lost?)")
 
     def start(self) -> RobotState:
         """Connect, arm the watchdog, zero the force/torque sensor, return the first state."""
@@ -258,7 +356,7 @@ class RtdeConnection:
     def zero_ft_sensor(self) -> None:
         """``zeroFtSensor()``: subtract the current reading from all later ones. Call with the
         robot still and nobody touching the tool or the carried object."""
-        if not self.rc.zeroFtSensor():
+        if not self._call("zeroFtSensor", self.COMMAND_TIMEOUT, self.rc.zeroFtSensor):
             raise RobotConnectionError("zeroFtSensor failed on the robot")
 
     # ------------------------------------------------------------------ cycle
@@ -291,16 +389,28 @@ class RtdeConnection:
     def command_pose(self, position, quat) -> None:
         if self.free_drive_active:
             raise RuntimeError("command_pose while free drive is on")
+        self._stop_keepalive()
         s = self.servo
         rotvec = quat_to_rotvec(quat, near=self._last_rotvec)
         pose = [*map(float, position), *map(float, rotvec)]
-        ok = self.rc.servoL(pose, s.speed, s.acceleration, self.dt, s.lookahead_time, s.gain)
+        try:
+            ok = self.calls.call("servoL", self.servo_timeout, self.rc.servoL, pose, s.speed,
+                                 s.acceleration, self.dt, s.lookahead_time, s.gain)
+        except CallTimeout:
+            raise RobotConnectionError(
+                f"lost connection to the robot: servoL did not return within "
+                f"{self.servo_timeout * 1e3:.0f} ms (ur_rtde reconnects and re-uploads its "
+                "script inside the call when the connection drops)") from None
         if ok is False:
             raise RuntimeError("the robot rejected servoL (connection lost or script stopped)")
+        self._sent = True
 
     def wait_period(self) -> None:
-        if not self.rc.kickWatchdog():
-            raise RuntimeError("kickWatchdog failed (connection lost?)")
+        """End the cycle: kick the watchdog if nothing was sent this cycle, then ``waitPeriod``."""
+        self._stop_keepalive()
+        if not self._sent:
+            self._kick()
+        self._sent = False
         self.rc.waitPeriod(_as_timedelta(self._t_cycle))
         self._t_cycle = self.rc.initPeriod()
 
@@ -308,49 +418,68 @@ class RtdeConnection:
         """Free drive (hand guiding) on/off: ``teachMode`` / ``endTeachMode``, or
         ``freedriveMode(free_axes)`` / ``endFreedriveMode`` when ``free_axes`` (6 ints, 1 = free)
         is given (PolyScope ≥ 5.10)."""
-        rc = self.rc
+        rc, t = self.rc, self.COMMAND_TIMEOUT
         if on and not self.free_drive_active:
             if free_axes is None:
-                ok = rc.teachMode()
+                ok = self._call("teachMode", t, rc.teachMode)
             else:
-                ok = rc.freedriveMode([int(a) for a in free_axes], [0.0] * 6)
+                ok = self._call("freedriveMode", t, rc.freedriveMode,
+                                [int(a) for a in free_axes], [0.0] * 6)
             if ok is False:
                 raise RuntimeError("the robot refused free drive")
             self._free_axes = free_axes
             self.free_drive_active = True
+            self._sent = True
         elif not on and self.free_drive_active:
-            ok = rc.endTeachMode() if self._free_axes is None else rc.endFreedriveMode()
+            if self._free_axes is None:
+                ok = self._call("endTeachMode", t, rc.endTeachMode)
+            else:
+                ok = self._call("endFreedriveMode", t, rc.endFreedriveMode)
             self.free_drive_active = False
+            self._sent = True
             if ok is False:
                 raise RuntimeError("the robot refused to end free drive")
 
     # ------------------------------------------------------------------ stop
     def stop(self) -> None:
-        """End free drive, ``servoStop``, ``stopScript``, disconnect. Idempotent; every step is
-        attempted even if an earlier one fails (the connection may already be gone)."""
+        """End free drive, ``servoStop``, ``stopScript`` (each with a deadline; once one does not
+        answer, nothing more is sent and the robot's watchdog stops the script), then disconnect
+        in the background. Idempotent; a Ctrl-C during it is re-raised after all the steps."""
+        self._stop_keepalive()
         rc = self.rc
-        if rc is not None:
+        interrupted = False
+        if rc is not None and self.calls is not None:
+            steps = []
             if self.free_drive_active:
-                self._try(lambda: rc.endTeachMode() if self._free_axes is None
-                          else rc.endFreedriveMode(), "ending free drive")
+                steps.append(("endTeachMode" if self._free_axes is None else "endFreedriveMode",
+                              rc.endTeachMode if self._free_axes is None
+                              else rc.endFreedriveMode, ()))
                 self.free_drive_active = False
-            self._try(lambda: rc.servoStop(self.servo.stop_deceleration), "servoStop")
-            self._try(rc.stopScript, "stopScript")
+            steps += [("servoStop", rc.servoStop, (self.servo.stop_deceleration,)),
+                      ("stopScript", rc.stopScript, ())]
+            for what, fn, args in steps:
+                try:
+                    self.calls.call(what, self.stop_timeout, fn, *args)
+                except CallTimeout as exc:
+                    log.warning("%s while stopping; the robot's watchdog (%g Hz) stops the "
+                                "control script", exc, self.watchdog_hz)
+                except KeyboardInterrupt:
+                    interrupted = True
+                except Exception as exc:  # noqa: BLE001 - stopping must go on whatever fails
+                    log.warning("%s failed while stopping: %s", what, exc)
         self._disconnect()
+        if interrupted:
+            raise KeyboardInterrupt
 
     def _disconnect(self) -> None:
         for name in ("rc", "rr"):
             iface = getattr(self, name)
             if iface is not None:
-                self._try(iface.disconnect, f"disconnecting {name}")
+                abandon(iface, f"disconnecting {name}")
                 setattr(self, name, None)
-
-    @staticmethod
-    def _try(fn, what: str) -> None:
-        try:
-            fn()
-        except Exception as exc:  # noqa: BLE001 - stopping must go on whatever fails
-            log.warning("%s failed while stopping: %s", what, exc)
+        if self.calls is not None:
+            self.calls.close()
+            self.calls = None
 
 
 class SafeBackend:
@@ -443,6 +572,9 @@ class SafeBackend:
         except CocarryError:
             self.stop("start failed")
             raise
+        except KeyboardInterrupt:
+            self.stop("interrupted (Ctrl-C)")
+            raise
         except BaseException as exc:
             self._fail(f"starting the robot failed: {exc}", exc)
         self._started = True
@@ -456,6 +588,11 @@ class SafeBackend:
         self._ensure_running()
         try:
             state = self.inner.read()
+        except KeyboardInterrupt:
+            self.stop("interrupted (Ctrl-C)")
+            raise
+        except RobotConnectionError as exc:
+            self._fail(str(exc), exc)
         except BaseException as exc:
             self._fail(f"reading the robot failed: {exc!r}", exc)
         return self._check(state)
@@ -475,6 +612,11 @@ class SafeBackend:
             self._fail(fault.reason)
         try:
             self.inner.command_pose(pos_c, q_c)
+        except KeyboardInterrupt:
+            self.stop("interrupted (Ctrl-C)")
+            raise
+        except RobotConnectionError as exc:
+            self._fail(str(exc), exc)
         except BaseException as exc:
             self._fail(f"commanding the robot failed: {exc!r}", exc)
         self.last_command = (pos_c, q_c)
@@ -500,6 +642,11 @@ class SafeBackend:
                     self._t_pace = self.pacer.init_period()
                 else:
                     self.inner.wait_period()
+        except KeyboardInterrupt:
+            self.stop("interrupted (Ctrl-C)")
+            raise
+        except RobotConnectionError as exc:
+            self._fail(str(exc), exc)
         except BaseException as exc:
             self._fail(f"waiting for the period failed: {exc!r}", exc)
         if fault is not None:
@@ -532,6 +679,7 @@ class SafeBackend:
             self.inner.stop()
         except Exception as exc:  # noqa: BLE001 - report, but the stop call must not raise
             log.error("stop failed: %s", exc)
+        # a Ctrl-C during the stop propagates once the inner stop has done all its steps
 
     def __getattr__(self, name):
         # read-only pass-through to the wrapped backend's extra attributes (e.g. the
@@ -562,17 +710,19 @@ class RtdeBackend(SafeBackend):
     limits: :class:`SafetyLimits`.
     servo: :class:`ServoSettings`.
     dt: cycle period [s].
-    connect_timeout, watchdog_hz, zero_ft, modules, probe: see :class:`RtdeConnection`.
+    connect_timeout, watchdog_hz, zero_ft, modules, probe, stop_timeout: see
+        :class:`RtdeConnection`.
     clock: monotonic clock for cycle timing (tests inject a virtual one).
     """
 
     def __init__(self, host: str, limits: SafetyLimits | None = None,
                  servo: ServoSettings | None = None, dt: float = 0.002,
                  connect_timeout: float = 2.0, watchdog_hz: float = 10.0, zero_ft: bool = True,
-                 modules=None, probe: bool = True, clock=time.perf_counter):
+                 modules=None, probe: bool = True, clock=time.perf_counter,
+                 stop_timeout: float = 0.5):
         conn = RtdeConnection(host, dt=dt, servo=servo, connect_timeout=connect_timeout,
                               watchdog_hz=watchdog_hz, zero_ft=zero_ft, modules=modules,
-                              probe=probe)
+                              probe=probe, stop_timeout=stop_timeout)
         super().__init__(conn, limits=limits, clock=clock)
         self.connection = conn
 
@@ -586,6 +736,11 @@ class RtdeBackend(SafeBackend):
             if on and zero_ft and not self.connection.free_drive_active:
                 self.connection.zero_ft_sensor()
             self.connection.set_free_drive(on, free_axes)
+        except KeyboardInterrupt:
+            self.stop("interrupted (Ctrl-C)")
+            raise
+        except RobotConnectionError as exc:
+            self._fail(str(exc), exc)
         except BaseException as exc:
             self._fail(f"switching free drive failed: {exc!r}", exc)
 

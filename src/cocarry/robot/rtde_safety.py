@@ -207,7 +207,7 @@ class SafetyMonitor:
         lim = self.limits
         if health is not None:
             if not health.connected:
-                return Fault("connection", "lost the RTDE connection to the robot")
+                return Fault("connection", "lost connection to the robot (RTDE)")
             if health.emergency_stop:
                 return Fault("emergency_stop", "the robot is emergency stopped")
             if health.protective_stop:

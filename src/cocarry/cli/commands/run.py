@@ -156,6 +156,11 @@ def _robot_run(args, scen, n, limits, servo) -> int:
         if input("run: type 'yes' to start: ").strip().lower() != "yes":
             print("run: not started")
             return 0
+    # compile (or load) the loop's kernels before connecting: a cold numba cache takes seconds,
+    # and nothing may hold up the cycles between setWatchdog and the loop
+    from ...system.runner import warm_up_kernels
+
+    warm_up_kernels()
     robot = rtde_cli.make_rtde_backend(args.robot, limits, servo,
                                        connect_timeout=args.connect_timeout,
                                        watchdog_hz=args.watchdog_hz)
