@@ -35,7 +35,7 @@ FAULTS = (
     "safety_fault",     # safety status bit 8 'violation' (a safety-limit fault)
     "disconnect",       # isConnected() false, servoL returns False
     "raise",            # getters raise RuntimeError (the receive thread died)
-    "script_stopped",   # isProgramRunning() false
+    "script_stopped",   # getRuntimeState() STOPPED (1)
     "servo_rejected",   # servoL returns False
     "backwards",        # the timestamp jumps back by 1 s
     "jump",             # the measured TCP is 5 cm (or `value` m) off along x (robot pushed/blocked)
@@ -218,9 +218,6 @@ def make_modules(robot: FakeRobot):
         def isConnected(self):
             return self._connected and not robot.active("disconnect")
 
-        def isProgramRunning(self):
-            return not (robot.script_stopped or robot.active("script_stopped"))
-
         def disconnect(self):
             robot.record("control.disconnect")
             self._connected = False
@@ -274,6 +271,9 @@ def make_modules(robot: FakeRobot):
         def isProtectiveStopped(self):
             return robot.active("protective_stop")
 
+        def getRuntimeState(self):
+            return 1 if (robot.script_stopped or robot.active("script_stopped")) else 2
+
         def isEmergencyStopped(self):
             return robot.active("emergency_stop")
 
@@ -305,10 +305,10 @@ def make_modules(robot: FakeRobot):
 CONTROL_METHODS = ("__init__", "servoL", "servoStop", "stopScript", "initPeriod", "waitPeriod",
                    "zeroFtSensor", "teachMode", "endTeachMode", "freedriveMode",
                    "endFreedriveMode", "setWatchdog", "kickWatchdog", "isConnected",
-                   "isProgramRunning", "disconnect")
+                   "disconnect")
 RECEIVE_METHODS = ("__init__", "getTimestamp", "getActualTCPPose", "getActualTCPForce",
                    "getActualQ", "getActualQd", "isProtectiveStopped", "isEmergencyStopped",
-                   "getSafetyStatusBits", "isConnected", "disconnect")
+                   "getRuntimeState", "getSafetyStatusBits", "isConnected", "disconnect")
 
 
 def fake_backend(robot: FakeRobot, limits=None, servo=None, **kw):

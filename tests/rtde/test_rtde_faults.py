@@ -117,7 +117,14 @@ def test_fault_stops_robot_within_one_cycle(fault, value, stop_cycle, words):
     backend, exc = run_loop(robot)
     assert isinstance(exc, SafetyStopError)
     assert words in exc.reason
-    assert_stopped_at(robot, stop_cycle)
+    if fault == "disconnect":
+        # a lost connection: nothing more is sent (ur_rtde's own thread may be reconnecting);
+        # the robot-side watchdog stops the script
+        names = [c[1] for c in robot.calls]
+        assert "servoStop" not in names and "stopScript" not in names
+        assert max(c[0] for c in robot.calls_named("servoL")) < stop_cycle
+    else:
+        assert_stopped_at(robot, stop_cycle)
     assert_safe_commands(robot)
     assert len(robot.calls_named("servoL")) >= K - 1  # it ran normally until the fault
     with pytest.raises(SafetyStopError):  # nothing works after a stop

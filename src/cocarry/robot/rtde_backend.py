@@ -91,6 +91,8 @@ log = logging.getLogger("cocarry.robot.rtde")
 
 RTDE_PORT = 30004
 """TCP port of the RTDE interface on UR controllers."""
+RUNTIME_PLAYING = 2
+"""``runtime_state`` of a running program (RTDE guide)."""
 
 _HOSTNAME = r"(?=.{1,253}$)[A-Za-z0-9]([A-Za-z0-9-]{0,61}[A-Za-z0-9])?(\.[A-Za-z0-9-]{1,63})*"
 
@@ -242,6 +244,9 @@ class RtdeConnection:
         self._free_axes = None
         self.free_drive_active = False
         self._sent = False
+        self.lost = False
+        """The connection was lost (the control interface may be reconnecting by itself): no
+        more calls go to it."""
         self._keepalive: threading.Thread | None = None
         self._keepalive_stop = threading.Event()
         self.n_kicks = 0
@@ -367,11 +372,16 @@ class RtdeConnection:
         wrench = _vec(rr.getActualTCPForce(), 6)
         q = _vec(rr.getActualQ(), 6)
         qd = _vec(rr.getActualQd(), 6)
+        # only the receive interface's getters (and the control interface's connection flag):
+        # after a dropped connection the control interface's receive thread reconnects and
+        # replaces its state object, and reading it then races with that
+        connected = bool(rr.isConnected()) and bool(rc.isConnected())
+        self.lost = self.lost or not connected
         self._health = RobotHealth(
-            connected=bool(rr.isConnected()) and bool(rc.isConnected()),
+            connected=connected,
             protective_stop=bool(rr.isProtectiveStopped()),
             emergency_stop=bool(rr.isEmergencyStopped()),
-            program_running=bool(rc.isProgramRunning()),
+            program_running=int(rr.getRuntimeState()) == RUNTIME_PLAYING,
             safety_fault=describe_safety_bits(int(rr.getSafetyStatusBits())),
         )
         if np.all(np.isfinite(pose)):
@@ -390,6 +400,9 @@ class RtdeConnection:
         if self.free_drive_active:
             raise RuntimeError("command_pose while free drive is on")
         self._stop_keepalive()
+        if self.lost or not (self.rr.isConnected() and self.rc.isConnected()):
+            self.lost = True
+            raise RobotConnectionError("lost connection to the robot (RTDE): servoL not sent")
         s = self.servo
         rotvec = quat_to_rotvec(quat, near=self._last_rotvec)
         pose = [*map(float, position), *map(float, rotvec)]
@@ -448,7 +461,13 @@ class RtdeConnection:
         self._stop_keepalive()
         rc = self.rc
         interrupted = False
-        if rc is not None and self.calls is not None:
+        if rc is not None and not self.lost and not (rc.isConnected() and self.rr.isConnected()):
+            self.lost = True
+        if self.lost:
+            log.warning("connection lost: servoStop/stopScript not sent (ur_rtde's own thread "
+                        "is reconnecting); the robot's watchdog (%g Hz) stops the control "
+                        "script", self.watchdog_hz)
+        elif rc is not None and self.calls is not None:
             steps = []
             if self.free_drive_active:
                 steps.append(("endTeachMode" if self._free_axes is None else "endFreedriveMode",

@@ -41,7 +41,8 @@ import time
 
 from . import rtde_protocol as rp
 
-__all__ = ["CallRunner", "CallTimeout", "abandon", "guarded_construction", "preflight"]
+__all__ = ["CallRunner", "CallTimeout", "abandon", "exit_process", "guarded_construction",
+           "preflight"]
 
 log = logging.getLogger("cocarry.robot.rtde")
 
@@ -123,6 +124,26 @@ def abandon(obj, what: str) -> threading.Thread:
     t = threading.Thread(target=_run, daemon=True, name=what)
     t.start()
     return t
+
+
+def exit_process(status: int) -> int:
+    """End the process now with ``status`` if real ur_rtde objects were left to disconnect in the
+    background (flushing stdout/stderr first); else return ``status``.
+
+    ur_rtde's threads must not outlive the interpreter's shutdown: after a dropped connection
+    its receive thread reconnects by itself and, in 1.6.5, a reconnect that succeeds ends in
+    ``std::terminate`` (ThreadUtility replaces the running boost::thread from inside it), which
+    would turn exit status 3 into SIGABRT a few milliseconds later. ``os._exit`` skips the
+    shutdown; files the command wrote are closed by then."""
+    real = [o for o in _ABANDONED if type(o).__module__ in ("rtde_control", "rtde_receive")]
+    if not real:
+        return status
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError):
+            pass
+    os._exit(status)
 
 
 _GUARD = r"""

@@ -104,7 +104,9 @@ def run(args) -> int:
     servo = rtde_cli.servo_from_args(args)
     if args.dry_run:
         return _dry_run(args, scen, n, limits)
-    return _robot_run(args, scen, n, limits, servo)
+    from ...robot.rtde_calls import exit_process
+
+    return exit_process(_robot_run(args, scen, n, limits, servo))
 
 
 def _progress(args, desc):

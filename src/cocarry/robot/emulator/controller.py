@@ -132,6 +132,8 @@ class UrController:
         self.rng = random.Random(seed)
         self.lock = threading.RLock()
         self.stats = Stats()
+        self.on_event = None
+        """``f(event_dict)`` called for every event (the server prints them)."""
         self.t0_wall = time.time()
         self.k = 0
         self.in_int = [0] * 48
@@ -188,9 +190,11 @@ class UrController:
         return self.k * self.dt
 
     def event(self, text: str, **extra) -> None:
-        """Record an event (controller time and wall-clock time)."""
-        self.stats.events.append({"t": round(self.now(), 4), "wall": time.time(), "event": text,
-                                  **extra})
+        """Record an event (controller time and wall-clock time); :attr:`on_event` sees it."""
+        ev = {"t": round(self.now(), 4), "wall": time.time(), "event": text, **extra}
+        self.stats.events.append(ev)
+        if self.on_event is not None:
+            self.on_event(ev)
 
     # ------------------------------------------------------------------ inputs
     def write_inputs(self, values: dict, recipe_id: int) -> None:

@@ -26,7 +26,7 @@ FAULTS: dict[str, str] = {
     "script_stop": "the control script is stopped from the pendant (runtime state STOPPED)",
     "silence": "the controller stops sending (RTDE, dashboard, script) and ignores input",
     "stale": "RTDE packages keep coming but the timestamp stops advancing",
-    "drop": "every client connection is closed (the server keeps listening)",
+    "drop": "every client connection is closed; new ones are hung up for VALUE s (default 0)",
     "latency": "delay every outgoing RTDE package by VALUE ms (default 20)",
     "jitter": "delay every outgoing RTDE package by a random 0..VALUE ms (default 10)",
     "garbage": "send VALUE random bytes (default 64) on every RTDE connection",

@@ -283,6 +283,8 @@ class EmulatorServer:
         self._listeners: list[socket.socket] = []
         self._stop = threading.Event()
         self._threads: list[threading.Thread] = []
+        self.refuse_until = 0.0
+        controller.on_event = lambda ev: self.say(f"[t={ev['t']:.3f} s] {ev['event']}")
 
     # ------------------------------------------------------------------ lifecycle
     def start(self) -> None:
@@ -331,6 +333,9 @@ class EmulatorServer:
             except OSError:
                 return
             sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+            if time.monotonic() < self.refuse_until:   # after drop=S: hang up at once
+                sock.close()
+                continue
             if port == RTDE_PORT:
                 conn = _RtdeConn(sock, self)
                 self.controller.stats.rtde_connections += 1
@@ -465,6 +470,7 @@ class EmulatorServer:
 
     def _network_fault(self, action: str, value) -> None:
         if action == "drop":
+            self.refuse_until = time.monotonic() + (value or 0.0)
             self.drop_connections()
         elif action == "garbage":
             with self._lock:
