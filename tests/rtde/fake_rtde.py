@@ -317,5 +317,6 @@ def fake_backend(robot: FakeRobot, limits=None, servo=None, **kw):
     from cocarry.robot.rtde_backend import RtdeBackend
 
     kw.pop("connect_timeout", None)
+    # sync=False: the fake has no data stream to lock the loop to (its clock is virtual)
     return RtdeBackend("192.0.2.1", limits=limits, servo=servo, modules=make_modules(robot),
-                       probe=False, clock=robot.clock, **kw)
+                       probe=False, clock=robot.clock, sync=False, **kw)

@@ -216,6 +216,9 @@ class RtdeConnection:
     modules: ``(rtde_control, rtde_receive)`` modules (tests pass fakes); default: ur-rtde.
     probe: check the RTDE port answers and pre-flight the controller before ur_rtde gets it.
     stop_timeout: deadline of ``servoStop`` and of ``stopScript`` [s].
+    sync: end each cycle when the controller's next data package arrives (phase-locked to the
+        controller, see :meth:`wait_period`); ``False``: ur_rtde's free-running ``waitPeriod``
+        (test doubles without a data stream).
     """
 
     COMMAND_TIMEOUT = 1.0
@@ -223,16 +226,21 @@ class RtdeConnection:
 
     def __init__(self, host: str, dt: float = 0.002, servo: ServoSettings | None = None,
                  connect_timeout: float = 2.0, watchdog_hz: float = 10.0, zero_ft: bool = True,
-                 modules=None, probe: bool = True, stop_timeout: float = 0.5):
+                 modules=None, probe: bool = True, stop_timeout: float = 0.5,
+                 sync: bool = True):
         self.host = validate_host(host)
+        self.sync = bool(sync)
+        self._t_read = None
         self.dt = positive(dt, "dt")
         self.servo = servo or ServoSettings()
         self.connect_timeout = positive(connect_timeout, "connect_timeout")
         self.watchdog_hz = in_range(watchdog_hz, "watchdog_hz", 1.0, 1.0 / self.dt)
         self.zero_ft = bool(zero_ft)
         self.stop_timeout = positive(stop_timeout, "stop_timeout")
-        self.servo_timeout = max(0.02, 5.0 * self.dt)
-        """Deadline of servoL and kickWatchdog [s]: longer means ur_rtde is reconnecting."""
+        self.servo_timeout = 0.25
+        """Deadline of servoL and kickWatchdog [s]: they return in microseconds unless ur_rtde
+        is reconnecting inside them (a slower but returning call is caught by the cycle-time
+        rule)."""
         self._modules = modules
         self._probe = bool(probe)
         self.rc = None
@@ -249,6 +257,9 @@ class RtdeConnection:
         more calls go to it."""
         self._keepalive: threading.Thread | None = None
         self._keepalive_stop = threading.Event()
+        self.abandoned: list = []
+        """ur_rtde interfaces left disconnecting in the background (see
+        :func:`~cocarry.robot.rtde_calls.exit_process`)."""
         self.n_kicks = 0
         """kickWatchdog calls (keep-alive and idle cycles)."""
 
@@ -368,6 +379,7 @@ class RtdeConnection:
     def read(self) -> RobotState:
         rr, rc = self.rr, self.rc
         t = float(rr.getTimestamp())
+        self._t_read = t
         pose = _vec(rr.getActualTCPPose(), 6)
         wrench = _vec(rr.getActualTCPForce(), 6)
         q = _vec(rr.getActualQ(), 6)
@@ -415,17 +427,50 @@ class RtdeConnection:
                 f"{self.servo_timeout * 1e3:.0f} ms (ur_rtde reconnects and re-uploads its "
                 "script inside the call when the connection drops)") from None
         if ok is False:
-            raise RuntimeError("the robot rejected servoL (connection lost or script stopped)")
+            raise RobotConnectionError(f"the robot rejected servoL: {self._why_rejected()}")
         self._sent = True
 
+    def _why_rejected(self) -> str:
+        """Why ur_rtde refused a command (it returns False without saying), from the receive
+        interface's newest state."""
+        rr = self.rr
+        try:
+            if not (rr.isConnected() and self.rc.isConnected()):
+                return "lost connection to the robot (RTDE)"
+            if rr.isEmergencyStopped():
+                return "the robot is emergency stopped"
+            if rr.isProtectiveStopped():
+                return "the robot is protective stopped"
+            if int(rr.getRuntimeState()) != RUNTIME_PLAYING:
+                return ("the RTDE control script is no longer running on the robot (stopped from "
+                        "the teach pendant?)")
+        except RuntimeError:
+            pass
+        return "connection lost or control script stopped"
+
     def wait_period(self) -> None:
-        """End the cycle: kick the watchdog if nothing was sent this cycle, then ``waitPeriod``."""
+        """End the cycle: kick the watchdog if nothing was sent this cycle, then wait for the
+        controller's next data package (``sync``; else ``waitPeriod``, a free-running 2 ms)."""
         self._stop_keepalive()
         if not self._sent:
             self._kick()
         self._sent = False
-        self.rc.waitPeriod(_as_timedelta(self._t_cycle))
+        if self.sync:
+            self._wait_new_data()
+        else:
+            self.rc.waitPeriod(_as_timedelta(self._t_cycle))
         self._t_cycle = self.rc.initPeriod()
+
+    def _wait_new_data(self) -> None:
+        """Until the controller's timestamp differs from the one last read, at most 2.5 periods
+        (then the safety monitor sees a stale reading). Locking the loop's phase to the
+        controller's cycle matters: the control script reads its command register once per
+        cycle, and a loop that free-runs at the same period can sit where its servoL packages
+        arrive on both sides of those reads, so that one replaces another unread."""
+        rr, seen = self.rr, self._t_read
+        end = time.perf_counter() + 2.5 * self.dt
+        while rr.getTimestamp() == seen and time.perf_counter() < end:
+            time.sleep(2e-4)
 
     def set_free_drive(self, on: bool, free_axes=None) -> None:
         """Free drive (hand guiding) on/off: ``teachMode`` / ``endTeachMode``, or
@@ -495,6 +540,7 @@ class RtdeConnection:
             iface = getattr(self, name)
             if iface is not None:
                 abandon(iface, f"disconnecting {name}")
+                self.abandoned.append(iface)
                 setattr(self, name, None)
         if self.calls is not None:
             self.calls.close()
@@ -729,7 +775,7 @@ class RtdeBackend(SafeBackend):
     limits: :class:`SafetyLimits`.
     servo: :class:`ServoSettings`.
     dt: cycle period [s].
-    connect_timeout, watchdog_hz, zero_ft, modules, probe, stop_timeout: see
+    connect_timeout, watchdog_hz, zero_ft, modules, probe, stop_timeout, sync: see
         :class:`RtdeConnection`.
     clock: monotonic clock for cycle timing (tests inject a virtual one).
     """
@@ -738,10 +784,10 @@ class RtdeBackend(SafeBackend):
                  servo: ServoSettings | None = None, dt: float = 0.002,
                  connect_timeout: float = 2.0, watchdog_hz: float = 10.0, zero_ft: bool = True,
                  modules=None, probe: bool = True, clock=time.perf_counter,
-                 stop_timeout: float = 0.5):
+                 stop_timeout: float = 0.5, sync: bool = True):
         conn = RtdeConnection(host, dt=dt, servo=servo, connect_timeout=connect_timeout,
                               watchdog_hz=watchdog_hz, zero_ft=zero_ft, modules=modules,
-                              probe=probe, stop_timeout=stop_timeout)
+                              probe=probe, stop_timeout=stop_timeout, sync=sync)
         super().__init__(conn, limits=limits, clock=clock)
         self.connection = conn
 

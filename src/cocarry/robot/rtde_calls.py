@@ -126,16 +126,17 @@ def abandon(obj, what: str) -> threading.Thread:
     return t
 
 
-def exit_process(status: int) -> int:
-    """End the process now with ``status`` if real ur_rtde objects were left to disconnect in the
-    background (flushing stdout/stderr first); else return ``status``.
+def exit_process(status: int, abandoned) -> int:
+    """End the process now with ``status`` if real ur_rtde objects (among ``abandoned``, those a
+    connection left to disconnect in the background) exist, flushing stdout/stderr first; else
+    return ``status``.
 
     ur_rtde's threads must not outlive the interpreter's shutdown: after a dropped connection
     its receive thread reconnects by itself and, in 1.6.5, a reconnect that succeeds ends in
     ``std::terminate`` (ThreadUtility replaces the running boost::thread from inside it), which
     would turn exit status 3 into SIGABRT a few milliseconds later. ``os._exit`` skips the
     shutdown; files the command wrote are closed by then."""
-    real = [o for o in _ABANDONED if type(o).__module__ in ("rtde_control", "rtde_receive")]
+    real = [o for o in abandoned if type(o).__module__ in ("rtde_control", "rtde_receive")]
     if not real:
         return status
     for stream in (sys.stdout, sys.stderr):

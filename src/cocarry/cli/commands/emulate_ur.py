@@ -35,7 +35,8 @@ seconds after CLOCK = servo (first servoL; default), script (upload) or start:
   drop (close every connection), latency=MS, jitter=MS, garbage=BYTES,
   bias=FX,FY,FZ (F/T offset step, N, base frame), clear.
   e.g. --fault protective_stop@1.5   --fault bias=5,0,0@servo+1
-Other stdin commands: reset (clear faults and safety stops), stats (prints STATS {json}), quit.
+Other stdin commands: answer normal|silent|garbage, reset (clear faults and safety stops),
+stats (prints STATS {json}), quit.
 
 Stats (--stats FILE, written on exit and every second): servoL packages received and executed
 by the emulated script, packages per input recipe, commands executed, script uploads, watchdog
@@ -91,6 +92,9 @@ def run(args) -> int:
     from ...robot.rtde_backend import validate_host
 
     host = validate_host(args.host)
+    # hand the GIL over every 0.5 ms (default 5 ms): the connection threads must apply a client's
+    # package within its 2 ms cycle, between the real-time loop's cycles
+    sys.setswitchinterval(5e-4)
     version = _version(args.version_string)
     faults = [parse_fault(f) for f in args.fault]
     if args.duration is not None and not args.duration > 0:

@@ -104,9 +104,7 @@ def run(args) -> int:
     servo = rtde_cli.servo_from_args(args)
     if args.dry_run:
         return _dry_run(args, scen, n, limits)
-    from ...robot.rtde_calls import exit_process
-
-    return exit_process(_robot_run(args, scen, n, limits, servo))
+    return _robot_run(args, scen, n, limits, servo)
 
 
 def _progress(args, desc):
@@ -187,7 +185,9 @@ def _robot_run(args, scen, n, limits, servo) -> int:
         write_json(out / "metrics.json", metrics)
         write_json(out / "scenario.json", scen.to_dict())
         print(f"run: wrote {out}")
-    return _report(res)
+    from ...robot.rtde_calls import exit_process
+
+    return exit_process(_report(res), getattr(getattr(robot, "connection", None), "abandoned", ()))
 
 
 def _report(res) -> int:

@@ -416,8 +416,9 @@ class UrController:
             return acts
 
     def reset(self) -> None:
-        """Clear every fault and safety stop, stop the program, restart the plant."""
+        """Clear every fault, safety stop and counter, stop the program, restart the plant."""
         with self.lock:
+            self.stats = Stats()
             self.event("reset")
             self.silent = self.stale = False
             self.latency = self.jitter = 0.0
@@ -441,9 +442,9 @@ class UrController:
     # ------------------------------------------------------------------ motion
     def _compensated(self, s: PlantState, with_zero: bool = True) -> np.ndarray:
         w = s.wrench - payload_wrench(self.payload_mass, self.payload_cog, s.quat)
+        w[:3] += self.bias            # a sensor offset: zeroFtSensor removes it too
         if with_zero:
             w = w - self.zero_offset
-            w[:3] += self.bias
         return w
 
     def _motion_target(self) -> tuple[np.ndarray, np.ndarray]:

@@ -113,6 +113,11 @@ class EmulatorProcess:
         self.command(f"fault {spec}")
         self.wait_for("fault ")
 
+    def answer(self, mode: str) -> None:
+        """How the servers answer from now on: ``normal``, ``silent`` or ``garbage``."""
+        self.command(f"answer {mode}")
+        self.wait_for("answer:")
+
     def reset(self) -> None:
         """Clear faults and safety stops, stop the program, restart the plant."""
         self.command("reset")

@@ -463,6 +463,8 @@ class EmulatorServer:
             t_next += dt
             wait = t_next - clock()
             if wait > 0:
+                # sleep, no spinning: a spin would hold the GIL that the connection threads need
+                # to apply the clients' packages before the next cycle reads the registers
                 time.sleep(wait)
             elif wait < -0.05:   # more than 25 cycles behind (machine overloaded): resync
                 ctrl.stats.overruns += 1
@@ -480,7 +482,8 @@ class EmulatorServer:
 
     # ------------------------------------------------------------------ control channel
     def command(self, line: str) -> str | None:
-        """A control-channel command: ``fault SPEC``, ``reset``, ``stats``, ``quit``, ``help``.
+        """A control-channel command: ``fault SPEC``, ``answer MODE``, ``reset``, ``stats``,
+        ``quit``, ``help``.
         Returns the reply line (``STATS {json}`` for ``stats``)."""
         parts = line.strip().split(None, 1)
         if not parts:
@@ -499,14 +502,20 @@ class EmulatorServer:
         if word == "reset":
             self.drop_connections()
             self.controller.reset()
-            return "reset: faults cleared, program stopped, plant restarted"
+            return "reset: faults and counters cleared, program stopped, plant restarted"
+        if word == "answer":
+            if rest.strip() not in ANSWERS:
+                return f"error: answer: one of {', '.join(ANSWERS)}"
+            self.answer = rest.strip()
+            return f"answer: {self.answer}"
         if word == "stats":
             return "STATS " + json.dumps(self.controller.stats_dict())
         if word == "quit":
             self.close()
             return "quit"
         if word == "help":
-            return "commands: fault NAME[=VALUE][@[start+|script+|servo+]T], reset, stats, quit"
+            return ("commands: fault NAME[=VALUE][@[start+|script+|servo+]T], answer "
+                    "normal|silent|garbage, reset, stats, quit")
         return f"error: unknown command {word!r} (fault, reset, stats, quit, help)"
 
     def write_stats(self, path) -> None:
