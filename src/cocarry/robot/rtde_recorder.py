@@ -20,9 +20,20 @@ extras ``t_robot``     raw controller timestamp (time since controller boot) [s]
 
 A sample whose timestamp did not advance (read twice within one controller period) is skipped,
 so ``t`` is strictly increasing.
+
+**Streaming.** With ``stream=PATH`` every sample is also appended to ``PATH`` as it is taken, in
+the project CSV format (``t,x,y,z,fx,fy,fz,qw,qx,qy,qz,tx,ty,tz,q1..q6,qd1..qd6,t_robot``; the
+TCP-frame and rotation-vector columns are computed only for the final file), written in whole
+lines at least every :data:`FLUSH_EVERY` seconds of samples, so that a crash, ``kill -9`` or a
+power cut loses at most that much. The file is created by the constructor, which fails with a
+one-line :class:`~cocarry.errors.CocarryError` when it cannot be written — before anything is
+recorded. :func:`cocarry.trajectories.read_csv` reads it.
 """
 
 from __future__ import annotations
+
+import os
+from pathlib import Path
 
 import numpy as np
 
@@ -30,18 +41,34 @@ from ..errors import CocarryError
 from ..trajectories import Trajectory
 from .backend import RobotState
 
-__all__ = ["Recording"]
+__all__ = ["FLUSH_EVERY", "STREAM_COLUMNS", "Recording"]
+
+FLUSH_EVERY = 0.25
+"""Seconds of samples between two appends to the stream file."""
+STREAM_COLUMNS = ("t", "x", "y", "z", "fx", "fy", "fz", "qw", "qx", "qy", "qz", "tx", "ty", "tz",
+                  *(f"q{i}" for i in range(1, 7)), *(f"qd{i}" for i in range(1, 7)), "t_robot")
 
 
 class Recording:
     """Accumulates :class:`~cocarry.robot.backend.RobotState` samples (cheap per sample: the frame
     conversions are done once, vectorised, in :meth:`to_trajectory`)."""
 
-    def __init__(self):
+    def __init__(self, stream: str | Path | None = None):
         self._rows: list[np.ndarray] = []
         self._last_t = -np.inf
         self.n_skipped = 0
         """Samples dropped because their timestamp did not advance."""
+        self.stream = None if stream is None else Path(stream)
+        self._fd = None
+        self._pending: list[str] = []
+        self._t_flushed = -np.inf
+        if self.stream is not None:
+            try:
+                self._fd = os.open(self.stream, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o644)
+                os.write(self._fd, (",".join(STREAM_COLUMNS) + "\n").encode())
+            except OSError as exc:
+                raise CocarryError(f"cannot write the recording to {self.stream}: "
+                                   f"{exc.strerror or exc}") from None
 
     def __len__(self) -> int:
         return len(self._rows)
@@ -53,9 +80,39 @@ class Recording:
             self.n_skipped += 1
             return False
         self._last_t = t
-        self._rows.append(np.concatenate([[t], state.tcp_position, state.tcp_quat, state.wrench,
-                                          state.q, state.qd]))
+        row = np.concatenate([[t], state.tcp_position, state.tcp_quat, state.wrench, state.q,
+                              state.qd])
+        self._rows.append(row)
+        if self._fd is not None:
+            t0 = self._rows[0][0]
+            vals = [t - t0, *row[1:4], *row[8:11], *row[4:8], *row[11:14], *row[14:26], t]
+            self._pending.append(",".join(map(repr, map(float, vals))))
+            if t - self._t_flushed >= FLUSH_EVERY:
+                self.flush()
         return True
+
+    def flush(self) -> None:
+        """Append the samples not yet on disk to the stream file (whole lines, one write)."""
+        if self._fd is None or not self._pending:
+            return
+        data = ("\n".join(self._pending) + "\n").encode()
+        self._pending.clear()
+        self._t_flushed = self._last_t
+        while data:
+            n = os.write(self._fd, data)
+            data = data[n:]
+
+    def close(self, remove: bool = False) -> None:
+        """Flush and close the stream file; ``remove`` deletes it (the recording was saved)."""
+        if self._fd is None:
+            return
+        try:
+            self.flush()
+        finally:
+            os.close(self._fd)
+            self._fd = None
+        if remove:
+            self.stream.unlink(missing_ok=True)
 
     def to_trajectory(self, meta: dict | None = None) -> Trajectory:
         """The recording as a :class:`Trajectory` (see the module docstring for the columns)."""

@@ -23,8 +23,11 @@ Interactive (no --duration): type a command and Enter:
   f  toggle free drive (the F/T sensor is zeroed just before: hands off the tool when typing f)
   r  start / stop recording      s  save the last recording
   q  quit (stops the robot); end of input also quits.
-Each save writes --out; later saves add _2, _3, ... before the suffix. A recording that was
-never saved when the robot stops is written to <out>.partial.csv.
+Each save writes --out; later saves add _2, _3, ... before the suffix. While a recording runs,
+its samples are appended to <out>.partial.csv (at least every 0.25 s), so a crash, kill -9 or
+power cut loses at most the last quarter second; saving writes --out and removes the partial
+file, an unsaved recording stays in it (a project CSV: cocarry plot / read_csv read it). The
+output folder is checked writable before connecting to the robot.
 
 {SAFETY_HELP}
   While recording, no motion is commanded: the human moves the robot in free drive.
@@ -107,8 +110,17 @@ def run(args) -> int:
                                f"{args.free_axes!r}")
         free_axes = [int(x) for x in v]
     limits = rtde_cli.limits_from_args(args)
+
+    def partial_of(path: Path) -> Path:
+        return path.with_name(path.stem + ".partial.csv")
+
     robot = rtde_cli.make_rtde_backend(args.robot, limits, connect_timeout=args.connect_timeout,
                                        watchdog_hz=args.watchdog_hz)
+    # the stream file of the first recording: created now (the backend does not connect before
+    # start()), so that an unwritable --out fails before the robot is touched
+    first = Recording(stream=partial_of(out))
+    if args.duration is None:
+        first.close(remove=True)
     meta = {"robot": args.robot, "dt_s": robot.dt, "free_axes": free_axes or "all (teachMode)"}
 
     rec: Recording | None = None
@@ -125,12 +137,14 @@ def run(args) -> int:
                 n_cycles = max(2, round(args.duration / robot.dt))
                 robot.set_free_drive(True, free_axes, zero_ft=False)  # zeroed by start()
                 print(f"record: free drive ON, recording {args.duration:g} s")
-                rec, unsaved = Recording(), True
+                rec, unsaved = first, True
                 for _ in range(n_cycles):
                     rec.add(robot.read())
                     robot.wait_period()
                 robot.set_free_drive(False)
+                rec.close()
                 _save(rec, out, args.format, {**meta, **robot.stats.summary()})
+                rec.close(remove=True)
                 unsaved = False
             else:
                 cmds = _stdin_commands()
@@ -153,9 +167,11 @@ def run(args) -> int:
                     elif cmd == "r":
                         recording = not recording
                         if recording:
-                            rec, unsaved = Recording(), True
-                            print("record: recording ...")
+                            rec = Recording(stream=partial_of(_numbered(out, n_saved + 1)))
+                            unsaved = True
+                            print(f"record: recording ... (streaming to {rec.stream})")
                         else:
+                            rec.close()
                             print(f"record: stopped, {len(rec)} samples")
                     elif cmd == "s":
                         if rec is None or recording:
@@ -164,6 +180,7 @@ def run(args) -> int:
                             n_saved += 1
                             _save(rec, _numbered(out, n_saved), args.format,
                                   {**meta, **robot.stats.summary()})
+                            rec.close(remove=True)
                             unsaved = False
                     elif cmd:
                         print(f"record: unknown command {cmd!r} (f, r, s, q)")
@@ -175,12 +192,18 @@ def run(args) -> int:
         print("cocarry record: interrupted, robot stopped", file=sys.stderr)
         status = 130
     finally:
-        if unsaved and rec is not None and len(rec) >= 2:
-            partial = out.with_name(out.stem + ".partial.csv")
-            _save(rec, partial, args.format,
-                  {**meta, "partial": True, "stop_reason": robot.stop_reason})
+        if unsaved and rec is not None:
+            rec.close()
+            if len(rec) >= 2:
+                print(f"record: the unsaved recording ({len(rec)} samples) is in {rec.stream}")
+            else:
+                rec.stream.unlink(missing_ok=True)
+        elif rec is None or rec is not first:
+            first.close(remove=True)
     s = robot.stats.summary()
     if s["n_cycles"]:
         print(f"record: {s['n_cycles']} cycles, {s['n_overruns']} overruns, period error p99 "
               f"{s['period_error_p99_s'] * 1e3:.3f} ms; robot stopped ({robot.stop_reason})")
-    return status
+    from ...robot.rtde_calls import exit_process
+
+    return exit_process(status, getattr(getattr(robot, "connection", None), "abandoned", ()))
