@@ -45,6 +45,7 @@ import ipaddress
 import logging
 import math
 import re
+import signal
 import socket
 import threading
 import time
@@ -280,9 +281,32 @@ class RtdeConnection:
                 preflight(self.host, t)
             except PreflightError as exc:
                 raise RobotConnectionError(str(exc)) from None
+        self.calls = CallRunner()
+        # SIGINT is held back while the interfaces are built: a Ctrl-C cannot interrupt a
+        # ur_rtde constructor anyway (it holds the GIL), and raised between the constructor's
+        # return and the assignment it would lose the interface (and the control script it
+        # started). Delivered when unblocked, the interfaces are ours and stop() stops them.
+        main = threading.current_thread() is threading.main_thread()
+        old = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT}) if main else None
+        try:
+            self._construct(control, receive, t)
+        finally:
+            if old is not None:
+                signal.pthread_sigmask(signal.SIG_SETMASK, old)
+        try:
+            ok = self._call("setWatchdog", self.COMMAND_TIMEOUT, self.rc.setWatchdog,
+                            self.watchdog_hz)
+        except BaseException:
+            self._disconnect()
+            raise
+        if not ok:
+            self._disconnect()
+            raise RobotConnectionError("the robot refused setWatchdog; not starting without it")
+        self._start_keepalive()
+
+    def _construct(self, control, receive, t: float) -> None:
         freq = 1.0 / self.dt
         guard = guarded_construction if self._probe else (lambda fn, timeout, message: fn())
-        self.calls = CallRunner()
         try:
             self.rr = guard(lambda: receive.RTDEReceiveInterface(self.host, freq), t,
                             f"cocarry: the robot at {self.host} did not finish the RTDE receive "
@@ -314,16 +338,6 @@ class RtdeConnection:
             raise RobotConnectionError(f"could not start the RTDE control script on {self.host}: "
                                        f"{msg} (is the robot powered on, brakes released, and no "
                                        "other program running?)") from None
-        try:
-            ok = self._call("setWatchdog", self.COMMAND_TIMEOUT, self.rc.setWatchdog,
-                            self.watchdog_hz)
-        except BaseException:
-            self._disconnect()
-            raise
-        if not ok:
-            self._disconnect()
-            raise RobotConnectionError("the robot refused setWatchdog; not starting without it")
-        self._start_keepalive()
 
     def _start_keepalive(self) -> None:
         period = min(0.02, 0.25 / self.watchdog_hz)

@@ -78,10 +78,12 @@ JOINT_RUNNING = 253
 
 STOP_DECELERATION = 10.0
 """Deceleration [m/s²] of the stop when the program ends, a safety stop or the watchdog fires."""
-FREE_DRIVE_DAMPING = 25.0
-"""Free drive (teach mode) is emulated as a damper: TCP speed = reported force / this [N·s/m]."""
-FREE_DRIVE_MAX_SPEED = 0.25
-"""Free drive speed limit [m/s] (the UR's hand-guiding limit)."""
+FREE_DRIVE_MASS, FREE_DRIVE_DAMPING = 8.0, 40.0
+"""Free drive (teach mode) is emulated as a mass-damper driven by the reported force,
+``M v' + D v = F`` [kg], [N·s/m] (40 N hold it at 1 m/s); without the mass the velocity jumps
+with the force and the carried object's inertia makes the loop unstable."""
+FREE_DRIVE_MAX_SPEED = 1.0
+"""Free drive speed limit [m/s] (a typical safety-configuration TCP speed limit)."""
 REACH = 1.3
 """servoL targets farther than this from the base fail IK and stop the program [m]."""
 
@@ -470,7 +472,7 @@ class UrController:
                     on_done()
         elif self.mode == "freedrive":
             f = self._compensated(self._state)[:3] * self.free_axes[:3]
-            v = f / FREE_DRIVE_DAMPING
+            v = self._cmd_vel + dt / FREE_DRIVE_MASS * (f - FREE_DRIVE_DAMPING * self._cmd_vel)
             sp = float(np.linalg.norm(v))
             if sp > FREE_DRIVE_MAX_SPEED:
                 v *= FREE_DRIVE_MAX_SPEED / sp

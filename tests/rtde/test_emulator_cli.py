@@ -1,0 +1,167 @@
+"""`cocarry run --robot` / `cocarry record --robot` against the emulated UR10e (scene plant).
+
+The real ur_rtde 1.6.5 client, in a child `cocarry` process, talks over the real protocols to
+one `cocarry emulate-ur` child (the push-and-stop scene: simulated human and object) shared by
+the module and reset between tests. Times are measured from the emulator's own record of when
+it injected a fault to the client's exit; the bounds are the issue's requirements (the client
+reacts in a few ms; the margin is for a loaded machine).
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import pytest
+
+pytest.importorskip("rtde_control", reason="ur-rtde not installed")
+
+from cocarry.robot.emulator.process import EmulatorProcess  # noqa: E402
+from cocarry.trajectories import read_csv  # noqa: E402
+
+SRC = str(Path(__file__).resolve().parents[2] / "src")
+
+
+@pytest.fixture(scope="module")
+def emu():
+    with EmulatorProcess(scenario="push-and-stop") as e:
+        yield e
+
+
+@pytest.fixture
+def fresh(emu):
+    emu.reset()
+    return emu
+
+
+def cocarry(*args) -> subprocess.Popen:
+    env = dict(os.environ, PYTHONPATH=SRC + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    return subprocess.Popen([sys.executable, "-m", "cocarry", *args], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, env=env)
+
+
+def run_robot(host, *extra, duration=3.0):
+    return cocarry("run", "--robot", host, "--scenario", "push-and-stop", "--yes", "--quiet",
+                   "--duration", str(duration), *extra)
+
+
+def finish(proc, timeout=60):
+    out, err = proc.communicate(timeout=timeout)
+    return proc.returncode, out, err, time.time()
+
+
+def events(st, prefix):
+    return [e for e in st["events"] if e["event"].startswith(prefix)]
+
+
+def test_run_with_default_settings_executes_the_servol_targets(fresh, tmp_path):
+    rc, out, err, _ = finish(run_robot(fresh.host, "--out", str(tmp_path / "run")))
+    assert rc == 0, err
+    assert "run: done, robot stopped" in out
+    time.sleep(0.2)
+    st = fresh.stats()
+    assert st["servol_received"] >= 1490            # 1500 cycles, one servoL each
+    assert st["servol_executed"] >= 0.9 * st["servol_received"]
+    assert st["watchdog_fired"] == 0
+    names = [e["event"] for e in st["events"]]
+    assert names.index("servoStop") < names.index("stopScript")
+    assert (tmp_path / "run" / "signals.csv").exists()
+
+
+@pytest.mark.parametrize("fault, words", [("protective_stop", "protective stop"),
+                                          ("drop", "lost connection")])
+def test_protective_stop_and_dropped_connection_exit_3_within_1_s(fresh, fault, words):
+    fresh.fault(f"{fault}@servo+1")
+    rc, out, err, t_exit = finish(run_robot(fresh.host, duration=5.0))
+    assert rc == 3, err
+    last = err.strip().splitlines()[-1]
+    assert last.startswith("cocarry run: robot stopped:") and words in last
+    st = fresh.stats()
+    t_fault = events(st, "fault ")[0]["wall"]
+    assert t_exit - t_fault < 1.0
+    assert "Traceback" not in err
+
+
+def test_silent_robot_exit_within_3_s(fresh):
+    fresh.fault("silence@servo+1")
+    rc, out, err, t_exit = finish(run_robot(fresh.host, duration=5.0))
+    assert rc == 3, err
+    assert "stale data" in err.strip().splitlines()[-1]
+    t_fault = events(fresh.stats(), "fault ")[0]["wall"]
+    assert t_exit - t_fault < 3.0
+
+
+@pytest.mark.parametrize("mode, words", [("silent", "did not answer"),
+                                         ("garbage", "not the UR protocol")])
+def test_a_server_that_is_not_a_ur_fails_the_start_with_one_line(fresh, mode, words):
+    fresh.answer(mode)
+    t0 = time.time()
+    try:
+        rc, out, err, t_exit = finish(run_robot(fresh.host))
+    finally:
+        fresh.answer("normal")
+    assert rc == 2
+    assert t_exit - t0 < 15.0
+    assert "Traceback" not in err
+    errors = [ln for ln in err.splitlines() if ln.startswith("cocarry run: error:")]
+    assert len(errors) == 1 and words in errors[0]
+    assert fresh.stats()["script_uploads"] == 0
+
+
+@pytest.mark.parametrize("moment, delay", [("control script uploaded", 0.0),   # start
+                                           ("zeroFtSensor", 0.0),              # warm-up
+                                           ("first servoL", 0.5),              # loop
+                                           ("servoStop", 0.0)])                # shutdown
+def test_ctrl_c_at_any_moment_exits_130_and_stops_the_robot(fresh, moment, delay):
+    proc = run_robot(fresh.host, duration=2.0)
+    sent = {}
+
+    def interrupt():
+        fresh.wait_for(moment, 30)
+        time.sleep(delay)
+        sent["t"] = time.time()
+        proc.send_signal(signal.SIGINT)
+
+    th = threading.Thread(target=interrupt, daemon=True)
+    th.start()
+    rc, out, err, _ = finish(proc)
+    th.join(5)
+    assert "t" in sent, "the moment never came"
+    assert rc == 130, err
+    assert "interrupted" in err and "Traceback" not in err
+    time.sleep(0.3)
+    st = fresh.stats()
+    assert st["runtime_state"] == "STOPPED"
+    stops = [e for e in st["events"] if e["wall"] >= sent["t"] - 0.05
+             and e["event"] in ("stopScript", "watchdog expired")]
+    assert stops, st["events"]
+
+
+def test_record_killed_leaves_the_samples_on_disk(fresh, tmp_path):
+    out = tmp_path / "rec.csv"
+    proc = cocarry("record", "--robot", fresh.host, "--out", str(out), "--duration", "20")
+    t_rec = None
+    for line in proc.stdout:
+        if "recording" in line:
+            t_rec = time.monotonic()
+            break
+    assert t_rec is not None, proc.stderr.read()
+    time.sleep(3.5 - (time.monotonic() - t_rec))
+    proc.kill()
+    proc.communicate(timeout=20)
+    traj = read_csv(tmp_path / "rec.partial.csv")
+    assert traj.duration >= 3.0
+    assert traj.n_samples >= 1400
+
+
+def test_record_to_an_unwritable_place_fails_before_touching_the_robot(fresh):
+    rc, out, err, _ = finish(cocarry("record", "--robot", fresh.host, "--out", "/proc/x.csv",
+                                     "--duration", "5"))
+    assert rc == 2
+    assert "cannot write the recording to /proc/x.partial.csv" in err
+    assert fresh.stats()["rtde_connections"] == 0
