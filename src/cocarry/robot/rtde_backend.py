@@ -282,17 +282,20 @@ class RtdeConnection:
             except PreflightError as exc:
                 raise RobotConnectionError(str(exc)) from None
         self.calls = CallRunner()
-        # SIGINT is held back while the interfaces are built: a Ctrl-C cannot interrupt a
-        # ur_rtde constructor anyway (it holds the GIL), and raised between the constructor's
-        # return and the assignment it would lose the interface (and the control script it
-        # started). Delivered when unblocked, the interfaces are ours and stop() stops them.
+        # a Ctrl-C while the interfaces are built is only noted, and raised once both are
+        # assigned: it cannot interrupt a ur_rtde constructor anyway (the constructor holds the
+        # GIL), and raised between the constructor's return and the assignment it would lose the
+        # interface and the control script it started; raised after, stop() stops them
+        interrupted: list[int] = []
         main = threading.current_thread() is threading.main_thread()
-        old = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT}) if main else None
+        old = signal.signal(signal.SIGINT, lambda *a: interrupted.append(1)) if main else None
         try:
             self._construct(control, receive, t)
         finally:
             if old is not None:
-                signal.pthread_sigmask(signal.SIG_SETMASK, old)
+                signal.signal(signal.SIGINT, old)
+        if interrupted:
+            raise KeyboardInterrupt
         try:
             ok = self._call("setWatchdog", self.COMMAND_TIMEOUT, self.rc.setWatchdog,
                             self.watchdog_hz)
