@@ -485,8 +485,15 @@ class UrController:
 
     # ------------------------------------------------------------------ cycle
     def tick(self) -> dict:
-        """One controller cycle; the output variables (see :meth:`outputs`)."""
+        """One controller cycle; the output variables (see :meth:`outputs`).
+
+        The plant is stepped first, with the command of the previous cycle; then the script
+        reads the registers, and the outputs are sent right after. So the script reads what the
+        clients sent up to the end of the cycle's slow part (the plant), and a client that
+        answers each output package has nearly a full period for its reply."""
+        state = self.plant.step(self.cmd_pos, self.cmd_quat)
         with self.lock:
+            self._state = state
             self.k += 1
             self.stats.ticks += 1
             now = self.now()
@@ -500,10 +507,7 @@ class UrController:
                            silent_for=round(now - self._last_in_update, 4))
                 self.stop_program("RTDE watchdog")
             self._script_cycle()
-            pos, quat = self._motion_target()
-        state = self.plant.step(pos, quat)
-        with self.lock:
-            self._state = state
+            self._motion_target()
             return self.outputs()
 
     def outputs(self) -> dict:
