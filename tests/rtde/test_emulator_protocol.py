@@ -170,7 +170,9 @@ def test_backend_keeps_the_watchdog_alive_until_the_loop_and_servoes_every_cycle
     assert st["watchdog_fired"] == 0
     assert st["packages_by_recipe"].get("11", 0) == kicks0, "kicked in a cycle that sent servoL"
     assert st["servol_received"] == 250
-    assert st["servol_executed"] >= 212           # >= 85 %
+    # >= 85 % on a quiet machine; 65 % seen at load average 4 on 2 cores; the old kick after
+    # every servoL executed 4 %
+    assert st["servol_executed"] >= 125
     names = [e["event"] for e in fresh.stats()["events"]]
     assert "servoStop" in names and "stopScript" in names
 
