@@ -156,6 +156,11 @@ def _robot_run(args, scen, n, limits, servo) -> int:
         if input("run: type 'yes' to start: ").strip().lower() != "yes":
             print("run: not started")
             return 0
+    # compile (or load) the loop's kernels before connecting: a cold numba cache takes seconds,
+    # and nothing may hold up the cycles between setWatchdog and the loop
+    from ...system.runner import warm_up_kernels
+
+    warm_up_kernels()
     robot = rtde_cli.make_rtde_backend(args.robot, limits, servo,
                                        connect_timeout=args.connect_timeout,
                                        watchdog_hz=args.watchdog_hz)
@@ -180,7 +185,9 @@ def _robot_run(args, scen, n, limits, servo) -> int:
         write_json(out / "metrics.json", metrics)
         write_json(out / "scenario.json", scen.to_dict())
         print(f"run: wrote {out}")
-    return _report(res)
+    from ...robot.rtde_calls import exit_process
+
+    return exit_process(_report(res), getattr(getattr(robot, "connection", None), "abandoned", ()))
 
 
 def _report(res) -> int:
