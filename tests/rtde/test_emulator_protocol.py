@@ -18,11 +18,11 @@ rtde_receive = pytest.importorskip("rtde_receive", reason="ur-rtde not installed
 
 from cocarry.robot.emulator.process import EmulatorProcess  # noqa: E402
 from cocarry.robot.rtde_backend import RobotConnectionError, RtdeBackend  # noqa: E402
-from cocarry.robot.rtde_safety import SafetyLimits, SafetyStopError  # noqa: E402
+from cocarry.robot.rtde_safety import MonitorLimits, SafetyStopError  # noqa: E402
 
 # the fault rules under test, not the timing ones: a shared 2-core test machine can stall
 # this process for tens of milliseconds
-LIMITS = SafetyLimits(max_cycle_time=0.5, max_consecutive_overruns=100)
+LIMITS = MonitorLimits(max_cycle_time=0.5, max_consecutive_overruns=100)
 
 
 @pytest.fixture(scope="module")

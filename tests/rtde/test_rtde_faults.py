@@ -17,10 +17,10 @@ from cocarry.robot.rtde_backend import (
     probe_robot,
 )
 from cocarry.robot.rtde_frames import quat_angle, rotvec_to_quat
-from cocarry.robot.rtde_safety import SafetyLimits, SafetyStopError
+from cocarry.robot.rtde_safety import MonitorLimits, SafetyStopError
 
 DT = 0.002
-LIMITS = SafetyLimits(max_step=0.01, max_rot_step=0.05, max_speed=0.5, max_angular_speed=1.0,
+LIMITS = MonitorLimits(max_step=0.01, max_rot_step=0.05, max_speed=0.5, max_angular_speed=1.0,
                       stale_cycles=5, max_consecutive_overruns=5, max_cycle_time=0.02)
 K = 40  # cycle at which faults are injected
 

@@ -8,7 +8,7 @@ import numpy as np
 from fake_rtde import FakeRobot, fake_backend
 
 from cocarry.robot.rtde_loop import run_pipeline
-from cocarry.robot.rtde_safety import SafetyLimits
+from cocarry.robot.rtde_safety import MonitorLimits
 
 
 class PushPipeline:
@@ -47,7 +47,7 @@ def test_loop_runs_all_cycles_and_logs_sent_commands():
 
 def test_fast_pipeline_is_clamped_to_max_speed():
     robot = FakeRobot()
-    lim = SafetyLimits(max_speed=0.2)
+    lim = MonitorLimits(max_speed=0.2)
     res = run_pipeline(fake_backend(robot, lim), PushPipeline(speed=1.0), 200)
     assert res.stop_reason == ""
     step = np.linalg.norm(np.diff(res.log["cmd_p"], axis=0), axis=1)

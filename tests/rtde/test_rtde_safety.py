@@ -9,8 +9,8 @@ from cocarry.errors import CocarryError
 from cocarry.robot.backend import RobotState
 from cocarry.robot.rtde_frames import quat_angle, rotvec_to_quat
 from cocarry.robot.rtde_safety import (
+    MonitorLimits,
     RobotHealth,
-    SafetyLimits,
     SafetyMonitor,
     describe_safety_bits,
 )
@@ -43,12 +43,12 @@ def test_health_faults(health, rule):
 
 
 @pytest.mark.parametrize("wrench, limits, rule", [
-    ([0, 0, np.nan, 0, 0, 0], SafetyLimits(), "non_finite"),
-    ([0, 0, np.inf, 0, 0, 0], SafetyLimits(), "non_finite"),
-    ([100.5, 0, 0, 0, 0, 0], SafetyLimits(), "wrench"),
-    ([0, 0, -101, 0, 0, 0], SafetyLimits(), "wrench"),
-    ([0, 0, 0, 0, 10.01, 0], SafetyLimits(), "wrench"),
-    ([0, 41, 0, 0, 0, 0], SafetyLimits(force_limit=40), "wrench"),
+    ([0, 0, np.nan, 0, 0, 0], MonitorLimits(), "non_finite"),
+    ([0, 0, np.inf, 0, 0, 0], MonitorLimits(), "non_finite"),
+    ([100.5, 0, 0, 0, 0, 0], MonitorLimits(), "wrench"),
+    ([0, 0, -101, 0, 0, 0], MonitorLimits(), "wrench"),
+    ([0, 0, 0, 0, 10.01, 0], MonitorLimits(), "wrench"),
+    ([0, 41, 0, 0, 0, 0], MonitorLimits(force_limit=40), "wrench"),
 ])
 def test_wrench_faults(wrench, limits, rule):
     f = SafetyMonitor(limits).check_state(state(wrench=wrench), RobotHealth())
@@ -60,19 +60,19 @@ def test_non_finite_pose_fault():
 
 
 def test_stale_after_exactly_n_repeats_and_backwards():
-    m = SafetyMonitor(SafetyLimits(stale_cycles=3))
+    m = SafetyMonitor(MonitorLimits(stale_cycles=3))
     assert m.check_state(state(t=1.0)) is None
     assert m.check_state(state(t=1.0)) is None  # 1 repeat
     assert m.check_state(state(t=1.0)) is None  # 2 repeats
     assert m.check_state(state(t=1.0)).rule == "stale"  # 3 repeats
-    m = SafetyMonitor(SafetyLimits(stale_cycles=3))
+    m = SafetyMonitor(MonitorLimits(stale_cycles=3))
     for t in (1.0, 1.0, 1.0, 1.002, 1.002, 1.002, 1.004):  # counter resets when time advances
         assert m.check_state(state(t=t)) is None
     assert m.check_state(state(t=1.0)).rule == "stale"  # backwards
 
 
 def test_overruns():
-    m = SafetyMonitor(SafetyLimits(max_consecutive_overruns=3), dt=0.002)
+    m = SafetyMonitor(MonitorLimits(max_consecutive_overruns=3), dt=0.002)
     assert m.check_cycle(0.0025) is None
     assert m.check_cycle(0.0025) is None
     assert m.check_cycle(0.001) is None  # resets the run
@@ -96,7 +96,7 @@ def test_safety_bits():
                                 dict(max_cycle_time=float("nan"))])
 def test_bad_limits_raise(kw):
     with pytest.raises(CocarryError):
-        SafetyLimits(**kw)
+        MonitorLimits(**kw)
 
 
 def _random_quat(rng, scale):
@@ -106,7 +106,7 @@ def _random_quat(rng, scale):
 def test_command_limits_hold_for_random_targets():
     """Property: whatever is asked, the command is within max_step/max_rot_step of the measured
     pose and within max_speed·dt / max_angular_speed·dt of the previous command."""
-    lim = SafetyLimits(max_step=0.01, max_rot_step=0.05, max_speed=0.5, max_angular_speed=1.0)
+    lim = MonitorLimits(max_step=0.01, max_rot_step=0.05, max_speed=0.5, max_angular_speed=1.0)
     m = SafetyMonitor(lim, dt=0.002)
     rng = np.random.default_rng(1)
     meas_p, meas_q = np.array([0.4, 0.0, 0.5]), Q0.copy()
@@ -139,7 +139,7 @@ def test_small_target_passes_unchanged_and_large_is_clamped_toward_it():
 
 
 def test_robot_not_following_is_a_fault():
-    m = SafetyMonitor(SafetyLimits(max_step=0.01), dt=0.002)
+    m = SafetyMonitor(MonitorLimits(max_step=0.01), dt=0.002)
     p0 = np.array([0.4, 0.0, 0.5])
     m.limit_command(p0, Q0, p0, Q0)
     # the robot is measured 5 cm away from where it was commanded
@@ -158,7 +158,7 @@ def test_invalid_target_is_a_fault(pos, quat):
 def test_command_limits_hold_when_the_feasible_set_is_a_sliver(gap):
     """Nearly tangent balls (the robot lagging by almost max_step + max_speed·dt): alternating
     projections converge slowly there, and the fallback must still give a feasible point."""
-    lim = SafetyLimits(max_step=0.01, max_speed=0.5)
+    lim = MonitorLimits(max_step=0.01, max_speed=0.5)
     m = SafetyMonitor(lim, dt=0.002)
     p0 = np.array([0.4, 0.0, 0.5])
     m.limit_command(p0, Q0, p0, Q0)

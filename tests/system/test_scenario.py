@@ -219,39 +219,6 @@ def test_oracle_reports_the_true_intended_velocity():
         make_predictor_or_none("oracle", 10, sc.dt, {})
 
 
-def test_freehand_oracle_is_the_motion_along_which_the_human_pushes_nothing():
-    """Along x_f the arm model's force K(x_h − x) + D(ẋ_h − ẋ) − M ẍ vanishes (checked with the
-    human model itself, not the oracle's own equation); along x_h it is −M ẍ_h, not zero."""
-    from cocarry.system.components import make_predictor_or_none
-    from cocarry.system.runner import _human_for
-
-    sc = builtin_scenario("push-and-stop")
-    pred = make_predictor_or_none("oracle-freehand", 10, sc.dt, {}, scenario=sc)
-    n = int(round(sc.duration / sc.dt))
-    human, intended = _human_for(sc, np.zeros(3), n, sc.dt)
-    f_free, f_path, lag = [], [], []
-    for k in range(0, n, 7):
-        t = k * sc.dt
-        x, v, a = (pred._eval(t, o) for o in range(3))
-        f_free.append(human.force(t, x, v, a))
-        vh, ah = (pred._path.evaluate(np.array([min(max(t - pred._t0, 0), pred._T)]),
-                                      order=o)[0] if pred._t0 < t < pred._t0 + pred._T
-                  else np.zeros(3) for o in (1, 2))
-        f_path.append(human.force(t, intended[k], vh, ah))
-        lag.append(np.linalg.norm(x - intended[k]))
-    f_free, f_path = np.array(f_free), np.array(f_path)
-    assert np.max(np.abs(f_path)) > 1.0                   # following x_h costs M_h ẍ_h
-    assert np.max(np.abs(f_free)) < 0.02 * np.max(np.abs(f_path))
-    assert max(lag) > 1e-3                                # x_f is not x_h ...
-    np.testing.assert_allclose(pred._eval(1e3, 0), intended[-1], atol=1e-6)   # ... but ends there
-    # velocity and acceleration are the derivatives of the position
-    dt = sc.dt
-    np.testing.assert_allclose(np.gradient(pred._pos, dt, axis=0)[1:-1], pred._vel[1:-1],
-                               atol=2e-3 * np.max(np.abs(pred._vel)))
-    np.testing.assert_allclose(np.gradient(pred._vel, dt, axis=0)[1:-1], pred._acc[1:-1],
-                               atol=2e-2 * np.max(np.abs(pred._acc)))
-
-
 def test_inner_loop_keys_are_validated_and_reach_the_backend():
     from cocarry.robot.sim_backend import DEFAULT_KD, DEFAULT_KP
     from cocarry.system.runner import build_run

@@ -51,7 +51,7 @@ from .mujoco_c import (
     mj_step2,
     mju_isBad,
 )
-from .quat import mat_to_quat
+from .quat import mat_to_quat, quat_normalize
 from .small import mtv, mv
 from .state import ROBOT_STATE
 
@@ -117,15 +117,17 @@ def plant_read(mj, p, s, st):
 
 @jit
 def plant_command(mj, p, s, position, quat):
-    """IK to the compliant pose (``position`` (3,), unit ``quat`` (4,), base frame); the joint
-    target moves at most ``ik_step`` per cycle. Returns 1 when the cycle counts as an IK failure
-    (position error > ``fail_position`` or orientation error > ``fail_orientation``), else 0."""
+    """IK to the compliant pose (``position`` (3,), ``quat`` (4,) normalised here, base frame);
+    the joint target moves at most ``ik_step`` per cycle. Returns 1 when the cycle counts as an
+    IK failure (position error > ``fail_position`` or orientation error >
+    ``fail_orientation``; a non-finite or zero target fails), else 0."""
     q_des = s[_S.q_des]
     q = q_des.copy()
     lo = np.maximum(p[_P.q_min], q - p[_P.ik_step])
     hi = np.minimum(p[_P.q_max], q + p[_P.ik_step])
     _it, ep2, eo2, _lam, w = ik_solve(
-        q, position.copy(), quat.copy(), lo, hi, p[_P.chain], p[_P.ik_tp2], p[_P.ik_to2],
+        q, position.copy(), quat_normalize(quat), lo, hi, p[_P.chain], p[_P.ik_tp2],
+        p[_P.ik_to2],
         int(p[_P.ik_iterations]), False, p[_P.ik_lambda_min], p[_P.ik_lambda_max],
         p[_P.ik_w_threshold], p[_P.ik_max_step])
     pe = math.sqrt(ep2)

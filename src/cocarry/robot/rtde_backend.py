@@ -68,8 +68,8 @@ from .rtde_calls import (
 from .rtde_frames import quat_to_rotvec, rotvec_to_quat, wrench_base_to_tcp
 from .rtde_safety import (
     Fault,
+    MonitorLimits,
     RobotHealth,
-    SafetyLimits,
     SafetyMonitor,
     SafetyStopError,
     describe_safety_bits,
@@ -565,7 +565,7 @@ class RtdeConnection:
 
 
 class SafeBackend:
-    """A ``RobotBackend`` that enforces :class:`SafetyLimits` around another backend.
+    """A ``RobotBackend`` that enforces :class:`MonitorLimits` around another backend.
 
     Every :meth:`read` is checked (and the wrapped backend's ``health()``, when it has one);
     every :meth:`command_pose` is clamped by :meth:`SafetyMonitor.limit_command`; every
@@ -584,7 +584,7 @@ class SafeBackend:
     Parameters
     ----------
     inner: the wrapped backend.
-    limits: :class:`SafetyLimits`.
+    limits: :class:`MonitorLimits`.
     pacer: optional object with ``init_period()`` / ``wait_period(t)`` (a
         :class:`~cocarry.robot.rtde_timing.PeriodTimer`) to hold real time around a backend that
         does not (the simulation). The RTDE connection paces itself with ``waitPeriod``.
@@ -596,7 +596,7 @@ class SafeBackend:
         compensation here. The pipeline always gets the unmodified state.
     """
 
-    def __init__(self, inner: RobotBackend, limits: SafetyLimits | None = None, pacer=None,
+    def __init__(self, inner: RobotBackend, limits: MonitorLimits | None = None, pacer=None,
                  clock=time.perf_counter, checked_wrench=None):
         self.inner = inner
         self.dt = float(inner.dt)
@@ -615,7 +615,7 @@ class SafeBackend:
         self._last_overrun_log = -math.inf
 
     @property
-    def limits(self) -> SafetyLimits:
+    def limits(self) -> MonitorLimits:
         return self.monitor.limits
 
     # ------------------------------------------------------------------ helpers
@@ -789,7 +789,7 @@ class RtdeBackend(SafeBackend):
     Parameters
     ----------
     host: robot IP address or host name.
-    limits: :class:`SafetyLimits`.
+    limits: :class:`MonitorLimits`.
     servo: :class:`ServoSettings`.
     dt: cycle period [s].
     connect_timeout, watchdog_hz, zero_ft, modules, probe, stop_timeout, sync: see
@@ -797,7 +797,7 @@ class RtdeBackend(SafeBackend):
     clock: monotonic clock for cycle timing (tests inject a virtual one).
     """
 
-    def __init__(self, host: str, limits: SafetyLimits | None = None,
+    def __init__(self, host: str, limits: MonitorLimits | None = None,
                  servo: ServoSettings | None = None, dt: float = 0.002,
                  connect_timeout: float = 2.0, watchdog_hz: float = 10.0, zero_ft: bool = True,
                  modules=None, probe: bool = True, clock=time.perf_counter,

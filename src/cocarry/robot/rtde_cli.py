@@ -12,7 +12,7 @@ from contextlib import contextmanager
 from .._validation import positive
 from ..errors import CocarryError
 from .rtde_backend import RtdeBackend, ServoSettings, validate_host
-from .rtde_safety import SafetyLimits
+from .rtde_safety import MonitorLimits
 
 __all__ = ["SAFETY_HELP", "add_robot_arguments", "limits_from_args", "make_rtde_backend",
            "sigterm_as_interrupt"]
@@ -37,7 +37,7 @@ safety behaviour (real robot; the same checks run in --dry-run):
 
 def add_robot_arguments(parser, *, motion: bool = True) -> None:
     """Connection and safety-limit options (``motion=False`` omits the command limits)."""
-    d = SafetyLimits()
+    d = MonitorLimits()
     s = ServoSettings()
     g = parser.add_argument_group("robot connection")
     g.add_argument("--connect-timeout", type=float, default=2.0, metavar="S",
@@ -77,16 +77,16 @@ def add_robot_arguments(parser, *, motion: bool = True) -> None:
                        help=f"servoL gain in [100, 2000] (default {s.gain:g})")
 
 
-def limits_from_args(args) -> SafetyLimits:
-    """Build (and so validate) the :class:`SafetyLimits` from parsed options."""
-    d = SafetyLimits()
+def limits_from_args(args) -> MonitorLimits:
+    """Build (and so validate) the :class:`MonitorLimits` from parsed options."""
+    d = MonitorLimits()
     kw = dict(force_limit=args.force_limit, torque_limit=args.torque_limit,
               stale_cycles=args.stale_cycles, max_consecutive_overruns=args.max_overruns,
               max_cycle_time=args.max_cycle_time)
     for name in ("max_step", "max_rot_step", "max_speed", "max_angular_speed"):
         kw[name] = getattr(args, name, getattr(d, name))
     try:
-        return SafetyLimits(**kw)
+        return MonitorLimits(**kw)
     except CocarryError as exc:
         raise CocarryError(f"--{str(exc).split(':')[0].replace('_', '-')}: "
                            f"{str(exc).split(':', 1)[1].strip()}") from None
@@ -97,7 +97,7 @@ def servo_from_args(args) -> ServoSettings:
                          gain=getattr(args, "gain", 300.0))
 
 
-def make_rtde_backend(host: str, limits: SafetyLimits, servo: ServoSettings | None = None, *,
+def make_rtde_backend(host: str, limits: MonitorLimits, servo: ServoSettings | None = None, *,
                       connect_timeout: float = 2.0, watchdog_hz: float = 10.0) -> RtdeBackend:
     """The real-robot backend (tests replace this function to inject the fake RTDE)."""
     return RtdeBackend(validate_host(host), limits=limits, servo=servo,

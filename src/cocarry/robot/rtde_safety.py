@@ -44,7 +44,7 @@ __all__ = [
     "SAFETY_STATUS_BITS",
     "Fault",
     "RobotHealth",
-    "SafetyLimits",
+    "MonitorLimits",
     "SafetyMonitor",
     "SafetyStopError",
     "describe_safety_bits",
@@ -97,7 +97,7 @@ class RobotHealth:
 
 
 @dataclass(frozen=True)
-class SafetyLimits:
+class MonitorLimits:
     """Limits of the real-robot loop (SI units). Defaults are for a first bring-up.
 
     force_limit, torque_limit: per-axis range of the wrist F/T sensor [N], [N·m] — beyond it the
@@ -176,12 +176,12 @@ class SafetyMonitor:
 
     Parameters
     ----------
-    limits: the :class:`SafetyLimits`.
+    limits: the :class:`MonitorLimits`.
     dt: cycle period [s].
     """
 
-    def __init__(self, limits: SafetyLimits | None = None, dt: float = 0.002):
-        self.limits = limits or SafetyLimits()
+    def __init__(self, limits: MonitorLimits | None = None, dt: float = 0.002):
+        self.limits = limits or MonitorLimits()
         self.dt = positive(dt, "dt")
         self.reset()
 

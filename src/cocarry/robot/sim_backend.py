@@ -229,11 +229,12 @@ class SimBackend:
         """IK to the compliant pose; the joint target moves at most the joint-speed limit."""
         if not self._started or self._stopped:
             raise CocarryError("command_pose: backend is not running (call start first)")
+        pos = np.array(position, dtype=float)
         q = np.array(quat, dtype=float)
-        n = float(np.linalg.norm(q)) if q.shape == (4,) else 0.0
-        if not n > 0:
-            q, n = np.full(4, np.nan), 1.0             # a failed IK, as for a NaN target
-        core.plant_command(self.mj, self.p, self.s, np.array(position, dtype=float), q / n)
+        if pos.shape != (3,) or q.shape != (4,):
+            raise CocarryError(f"command_pose: expected position (3,) and quat (4,), got "
+                               f"{pos.shape} and {q.shape}")
+        core.plant_command(self.mj, self.p, self.s, pos, q)
 
     def wait_period(self) -> None:
         """Advance the physics by ``dt``: the human's force, then joint PD + gravity at every

@@ -233,7 +233,6 @@ def _dry_run(args, scen, n, limits) -> int:
     pacer = None if args.no_realtime else PeriodTimer(scen.dt)
     # the simulated sensor reads the payload's weight; the UR reports the wrench with the configured
     # payload removed, so the sensor-range rule checks the payload-compensated wrench here
-    from ...robot.rtde_frames import quat_to_matrix
     from ...system import PayloadCompensation
 
     payload = PayloadCompensation(backend.payload_mass, backend.payload_com)
@@ -243,7 +242,7 @@ def _dry_run(args, scen, n, limits) -> int:
         # payload yet (it reads about half its weight), so there is nothing to check yet
         if s.t <= 0.0:
             return np.zeros(6)
-        return payload(s.wrench, quat_to_matrix(s.tcp_quat))
+        return payload(s.wrench, s.tcp_quat)
 
     robot = SafeBackend(backend, limits, pacer=pacer, checked_wrench=checked_wrench)
     # the simulated human and the world-side log of `cocarry simulate` (one shared set-up, so
