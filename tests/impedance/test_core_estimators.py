@@ -12,9 +12,10 @@ import numpy as np
 import pytest
 from scipy import signal
 
-from cocarry.core import est_linalg, est_python
-from cocarry.core.est_common import OUT
-from cocarry.core.estimator import estimator_reset, estimator_run, estimator_step
+from cocarry.core import small as est_linalg
+from cocarry.core.entry import call_est_reset, call_est_step
+from cocarry.core.est_common import KIND, OUT
+from cocarry.core.estimator import estimator_run
 from cocarry.errors import CocarryError
 from cocarry.impedance import CausalFilter, OnlineRLS, make_estimator
 
@@ -235,7 +236,7 @@ def test_small_linear_algebra_against_numpy(n):
 
 # ---------------------------------------------------------------- the compiled entry points
 def test_dispatcher_runs_the_objects_own_arrays(sim):
-    """estimator_step / estimator_run on core_arrays give what the object's step gives, for the
+    """The entries / estimator_run on core_arrays give what the object's step gives, for the
     compiled kinds and the Python call-back kind."""
     tr = sim(1.0, 20.0, 500.0, True, duration=3.0)
     x, f = np.ascontiguousarray(tr.position), np.ascontiguousarray(tr.force)
@@ -243,8 +244,8 @@ def test_dispatcher_runs_the_objects_own_arrays(sim):
         a, b = make_estimator(name, DT), make_estimator(name, DT)
         want = _rows(a, x, f, stds=name == "online")
         out = np.empty((len(x), OUT.size))
-        estimator_reset(*b.core_arrays)
-        estimator_run(*b.core_arrays, x, f, out)
+        call_est_reset(b.core_entries[1], *b.core_arrays)
+        estimator_run(b.core_entries[0], *b.core_arrays, x, f, out)
         ix = OUT.ix
         cols = [ix.mass, ix.damping, ix.stiffness]
         if name == "online":
@@ -254,15 +255,16 @@ def test_dispatcher_runs_the_objects_own_arrays(sim):
     iefd = make_estimator("iefd", DT, window=2.0, hop=0.5)
     ref = make_estimator("iefd", DT, window=2.0, hop=0.5)
     out = np.empty(OUT.size)
-    estimator_reset(*iefd.core_arrays)
+    call_est_reset(iefd.core_entries[1], *iefd.core_arrays)
     for xk, fk in zip(x, f, strict=True):
-        estimator_step(*iefd.core_arrays, xk, fk, out)
+        out[:] = 0.0
+        call_est_step(iefd.core_entries[0], *iefd.core_arrays, xk, fk, out)
         e = ref.step(xk, fk)
     assert iefd._k == len(x)                                # the object itself was stepped
     np.testing.assert_array_equal(out[OUT.ix.stiffness], e.stiffness)
     assert np.isfinite(e.stiffness).all()
     const = make_estimator("bayes", DT)
-    assert est_python.PY_PARAMS.get(const.core_arrays[0], "kind") == 9
+    assert const.core_arrays[0][0] == KIND["python"]
 
 
 def test_online_bad_settings_and_samples():
@@ -281,7 +283,8 @@ _NO_JIT = """
 import json, sys
 import numpy as np
 from cocarry.core.est_common import OUT
-from cocarry.core.estimator import estimator_reset, estimator_run
+from cocarry.core.entry import call_est_reset
+from cocarry.core.estimator import estimator_run
 from cocarry.impedance import make_estimator
 d = np.load(sys.argv[1])
 out = {}
@@ -294,8 +297,8 @@ for name, settings in json.loads(sys.argv[3]):
     out[name] = np.array(rows)
     out[name + "/changes"] = np.array(getattr(est, "changes", 0))
     run = np.empty((len(d["x"]), OUT.size))          # the dispatcher's path
-    estimator_reset(*est.core_arrays)
-    estimator_run(*est.core_arrays, d["x"], d["f"], run)
+    call_est_reset(est.core_entries[1], *est.core_arrays)
+    estimator_run(est.core_entries[0], *est.core_arrays, d["x"], d["f"], run)
     out[name + "/run"] = run
 np.savez(sys.argv[2], **out)
 """
@@ -326,7 +329,8 @@ def test_the_same_source_runs_without_numba(sim, tmp_path):
         if case[0] == "online":
             assert est.changes > 0               # the detection and restart ran in both
         run = np.empty((len(x), OUT.size))
-        estimator_reset(*est.core_arrays)
-        estimator_run(*est.core_arrays, np.ascontiguousarray(x), np.ascontiguousarray(f), run)
+        call_est_reset(est.core_entries[1], *est.core_arrays)
+        estimator_run(est.core_entries[0], *est.core_arrays, np.ascontiguousarray(x),
+                      np.ascontiguousarray(f), run)
         np.testing.assert_allclose(run, plain[case[0] + "/run"], rtol=1e-9, atol=1e-9)
         assert np.isfinite(run[-1, OUT.ix.stiffness]).all()

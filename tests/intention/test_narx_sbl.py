@@ -143,10 +143,11 @@ def test_thesis_protocol_forecast_is_the_closed_loop_of_the_same_network():
 
 
 def test_sbl_runs_as_a_python_callback_of_the_compiled_dispatcher():
-    """sbl stays Python: the core's dispatcher (python kind) calls it back through its
-    core_arrays and gets what step() gives."""
+    """sbl stays Python: the compiled cycle (python kind) calls it back through its
+    core_entries (ctypes callbacks) on its core_arrays and gets what step() gives."""
+    from cocarry.core.entry import call_pred_reset
     from cocarry.core.pred_common import KIND, OUT
-    from cocarry.core.predictor import predictor_reset, predictor_run
+    from cocarry.core.predictor import predictor_run
 
     tr = thesis_trajectory("mjt2", mass=5.0)
     pos, frc = tr.position[:400], tr.force[:400]
@@ -155,8 +156,9 @@ def test_sbl_runs_as_a_python_callback_of_the_compiled_dispatcher():
     P, S = p.core_arrays
     assert P[0] == KIND["python"]
     out = np.zeros((len(pos), OUT.size))
-    predictor_reset(P, S, pos[0].copy())
-    predictor_run(P, S, np.ascontiguousarray(pos), np.ascontiguousarray(frc), out)
+    step, reset = p.core_entries
+    call_pred_reset(reset, P, S, pos[0].copy())
+    predictor_run(step, P, S, np.ascontiguousarray(pos), np.ascontiguousarray(frc), out)
     np.testing.assert_array_equal(out[:, OUT.ix.x_hat], ref)
     assert np.abs(ref - pos).max() > 1e-4          # it predicts motion, not the position
 

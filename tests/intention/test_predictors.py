@@ -50,19 +50,21 @@ def test_contract_and_input_checks(method):
     with pytest.raises(CocarryError, match="horizon"):
         make_predictor(method, -1 if method == "human-inverse" else 0,
                        **_SETTINGS.get(method, {}))
-    # the compiled cycle steps the same two arrays: the dispatcher on core_arrays gives step()
+    # the compiled cycle steps the same two arrays: the entries on core_arrays give step()
+    from cocarry.core.entry import call_pred_reset, call_pred_step
     from cocarry.core.pred_common import OUT
-    from cocarry.core.predictor import predictor_reset, predictor_step
 
     rng = np.random.default_rng(1)
     X, F = np.cumsum(rng.normal(0, 1e-3, (60, 3)), axis=0), rng.normal(0, 3, (60, 3))
     p.reset(X[0])
     ref = np.array([p.step(X[k], F[k]) for k in range(60)])
     P, S = p.core_arrays
-    predictor_reset(P, S, X[0].copy())
+    step, reset = p.core_entries
+    call_pred_reset(reset, P, S, X[0].copy())
     o = np.zeros(OUT.size)
     for k in range(60):
-        predictor_step(P, S, X[k].copy(), F[k].copy(), o)
+        o[:] = 0.0
+        call_pred_step(step, P, S, X[k].copy(), F[k].copy(), o)
         np.testing.assert_array_equal(o[OUT.ix.x_hat], ref[k])
     assert (o[OUT.ix.rates] == 1.0) == p.reports_rates
 

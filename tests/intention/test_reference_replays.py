@@ -137,8 +137,8 @@ def test_plain_python_gives_the_compiled_result(replays, tmp_path):
             f"sys.path.insert(0, {str(HERE)!r})\n"
             "import numba\n"
             "assert numba.config.DISABLE_JIT\n"
-            "from cocarry.core.predictor import predictor_step\n"
-            "assert not hasattr(predictor_step, 'py_func')   # really plain Python\n"
+            "from cocarry.core.predictor import predictor_run\n"
+            "assert not hasattr(predictor_run, 'py_func')   # really plain Python\n"
             "from test_reference_replays import run_plain_cases, REF, N_PLAIN\n"
             "z = np.load(REF)\n"
             "res = run_plain_cases(z['x'][:N_PLAIN], z['f'][:N_PLAIN])\n"
@@ -155,8 +155,8 @@ def test_predictor_dispatcher_cache_stamp_is_the_same_in_every_process():
     """numba's disk cache of the dispatcher must load in the next process: its stamp holds
     nothing process-specific (e.g. the address of the LAPACK routine; a recompile costs
     ~20 s)."""
-    code = ("from cocarry.core import predictor\n"
-            "print(predictor.predictor_step._cache._cache_file._source_stamp[1])\n")
+    code = ("from cocarry.core import pred_arx\n"
+            "print(pred_arx.arx_step._cache._cache_file._source_stamp[1])\n")
     first, second = (_python(code).split()[-1] for _ in range(2))
     assert first == second and len(first) == 40
 

@@ -15,6 +15,7 @@ import numpy as np
 
 from .._validation import as_vector, positive
 from ..core import admittance as core
+from ..core.entry import call_adm_step
 from ..errors import CocarryError
 from ..robot import ur10e_model as um
 from ._math import as_matrix3
@@ -191,6 +192,11 @@ class AdmittanceController:
 
     _s_fault_index = _S.ix.fault
 
+    @property
+    def core_entry(self):
+        """The C entry point of the admittance step (:mod:`cocarry.core.entry`)."""
+        return core.entry_point()
+
     # -- parameters ---------------------------------------------------------------------------
     def set_parameters(self, **params) -> None:
         """Replace any of mass, damping, stiffness, rot_mass, rot_damping, rot_stiffness.
@@ -355,7 +361,7 @@ class AdmittanceController:
                 f"{tq.shape}, {pd.shape}, {qd.shape}")
         w = np.inf if self.limits is None else float(self.limits.manipulability)
         p_out, q_out = np.empty(3), np.empty(4)
-        code = core.admittance_step(self._p, self._s, f, tq, pd, qd, w, p_out, q_out)
+        code = call_adm_step(self.core_entry, self._p, self._s, f, tq, pd, qd, w, p_out, q_out)
         if code == core.NOTHING_TO_HOLD:
             raise CocarryError(f"step: {self.last_fault} before any valid command (nothing to "
                                "hold)")

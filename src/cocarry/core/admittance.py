@@ -37,6 +37,7 @@ import math
 
 import numpy as np
 
+from .entry import ADM_STEP, centry, vec
 from .jit import jit
 from .layout import Layout
 from .limits import (
@@ -49,7 +50,7 @@ from .limits import (
     singular_gain,
 )
 from .quat import quat_conj, quat_exp, quat_mul, quat_normalize, quat_to_rotvec
-from .small import dot, eigh_sym, lstsq, quad
+from .small import dot, fill, lstsq, put, quad, sym_eig
 
 __all__ = ["FAULTS", "PARAM_NAMES", "PARAMS", "STATE", "admittance_energy", "admittance_reset",
            "admittance_step", "midpoint_velocities", "passive_projection"]
@@ -286,7 +287,9 @@ def passive_projection(D, floor):
         for i in range(3):
             out[i, i] = max(D[i, i], floor)
         return out
-    w, V = eigh_sym(D)
+    w = np.empty(3)
+    V = np.empty((3, 3))
+    sym_eig(D, w, V)
     for i in range(3):
         for j in range(3):
             acc = 0.0
@@ -364,20 +367,20 @@ def admittance_reset(p, s, p_c, q_c, p_d, q_d, has_pose, has_desired):
     """Zero the offsets and refill the tank; used parameters = requested ones. With
     ``has_pose`` the compliant pose starts at ``(p_c, q_c)`` (unit quaternion) and, with
     ``has_desired``, the offsets are taken from the desired pose ``(p_d, q_d)``."""
-    s[:] = 0.0
+    fill(s, 0.0)
     qcd = s[_S.q_cd]
     qcd[0] = 1.0
     if has_pose:
-        s[_S.p_c] = p_c
-        s[_S.q_c] = q_c
+        put(s[_S.p_c], p_c)
+        put(s[_S.q_c], q_c)
         s[_S.has_pc] = 1.0
         s[_S.has_qc] = 1.0
         if has_desired:
             dp = s[_S.dp]
             for i in range(3):
                 dp[i] = p_c[i] - p_d[i]
-            qcd[:] = quat_mul(q_c, quat_conj(q_d))
-    s[_S.used] = p[_P.req]
+            put(qcd, quat_mul(q_c, quat_conj(q_d)))
+    put(s[_S.used], p[_P.req])
     s[_S.tank_level] = p[_P.tank_initial]
 
 
@@ -411,27 +414,27 @@ def _hold(p, s, code, p_d, q_d, pd_ok, qd_ok, p_out, q_out):
         if not (pd_ok and qd_ok):
             s[_S.fault] = NOTHING_TO_HOLD
             return NOTHING_TO_HOLD
-        pc[:] = p_d
-        qc[:] = q_d
+        put(pc, p_d)
+        put(qc, q_d)
         s[_S.has_pc] = 1.0
         s[_S.has_qc] = 1.0
-    s[_S.dv] = 0.0
-    s[_S.dw] = 0.0
-    s[_S.v_c] = 0.0
-    s[_S.w_c] = 0.0
+    fill(s[_S.dv], 0.0)
+    fill(s[_S.dw], 0.0)
+    fill(s[_S.v_c], 0.0)
+    fill(s[_S.w_c], 0.0)
     dp, qcd = s[_S.dp], s[_S.q_cd]
     if pd_ok:
         for i in range(3):
             dp[i] = pc[i] - p_d[i]
     if qd_ok:
-        qcd[:] = quat_mul(qc, quat_conj(q_d))
+        put(qcd, quat_mul(qc, quat_conj(q_d)))
     if not math.isfinite(dp.sum() + qcd.sum()):     # corrupted offsets
-        dp[:] = 0.0
-        qcd[:] = 0.0
+        fill(dp, 0.0)
+        fill(qcd, 0.0)
         qcd[0] = 1.0
     s[_S.t] += p[_P.dt]
-    p_out[:] = pc
-    q_out[:] = qc
+    put(p_out, pc)
+    put(q_out, qc)
     return code
 
 
@@ -529,7 +532,7 @@ def admittance_step(p, s, force, torque, p_d, q_d, manipulability, p_out, q_out)
             pc_prev[i] = p_d[i] + dp[i]
         s[_S.has_pc] = 1.0
     if s[_S.has_qc] == 0.0:
-        qc_prev[:] = quat_mul(qcd, qd)
+        put(qc_prev, quat_mul(qcd, qd))
         s[_S.has_qc] = 1.0
 
     # -- parameters: requested -> rate limited (pending ones only) -> tank
@@ -545,7 +548,7 @@ def admittance_step(p, s, force, torque, p_d, q_d, manipulability, p_out, q_out)
     vm, wm = midpoint_velocities_arrays(par[0], par[1], par[2], par[3], par[4], par[5], fr,
                                         torque, sdt, sdr, dp, dv, qcd, dw, h)
     if not math.isfinite(vm.sum() + wm.sum()):
-        return _hold(p, s, 5, p_d, qd, True, True, p_out, q_out)
+        return _hold(p, s, np.int64(5), p_d, qd, np.bool_(True), np.bool_(True), p_out, q_out)
     fallback = False
     tank_level, tank_passive = s[_S.tank_level], s[_S.tank_passive]
     tank_n = s[_S.tank_n_fallback]
@@ -607,22 +610,39 @@ def admittance_step(p, s, force, torque, p_d, q_d, manipulability, p_out, q_out)
                          + v_c.sum() + w_c.sum()):
         s[_S.tank_level], s[_S.tank_passive] = tank_level, tank_passive
         s[_S.tank_n_fallback] = tank_n
-        return _hold(p, s, 6, p_d, qd, True, True, p_out, q_out)
+        return _hold(p, s, np.int64(6), p_d, qd, np.bool_(True), np.bool_(True), p_out, q_out)
     _keep_parameters(p, s, par, fallback)
-    dp[:] = dp_new
-    dv[:] = dv_new
-    qcd[:] = q_new
-    dw[:] = dw_new
-    pc_prev[:] = p_c
-    qc_prev[:] = q_c
-    s[_S.v_c] = v_c
-    s[_S.w_c] = w_c
-    s[_S.p_d_prev] = p_d
-    s[_S.q_d_prev] = qd
+    put(dp, dp_new)
+    put(dv, dv_new)
+    put(qcd, q_new)
+    put(dw, dw_new)
+    put(pc_prev, p_c)
+    put(qc_prev, q_c)
+    put(s[_S.v_c], v_c)
+    put(s[_S.w_c], w_c)
+    put(s[_S.p_d_prev], p_d)
+    put(s[_S.q_d_prev], qd)
     s[_S.has_d_prev] = 1.0
     s[_S.active] = active
     s[_S.t] += h
     s[_S.n_steps] += 1.0
-    p_out[:] = p_c
-    q_out[:] = q_c
+    put(p_out, p_c)
+    put(q_out, q_c)
     return 0
+
+
+_ENTRY = []
+
+
+def entry_point():
+    """The C entry point of :func:`admittance_step` (:data:`cocarry.core.entry.ADM_STEP`),
+    compiled or loaded from the disk cache on first use: what the cycle and
+    :class:`cocarry.control.AdmittanceController` call."""
+    if not _ENTRY:
+        @centry(ADM_STEP)
+        def c_step(p, n_p, s, n_s, force, torque, p_d, q_d, manipulability, p_out, q_out):
+            return admittance_step(vec(p, n_p), vec(s, n_s), vec(force, 3), vec(torque, 3),
+                                   vec(p_d, 3), vec(q_d, 4), manipulability, vec(p_out, 3),
+                                   vec(q_out, 4))
+        _ENTRY.append(c_step)
+    return _ENTRY[0]

@@ -17,6 +17,7 @@ from .jit import jit
 from .log import LOG
 from .pipeline import CYCLE_OUT, controller_step
 from .plant import PLANT_STATE, plant_command, plant_read, plant_wait
+from .small import put
 from .state import ROBOT_STATE
 
 __all__ = ["PHYSICS_DIVERGED", "run_cycles"]
@@ -35,7 +36,7 @@ _OUT_SIZE = CYCLE_OUT.size
 
 
 @jit
-def run_cycles(k0, k1, C, mj, plant_p, plant_s, cp, cs, ap, as_, ip, L, status):
+def run_cycles(k0, k1, C, F, mj, plant_p, plant_s, cp, cs, ap, as_, ip, L, status):
     """Cycles ``k0 .. k1 − 1`` into the log rows ``L[k]`` (:data:`LOG`); returns the number of
     the last cycle run + 1 and writes the stop code to ``status[0]`` (0: ran to ``k1``; a
     controller fault code; :data:`PHYSICS_DIVERGED`)."""
@@ -47,33 +48,33 @@ def run_cycles(k0, k1, C, mj, plant_p, plant_s, cp, cs, ap, as_, ip, L, status):
     for k in range(k0, k1):
         plant_read(mj, plant_p, plant_s, st)
         t0 = now_ns()
-        fault = controller_step(C, st, out)
+        fault = controller_step(C, F, st, out)
         t1 = now_ns()
         plant_command(mj, plant_p, plant_s, out[_O.p_c], out[_O.q_c])
         diverged = plant_wait(mj, plant_p, plant_s, cp, cs, ap, as_, ip, True)
         row = L[k]
         row[_L.t] = st[_R.t]
-        row[_L.tcp] = st[_R.tcp_position]
-        row[_L.tcp_quat] = st[_R.tcp_quat]
-        row[_L.q] = st[_R.q]
-        row[_L.wrench_raw] = st[_R.wrench]
-        row[_L.force] = out[_O.force]
-        row[_L.torque] = out[_O.torque]
-        row[_L.p_c] = out[_O.p_c]
-        row[_L.q_c] = out[_O.q_c]
-        row[_L.p_d] = out[_O.p_d]
-        row[_L.x_hat] = out[_O.x_hat]
-        row[_L.adm_mass] = out[_O.adm_mass]
-        row[_L.adm_damping] = out[_O.adm_damping]
-        row[_L.adm_stiffness] = out[_O.adm_stiffness]
+        put(row[_L.tcp], st[_R.tcp_position])
+        put(row[_L.tcp_quat], st[_R.tcp_quat])
+        put(row[_L.q], st[_R.q])
+        put(row[_L.wrench_raw], st[_R.wrench])
+        put(row[_L.force], out[_O.force])
+        put(row[_L.torque], out[_O.torque])
+        put(row[_L.p_c], out[_O.p_c])
+        put(row[_L.q_c], out[_O.q_c])
+        put(row[_L.p_d], out[_O.p_d])
+        put(row[_L.x_hat], out[_O.x_hat])
+        put(row[_L.adm_mass], out[_O.adm_mass])
+        put(row[_L.adm_damping], out[_O.adm_damping])
+        put(row[_L.adm_stiffness], out[_O.adm_stiffness])
         row[_L.tank] = out[_O.tank]
         row[_L.speed_limited] = out[_O.speed_limited]
         row[_L.ctrl_us] = (t1 - t0) * 1e-3
-        row[_L.q_ik] = plant_s[_PS.q_des]
-        row[_L.hand] = cs[_CS.last_x]
+        put(row[_L.q_ik], plant_s[_PS.q_des])
+        put(row[_L.hand], cs[_CS.last_x])
         intention_at(ip, st[_R.t], xh, vh)
-        row[_L.hand_intended] = xh
-        row[_L.human_force] = cs[_CS.interaction]
+        put(row[_L.hand_intended], xh)
+        put(row[_L.human_force], cs[_CS.interaction])
         for i in range(3):
             row[_L.human_mass][i] = as_[_AS.mass][4 * i]
             row[_L.human_damping][i] = as_[_AS.damping][4 * i]

@@ -23,14 +23,16 @@ import math
 
 import numpy as np
 
+from .entry import EST_RESET, EST_STEP, centry, vec
 from .est_common import HEADER, OUT
-from .est_linalg import inverse, solve, sym_eig
 from .filt import sos_step
 from .jit import jit
 from .layout import Layout, dyn1, dyn2, dyn3, dynamic
+from .small import inverse, solve, sym_eig
 
 __all__ = ["ONLINE_PARAMS", "ONLINE_STATE", "online_estimate", "online_reset", "online_std",
            "online_step"]
+_OUT_N = OUT.size
 
 ONLINE_PARAMS = Layout(
     "online.params", base=HEADER, rows=1, lam=6, scale=3, theta0=3, p0=3, kappa=1,
@@ -534,3 +536,21 @@ def online_estimate(p, s, out, fresh):
         m_sd[a] = last[a, 2]
     out[_O.valid] = 1.0
     out[_O.has_std] = 1.0
+
+
+_ENTRIES = []
+
+
+def entries():
+    """``(step, reset)``: the C entry points of the online estimator
+    (:mod:`cocarry.core.entry`), compiled or loaded from the disk cache on first use."""
+    if not _ENTRIES:
+        @centry(EST_STEP)
+        def c_step(p, n_p, s, n_s, x, f, out):
+            online_step(vec(p, n_p), vec(s, n_s), vec(x, 3), vec(f, 3), vec(out, _OUT_N))
+
+        @centry(EST_RESET)
+        def c_reset(p, n_p, s, n_s):
+            online_reset(vec(p, n_p), vec(s, n_s))
+        _ENTRIES.extend((c_step, c_reset))
+    return _ENTRIES[0], _ENTRIES[1]

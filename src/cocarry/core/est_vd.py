@@ -14,6 +14,7 @@ import math
 
 import numpy as np
 
+from .entry import EST_RESET, EST_STEP, centry, vec
 from .est_common import HEADER, OUT
 from .filt import sos_start, sos_step
 from .jit import jit
@@ -21,6 +22,7 @@ from .layout import Layout, dyn2, dyn3, dynamic
 
 __all__ = ["VD_PARAMS", "VD_STATE", "damping_law", "damping_law_many", "vd_intents", "vd_reset",
            "vd_step"]
+_OUT_N = OUT.size
 
 VD_PARAMS = Layout("variable-damping.params", base=HEADER, b_ub=1, b_lb=1, b_c=1, k_p=3, k_n=3,
                    mass=3, sos=dynamic(2), zi=dynamic(2))
@@ -107,3 +109,21 @@ def vd_intents(p, s, X, intent):
         vd_step(p, s, X[k], X[k], o)
         for c in range(3):
             intent[k, c] = s[_S.intent.start + c]
+
+
+_ENTRIES = []
+
+
+def entries():
+    """``(step, reset)``: the C entry points of variable-damping
+    (:mod:`cocarry.core.entry`), compiled or loaded from the disk cache on first use."""
+    if not _ENTRIES:
+        @centry(EST_STEP)
+        def c_step(p, n_p, s, n_s, x, f, out):
+            vd_step(vec(p, n_p), vec(s, n_s), vec(x, 3), vec(f, 3), vec(out, _OUT_N))
+
+        @centry(EST_RESET)
+        def c_reset(p, n_p, s, n_s):
+            vd_reset(vec(p, n_p), vec(s, n_s))
+        _ENTRIES.extend((c_step, c_reset))
+    return _ENTRIES[0], _ENTRIES[1]

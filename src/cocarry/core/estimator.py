@@ -1,56 +1,68 @@
-"""The one entry point of every impedance estimator in the core (a switch on ``kind``).
+"""The entry points of every impedance estimator in the core, by kind.
 
-``estimator_reset(p, s)`` starts a run; ``estimator_step(p, s, x, f, out)`` consumes the TCP
-position ``x`` (3,) [m] and the human force ``f`` (3,) [N] (base frame) of one sample and writes
-:data:`~cocarry.core.est_common.OUT` into ``out``; ``estimator_run(p, s, X, F, out)`` steps over
-whole ``(n, 3)`` recordings. Inputs are finite (the callers check).
+:func:`entries` gives a kind's C entry points ``(step, reset)`` (:mod:`.entry`, compiled or
+loaded on first use): ``reset(p, s)`` starts a run; ``step(p, s, x, f, out)`` consumes the TCP
+position ``x`` (3,) [m] and the human force ``f`` (3,) [N] (base frame) of one sample and
+writes :data:`~cocarry.core.est_common.OUT` into ``out`` (zeroed by the caller; ``valid`` stays 0
+when there is no estimate). :func:`estimator_run` steps over whole ``(n, 3)`` recordings.
+Inputs are finite (the callers check).
+
+====================  ======================  ===============================================
+kind                  module                  estimators (``cocarry.impedance`` names)
+====================  ======================  ===============================================
+``constant``          here                    constant (no estimate)
+``variable-damping``  :mod:`.est_vd`          variable-damping
+``online``            :mod:`.est_online`      online
+``python``            a ``ctypes`` callback   iefd, iefd5, bayes (Python objects called back)
+====================  ======================  ===============================================
 """
 
 from __future__ import annotations
 
+import importlib
+
 import numpy as np
 
-from . import est_online as online
-from . import est_python as py
-from . import est_vd as vd
-from .est_common import HEADER, KIND, OUT
+from .entry import EST_RESET, EST_STEP, centry, vec
+from .est_common import OUT
 from .jit import jit
 
-__all__ = ["estimator_reset", "estimator_run", "estimator_step"]
+__all__ = ["entries", "estimator_run"]
 
-_H = HEADER.ix
-_VD, _ONLINE, _PY = KIND["variable-damping"], KIND["online"], KIND["python"]
+_MODULES = {"variable-damping": "est_vd", "online": "est_online"}
 _OUT_SIZE = OUT.size
+_CONSTANT = []
+
+
+def _constant_entries():
+    """The ``constant`` kind: no estimate, nothing to reset."""
+    if not _CONSTANT:
+        @centry(EST_STEP)
+        def c_step(p, n_p, s, n_s, x, f, out):
+            vec(out, 1)[0] = 0.0          # valid = 0: keep the configured admittance
+
+        @centry(EST_RESET)
+        def c_reset(p, n_p, s, n_s):
+            pass
+        _CONSTANT.extend((c_step, c_reset))
+    return _CONSTANT[0], _CONSTANT[1]
+
+
+def entries(kind: str):
+    """``(step, reset)`` C entry points of a compiled estimator kind (not ``python``)."""
+    if kind == "constant":
+        return _constant_entries()
+    return importlib.import_module(f"{__package__}.{_MODULES[kind]}").entries()
 
 
 @jit
-def estimator_reset(p, s):
-    kind = int(p[_H.kind])
-    if kind == _VD:
-        vd.vd_reset(p, s)
-    elif kind == _ONLINE:
-        online.online_reset(p, s)
-    elif kind == _PY:
-        py.python_reset(p, s)
-
-
-@jit
-def estimator_step(p, s, x, f, out):
-    out[:] = 0.0
-    kind = int(p[_H.kind])
-    if kind == _VD:
-        vd.vd_step(p, s, x, f, out)
-    elif kind == _ONLINE:
-        online.online_step(p, s, x, f, out)
-    elif kind == _PY:
-        py.python_step(p, s, x, f, out)
-    # constant (kind 0): no estimate (out.valid stays 0)
-
-
-@jit
-def estimator_run(p, s, X, F, out):
+def estimator_run(step, p, s, X, F, out):
+    """Step the estimator ``(p, s)`` through ``X``, ``F`` (n, 3); row ``k`` of ``out``
+    (n, OUT.size) is the output after sample ``k``."""
     o = np.empty(_OUT_SIZE)
     for k in range(X.shape[0]):
-        estimator_step(p, s, X[k], F[k], o)
+        for i in range(_OUT_SIZE):
+            o[i] = 0.0
+        step(p.ctypes, p.shape[0], s.ctypes, s.shape[0], X[k].ctypes, F[k].ctypes, o.ctypes)
         for i in range(_OUT_SIZE):
             out[k, i] = o[i]

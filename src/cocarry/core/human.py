@@ -26,7 +26,7 @@ import numpy as np
 from .jit import jit
 from .layout import Layout, dyn1, dyn2, dynamic
 from .mujoco_c import mj_objectVelocity
-from .small import mv
+from .small import mv, put
 
 __all__ = ["ARM_PARAMS", "ARM_STATE", "CHANGE_WIDTH", "COUPLING_PARAMS", "COUPLING_STATE",
            "INTENTION", "arm_force", "arm_forces", "arm_law", "arm_parameters",
@@ -79,9 +79,9 @@ def arm_parameters(p, t, s):
                     cur[k] = new
                 else:
                     cur[k] = cur[k] + w * (new - cur[k])
-    s[_AS.mass] = cur[0]
-    s[_AS.damping] = cur[1]
-    s[_AS.stiffness] = cur[2]
+    put(s[_AS.mass], cur[0])
+    put(s[_AS.damping], cur[1])
+    put(s[_AS.stiffness], cur[2])
 
 
 @jit
@@ -93,8 +93,8 @@ def intention_at(ip, t, x_out, v_out):
     vel = dyn2(ip, _I.vel)
     n = pos.shape[0]
     if n == 1:
-        x_out[:] = pos[0]
-        v_out[:] = vel[0]
+        put(x_out, pos[0])
+        put(v_out, vel[0])
         return
     if ip[_I.uniform] != 0.0:
         u = (t - ip[_I.t0]) / ip[_I.h]
@@ -113,8 +113,8 @@ def intention_at(ip, t, x_out, v_out):
             i, w = n - 2, 1.0
         else:
             w = (t - tt[i]) / (tt[i + 1] - tt[i])
-    x_out[:] = pos[i] + w * (pos[i + 1] - pos[i])
-    v_out[:] = vel[i] + w * (vel[i + 1] - vel[i])
+    put(x_out, pos[i] + w * (pos[i + 1] - pos[i]))
+    put(v_out, vel[i] + w * (vel[i + 1] - vel[i]))
 
 
 @jit
@@ -130,7 +130,7 @@ def arm_law(s, x, v, a, xh, vh, f_out):
     M = s[_AS.mass].reshape((3, 3))
     D = s[_AS.damping].reshape((3, 3))
     K = s[_AS.stiffness].reshape((3, 3))
-    f_out[:] = mv(K, xh - x) + mv(D, vh - v) - mv(M, a)
+    put(f_out, mv(K, xh - x) + mv(D, vh - v) - mv(M, a))
 
 
 @jit
@@ -164,10 +164,10 @@ def coupling_apply(mj, cp, cs, ap, as_, ip, t):
     a = cs[_CS.a]
     if cs[_CS.has_prev] != 0.0 and t > cs[_CS.t_prev]:
         a[:] = (v - cs[_CS.v_prev]) / (t - cs[_CS.t_prev])
-    cs[_CS.v_prev] = v
+    put(cs[_CS.v_prev], v)
     cs[_CS.t_prev] = t
     cs[_CS.has_prev] = 1.0
-    cs[_CS.last_x] = x
+    put(cs[_CS.last_x], x)
     f = np.empty(3)
     arm_force(ap, as_, ip, t, x, v, a, f)
     m_arm = as_[_AS.mass]
@@ -178,7 +178,7 @@ def coupling_apply(mj, cp, cs, ap, as_, ip, t):
     # the point mass supplies −m_body a inside the physics step: add it back; what remains,
     # −(M − m_body) a, is the anisotropy of the arm mass (zero for an isotropic arm)
     f += m_body * a
-    cs[_CS.muscle] = f
+    put(cs[_CS.muscle], f)
     xf = mj.xfrc[hb]
     xf[:3] = f
     xf[2] += m_body * cp[_CP.gravity]       # the human holds their own arm

@@ -155,8 +155,8 @@ def _stamp_dependencies(disp) -> None:
     cache_file = getattr(getattr(disp, "_cache", None), "_cache_file", None)
     if cache_file is None or not hasattr(cache_file, "_source_stamp"):
         return          # another numba layout: caching still works, without this check
-    cache_file._source_stamp = (cache_file._source_stamp,
-                                _dependency_stamp(disp.py_func.__module__))
+    func = getattr(disp, "py_func", None) or disp._pyfunc      # a dispatcher or a cfunc
+    cache_file._source_stamp = (cache_file._source_stamp, _dependency_stamp(func.__module__))
 
 
 def jit(fn=None, *, cache: bool = True):

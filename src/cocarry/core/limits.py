@@ -23,6 +23,7 @@ import math
 from .jit import jit
 from .layout import Layout
 from .quat import quat_conj, quat_exp, quat_mul, quat_to_rotvec
+from .small import fill, put
 
 __all__ = ["ACTIVE", "LIMITS", "limit_rotation", "limit_translation", "reach_force",
            "singular_gain"]
@@ -78,7 +79,7 @@ def inner_stiffness(p, rho):
 def reach_force(p, pos, f_out):
     """Restoring force [N] at the commanded position ``pos`` (outer sphere and inner cylinder)
     into ``f_out``; returns the active bits (0: no force)."""
-    f_out[:] = 0.0
+    fill(f_out, 0.0)
     bits = 0
     if p[_L.has_reach] != 0.0:
         c = p[_L.reach_center]
@@ -117,7 +118,7 @@ def _clamp_rate(v, v_prev, dt, has_acc, max_acc, has_speed, max_speed, acc_bit, 
         n = math.sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2])
         amax = max_acc * dt
         if n > amax:
-            v[:] = v_prev + d * (amax / n)
+            put(v, v_prev + d * (amax / n))
             bits |= acc_bit
     if has_speed:
         n = math.sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2])
@@ -136,7 +137,7 @@ def limit_translation(p, pos, p_prev, v_prev, dt, v_out):
     bits = _clamp_rate(v_out, v_prev, dt, p[_L.has_acc] != 0.0, p[_L.max_acc],
                        p[_L.has_speed] != 0.0, p[_L.max_speed], _ACC, _SPEED)
     if bits:
-        pos[:] = p_prev + v_out * dt
+        put(pos, p_prev + v_out * dt)
     if p[_L.has_workspace] != 0.0:
         lo, hi = p[_L.workspace_min], p[_L.workspace_max]
         moved = False
@@ -154,7 +155,7 @@ def limit_translation(p, pos, p_prev, v_prev, dt, v_out):
         r = math.sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2])
         if r > p[_L.reach_max]:
             bits |= _RCLAMP
-            pos[:] = c + d * (p[_L.reach_max] / r)
+            put(pos, c + d * (p[_L.reach_max] / r))
             v_out[:] = (pos - p_prev) * inv
     if p[_L.has_inner] != 0.0:
         rho = math.sqrt(pos[0] * pos[0] + pos[1] * pos[1])
@@ -174,14 +175,14 @@ def limit_translation(p, pos, p_prev, v_prev, dt, v_out):
 def limit_rotation(p, q, q_prev, w_prev, dt, w_out):
     """Clamp the angular acceleration and speed of the commanded orientation ``q`` (in place);
     its angular velocity from ``q_prev`` goes to ``w_out``. Returns the active bits."""
-    w_out[:] = quat_to_rotvec(quat_mul(q, quat_conj(q_prev))) / dt
+    put(w_out, quat_to_rotvec(quat_mul(q, quat_conj(q_prev))) / dt)
     if p[_L.has_angular_speed] == 0.0 and p[_L.has_angular_acc] == 0.0:
         return 0
     bits = _clamp_rate(w_out, w_prev, dt, p[_L.has_angular_acc] != 0.0, p[_L.max_angular_acc],
                        p[_L.has_angular_speed] != 0.0, p[_L.max_angular_speed], _AACC, _ASPEED)
     if bits:
         qn = quat_mul(quat_exp(w_out, dt), q_prev)
-        q[:] = qn / math.sqrt(qn[0] ** 2 + qn[1] ** 2 + qn[2] ** 2 + qn[3] ** 2)
+        put(q, qn / math.sqrt(qn[0] ** 2 + qn[1] ** 2 + qn[2] ** 2 + qn[3] ** 2))
     return bits
 
 

@@ -44,25 +44,28 @@ import numpy as np
 
 from .admittance import PARAMS as ADM_P
 from .admittance import STATE as ADM_S
-from .admittance import admittance_reset, admittance_step, request_parameter
+from .admittance import admittance_reset, request_parameter
 from .est_common import OUT as EST_OUT
-from .estimator import estimator_reset, estimator_step
 from .jit import jit
 from .layout import Layout, dyn2, dynamic
 from .limits import ACTIVE
 from .pred_common import OUT as PRED_OUT
-from .predictor import predictor_reset, predictor_step
 from .quat import quat_to_mat
-from .small import dot, mv, norm
+from .small import dot, fill, mv, norm, put
 from .state import ROBOT_STATE
 
-__all__ = ["CONTROLLER", "CYCLE_OUT", "FAULTS", "INERTIA_MODES", "PIPE_PARAMS", "PIPE_STATE",
+__all__ = ["CONTROLLER", "CYCLE_OUT", "FAULTS", "FUNCTIONS", "INERTIA_MODES", "PIPE_PARAMS",
+           "PIPE_STATE",
            "USE_MODES", "compensate_payload", "controller_reset", "controller_step"]
 
 CONTROLLER = namedtuple("CONTROLLER", ["pipe_p", "pipe_s", "pred_p", "pred_s", "est_p",
                                        "est_s", "adm_p", "adm_s"])
 """The controller's arrays: the pipeline's own, the predictor's, the estimator's and the
 admittance's (parameters ``*_p`` and state ``*_s`` each)."""
+
+FUNCTIONS = ("pred_step", "pred_reset", "est_step", "est_reset", "adm_step")
+"""The controller's entry points (:mod:`cocarry.core.entry`), a plain tuple ``F`` in this order:
+the predictor's step and reset, the estimator's step and reset, the admittance's step."""
 
 INERTIA_MODES = {"none": 0, "commanded": 1, "measured": 2, "predicted": 3}
 USE_MODES = {"velocity": 0, "position": 1, "rates": 2}
@@ -147,31 +150,34 @@ def compensate_payload(wrench, quat, mass, com, gravity):
 
 
 @jit
-def controller_reset(C, st):
+def controller_reset(C, F, st):
     """Start from the robot's current pose (desired pose = current pose)."""
     p, s = C.pipe_p, C.pipe_s
     hist = dyn2(s, _S.step_hist)
     s[:_S.step_hist] = 0.0                      # every fixed field but the history's header
     s[_S.step_hist + 3:_STATE_SIZE] = 0.0
-    hist[:] = 0.0
+    fill(hist, 0.0)
     x = st[_R.tcp_position]
     q = st[_R.tcp_quat]
-    s[_S.q_d] = q
-    s[_S.p_c] = x
-    s[_S.x_prev] = x
-    s[_S.x_hat] = np.nan
-    s[_S.p_d_prev] = x
-    s[_S.p_start] = x
-    s[_S.sent_mass] = p[_P.mass0]
-    s[_S.sent_damping] = p[_P.damping0]
-    s[_S.sent_stiffness] = p[_P.stiffness0]
-    request_parameter(C.adm_p, C.adm_s, 0, np.diag(p[_P.mass0]))
-    request_parameter(C.adm_p, C.adm_s, 1, np.diag(p[_P.damping0]))
-    request_parameter(C.adm_p, C.adm_s, 2, np.diag(p[_P.stiffness0]))
-    admittance_reset(C.adm_p, C.adm_s, x, q, x, q, True, True)
+    put(s[_S.q_d], q)
+    put(s[_S.p_c], x)
+    put(s[_S.x_prev], x)
+    fill(s[_S.x_hat], np.nan)
+    put(s[_S.p_d_prev], x)
+    put(s[_S.p_start], x)
+    put(s[_S.sent_mass], p[_P.mass0])
+    put(s[_S.sent_damping], p[_P.damping0])
+    put(s[_S.sent_stiffness], p[_P.stiffness0])
+    request_parameter(C.adm_p, C.adm_s, np.int64(0), np.diag(p[_P.mass0]))
+    request_parameter(C.adm_p, C.adm_s, np.int64(1), np.diag(p[_P.damping0]))
+    request_parameter(C.adm_p, C.adm_s, np.int64(2), np.diag(p[_P.stiffness0]))
+    admittance_reset(C.adm_p, C.adm_s, x, q, x, q, np.bool_(True), np.bool_(True))
     if p[_P.has_predictor] != 0.0:
-        predictor_reset(C.pred_p, C.pred_s, x.copy())
-    estimator_reset(C.est_p, C.est_s)
+        x0 = x.copy()
+        pp, ps = C.pred_p, C.pred_s
+        F[1](pp.ctypes, pp.shape[0], ps.ctypes, ps.shape[0], x0.ctypes)
+    ep, es = C.est_p, C.est_s
+    F[3](ep.ctypes, ep.shape[0], es.ctypes, es.shape[0])
 
 
 @jit
@@ -190,18 +196,18 @@ def _hand_over(C, est):
     if p[_P.use_mass] != 0.0 and not m.min() > 0.0:
         return False
     if np.abs(d - s[_S.sent_damping]).max() > 0.25:
-        request_parameter(C.adm_p, C.adm_s, 1, np.diag(d))
-        s[_S.sent_damping] = d
+        request_parameter(C.adm_p, C.adm_s, np.int64(1), np.diag(d))
+        put(s[_S.sent_damping], d)
     if p[_P.use_stiffness] != 0.0:
         tol = 0.01 * (1.0 + np.abs(k).max())
         if np.abs(k - s[_S.sent_stiffness]).max() > tol:
-            request_parameter(C.adm_p, C.adm_s, 2, np.diag(k))
-            s[_S.sent_stiffness] = k
+            request_parameter(C.adm_p, C.adm_s, np.int64(2), np.diag(k))
+            put(s[_S.sent_stiffness], k)
     if p[_P.use_mass] != 0.0:
         tol = 0.01 * np.abs(m).max()
         if np.abs(m - s[_S.sent_mass]).max() > tol:
-            request_parameter(C.adm_p, C.adm_s, 0, np.diag(m))
-            s[_S.sent_mass] = m
+            request_parameter(C.adm_p, C.adm_s, np.int64(0), np.diag(m))
+            put(s[_S.sent_mass], m)
     return True
 
 
@@ -227,7 +233,7 @@ def _guard(p, s, f, x):
     if s[_S.rest_time] >= p[_P.guard_rest_time] + n * dt:
         jump = f - old
         if norm(jump) > p[_P.guard_step_force]:
-            s[_S.fault_value] = jump
+            put(s[_S.fault_value], jump)
             code = 7
     # steady force (within the band around its running average) while the TCP creeps
     a = p[_P.guard_alpha]
@@ -242,13 +248,13 @@ def _guard(p, s, f, x):
     else:
         s[_S.creep_time] = 0.0
     if code == 0 and s[_S.creep_time] > p[_P.guard_creep_time]:
-        s[_S.fault_value] = avg
+        put(s[_S.fault_value], avg)
         code = 8
     return code
 
 
 @jit
-def controller_step(C, st, out):
+def controller_step(C, F, st, out):
     """One cycle: the state ``st`` (:data:`ROBOT_STATE`) in, :data:`CYCLE_OUT` into ``out``.
     Returns the fault code (also ``out.fault``; 0 = none)."""
     p, s = C.pipe_p, C.pipe_s
@@ -258,13 +264,13 @@ def controller_step(C, st, out):
     fault = 0
     if not math.isfinite(x.sum() + st[_R.tcp_quat].sum() + wrench.sum()):
         fault = 5
-        s[_S.fault_value] = 0.0
+        fill(s[_S.fault_value], 0.0)
     # measured TCP speed (low-passed like the wrench) and acceleration
     v_now = (x - s[_S.x_prev]) / dt if fault == 0 else s[_S.v_meas].copy()
     if fault == 0:
-        s[_S.a_meas] = (v_now - s[_S.v_meas]) / dt
-        s[_S.v_meas] = v_now
-        s[_S.x_prev] = x
+        put(s[_S.a_meas], (v_now - s[_S.v_meas]) / dt)
+        put(s[_S.v_meas], v_now)
+        put(s[_S.x_prev], x)
         s[_S.tcp_speed] += p[_P.alpha] * (norm(v_now) - s[_S.tcp_speed])
     mode = int(p[_P.inertia_mode])
     if mode == 3:
@@ -282,7 +288,7 @@ def controller_step(C, st, out):
     wf = s[_S.wf]
     if fault == 0:
         if s[_S.wf_on] == 0.0:
-            wf[:] = w
+            put(wf, w)
             s[_S.wf_on] = 1.0
         else:
             wf += p[_P.alpha] * (w - wf)
@@ -291,19 +297,20 @@ def controller_step(C, st, out):
     fn2 = w[0] * w[0] + w[1] * w[1] + w[2] * w[2]
     db = p[_P.deadband]
     if db > 0.0 and dot(f, f) < db * db:
-        f[:] = 0.0
+        fill(f, 0.0)
     if fault == 0 and fn2 > p[_P.f_max] * p[_P.f_max]:
         fault = 1
         s[_S.fault_value][0] = math.sqrt(fn2)
     # 3. intention -> desired position
     p_d = s[_S.p_d_prev].copy()
     if p[_P.has_predictor] == 0.0:
-        p_d[:] = s[_S.p_start]
+        put(p_d, s[_S.p_start])
     elif fault != 5:
         po = np.zeros(_PRED_OUT_SIZE)
-        predictor_step(C.pred_p, C.pred_s, x, f, po)
+        pp, ps = C.pred_p, C.pred_s
+        F[0](pp.ctypes, pp.shape[0], ps.ctypes, ps.shape[0], x.ctypes, f.ctypes, po.ctypes)
         x_hat = po[_PO.x_hat]
-        s[_S.x_hat] = x_hat
+        put(s[_S.x_hat], x_hat)
         if math.isfinite(x_hat.sum()) and np.abs(x_hat).sum() <= 1e3:
             lead = x_hat - x
             n2 = dot(lead, lead)
@@ -320,25 +327,29 @@ def controller_step(C, st, out):
             if p[_P.leak] != 0.0 and use != 1:
                 p_d = p_d + p[_P.leak] * (s[_S.p_c] - p_d)
             if mode == 3 and use == 2:
-                s[_S.a_hat] = p[_P.gain] * po[_PO.acceleration]
+                put(s[_S.a_hat], p[_P.gain] * po[_PO.acceleration])
             elif mode == 3:                 # derivative of the predicted velocity, low-passed
                 v_hat = lead * p[_P.inv_T]
                 a_raw = (v_hat - s[_S.vhat_prev]) / dt
                 a_hat = s[_S.a_hat]
                 a_hat += p[_P.alpha] * (a_raw - a_hat)
-                s[_S.vhat_prev] = v_hat
+                put(s[_S.vhat_prev], v_hat)
     # 4. impedance -> admittance parameters
     if p[_P.has_estimator] != 0.0 and fault != 5:
         eo = np.zeros(_EST_OUT_SIZE)
-        estimator_step(C.est_p, C.est_s, x, f, eo)
+        ep, es = C.est_p, C.est_s
+        F[2](ep.ctypes, ep.shape[0], es.ctypes, es.shape[0], x.ctypes, f.ctypes, eo.ctypes)
         if eo[_EO.valid] != 0.0 and not _hand_over(C, eo):
             if fault == 0:
                 fault = 6
-                s[_S.fault_value] = eo[_EO.damping]
+                put(s[_S.fault_value], eo[_EO.damping])
     # 5. admittance (+ tank, limits)
     p_c = np.empty(3)
     q_c = np.empty(4)
-    adm_fault = admittance_step(C.adm_p, C.adm_s, f, tau, p_d, s[_S.q_d], np.inf, p_c, q_c)
+    ap, as_ = C.adm_p, C.adm_s
+    q_d = s[_S.q_d].copy()
+    adm_fault = F[4](ap.ctypes, ap.shape[0], as_.ctypes, as_.shape[0], f.ctypes, tau.ctypes,
+                     p_d.ctypes, q_d.ctypes, np.inf, p_c.ctypes, q_c.ctypes)
     if adm_fault != 0 and fault == 0:
         fault = 4
     # 6. faults: radius, non-finite output, the F/T offset guard
@@ -351,18 +362,18 @@ def controller_step(C, st, out):
         fault = _guard(p, s, f, x)
     if mode == 1:                           # the commanded acceleration (payload inertia)
         v_c = C.adm_s[_AS.v_c]
-        s[_S.a_c] = (v_c - s[_S.v_prev]) / dt
-        s[_S.v_prev] = v_c
-    s[_S.p_c] = p_c
-    s[_S.p_d_prev] = p_d
+        put(s[_S.a_c], (v_c - s[_S.v_prev]) / dt)
+        put(s[_S.v_prev], v_c)
+    put(s[_S.p_c], p_c)
+    put(s[_S.p_d_prev], p_d)
     s[_S.fault] = fault
     # the log
     a = C.adm_s
-    out[_O.p_c] = p_c
-    out[_O.q_c] = q_c
-    out[_O.p_d] = p_d
-    out[_O.force] = f
-    out[_O.torque] = tau
+    put(out[_O.p_c], p_c)
+    put(out[_O.q_c], q_c)
+    put(out[_O.p_d], p_d)
+    put(out[_O.force], f)
+    put(out[_O.torque], tau)
     used = a[_AS.used]                      # (6, 3, 3) flat: mass, damping, stiffness, ...
     for i in range(3):
         out[_O.adm_mass][i] = used[4 * i]
@@ -373,8 +384,8 @@ def controller_step(C, st, out):
     out[_O.active] = active
     out[_O.speed_limited] = 1.0 if active & _SPEED_BITS else 0.0
     out[_O.fault] = fault
-    out[_O.fault_value] = s[_S.fault_value]
+    put(out[_O.fault_value], s[_S.fault_value])
     out[_O.adm_fault] = adm_fault
-    out[_O.x_hat] = s[_S.x_hat]
+    put(out[_O.x_hat], s[_S.x_hat])
     out[_O.tcp_speed] = s[_S.tcp_speed]
     return fault

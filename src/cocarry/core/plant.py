@@ -52,7 +52,7 @@ from .mujoco_c import (
     mju_isBad,
 )
 from .quat import mat_to_quat, quat_normalize
-from .small import mtv, mv
+from .small import mtv, mv, put
 from .state import ROBOT_STATE
 
 __all__ = ["MJ", "PLANT_PARAMS", "PLANT_STATE", "plant_command", "plant_gravity", "plant_hold",
@@ -109,10 +109,10 @@ def plant_read(mj, p, s, st):
         if t >= bias[r, 0] - 1e-9:
             w[:3] += bias[r, 1:]
     st[_R.t] = t
-    st[_R.q] = mj.qpos[:6]
-    st[_R.qd] = mj.qvel[:6]
-    st[_R.tcp_position] = mj.site_xpos[fsite]
-    st[_R.tcp_quat] = mat_to_quat(R)
+    put(st[_R.q], mj.qpos[:6])
+    put(st[_R.qd], mj.qvel[:6])
+    put(st[_R.tcp_position], mj.site_xpos[fsite])
+    put(st[_R.tcp_quat], mat_to_quat(R))
 
 
 @jit
@@ -125,10 +125,10 @@ def plant_command(mj, p, s, position, quat):
     q = q_des.copy()
     lo = np.maximum(p[_P.q_min], q - p[_P.ik_step])
     hi = np.minimum(p[_P.q_max], q + p[_P.ik_step])
+    chain = p[_P.chain].copy()              # the same array types as IKSolver.solve's call
     _it, ep2, eo2, _lam, w = ik_solve(
-        q, position.copy(), quat_normalize(quat), lo, hi, p[_P.chain], p[_P.ik_tp2],
-        p[_P.ik_to2],
-        int(p[_P.ik_iterations]), False, p[_P.ik_lambda_min], p[_P.ik_lambda_max],
+        q, position.copy(), quat_normalize(quat), lo, hi, chain, p[_P.ik_tp2], p[_P.ik_to2],
+        int(p[_P.ik_iterations]), np.bool_(False), p[_P.ik_lambda_min], p[_P.ik_lambda_max],
         p[_P.ik_w_threshold], p[_P.ik_max_step])
     pe = math.sqrt(ep2)
     s[_S.last_ik_error] = pe
@@ -140,9 +140,9 @@ def plant_command(mj, p, s, position, quat):
     dt = p[_P.dt]
     qd = (q - q_des) / dt
     if p[_P.acc_ff] != 0.0:
-        s[_S.qdd_des] = (qd - s[_S.qd_des]) / dt
-    s[_S.qd_des] = qd
-    q_des[:] = q
+        put(s[_S.qdd_des], (qd - s[_S.qd_des]) / dt)
+    put(s[_S.qd_des], qd)
+    put(q_des, q)
     return failed
 
 
@@ -159,7 +159,7 @@ def plant_gravity(mj, p):
         mj.qvel[:] = 0.0
         mj_rne(m_ptr, d_ptr, np.int32(0), rne.ctypes)
         mj.qvel[:] = qsave
-        out[:] = rne[:6]
+        put(out, rne[:6])
         return out
     pm = p[_P.payload_mass]
     if pm <= 0.0:
@@ -170,7 +170,7 @@ def plant_gravity(mj, p):
     jacr = np.zeros((3, nv))
     mj_jac(m_ptr, d_ptr, jacp.ctypes, jacr.ctypes, point.ctypes, np.int32(fb))
     g = np.array([0.0, 0.0, -p[_P.gravity]])
-    out[:] = -mtv(jacp[:, :6], pm * g)
+    put(out, -mtv(jacp[:, :6], pm * g))
     return out
 
 

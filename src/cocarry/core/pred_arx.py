@@ -43,12 +43,15 @@ import scipy
 from numba import types as nbtypes
 from numba.extending import get_cython_function_address
 
+from .entry import PRED_RESET, PRED_STEP, centry, vec
 from .jit import jit
 from .layout import Layout, dyn2, dynamic
-from .pred_common import HEADER, OUT, copy_into
+from .pred_common import HEADER, OUT
+from .small import put
 
 __all__ = ["ARX_PARAMS", "ARX_STATE", "EVENT", "FIT", "SOLVER", "arx_fit", "arx_gain_row",
            "arx_regressors", "arx_reset", "arx_simulate", "arx_step", "roots_within"]
+_OUT_N = OUT.size
 
 
 
@@ -170,7 +173,7 @@ def _gelsd(A, t, rcond, x):
     query = np.zeros(1)
     iquery = np.zeros(1, np.int32)
     b = np.zeros(max(rows, k))
-    copy_into(b, t)
+    put(b, t)
     _DGELSD(iv[0:].ctypes, iv[1:].ctypes, iv[2:].ctypes, A.ctypes, iv[3:].ctypes, b.ctypes,
             iv[4:].ctypes, sv.ctypes, rc.ctypes, iv[6:].ctypes, query.ctypes, iv[5:].ctypes,
             iquery.ctypes, info.ctypes)
@@ -314,7 +317,7 @@ def arx_simulate(a, b, nk, y_past, u, out):
     na, nb = a.shape[0], b.shape[0]
     n_past, n_fut = y_past.shape[0], out.shape[0]
     y = np.zeros(n_past + n_fut)
-    copy_into(y, y_past)
+    put(y, y_past)
     for t in range(n_past, n_past + n_fut):
         acc = 0.0
         for i in range(na):
@@ -357,8 +360,8 @@ def arx_gain_row(a, b, nk, p, q, horizon, out):
             for r in range(n):
                 acc += g[r] * T[r, c]
             h[c] = acc
-        copy_into(g, h)
-    copy_into(out, g)
+        put(g, h)
+    put(out, g)
 
 
 # ------------------------------------------------------------------------------ the predictor
@@ -367,7 +370,7 @@ def arx_reset(p, s, x0):
     yb = dyn2(s, _S.ybuf)
     ub = dyn2(s, _S.ubuf)
     for r in range(yb.shape[0]):
-        copy_into(yb[r], x0)
+        put(yb[r], x0)
         ub[r] = 0.0
     dyn2(s, _S.a)[:] = 0.0
     dyn2(s, _S.b)[:] = 0.0
@@ -403,8 +406,8 @@ def _refit(p, s, a0, a1):
     G = dyn2(s, _S.gain)
     pp, qq, H = int(p[_P.p]), int(p[_P.q]), int(p[_P.horizon])
     for ax in range(a0, a1):
-        copy_into(A[ax], new_a[ax])
-        copy_into(B[ax], new_b[ax])
+        put(A[ax], new_a[ax])
+        put(B[ax], new_b[ax])
         arx_gain_row(A[ax], B[ax], nk, pp, qq, H, G[ax])
     s[_S.have] = 1.0
     return _EV_OK
@@ -417,10 +420,10 @@ def arx_step(p, s, x, f, out):
     s[_S.newest] = i
     yb = dyn2(s, _S.ybuf)
     ub = dyn2(s, _S.ubuf)
-    copy_into(yb[i], x)
-    copy_into(yb[i + w], x)
-    copy_into(ub[i], f)
-    copy_into(ub[i + w], f)
+    put(yb[i], x)
+    put(yb[i + w], x)
+    put(ub[i], f)
+    put(ub[i + w], f)
     n = int(s[_S.n]) + 1
     s[_S.n] = n
     a0 = a1 = 0                 # the axes a0 … a1 − 1 to refit this sample
@@ -437,7 +440,7 @@ def arx_step(p, s, x, f, out):
     s[_S.event] = _refit(p, s, a0, a1) if a1 > a0 else _EV_NONE
     xh = out[_O.x_hat]
     if s[_S.have] == 0.0:
-        copy_into(xh, x)
+        put(xh, x)
         return
     G = dyn2(s, _S.gain)
     pp, qq = int(p[_P.p]), int(p[_P.q])
@@ -456,4 +459,22 @@ def arx_step(p, s, x, f, out):
         if not abs(v - x[c]) <= 10.0:
             ok = False
     if not ok:
-        copy_into(xh, x)
+        put(xh, x)
+
+
+_ENTRIES = []
+
+
+def entries():
+    """``(step, reset)``: the C entry points of the windowed ARX (arx-thesis, arx)
+    (:mod:`cocarry.core.entry`), compiled or loaded from the disk cache on first use."""
+    if not _ENTRIES:
+        @centry(PRED_STEP)
+        def c_step(p, n_p, s, n_s, x, f, out):
+            arx_step(vec(p, n_p), vec(s, n_s), vec(x, 3), vec(f, 3), vec(out, _OUT_N))
+
+        @centry(PRED_RESET)
+        def c_reset(p, n_p, s, n_s, x0):
+            arx_reset(vec(p, n_p), vec(s, n_s), vec(x0, 3))
+        _ENTRIES.extend((c_step, c_reset))
+    return _ENTRIES[0], _ENTRIES[1]

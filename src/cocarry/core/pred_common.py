@@ -8,10 +8,9 @@ starts with :data:`HEADER` (``kind`` selects the code in the dispatcher; ``horiz
 
 from __future__ import annotations
 
-from .jit import jit
 from .layout import Layout
 
-__all__ = ["HEADER", "KIND", "OUT", "copy_into"]
+__all__ = ["HEADER", "KIND", "OUT"]
 
 KIND = {"hold": 1, "cv": 2, "arx-window": 3, "arx-rls": 4, "minjerk": 5, "narx": 6,
         "human-inverse": 7, "oracle": 8, "python": 9}
@@ -26,12 +25,3 @@ OUT = Layout("predictor.out", x_hat=3, velocity=3, acceleration=3, rates=1)
 frame]; ``velocity`` / ``acceleration`` the predictor's own estimate of the intended motion *now*
 [m/s, m/s², base frame] and ``rates`` = 1 when it reports them (minjerk-rates, the oracles),
 else 0 (then they are 0)."""
-
-
-@jit
-def copy_into(dst, src):
-    """``dst[i] = src[i]`` for every ``i`` of the 1-D ``src`` (``dst`` at least as long): an
-    elementwise copy. (A slice assignment ``dst[:] = src`` does the same, but numba compiles
-    its broadcasting and shape checks anew at every use, ~0.1 s each on a cold start.)"""
-    for i in range(src.shape[0]):
-        dst[i] = src[i]

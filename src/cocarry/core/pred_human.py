@@ -12,11 +12,14 @@ position the human intends, ``H`` samples ahead along its current velocity.
 
 from __future__ import annotations
 
+from .entry import PRED_RESET, PRED_STEP, centry, vec
 from .jit import jit
 from .layout import Layout
-from .pred_common import HEADER, OUT, copy_into
+from .pred_common import HEADER, OUT
+from .small import put
 
 __all__ = ["HI_PARAMS", "HI_STATE", "human_inverse_reset", "human_inverse_step"]
+_OUT_N = OUT.size
 
 HI_PARAMS = Layout("human-inverse.params", base=HEADER, c=3, inv_k=3, acc_mass=1, beta=1)
 """Per axis the discretised lag's gain ``c`` and ``1 / K_h`` [m/N]; ``acc_mass`` [kg] and the
@@ -33,7 +36,7 @@ _O = OUT.ix
 @jit
 def human_inverse_reset(p, s, x0):
     s[_S.e] = 0.0
-    copy_into(s[_S.x1], x0)
+    put(s[_S.x1], x0)
     s[_S.v1] = 0.0
     s[_S.a] = 0.0
 
@@ -55,3 +58,21 @@ def human_inverse_step(p, s, x, f, out):
         e_old = e[i]
         e[i] += c[i] * ((f[i] + m * a[i]) * ik[i] - e[i])
         xh[i] = x[i] + e[i] + (v + (e[i] - e_old) * inv) * H
+
+
+_ENTRIES = []
+
+
+def entries():
+    """``(step, reset)``: the C entry points of human-inverse
+    (:mod:`cocarry.core.entry`), compiled or loaded from the disk cache on first use."""
+    if not _ENTRIES:
+        @centry(PRED_STEP)
+        def c_step(p, n_p, s, n_s, x, f, out):
+            human_inverse_step(vec(p, n_p), vec(s, n_s), vec(x, 3), vec(f, 3), vec(out, _OUT_N))
+
+        @centry(PRED_RESET)
+        def c_reset(p, n_p, s, n_s, x0):
+            human_inverse_reset(vec(p, n_p), vec(s, n_s), vec(x0, 3))
+        _ENTRIES.extend((c_step, c_reset))
+    return _ENTRIES[0], _ENTRIES[1]

@@ -19,12 +19,15 @@ from __future__ import annotations
 
 import numpy as np
 
+from .entry import PRED_RESET, PRED_STEP, centry, vec
 from .jit import jit
 from .layout import Layout, dyn1, dyn2, dynamic
-from .pred_common import HEADER, OUT, copy_into
+from .pred_common import HEADER, OUT
+from .small import put
 
 __all__ = ["MJ_PARAMS", "MJ_STATE", "minjerk_reset", "minjerk_step", "profile", "profile_many",
            "refit_grid"]
+_OUT_N = OUT.size
 
 MJ_PARAMS = Layout("minjerk.params", base=HEADER, n_win=1, points=1, refit=1, min_motion=1,
                    rates=1, idx=dynamic(1), lag=dynamic(1), durations=dynamic(1),
@@ -152,7 +155,7 @@ def refit_grid(X, lag, durations, phases, best_delta):
 def minjerk_reset(p, s, x0):
     hist = dyn2(s, _S.hist)
     for r in range(hist.shape[0]):
-        copy_into(hist[r], x0)
+        put(hist[r], x0)
     s[_S.newest] = hist.shape[0] - 1
     s[_S.k] = 0.0
     s[_S.have] = 0.0
@@ -165,7 +168,7 @@ def minjerk_step(p, s, x, f, out):
     nw = hist.shape[0]
     i = (int(s[_S.newest]) + 1) % nw
     s[_S.newest] = i
-    copy_into(hist[i], x)
+    put(hist[i], x)
     k = int(s[_S.k]) + 1
     s[_S.k] = k
     refit = int(p[_P.refit])
@@ -174,7 +177,7 @@ def minjerk_step(p, s, x, f, out):
         idx = dyn1(p, _P.idx)
         X = dyn2(s, _S.X)
         for j in range(idx.shape[0]):
-            copy_into(X[j], hist[(i + 1 + int(idx[j])) % nw])
+            put(X[j], hist[(i + 1 + int(idx[j])) % nw])
         T, tau = refit_grid(X, dyn1(p, _P.lag), dyn1(p, _P.durations), dyn1(p, _P.phases),
                             fit[0:3])
         fit[3] = T
@@ -184,7 +187,7 @@ def minjerk_step(p, s, x, f, out):
     if rated:
         out[_O.rates] = 1.0
     xh = out[_O.x_hat]
-    copy_into(xh, x)
+    put(xh, x)
     if s[_S.have] == 0.0:
         return
     dt = p[_P.dt]
@@ -206,3 +209,21 @@ def minjerk_step(p, s, x, f, out):
         for c in range(3):
             vel[c] = fit[c] * v
             acc[c] = fit[c] * a
+
+
+_ENTRIES = []
+
+
+def entries():
+    """``(step, reset)``: the C entry points of minjerk / minjerk-rates
+    (:mod:`cocarry.core.entry`), compiled or loaded from the disk cache on first use."""
+    if not _ENTRIES:
+        @centry(PRED_STEP)
+        def c_step(p, n_p, s, n_s, x, f, out):
+            minjerk_step(vec(p, n_p), vec(s, n_s), vec(x, 3), vec(f, 3), vec(out, _OUT_N))
+
+        @centry(PRED_RESET)
+        def c_reset(p, n_p, s, n_s, x0):
+            minjerk_reset(vec(p, n_p), vec(s, n_s), vec(x0, 3))
+        _ENTRIES.extend((c_step, c_reset))
+    return _ENTRIES[0], _ENTRIES[1]

@@ -20,12 +20,15 @@ from __future__ import annotations
 
 import math
 
+from .entry import PRED_RESET, PRED_STEP, centry, vec
 from .jit import jit
 from .layout import Layout, dyn1, dyn2, dynamic
-from .pred_common import HEADER, OUT, copy_into
+from .pred_common import HEADER, OUT
+from .small import put
 
 __all__ = ["NARX_PARAMS", "NARX_STATE", "narx_forward_rows", "narx_h0", "narx_out",
            "narx_reset", "narx_simulate", "narx_step"]
+_OUT_N = OUT.size
 
 NARX_PARAMS = Layout("narx.params", base=HEADER, u_scale=1, d_scale=1, a_scale=1,
                      force_gain=1, W1=dynamic(2), b1=dynamic(1), W2=dynamic(1), h0=dynamic(1))
@@ -76,7 +79,7 @@ def narx_simulate(W1, b1, h0, W2, r, d_scale, us, u_before, d1, d2, y0, out):
     n, k = us.shape
     if n == 0:
         return
-    copy_into(out[0], y0)
+    put(out[0], y0)
     for t in range(1, n):
         for c in range(k):
             u2 = us[t - 2, c] if t >= 2 else u_before[c]
@@ -88,7 +91,7 @@ def narx_simulate(W1, b1, h0, W2, r, d_scale, us, u_before, d1, d2, y0, out):
 
 @jit
 def narx_reset(p, s, x0):
-    copy_into(s[_S.x_prev], x0)
+    put(s[_S.x_prev], x0)
     s[_S.d1] = 0.0
     s[_S.d2] = 0.0
     s[_S.u1] = 0.0
@@ -119,3 +122,21 @@ def narx_step(p, s, x, f, out):
             total += d
             d2, d1 = d1, d
         xh[c] = x[c] + total * ds
+
+
+_ENTRIES = []
+
+
+def entries():
+    """``(step, reset)``: the C entry points of narx
+    (:mod:`cocarry.core.entry`), compiled or loaded from the disk cache on first use."""
+    if not _ENTRIES:
+        @centry(PRED_STEP)
+        def c_step(p, n_p, s, n_s, x, f, out):
+            narx_step(vec(p, n_p), vec(s, n_s), vec(x, 3), vec(f, 3), vec(out, _OUT_N))
+
+        @centry(PRED_RESET)
+        def c_reset(p, n_p, s, n_s, x0):
+            narx_reset(vec(p, n_p), vec(s, n_s), vec(x0, 3))
+        _ENTRIES.extend((c_step, c_reset))
+    return _ENTRIES[0], _ENTRIES[1]

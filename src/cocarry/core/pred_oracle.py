@@ -12,11 +12,14 @@ horizon, ``x + pos(j + H) − pos(j)``; the velocity and acceleration now are re
 
 from __future__ import annotations
 
+from .entry import PRED_RESET, PRED_STEP, centry, vec
 from .jit import jit
 from .layout import Layout, dyn2, dynamic
-from .pred_common import HEADER, OUT, copy_into
+from .pred_common import HEADER, OUT
+from .small import put
 
 __all__ = ["ORACLE_PARAMS", "ORACLE_STATE", "oracle_reset", "oracle_step"]
+_OUT_N = OUT.size
 
 ORACLE_PARAMS = Layout("oracle.params", base=HEADER, delay=1, table=dynamic(2))
 """``table`` ``(n, 9)``: position [m], velocity [m/s], acceleration [m/s²] per row; ``delay``
@@ -48,6 +51,24 @@ def oracle_step(p, s, x, f, out):
     for c in range(3):
         xh[c] = x[c] + ahead[c] - now[c]
     if 0 <= j < n:
-        copy_into(out[_O.velocity], now[3:6])
-        copy_into(out[_O.acceleration], now[6:9])
+        put(out[_O.velocity], now[3:6])
+        put(out[_O.acceleration], now[6:9])
     out[_O.rates] = 1.0
+
+
+_ENTRIES = []
+
+
+def entries():
+    """``(step, reset)``: the C entry points of the oracles
+    (:mod:`cocarry.core.entry`), compiled or loaded from the disk cache on first use."""
+    if not _ENTRIES:
+        @centry(PRED_STEP)
+        def c_step(p, n_p, s, n_s, x, f, out):
+            oracle_step(vec(p, n_p), vec(s, n_s), vec(x, 3), vec(f, 3), vec(out, _OUT_N))
+
+        @centry(PRED_RESET)
+        def c_reset(p, n_p, s, n_s, x0):
+            oracle_reset(vec(p, n_p), vec(s, n_s), vec(x0, 3))
+        _ENTRIES.extend((c_step, c_reset))
+    return _ENTRIES[0], _ENTRIES[1]

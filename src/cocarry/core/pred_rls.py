@@ -20,11 +20,14 @@ from __future__ import annotations
 
 import numpy as np
 
+from .entry import PRED_RESET, PRED_STEP, centry, vec
 from .jit import jit
 from .layout import Layout, dyn1, dyn2, dyn3, dynamic
-from .pred_common import HEADER, OUT, copy_into
+from .pred_common import HEADER, OUT
+from .small import put
 
 __all__ = ["RLS_PARAMS", "RLS_STATE", "rls_reset", "rls_step"]
+_OUT_N = OUT.size
 
 RLS_PARAMS = Layout("arx-online.params", base=HEADER, na=1, nb=1, nk=1, bias=1, coupled=1,
                     n_par=1, lam=1, p0=1, p_max=1, d_scale=1, f_scale=1, dead_zone=1,
@@ -53,7 +56,7 @@ def rls_reset(p, s, x0):
     for a in range(3):
         for i in range(n):
             P[a, i, i] = p[_P.p0]
-    copy_into(s[_S.x_prev], x0)
+    put(s[_S.x_prev], x0)
     dr = dyn2(s, _S.d_ring)
     fr = dyn2(s, _S.f_ring)
     dr[:] = 0.0
@@ -149,7 +152,7 @@ def rls_step(p, s, x, f, out):
             phi[a, n - 1] = 1.0
     _update(p, s, phi, y)
     di = (di + 1) % nd
-    copy_into(dr[di], y)
+    put(dr[di], y)
     s[_S.d_newest] = di
     # the H-step forecast, force held at f(t)
     H = int(p[_P.horizon])
@@ -188,3 +191,21 @@ def rls_step(p, s, x, f, out):
             total += d
         total = min(max(total, -dmax), dmax)
         xh[a] = x[a] + total * ds
+
+
+_ENTRIES = []
+
+
+def entries():
+    """``(step, reset)``: the C entry points of arx-online (RLS)
+    (:mod:`cocarry.core.entry`), compiled or loaded from the disk cache on first use."""
+    if not _ENTRIES:
+        @centry(PRED_STEP)
+        def c_step(p, n_p, s, n_s, x, f, out):
+            rls_step(vec(p, n_p), vec(s, n_s), vec(x, 3), vec(f, 3), vec(out, _OUT_N))
+
+        @centry(PRED_RESET)
+        def c_reset(p, n_p, s, n_s, x0):
+            rls_reset(vec(p, n_p), vec(s, n_s), vec(x0, 3))
+        _ENTRIES.extend((c_step, c_reset))
+    return _ENTRIES[0], _ENTRIES[1]

@@ -1,8 +1,14 @@
-"""Small dense linear algebra written out as loops.
+"""Small dense linear algebra written out as loops (3-vectors to ~10x10 matrices).
 
 Why hand-written: in compiled code numba's ``@`` on float arrays calls BLAS, whose call overhead
 (0.2–1 µs) is 10–100 times the arithmetic for the 3-vectors and 3x3 matrices of one control
-cycle; these loops cost nanoseconds. Results equal numpy's to rounding (tested).
+cycle, and numba's LAPACK wrappers (``solve``, ``inv``, ``eigh``, ``lstsq``) cost seconds of
+compile time each in every compiled entry point that reaches them and raise on a singular
+matrix, while these compile in a fraction of a second and report failure with a return value
+(the core raises no exceptions). ``put`` / ``fill`` replace slice assignments, whose
+broadcasting checks numba compiles anew at every use. LU with partial pivoting (the algorithm
+of LAPACK's ``dgetf2``/``dgetrs``), the cyclic Jacobi eigenvalue method for symmetric matrices,
+one-sided Jacobi (Hestenes) SVD for least squares. Results equal numpy's to rounding (tested).
 """
 
 from __future__ import annotations
@@ -13,8 +19,22 @@ import numpy as np
 
 from .jit import jit
 
-__all__ = ["cross3", "dot", "eigh_sym", "eye3", "lstsq", "mm", "mtv", "mv", "norm", "quad",
-           "svd_jacobi"]
+__all__ = ["cross3", "dot", "eye3", "fill", "inverse", "lstsq", "lu_factor", "lu_solve", "mm",
+           "mtv", "mv", "norm", "put", "quad", "solve", "svd_jacobi", "sym_eig"]
+
+
+@jit
+def put(dst, src):
+    """``dst[i] = src[i]`` for every ``i`` of the 1-D ``src`` (``dst`` at least as long)."""
+    for i in range(src.shape[0]):
+        dst[i] = src[i]
+
+
+@jit
+def fill(dst, value):
+    """``dst[i] = value`` for every ``i`` of the 1-D ``dst``."""
+    for i in range(dst.shape[0]):
+        dst[i] = value
 
 
 @jit
@@ -102,57 +122,6 @@ def eye3():
     return out
 
 
-# Jacobi methods for the small matrices of one cycle (3x3, 6x6). Hand-written because numba's
-# np.linalg.lstsq / eigh wrap LAPACK through several kernels each, which costs seconds of
-# compile time in every compiled entry point that reaches them, for a fallback path that runs
-# rarely (a singular midpoint system, an exactly singular IK step, a non-diagonal passive
-# damping projection). Jacobi rotations are accurate to rounding for such sizes.
-
-@jit
-def eigh_sym(A):
-    """Eigenvalues (ascending) and eigenvectors (columns) of a symmetric matrix (cyclic
-    Jacobi; ``A`` is not modified)."""
-    n = A.shape[0]
-    a = A.copy()
-    V = np.zeros((n, n))
-    for i in range(n):
-        V[i, i] = 1.0
-    for _sweep in range(60):
-        off = 0.0
-        for i in range(n):
-            for j in range(i + 1, n):
-                off += a[i, j] * a[i, j]
-        scale = 0.0
-        for i in range(n):
-            scale += a[i, i] * a[i, i]
-        if off <= 1e-32 * max(scale, 1e-300):
-            break
-        for p in range(n):
-            for q in range(p + 1, n):
-                if a[p, q] == 0.0:
-                    continue
-                theta = (a[q, q] - a[p, p]) / (2.0 * a[p, q])
-                t = (1.0 if theta >= 0 else -1.0) / (abs(theta) + math.sqrt(theta * theta + 1.0))
-                c = 1.0 / math.sqrt(t * t + 1.0)
-                s = t * c
-                for k in range(n):
-                    akp, akq = a[k, p], a[k, q]
-                    a[k, p] = c * akp - s * akq
-                    a[k, q] = s * akp + c * akq
-                for k in range(n):
-                    apk, aqk = a[p, k], a[q, k]
-                    a[p, k] = c * apk - s * aqk
-                    a[q, k] = s * apk + c * aqk
-                for k in range(n):
-                    vkp, vkq = V[k, p], V[k, q]
-                    V[k, p] = c * vkp - s * vkq
-                    V[k, q] = s * vkp + c * vkq
-    w = np.empty(n)
-    for i in range(n):
-        w[i] = a[i, i]
-    order = np.argsort(w)
-    return w[order], V[:, order].copy()
-
 
 @jit
 def svd_jacobi(A):
@@ -218,3 +187,149 @@ def lstsq(A, b, rcond):
             for i in range(n):
                 x[i] += V[i, j] * c
     return x
+
+
+@jit
+def lu_factor(a, piv):
+    """``a`` ← its LU factors in place (unit lower ``L`` below the diagonal, ``U`` on and above),
+    ``piv[k]`` the row swapped with row ``k`` at step ``k``. False if a pivot is 0 or not finite
+    (singular or non-finite matrix; ``a`` is then garbage)."""
+    n = a.shape[0]
+    for k in range(n):
+        p = k
+        big = abs(a[k, k])
+        for i in range(k + 1, n):
+            if abs(a[i, k]) > big:
+                big = abs(a[i, k])
+                p = i
+        piv[k] = p
+        if not (big > 0.0) or not math.isfinite(big):
+            return False
+        if p != k:
+            for j in range(n):
+                t = a[k, j]
+                a[k, j] = a[p, j]
+                a[p, j] = t
+        r = 1.0 / a[k, k]
+        for i in range(k + 1, n):
+            a[i, k] *= r
+            m = a[i, k]
+            if m != 0.0:
+                for j in range(k + 1, n):
+                    a[i, j] -= m * a[k, j]
+    return True
+
+
+@jit
+def lu_solve(lu, piv, b):
+    """Solve ``A x = b`` in place in ``b`` from :func:`lu_factor`'s ``lu``, ``piv``."""
+    n = lu.shape[0]
+    for k in range(n):
+        p = piv[k]
+        if p != k:
+            t = b[k]
+            b[k] = b[p]
+            b[p] = t
+    for i in range(n):
+        acc = b[i]
+        for j in range(i):
+            acc -= lu[i, j] * b[j]
+        b[i] = acc
+    for i in range(n - 1, -1, -1):
+        acc = b[i]
+        for j in range(i + 1, n):
+            acc -= lu[i, j] * b[j]
+        b[i] = acc / lu[i, i]
+
+
+@jit
+def _copy2(a):
+    n, m = a.shape
+    out = np.empty((n, m))
+    for i in range(n):
+        for j in range(m):
+            out[i, j] = a[i, j]
+    return out
+
+
+@jit
+def solve(a, b, x):
+    """``x`` ← ``a⁻¹ b`` (``a`` and ``b`` unchanged); False if ``a`` is singular."""
+    n = a.shape[0]
+    lu = _copy2(a)
+    piv = np.empty(n, np.int64)
+    if not lu_factor(lu, piv):
+        return False
+    for i in range(n):
+        x[i] = b[i]
+    lu_solve(lu, piv, x)
+    return True
+
+
+@jit
+def inverse(a, out):
+    """``out`` ← ``a⁻¹`` (``a`` unchanged, ``out`` may be ``a``); False if ``a`` is singular."""
+    n = a.shape[0]
+    lu = _copy2(a)
+    piv = np.empty(n, np.int64)
+    if not lu_factor(lu, piv):
+        return False
+    col = np.empty(n)
+    for j in range(n):
+        col[:] = 0.0
+        col[j] = 1.0
+        lu_solve(lu, piv, col)
+        for i in range(n):
+            out[i, j] = col[i]
+    return True
+
+
+@jit
+def sym_eig(a, w, v):
+    """Eigen-decomposition of the symmetric ``a`` (unchanged; only its upper triangle matters in
+    the limit): ``a = v diag(w) vᵀ``, ``v`` orthonormal, eigenvalues in no particular order.
+    Cyclic Jacobi rotations until the off-diagonal part is below rounding (at most 60 sweeps;
+    a 3×3 matrix needs 3–5)."""
+    n = a.shape[0]
+    m = _copy2(a)
+    v[:, :] = 0.0
+    for i in range(n):
+        v[i, i] = 1.0
+    for _sweep in range(60):
+        off = 0.0
+        total = 0.0
+        for i in range(n):
+            total += m[i, i] * m[i, i]
+            for j in range(i + 1, n):
+                off += m[i, j] * m[i, j]
+        total += 2.0 * off
+        if not (off > 1e-32 * total):
+            break
+        for p in range(n - 1):
+            for q in range(p + 1, n):
+                apq = m[p, q]
+                if apq == 0.0:
+                    continue
+                theta = (m[q, q] - m[p, p]) / (2.0 * apq)
+                if abs(theta) > 1e150:
+                    t = 0.5 / theta
+                else:
+                    t = 1.0 / (abs(theta) + math.sqrt(theta * theta + 1.0))
+                    if theta < 0.0:
+                        t = -t
+                c = 1.0 / math.sqrt(t * t + 1.0)
+                s = t * c
+                for k in range(n):          # m ← m J
+                    mkp, mkq = m[k, p], m[k, q]
+                    m[k, p] = c * mkp - s * mkq
+                    m[k, q] = s * mkp + c * mkq
+                for k in range(n):          # m ← Jᵀ m
+                    mpk, mqk = m[p, k], m[q, k]
+                    m[p, k] = c * mpk - s * mqk
+                    m[q, k] = s * mpk + c * mqk
+                for k in range(n):          # v ← v J
+                    vkp, vkq = v[k, p], v[k, q]
+                    v[k, p] = c * vkp - s * vkq
+                    v[k, q] = s * vkp + c * vkq
+    for i in range(n):
+        w[i] = m[i, i]

@@ -7,7 +7,8 @@ arrays, parameters ``_p`` and state ``_s``; :meth:`OnlineEstimator.reset` /
 :meth:`~OnlineEstimator.step` check the input and call the core. The pipeline hands the same
 arrays to the compiled 500 Hz cycle. An estimator with no compiled form (``iefd``, ``bayes``)
 implements ``_reset()`` and ``_step(x, f) -> ImpedanceEstimate`` in Python; the compiled cycle
-then calls it back (``python`` kind, :mod:`cocarry.core.est_python`).
+then calls it back through ``ctypes`` callbacks of the entry signatures (``python`` kind,
+:mod:`cocarry.core.entry`).
 """
 
 from __future__ import annotations
@@ -19,10 +20,11 @@ import numpy as np
 from scipy import signal
 
 from .._validation import as_samples, positive, same_length
-from ..core import est_python
-from ..core.est_common import KIND, OUT
-from ..core.estimator import estimator_reset, estimator_step
+from ..core import entry
+from ..core.est_common import HEADER, KIND, OUT
+from ..core.estimator import entries
 from ..core.filt import sos_start, sos_step
+from ..core.layout import Layout
 from ..errors import CocarryError
 
 __all__ = ["CausalFilter", "ConstantImpedance", "ImpedanceEstimate", "ImpedanceTrack",
@@ -194,9 +196,27 @@ class OnlineEstimator:
         self.dt = check_dt(dt)
         self._out = np.zeros(OUT.size)
         self._compiled = False
-        self._p = est_python.PY_PARAMS.new(kind=KIND["python"], dt=self.dt,
-                                           ref=est_python.register(self))
-        self._s = est_python.PY_STATE.new()
+        self._p = _PY_PARAMS.new(kind=KIND["python"], dt=self.dt)
+        self._s = _PY_STATE.new()
+        self._entries = None
+
+    def _python_entries(self):
+        """``ctypes`` callbacks of the entry signatures calling this object (kept alive here)."""
+        def step(p, n_p, s, n_s, x, f, out):
+            xa, fa, oa = entry.arrays((x, 3), (f, 3), (out, OUT.size))
+            self._callback_step(xa.copy(), fa.copy(), oa)
+
+        def reset(p, n_p, s, n_s):
+            self._reset()
+
+        return entry.ctypes_entry("est_step", step), entry.ctypes_entry("est_reset", reset)
+
+    @property
+    def core_entries(self):
+        """``(step, reset)``: the C entry points the compiled cycle calls."""
+        if self._entries is None:
+            self._entries = self._python_entries()
+        return self._entries
 
     def _build(self, kind: str, params, state, **values) -> None:
         """Make the core arrays (``params`` extends :data:`~cocarry.core.est_common.HEADER`);
@@ -206,9 +226,9 @@ class OnlineEstimator:
         unknown = set(values) - set(pv) - set(sv)
         if unknown:
             raise CocarryError(f"{self.name}: no core field {sorted(unknown)}")
-        est_python.unregister(self._p[est_python.PY_PARAMS.ix.ref])
         self._p = params.new(kind=KIND[kind], dt=self.dt, **pv)
         self._s = state.new(**sv)
+        self._entries = entries(kind)
         self._compiled = True
 
     @property
@@ -220,7 +240,7 @@ class OnlineEstimator:
         """Forget everything (start of a run)."""
         self._out[:] = 0.0
         if self._compiled:
-            estimator_reset(self._p, self._s)
+            entry.call_est_reset(self._entries[1], self._p, self._s)
         else:
             self._reset()
 
@@ -230,7 +250,9 @@ class OnlineEstimator:
         x, f = check_xf_step(x, f)
         if not self._compiled:
             return self._step(x, f)
-        estimator_step(self._p, self._s, np.array(x, float), np.array(f, float), self._out)
+        self._out[:] = 0.0
+        entry.call_est_step(self._entries[0], self._p, self._s, np.array(x, float),
+                            np.array(f, float), self._out)
         return estimate_from_out(self._out)
 
     def _callback_step(self, x, f, out) -> None:
@@ -280,8 +302,9 @@ class ConstantImpedance(OnlineEstimator):
     name = "constant"
 
     def __init__(self, dt: float = 0.002):
-        from ..core.est_common import HEADER
-        from ..core.est_python import PY_STATE
-
         super().__init__(dt)
-        self._build("constant", HEADER, PY_STATE)
+        self._build("constant", HEADER, _PY_STATE)
+
+
+_PY_PARAMS = Layout("python-estimator.params", base=HEADER)
+_PY_STATE = Layout("python-estimator.state", unused=1)

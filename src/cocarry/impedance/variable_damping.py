@@ -256,7 +256,7 @@ class VariableDamping(OnlineEstimator):
         self.reset()
         x = np.ascontiguousarray(x, float)
         out = np.empty((len(x), OUT.size))
-        estimator_run(self._p, self._s, x, np.zeros_like(x), out)
+        estimator_run(self._entries[0], self._p, self._s, x, np.zeros_like(x), out)
         track = ImpedanceTrack(self.name, t, mass=out[:, _O.mass], damping=out[:, _O.damping],
                                stiffness=out[:, _O.stiffness],
                                info={"p_max": self.p_max.tolist(), "p_min": self.p_min.tolist(),

@@ -2,13 +2,14 @@
 
 A predictor is a thin Python object over a compiled core predictor (:mod:`cocarry.core.predictor`):
 its ``__init__`` validates the settings and builds two float64 arrays, parameters ``_p`` and
-state ``_s`` (layouts in the ``cocarry.core.pred_*`` modules); :meth:`OnlinePredictor.reset` /
-:meth:`~OnlinePredictor.step` check the input and call the core. The pipeline hands the same two
-arrays to the compiled 500 Hz cycle, so the object and the loop share one state.
+state ``_s`` (layouts in the ``cocarry.core.pred_*`` modules), and takes its kind's C entry
+points ``(step, reset)`` (:mod:`cocarry.core.entry`); :meth:`OnlinePredictor.reset` /
+:meth:`~OnlinePredictor.step` check the input and call them. The pipeline hands the same arrays
+and entries to the compiled 500 Hz cycle, so the object and the loop share one state.
 
 A predictor with no compiled form (e.g. ``sbl``) implements ``_reset(x0)`` and ``_step(x, f)``
-in Python instead; the compiled cycle then calls it back (``python`` kind,
-:mod:`cocarry.core.pred_python`).
+in Python instead; its entries are ``ctypes`` callbacks of the same signature, so the compiled
+cycle calls it back (``python`` kind).
 """
 
 from __future__ import annotations
@@ -19,9 +20,10 @@ import numpy as np
 
 from .. import DEFAULT_DT
 from .._validation import as_samples, positive, same_length
-from ..core import pred_python
-from ..core.pred_common import KIND, OUT
-from ..core.predictor import predictor_reset, predictor_run, predictor_step
+from ..core import entry
+from ..core.layout import Layout
+from ..core.pred_common import HEADER, KIND, OUT
+from ..core.predictor import entries, predictor_run
 from ..errors import CocarryError
 
 __all__ = ["OnlinePredictor", "Ring", "check_horizon", "check_pair", "warm_up"]
@@ -115,9 +117,27 @@ class OnlinePredictor:
         self._out = np.zeros(OUT.size)
         self._compiled = False
         # Python-only predictors: the core calls this object back (replaced by _build)
-        self._p = pred_python.PY_PARAMS.new(kind=KIND["python"], horizon=self.horizon,
-                                            dt=self.dt, ref=pred_python.register(self))
-        self._s = pred_python.PY_STATE.new()
+        self._p = _PY_PARAMS.new(kind=KIND["python"], horizon=self.horizon, dt=self.dt)
+        self._s = _PY_STATE.new()
+        self._entries = None
+
+    def _python_entries(self):
+        """``ctypes`` callbacks of the entry signatures calling this object (kept alive here)."""
+        def step(p, n_p, s, n_s, x, f, out):
+            xa, fa, oa = entry.arrays((x, 3), (f, 3), (out, OUT.size))
+            self._callback_step(xa.copy(), fa.copy(), oa)
+
+        def reset(p, n_p, s, n_s, x0):
+            self._reset(entry.arrays((x0, 3))[0].copy())
+
+        return entry.ctypes_entry("pred_step", step), entry.ctypes_entry("pred_reset", reset)
+
+    @property
+    def core_entries(self):
+        """``(step, reset)``: the C entry points the compiled cycle calls."""
+        if self._entries is None:
+            self._entries = self._python_entries()
+        return self._entries
 
     def _build(self, kind: str, params, state, **values) -> None:
         """Make the core arrays: ``params`` / ``state`` layouts (``params`` extends
@@ -128,9 +148,9 @@ class OnlinePredictor:
         unknown = set(values) - set(pv) - set(sv)
         if unknown:
             raise CocarryError(f"{self.name}: no core field {sorted(unknown)}")
-        pred_python.unregister(self._p[pred_python.PY_PARAMS.ix.ref])
         self._p = params.new(kind=KIND[kind], horizon=self.horizon, dt=self.dt, **pv)
         self._s = state.new(**sv)
+        self._entries = entries(kind)
         self._compiled = True
 
     @property
@@ -161,7 +181,7 @@ class OnlinePredictor:
         x0 = _vec3(x0, "x0")
         self._out[:] = 0.0
         if self._compiled:
-            predictor_reset(self._p, self._s, x0)
+            entry.call_pred_reset(self._entries[1], self._p, self._s, x0)
         else:
             self._reset(x0)
         self._started = True
@@ -173,8 +193,9 @@ class OnlinePredictor:
         f = _vec3(f, "f")
         if not self._started:
             self.reset(x)
+        self._out[:] = 0.0
         if self._compiled:
-            predictor_step(self._p, self._s, x, f, self._out)
+            entry.call_pred_step(self._entries[0], self._p, self._s, x, f, self._out)
         else:
             self._callback_step(x, f, self._out)
         return self._out[_X_HAT].copy()
@@ -185,7 +206,7 @@ class OnlinePredictor:
         self.reset(pos[0])
         if self._compiled:
             out = np.empty((pos.shape[0], OUT.size))
-            predictor_run(self._p, self._s, np.ascontiguousarray(pos),
+            predictor_run(self._entries[0], self._p, self._s, np.ascontiguousarray(pos),
                           np.ascontiguousarray(frc), out)
             self._out[:] = out[-1] if len(out) else 0.0
             return out[:, _X_HAT].copy()
@@ -216,14 +237,15 @@ class OnlinePredictor:
 
 
 def warm_up() -> None:
-    """Compile (or load from numba's disk cache) the core's predictor dispatcher
-    (:func:`~cocarry.core.predictor.predictor_reset` / ``predictor_step``, every kind at once)
-    now, not in a timed cycle. (``predictor_run``, of :meth:`OnlinePredictor.predict_batch`,
-    compiles on its first use.)"""
-    from ..core import pred_basic
+    """Compile (or load from numba's disk cache) the calls of a predictor's entry points from
+    Python (the trampolines of :mod:`cocarry.core.entry`), now, not in a timed cycle. A kind's
+    own entries compile when its first object is built."""
+    step, reset = entries("hold")
+    p = HEADER.new(kind=KIND["hold"], horizon=1, dt=DEFAULT_DT)
+    s, z = np.zeros(1), np.zeros(3)
+    entry.call_pred_reset(reset, p, s, z)
+    entry.call_pred_step(step, p, s, z, z, np.zeros(OUT.size))
 
-    p = pred_basic.HOLD_PARAMS.new(kind=KIND["hold"], horizon=1, dt=DEFAULT_DT)
-    s = pred_basic.HOLD_STATE.new()
-    z = np.zeros(3)
-    predictor_reset(p, s, z)
-    predictor_step(p, s, z, z, np.zeros(OUT.size))
+
+_PY_PARAMS = Layout("python-predictor.params", base=HEADER)
+_PY_STATE = Layout("python-predictor.state", unused=1)

@@ -126,7 +126,8 @@ class Pipeline:
     """One scenario's controller. Call :meth:`reset` with the first state, then :meth:`step`.
 
     ``controller``: the :data:`cocarry.core.pipeline.CONTROLLER` arrays (what the compiled
-    loop steps; shared with this object, its predictor, estimator and ``ctrl``)."""
+    loop steps; shared with this object, its predictor, estimator and ``ctrl``); ``functions``
+    their entry points (:data:`cocarry.core.pipeline.FUNCTIONS`)."""
 
     def __init__(self, scenario: Scenario):
         from ..control import AdmittanceController, EnergyTank, SafetyLimits
@@ -194,6 +195,7 @@ class Pipeline:
         pred = self.predictor if self.predictor is not None else _NoPredictor()
         self.controller = core.CONTROLLER(self._p, self._s, *pred.core_arrays,
                                           *self.estimator.core_arrays, *self.ctrl.core_arrays)
+        self.functions = (*pred.core_entries, *self.estimator.core_entries, self.ctrl.core_entry)
         self._st = _R.new()
         self._out = _O.new()
         self.estimate = None
@@ -202,7 +204,7 @@ class Pipeline:
     def reset(self, state) -> None:
         """Start from the robot's current pose (desired pose = current pose)."""
         self._state_array(state)
-        core.controller_reset(self.controller, self._st)
+        core.controller_reset(self.controller, self.functions, self._st)
 
     def _state_array(self, state) -> np.ndarray:
         st = self._st
@@ -223,7 +225,7 @@ class Pipeline:
     def step(self, state) -> CycleOutput:
         """Compute the compliant pose for this cycle from the measured state."""
         out = self._out
-        core.controller_step(self.controller, self._state_array(state), out)
+        core.controller_step(self.controller, self.functions, self._state_array(state), out)
         g = _O.get
         return CycleOutput(p_c=g(out, "p_c"), q_c=g(out, "q_c"), p_d=g(out, "p_d"),
                            force=g(out, "force"), torque=g(out, "torque"),
@@ -252,3 +254,7 @@ class _NoPredictor:
     @property
     def core_arrays(self):
         return self._hold.core_arrays
+
+    @property
+    def core_entries(self):
+        return self._hold.core_entries

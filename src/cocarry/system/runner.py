@@ -248,7 +248,7 @@ def run_scenario(scen: Scenario, progress: Callable[[float], None] | None = None
     pipeline.reset(state)
     L = np.full((n, LOG.size), np.nan)
     status = np.zeros(1, np.int64)
-    args = (pipeline.controller, backend.mj, backend.p, backend.s,
+    args = (pipeline.controller, pipeline.functions, backend.mj, backend.p, backend.s,
             *human.coupling.core_arrays)
     driver.run_cycles(0, 0, *args, L, status)   # compile (first run after an install) or load
     every = max(1, n // 50)
