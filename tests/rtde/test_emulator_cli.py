@@ -17,6 +17,7 @@ import threading
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 pytest.importorskip("rtde_control", reason="ur-rtde not installed")
@@ -78,7 +79,11 @@ def test_run_with_default_settings_executes_the_servol_targets(fresh, tmp_path):
     assert st["watchdog_fired"] == 0
     names = [e["event"] for e in st["events"]]
     assert names.index("servoStop") < names.index("stopScript")
-    assert (tmp_path / "run" / "signals.csv").exists()
+    # the robot's log reads back (its cycle time is strictly increasing even when a cycle read a
+    # package the robot had not yet renewed: that one's robot_t repeats)
+    traj = read_csv(tmp_path / "run" / "signals.csv")
+    assert traj.n_samples == 1500
+    assert "robot_t" in traj.extras
 
 
 @pytest.mark.parametrize("fault, words", [("protective_stop", "protective stop"),
@@ -93,6 +98,22 @@ def test_protective_stop_and_dropped_connection_exit_3_within_1_s(fresh, fault, 
     t_fault = events(st, "fault ")[0]["wall"]
     assert t_exit - t_fault < 1.0
     assert "Traceback" not in err
+
+
+def test_an_offset_step_with_the_human_still_stops_the_run(fresh, tmp_path):
+    # push-and-stop: the human pushes 0.3 m in 1.5 s and holds still; 4 s after the first servoL
+    # the sensor's offset steps by 5 N
+    fresh.fault("bias=5,0,0@servo+4")
+    rc, out, err, t_exit = finish(run_robot(fresh.host, "--out", str(tmp_path / "run"),
+                                            duration=7.0))
+    assert rc == 3, err
+    last = err.strip().splitlines()[-1]
+    assert "F/T offset changed" in last and "re-zero" in last, last
+    st = fresh.stats()
+    fault = events(st, "fault bias")[0]
+    assert t_exit - fault["wall"] < 1.0
+    moved = np.linalg.norm(np.array(st["tcp_position"]) - np.array(fault["tcp"]))
+    assert moved < 0.05
 
 
 def test_silent_robot_exit_within_3_s(fresh):

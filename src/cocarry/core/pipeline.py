@@ -81,12 +81,14 @@ PIPE_PARAMS = Layout(
     # F/T offset guard
     guard=1, guard_step_force=1, guard_rest_speed=1, guard_rest_time=1,
     guard_creep_time=1, guard_creep_speed=1, guard_steady_force=1, guard_min_force=1,
-    guard_alpha=1,
+    guard_alpha=1, guard_noise_alpha=1,
 )
 """Settings (see the module docstring); ``alpha`` the low-pass gain per cycle, ``vgain`` =
 ``gain / H``, ``inv_T`` = ``1 / (H dt)``, ``leak`` per cycle (``leak · dt``, at most 1);
 ``*0`` the configured admittance diagonals. Guard: ``guard_step_force`` [N] change of the
-compensated force within the ``step_hist`` window while the TCP has been at rest
+raw compensated force (mean of the newest two samples of the ``step_hist`` window minus that of
+the older rest; at least six standard deviations of it at rest, ``guard_noise_alpha`` the gain
+per cycle of that estimate) while the TCP has been at rest
 (speed < ``guard_rest_speed`` [m/s]) for ``guard_rest_time`` [s]; or, for ``guard_creep_time``
 [s], a force of at least ``guard_min_force`` [N] steady within ``guard_steady_force`` [N] while
 the TCP moves faster than ``guard_creep_speed``; ``guard_alpha`` the gain of the guard's force
@@ -97,8 +99,9 @@ PIPE_STATE = Layout(
     wf=6, wf_on=1, p_c=3, q_d=4, p_d_prev=3, p_start=3,
     x_prev=3, v_meas=3, a_meas=3, v_prev=3, a_c=3, vhat_prev=3, a_hat=3, x_hat=3,
     sent_mass=3, sent_damping=3, sent_stiffness=3,
-    tcp_speed=1, rest_time=1, creep_time=1, f_avg=3, f_dev=1, step_i=1,
-    step_hist=dynamic(2),           # (n, 3): the compensated force of the last n cycles
+    tcp_speed=1, rest_time=1, creep_time=1, f_avg=3, f_dev=1, step_i=1, noise_var=3,
+    noise_w=1,
+    step_hist=dynamic(2),           # (n, 3): the raw compensated force of the last n cycles
     fault=1, fault_value=3,
 )
 
@@ -212,15 +215,15 @@ def _hand_over(C, est):
 
 
 @jit
-def _guard(p, s, f, x):
-    """The F/T offset guard; returns 7 (offset step at rest), 8 (steady force creeping the
-    robot) or 0, with the offending force in ``fault_value``."""
+def _guard(p, s, f, w):
+    """The F/T offset guard on the filtered force ``f`` and the raw compensated force ``w``
+    (both (3,) base frame); returns 7 (offset step at rest), 8 (steady force creeping the robot)
+    or 0, with the offending force in ``fault_value``."""
     dt = p[_P.dt]
     hist = dyn2(s, _S.step_hist)
     n = hist.shape[0]
     i = int(s[_S.step_i])
-    old = hist[i].copy()            # the force n cycles ago
-    hist[i] = f
+    hist[i] = w
     s[_S.step_i] = (i + 1) % n
     speed = s[_S.tcp_speed]
     code = 0
@@ -228,13 +231,33 @@ def _guard(p, s, f, x):
         s[_S.rest_time] += dt
     else:
         s[_S.rest_time] = 0.0
-    # rest long enough that the window holds no motion: a fast change of force at rest is no
-    # push of a hand (its force rises over ~0.1 s and moves the robot), it is the sensor
-    if s[_S.rest_time] >= p[_P.guard_rest_time] + n * dt:
-        jump = f - old
-        if norm(jump) > p[_P.guard_step_force]:
-            put(s[_S.fault_value], jump)
-            code = 7
+    # at rest long enough that the window holds no motion, the step test on the RAW force: the
+    # mean of the newest two samples minus that of the older rest of the window. A sensor offset
+    # step shows in full in the first samples after it, before the admittance has moved the
+    # payload (whose inertia, fed back through the sensor, hides the step from the low-passed
+    # force within a few cycles); a hand's push rises over ~0.1 s and moves the robot. The
+    # threshold is at least 6 standard deviations of this statistic at rest (estimated online,
+    # so a noisier sensor or a trembling hand does not stop the run).
+    if s[_S.rest_time] > 0.0:
+        jump = np.zeros(3)
+        for k in range(n):
+            if k < 2:
+                jump += 0.5 * hist[(i - k) % n]
+            else:
+                jump -= hist[(i - k) % n] * (1.0 / (n - 2))
+        var = s[_S.noise_var]
+        if s[_S.rest_time] >= p[_P.guard_rest_time] + n * dt:
+            lim = p[_P.guard_step_force]
+            if s[_S.noise_w] > 0.0:
+                lim = max(lim, 6.0 * math.sqrt(var.sum() / s[_S.noise_w]))
+            if norm(jump) > lim:
+                put(s[_S.fault_value], jump)
+                code = 7
+        if code == 0 and s[_S.rest_time] >= n * dt:
+            b = p[_P.guard_noise_alpha]      # bias-corrected running mean of jump² per axis
+            for a in range(3):
+                var[a] += b * (jump[a] * jump[a] - var[a])
+            s[_S.noise_w] += b * (1.0 - s[_S.noise_w])
     # steady force (within the band around its running average) while the TCP creeps
     a = p[_P.guard_alpha]
     avg = s[_S.f_avg]
@@ -359,7 +382,7 @@ def controller_step(C, F, st, out):
     if not math.isfinite(p_c.sum() + q_c.sum()):
         fault = 3
     if p[_P.guard] != 0.0 and fault == 0:
-        fault = _guard(p, s, f, x)
+        fault = _guard(p, s, f, w[:3])
     if mode == 1:                           # the commanded acceleration (payload inertia)
         v_c = C.adm_s[_AS.v_c]
         put(s[_S.a_c], (v_c - s[_S.v_prev]) / dt)

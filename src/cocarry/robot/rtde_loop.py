@@ -29,6 +29,7 @@ from .rtde_safety import SafetyStopError
 __all__ = ["LOOP_LOG", "LoopResult", "run_pipeline"]
 
 LOOP_LOG: dict[str, tuple[str, ...]] = {
+    "robot_t": ("robot_t",),                               # the state's controller timestamp [s]
     "tcp": ("x", "y", "z"),                                # measured TCP position, base [m]
     "tcp_quat": ("qw", "qx", "qy", "qz"),                  # measured TCP orientation, base
     "q": ("q1", "q2", "q3", "q4", "q5", "q6"),             # joint angles [rad]
@@ -56,8 +57,10 @@ _OPTIONAL = {
 
 @dataclass
 class LoopResult:
-    """A finished (or stopped) loop: ``log[name]`` arrays ``(n_cycles, k)`` plus ``t`` (controller
-    time [s]); ``stop_reason`` is ``''`` when all cycles ran; ``stats`` the cycle timing."""
+    """A finished (or stopped) loop: ``log[name]`` arrays ``(n_cycles, k)`` plus ``t``, the cycle's
+    time [s] (``t_0 + k dt``, ``t_0`` the first state's timestamp; strictly increasing, where
+    ``robot_t``, the timestamp of the state a cycle read, repeats when the robot's package had not
+    changed yet); ``stop_reason`` is ``''`` when all cycles ran; ``stats`` the cycle timing."""
 
     log: dict[str, np.ndarray]
     n_cycles: int
@@ -112,13 +115,18 @@ def run_pipeline(robot, pipeline, n_cycles: int, *,
                 pipeline.step(state)
             pipeline.reset(state)
             robot.restart_timing()
+            dt = float(robot.dt)
+            t_first = None
             for k in range(n):
                 state = robot.read()
                 t0 = perf()
                 out = pipeline.step(state)
                 t1 = perf()
                 fault = getattr(out, "fault", "")
-                log["t"][k] = state.t
+                if t_first is None:
+                    t_first = float(state.t)
+                log["t"][k] = t_first + k * dt
+                log["robot_t"][k] = state.t
                 log["tcp"][k] = state.tcp_position
                 log["tcp_quat"][k] = state.tcp_quat
                 log["q"][k] = state.q

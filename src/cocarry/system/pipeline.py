@@ -173,7 +173,7 @@ class Pipeline:
             max_force=lim["max_force"], max_torque=1e3)
         H = max(p["horizon"], 1)
         g = sc["guard"]
-        n_hist = max(2, int(round(g["step_window"] / dt)))
+        n_hist = max(4, int(round(g["step_window"] / dt)))
         self.guard_window = n_hist * dt
         self._p = core.PIPE_PARAMS.new(
             dt=dt, payload_mass=m_pay, payload_com=self.payload.com,
@@ -190,7 +190,7 @@ class Pipeline:
             guard_rest_speed=g["rest_speed"], guard_rest_time=g["rest_time"],
             guard_creep_time=g["creep_time"], guard_creep_speed=g["creep_speed"],
             guard_steady_force=g["steady_force"], guard_min_force=g["min_force"],
-            guard_alpha=1.0 - np.exp(-dt / 0.2))
+            guard_alpha=1.0 - np.exp(-dt / 0.2), guard_noise_alpha=1.0 - np.exp(-dt / 1.0))
         self._s = core.PIPE_STATE.new(step_hist=(n_hist, 3))
         pred = self.predictor if self.predictor is not None else _NoPredictor()
         self.controller = core.CONTROLLER(self._p, self._s, *pred.core_arrays,
