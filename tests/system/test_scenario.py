@@ -232,3 +232,14 @@ def test_inner_loop_keys_are_validated_and_reach_the_backend():
     np.testing.assert_allclose(backend.kd, DEFAULT_KD * 1.5)
     assert backend.acceleration_feedforward
     assert not build_run(builtin_scenario("push-and-stop"))[1].acceleration_feedforward
+
+
+def test_docs_list_every_scenario_key_as_the_schema_does():
+    """docs/system.md's key tables are schema_markdown()'s output (regenerate them when a key
+    changes: ``python -c 'from cocarry.system.scenario import schema_markdown as s; print(s())'``)."""
+    from pathlib import Path
+
+    from cocarry.system.scenario import schema_markdown
+
+    doc = (Path(__file__).resolve().parents[2] / "docs" / "system.md").read_text()
+    assert schema_markdown().strip() in doc
