@@ -4,9 +4,11 @@
 Tolerances (TCP position, compliant position, forces; every 10th cycle as recorded):
 
 * 1e-9 m / 1e-7 N for the scenarios whose computation did not change (measured: ~1e-14);
-* thesis-ch6: 1e-6 m / 1e-3 N — its ARX predictor refits by least squares, which the reference did
-  with LAPACK and the core with its own one-sided Jacobi SVD (``cocarry.core.small``); the two
-  round differently and the loop carries the ~1e-15 differences (measured 1.8e-8 m);
+* thesis-ch6: 1e-6 m / 1e-3 N (measured 1.8e-8 m): its ARX predictor refits by least squares
+  every 20 samples, and a least-squares solution moves by up to cond(X) · eps relative (cond ≤
+  4e8 on its windows, ``tests/intention/test_reference_replays.py``) when anything before it
+  rounds otherwise (a few sums of the loop are associated differently); the closed loop feeds
+  those differences back;
 * fast-lateral: the admittance's command is now limited with a 5 % speed margin (issue 12: the
   reference's measured TCP speed overshot the limit to 0.410 m/s); with the margin set to 0 it
   reproduces the reference to 1e-9 m, with the default it keeps the measured speed below 0.4 m/s;
