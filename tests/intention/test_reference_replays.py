@@ -5,6 +5,8 @@ Python (``NUMBA_DISABLE_JIT=1``) against the compiled one.
 Tolerances (the largest |difference| over the 2000 samples of a closed-loop thesis-ch6 run):
 
 * ``hold``, ``cv``, ``narx``, ``minjerk``, ``minjerk-rates``, ``human-inverse``: 1e-12 m (and
+  m/s, m/s²; minjerk with ``spread = false``, its fit within the refit cycle as recorded: the
+  default spreads it over 6 cycles, ``tests/intention/test_minjerk_predictor.py``)
   m/s, m/s²). The same equations; only the association of a few sums and products changed
   (e.g. ``t³`` as ``t·t·t`` instead of ``pow``, the network's pre-activation summed in input
   order), i.e. rounding of a few ulp of metre-sized values. The minimum-jerk grid search could
@@ -46,10 +48,10 @@ CASES = {
     "arx": ("arx", 50, {}, 1e-7),
     "arx-online": ("arx-online", 25, {}, 1e-10),
     "narx": ("narx", 10, {}, 1e-12),
-    "minjerk": ("minjerk", 50, {}, 1e-12),
+    "minjerk": ("minjerk", 50, {"spread": False}, 1e-12),
     "cv": ("cv", 20, {"window": 5}, 1e-12),
     "hold": ("hold", 10, {}, 1e-12),
-    "minjerk-rates": ("minjerk-rates", 50, {}, 1e-12),
+    "minjerk-rates": ("minjerk-rates", 50, {"spread": False}, 1e-12),
     "human-inverse": ("human-inverse", 50, {"stiffness": 400.0, "damping": 40.0}, 1e-12),
 }
 

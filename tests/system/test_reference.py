@@ -3,7 +3,9 @@
 
 Tolerances (TCP position, compliant position, forces; every 10th cycle as recorded):
 
-* 1e-9 m / 1e-7 N for the scenarios whose computation did not change (measured: ~1e-14);
+* 1e-9 m / 1e-7 N for the scenarios whose computation did not change (measured: ~1e-14); the
+  two with the minjerk predictor with its fit within the refit cycle (``spread = false``) as
+  recorded — the default spreads it over six cycles (3 mm, 3 %: tested below);
 * thesis-ch6: 1e-6 m / 1e-3 N (measured 1.8e-8 m): its ARX predictor refits by least squares
   every 20 samples, and a least-squares solution moves by up to cond(X) · eps relative (cond ≤
   4e8 on its windows, ``tests/intention/test_reference_replays.py``) when anything before it
@@ -43,11 +45,16 @@ def reference():
     return np.load(REF)
 
 
+SPREAD = {"human-stiffens", "stiffening-online"}      # minjerk: its fit spread over cycles
+
+
 @cache
-def run(name: str, margin: float | None = None):
+def run(name: str, margin: float | None = None, spread: bool = True):
     scen = builtin_scenario(name)
     if margin is not None:
         scen = scen.replace(limits={"speed_margin": margin})
+    if not spread:
+        scen = scen.replace(predictor={"settings": {"spread": False}})
     return run_scenario(scen)
 
 
@@ -74,7 +81,7 @@ def test_the_reference_covers_every_shipped_scenario():
 @pytest.mark.parametrize("name, pos_tol, force_tol", [(n, 1e-9, 1e-7) for n in EXACT]
                          + [("thesis-ch6", 1e-6, 1e-3)])
 def test_the_compiled_loop_reproduces_the_reference(name, pos_tol, force_tol):
-    res = run(name)
+    res = run(name, spread=name not in SPREAD)
     for key in ("tcp", "p_c", "p_d", "hand"):
         assert _max_dev(res, name, key) < pos_tol, key
     for key in ("force", "human_force", "torque"):
@@ -83,6 +90,17 @@ def test_the_compiled_loop_reproduces_the_reference(name, pos_tol, force_tol):
     for key in METRICS:
         assert res.metrics[key] == pytest.approx(ref[key], rel=1e-6, abs=1e-9), key
     assert res.metrics["fault"] == ref["fault"] == ""
+
+
+@pytest.mark.parametrize("name", sorted(SPREAD))
+def test_spreading_the_minjerk_fit_changes_the_run_little(name):
+    """Spreading the fit (the default) lets each new movement take over 5 samples (10 ms)
+    later; measured: TCP within 2.5 mm of the reference, rms human force +0.7 % / +1.7 %."""
+    res, ref = run(name), _ref_metrics(name)
+    assert _max_dev(res, name, "tcp") < 0.004
+    assert res.metrics["rms_interaction_force"] == pytest.approx(ref["rms_interaction_force"],
+                                                                 rel=0.03)
+    assert res.metrics["max_tcp_speed"] == pytest.approx(ref["max_tcp_speed"], rel=0.01)
 
 
 def test_fast_lateral_reproduces_the_reference_without_the_speed_margin():
