@@ -234,7 +234,7 @@ def test_a_spread_fit_is_the_same_fit_taking_over_later(refit):
         if fits_b[j] is None:
             continue
         if count % refit >= late:           # both use the fit of the last refit instant
-            for u, v in zip(fits_a[j], fits_b[j]):
+            for u, v in zip(fits_a[j], fits_b[j], strict=True):
                 np.testing.assert_array_equal(u, v)
             np.testing.assert_array_equal(out_a[j], out_b[j])
             same += 1

@@ -116,13 +116,18 @@ def test_an_offset_step_with_the_human_still_stops_the_run(fresh, tmp_path):
     assert moved < 0.05
 
 
-def test_silent_robot_exit_within_3_s(fresh):
+def test_silent_robot_exit_within_3_s(fresh, tmp_path):
     fresh.fault("silence@servo+1")
-    rc, out, err, t_exit = finish(run_robot(fresh.host, duration=5.0))
+    rc, out, err, t_exit = finish(run_robot(fresh.host, "--out", str(tmp_path / "run"),
+                                            duration=5.0))
     assert rc == 3, err
     assert "stale data" in err.strip().splitlines()[-1]
     t_fault = events(fresh.stats(), "fault ")[0]["wall"]
     assert t_exit - t_fault < 3.0
+    # the stop is raised inside the read of a cycle that logged nothing: the log ends at the
+    # last cycle that did (an empty row of NaN made signals.csv unreadable)
+    traj = read_csv(tmp_path / "run" / "signals.csv")
+    assert 400 <= traj.n_samples < 2500
 
 
 @pytest.mark.parametrize("mode, words", [

@@ -70,4 +70,7 @@ def test_injected_fault_is_reported_and_log_truncated():
     robot.inject("protective_stop", 50)
     res = run_pipeline(fake_backend(robot), PushPipeline(), 200)
     assert "protective stop" in res.stop_reason
-    assert res.n_cycles == 51 and np.isnan(res.log["t"][-1])
+    # the stop is raised by the read of cycle 50, which logged nothing: the log holds the 50
+    # cycles before it, every row filled (an empty last row made signals.csv unreadable)
+    assert res.n_cycles == 50 and np.isfinite(res.log["t"]).all()
+    assert np.isfinite(res.log["tcp"]).all()

@@ -236,7 +236,8 @@ def test_inner_loop_keys_are_validated_and_reach_the_backend():
 
 def test_docs_list_every_scenario_key_as_the_schema_does():
     """docs/system.md's key tables are schema_markdown()'s output (regenerate them when a key
-    changes: ``python -c 'from cocarry.system.scenario import schema_markdown as s; print(s())'``)."""
+    changes: ``python -c 'from cocarry.system.scenario import schema_markdown as s;
+    print(s())'``)."""
     from pathlib import Path
 
     from cocarry.system.scenario import schema_markdown

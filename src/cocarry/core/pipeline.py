@@ -97,7 +97,7 @@ average per cycle."""
 PIPE_STATE = Layout(
     "pipeline.state",
     wf=6, wf_on=1, p_c=3, q_d=4, p_d_prev=3, p_start=3,
-    x_prev=3, v_meas=3, a_meas=3, v_prev=3, a_c=3, vhat_prev=3, a_hat=3, x_hat=3,
+    x_prev=3, t_prev=1, v_meas=3, a_meas=3, v_prev=3, a_c=3, vhat_prev=3, a_hat=3, x_hat=3,
     sent_mass=3, sent_damping=3, sent_stiffness=3,
     tcp_speed=1, rest_time=1, creep_time=1, f_avg=3, f_dev=1, step_i=1, noise_var=3,
     noise_w=1,
@@ -165,6 +165,7 @@ def controller_reset(C, F, st):
     put(s[_S.q_d], q)
     put(s[_S.p_c], x)
     put(s[_S.x_prev], x)
+    s[_S.t_prev] = st[_R.t]
     fill(s[_S.x_hat], np.nan)
     put(s[_S.p_d_prev], x)
     put(s[_S.p_start], x)
@@ -288,12 +289,18 @@ def controller_step(C, F, st, out):
     if not math.isfinite(x.sum() + st[_R.tcp_quat].sum() + wrench.sum()):
         fault = 5
         fill(s[_S.fault_value], 0.0)
-    # measured TCP speed (low-passed like the wrench) and acceleration
-    v_now = (x - s[_S.x_prev]) / dt if fault == 0 else s[_S.v_meas].copy()
-    if fault == 0:
-        put(s[_S.a_meas], (v_now - s[_S.v_meas]) / dt)
+    # measured TCP speed (low-passed like the wrench) and acceleration, over the time the state's
+    # clock advanced: on a robot a package can be stale (the same one read twice: skipped here, it
+    # said nothing new) or one can be missed (two periods in one step); dividing by the nominal dt
+    # read a slowed loop's steps as 2-3 x the speed, and the F/T guard never saw the robot at rest
+    h = st[_R.t] - s[_S.t_prev]
+    v_now = s[_S.v_meas].copy()
+    if fault == 0 and h > 0.25 * dt:
+        v_now = (x - s[_S.x_prev]) / h
+        put(s[_S.a_meas], (v_now - s[_S.v_meas]) / h)
         put(s[_S.v_meas], v_now)
         put(s[_S.x_prev], x)
+        s[_S.t_prev] = st[_R.t]
         s[_S.tcp_speed] += p[_P.alpha] * (norm(v_now) - s[_S.tcp_speed])
     mode = int(p[_P.inertia_mode])
     if mode == 3:

@@ -13,9 +13,10 @@ and are computed once (:func:`coarse_tables`, in the parameters): a refit then c
 multiply-add per point and axis for each of its cells. The six stages (coarse, five zooms) run at
 the refit instant, or (``per_cycle`` < 6) a few per cycle over the following cycles, so that no
 cycle pays for the whole fit: the new movement then takes over ``ceil(6 / per_cycle) − 1``
-cycles after its window was taken, its phase counted from that window. Between refits the phase advances with time. The prediction
-is ``x + Δ (s(τ + H dt / T) − s(τ))``, or ``x`` while no movement is fitted, the fit explains
-less than ``min_motion`` of motion or the movement is over (``τ >= 1``). ``rates`` = 1
+cycles after its window was taken, its phase counted from that window. Between refits the
+phase advances with time. The prediction is ``x + Δ (s(τ + H dt / T) − s(τ))``, or ``x``
+while no movement is fitted, the fit explains less than ``min_motion`` of motion or the movement
+is over (``τ >= 1``). ``rates`` = 1
 (``minjerk-rates``) also reports the fitted movement's velocity ``Δ s'(τ) / T`` and
 acceleration ``Δ s''(τ) / T²`` now (zero without a movement).
 """
@@ -30,8 +31,8 @@ from .layout import Layout, dyn1, dyn2, dyn3, dynamic
 from .pred_common import HEADER, OUT
 from .small import put
 
-__all__ = ["MJ_PARAMS", "MJ_STATE", "STAGES", "coarse_tables", "minjerk_reset", "minjerk_step", "profile",
-           "profile_many", "refit_grid"]
+__all__ = ["MJ_PARAMS", "MJ_STATE", "STAGES", "coarse_tables", "minjerk_reset", "minjerk_step",
+           "profile", "profile_many", "refit_grid"]
 _OUT_N = OUT.size
 
 MJ_PARAMS = Layout("minjerk.params", base=HEADER, n_win=1, points=1, refit=1, min_motion=1,

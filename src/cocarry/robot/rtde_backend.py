@@ -100,6 +100,17 @@ _HOSTNAME = r"(?=.{1,253}$)[A-Za-z0-9]([A-Za-z0-9-]{0,61}[A-Za-z0-9])?(\.[A-Za-z
 INSTALL_HINT = "install the optional dependency: pip install 'ur-rtde>=1.6.5,<2'"
 
 
+
+def _warm_up_frames() -> None:
+    """Run the frame conversions of :meth:`read` and :meth:`command_pose` once, before the
+    watchdog is armed. They are compiled (numba): their first call in a process loads or compiles
+    machine code while holding the GIL (0.3 s from the cache, seconds without one), and in
+    :meth:`start` that call came after ``setWatchdog``, so the keep-alive thread could not kick and
+    the robot stopped the control script ("zeroFtSensor failed on the robot")."""
+    q = rotvec_to_quat(np.array([0.0, 0.1, 0.0]))
+    quat_to_rotvec(q, near=np.zeros(3))
+    wrench_base_to_tcp(np.zeros(6), q)
+
 class RobotConnectionError(CocarryError):
     """The robot could not be reached or refused control (message says what to check)."""
 
@@ -274,6 +285,7 @@ class RtdeConnection:
     def connect(self) -> None:
         """Pre-flight the controller, open both RTDE interfaces, arm the watchdog (no motion)."""
         control, receive = self._modules or load_rtde()
+        _warm_up_frames()
         t = self.connect_timeout
         if self._probe:
             probe_robot(self.host, RTDE_PORT, t)

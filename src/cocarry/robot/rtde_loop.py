@@ -100,6 +100,7 @@ def run_pipeline(robot, pipeline, n_cycles: int, *,
     log["t"] = np.full(n, np.nan)
     every = max(1, n // 50)
     k = -1
+    n_logged = 0        # rows of the log filled (a stop inside robot.read() leaves row k empty)
     reason = ""
     interrupted = False
     perf = time.perf_counter
@@ -141,6 +142,7 @@ def run_pipeline(robot, pipeline, n_cycles: int, *,
                         if name not in log:
                             log[name] = np.full((n, len(cols)), np.nan)
                         log[name][k] = val
+                n_logged = k + 1
                 if fault:
                     robot.stop(f"pipeline fault: {fault}")
                     raise SafetyStopError(f"pipeline fault: {fault}")
@@ -156,7 +158,7 @@ def run_pipeline(robot, pipeline, n_cycles: int, *,
     except KeyboardInterrupt:
         reason = robot.stop_reason or "interrupted (Ctrl-C)"
         interrupted = True
-    m = k + 1 if reason else n
+    m = n_logged if reason else n
     log = {name: val[:m] for name, val in log.items()}
     if progress is not None:
         progress(1.0)

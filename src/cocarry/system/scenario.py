@@ -234,7 +234,9 @@ SCHEMA: dict[str, dict[str, Key]] = {
                           "that counts as an offset step when the TCP is at rest", "N"),
         "step_window": Key("number+", 0.02, "window of the step test (a hand's force rises over "
                            "~0.1 s; a sensor step within one sample)", "s"),
-        "rest_speed": Key("number+", 0.03, "TCP speed below which the robot is at rest (a hand holding still lets the robot creep a little: a bar pivots about the hand)", "m/s"),
+        "rest_speed": Key("number+", 0.03, "TCP speed below which the robot is at rest (a hand "
+                          "holding still lets the robot creep a little: a bar pivots about the "
+                          "hand)", "m/s"),
         "rest_time": Key("number0+", 0.3, "how long the TCP must have been at rest before a "
                          "step counts", "s"),
         "creep_time": Key("number+", 1.5, "how long a steady force may move the robot", "s"),
