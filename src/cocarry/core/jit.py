@@ -29,7 +29,7 @@ import types
 import numba
 from numba.core.registry import CPUDispatcher
 
-__all__ = ["jit"]
+__all__ = ["entry", "jit"]
 
 
 @functools.cache
@@ -173,3 +173,21 @@ def jit(fn=None, *, cache: bool = True):
         return numba.njit(cache=False)(f)
 
     return wrap(fn) if fn is not None else wrap
+
+
+def entry(fn, *args):
+    """The compiled machine-code entry of the jitted ``fn`` for the types of ``args`` (compiled
+    or loaded from the cache now if needed), to be called as ``entry(*args)`` with arguments of
+    the same types.
+
+    A dispatcher call resolves the types of its arguments every call; for the controller's
+    arguments (a namedtuple of eight arrays and a tuple of five first-class functions) that
+    costs ~100 µs, 25 times the step's own work, on every cycle of the real robot's loop. The
+    entry point skips the resolution and only unboxes the arguments (~13 µs). Passing other
+    types to it is undefined: use it only on arrays the caller owns. Without numba
+    (``NUMBA_DISABLE_JIT=1``) ``fn`` itself is returned."""
+    if not isinstance(fn, CPUDispatcher):
+        return fn
+    sig = tuple(numba.typeof(a) for a in args)
+    cres = fn.overloads.get(sig)
+    return cres.entry_point if cres is not None else fn.compile(sig)

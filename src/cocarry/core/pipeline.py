@@ -37,16 +37,20 @@ Stages, in order:
 
 from __future__ import annotations
 
+import functools
 import math
 from collections import namedtuple
 
 import numpy as np
+from numba import types
+from numba.core.registry import CPUDispatcher
+from numba.experimental import structref
 
 from .admittance import PARAMS as ADM_P
 from .admittance import STATE as ADM_S
 from .admittance import admittance_reset, request_parameter
 from .est_common import OUT as EST_OUT
-from .jit import jit
+from .jit import entry, jit
 from .layout import Layout, dyn2, dynamic
 from .limits import ACTIVE
 from .pred_common import OUT as PRED_OUT
@@ -55,8 +59,8 @@ from .small import dot, fill, mv, norm, put
 from .state import ROBOT_STATE
 
 __all__ = ["CONTROLLER", "CYCLE_OUT", "FAULTS", "FUNCTIONS", "INERTIA_MODES", "PIPE_PARAMS",
-           "PIPE_STATE",
-           "USE_MODES", "compensate_payload", "controller_reset", "controller_step"]
+           "PIPE_STATE", "USE_MODES", "bind_step", "compensate_payload", "controller_reset",
+           "controller_step"]
 
 CONTROLLER = namedtuple("CONTROLLER", ["pipe_p", "pipe_s", "pred_p", "pred_s", "est_p",
                                        "est_s", "adm_p", "adm_s"])
@@ -419,3 +423,45 @@ def controller_step(C, F, st, out):
     put(out[_O.x_hat], s[_S.x_hat])
     out[_O.tcp_speed] = s[_S.tcp_speed]
     return fault
+
+
+# ---------------------------------------------------------------- one cycle per Python call
+# The real robot's loop calls the step once per 2 ms cycle from Python. Passing the five
+# first-class functions ``F`` as an argument costs ~12 µs per call (numba unboxes each one
+# through two Python calls and an unpickled signature); a struct holding ``C`` and ``F``, built
+# once, unboxes in a pointer copy.
+
+
+@structref.register
+class _BoundType(types.StructRef):
+    def preprocess_fields(self, fields):
+        return tuple((name, types.unliteral(typ)) for name, typ in fields)
+
+
+class _Bound(structref.StructRefProxy):
+    """The controller's arrays ``C`` and functions ``F``, held by compiled code."""
+
+
+structref.define_proxy(_Bound, _BoundType, ["C", "F"])
+
+
+@jit
+def _make_bound(C, F):
+    return _Bound(C, F)
+
+
+@jit
+def _bound_step(b, st, out):
+    return controller_step(b.C, b.F, st, out)
+
+
+def bind_step(C, F, st, out):
+    """``step(st, out) -> fault code``: :func:`controller_step` of the controller ``C`` with
+    the functions ``F``, for arrays of the types of ``st`` and ``out`` (:data:`ROBOT_STATE`,
+    :data:`CYCLE_OUT`), at ~2 µs of call overhead instead of ~100 µs for a dispatcher call (which
+    resolves the argument types every call). Without numba (``NUMBA_DISABLE_JIT=1``) it calls
+    :func:`controller_step` itself."""
+    if not isinstance(controller_step, CPUDispatcher):
+        return functools.partial(controller_step, C, F)
+    b = _make_bound(C, F)
+    return functools.partial(entry(_bound_step, b, st, out), b)

@@ -40,6 +40,9 @@ LOOP_LOG: dict[str, tuple[str, ...]] = {
     "cmd_p": ("cmd_x", "cmd_y", "cmd_z"),                  # position sent (after clamping)
     "cmd_q": ("cmd_qw", "cmd_qx", "cmd_qy", "cmd_qz"),     # orientation sent
     "ctrl_us": ("ctrl_us",),                               # pipeline time this cycle [µs]
+    # the same in this thread's CPU time [µs]: leaves out the time the OS gave to other
+    # processes (on a loaded machine ctrl_us measures the load, ctrl_cpu_us the step)
+    "ctrl_cpu_us": ("ctrl_cpu_us",),
 }
 # pipeline output fields logged when present: log name -> (attribute, columns); names and columns
 # as in cocarry.system.runner.LOG_LAYOUT so that the system's metrics apply
@@ -103,7 +106,7 @@ def run_pipeline(robot, pipeline, n_cycles: int, *,
     n_logged = 0        # rows of the log filled (a stop inside robot.read() leaves row k empty)
     reason = ""
     interrupted = False
-    perf = time.perf_counter
+    perf, cpu = time.perf_counter, time.thread_time_ns
     try:
         with robot:
             state = robot.start()
@@ -120,9 +123,9 @@ def run_pipeline(robot, pipeline, n_cycles: int, *,
             t_first = None
             for k in range(n):
                 state = robot.read()
-                t0 = perf()
+                c0, t0 = cpu(), perf()
                 out = pipeline.step(state)
-                t1 = perf()
+                t1, c1 = perf(), cpu()
                 fault = getattr(out, "fault", "")
                 if t_first is None:
                     t_first = float(state.t)
@@ -136,6 +139,7 @@ def run_pipeline(robot, pipeline, n_cycles: int, *,
                 log["p_c"][k] = out.p_c
                 log["q_c"][k] = out.q_c
                 log["ctrl_us"][k] = (t1 - t0) * 1e6
+                log["ctrl_cpu_us"][k] = (c1 - c0) * 1e-3
                 for name, (attr, cols) in _OPTIONAL.items():
                     val = getattr(out, attr, None)
                     if val is not None:

@@ -55,6 +55,9 @@ def compute_metrics(log: dict[str, np.ndarray], *, wall_time: float, fault: str,
         "realtime_factor": float((n * dt) / wall_time) if wall_time > 0 else float("inf"),
         "control_step_us_p50": float(np.percentile(us, 50)) if n else 0.0,
         "control_step_us_p99": float(np.percentile(us, 99)) if n else 0.0,
+        **({"control_step_cpu_us_p50": float(np.percentile(log["ctrl_cpu_us"], 50)),
+            "control_step_cpu_us_p99": float(np.percentile(log["ctrl_cpu_us"], 99))}
+           if n and "ctrl_cpu_us" in log else {}),
         # context (not part of the fixed key set, but useful in every run folder)
         "fault": fault,
         "settled_at_end": settled,

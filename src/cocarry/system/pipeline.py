@@ -199,6 +199,9 @@ class Pipeline:
         self._st = _R.new()
         self._out = _O.new()
         self.estimate = None
+        # the compiled step bound to these arrays (a dispatcher call would resolve the argument
+        # types every cycle: ~100 µs of the real robot's 2 ms)
+        self._step = core.bind_step(self.controller, self.functions, self._st, self._out)
 
     # ------------------------------------------------------------------ lifecycle
     def reset(self, state) -> None:
@@ -224,17 +227,16 @@ class Pipeline:
     # ------------------------------------------------------------------ one cycle
     def step(self, state) -> CycleOutput:
         """Compute the compliant pose for this cycle from the measured state."""
-        out = self._out
-        core.controller_step(self.controller, self.functions, self._state_array(state), out)
-        g = _O.get
-        return CycleOutput(p_c=g(out, "p_c"), q_c=g(out, "q_c"), p_d=g(out, "p_d"),
-                           force=g(out, "force"), torque=g(out, "torque"),
-                           mass=g(out, "adm_mass"), damping=g(out, "adm_damping"),
-                           stiffness=g(out, "adm_stiffness"), tank=g(out, "tank"),
-                           speed_limited=bool(g(out, "speed_limited")), x_hat=g(out, "x_hat"),
-                           tcp_speed=g(out, "tcp_speed"),
-                           fault=fault_text(int(out[_O.ix.fault]), out[_O.ix.fault_value],
-                                            int(out[_O.ix.adm_fault]), self))
+        self._step(self._state_array(state), self._out)
+        o = self._out.copy()          # one copy; the fields are views of it (cheap on a robot)
+        ix = _O.ix
+        return CycleOutput(p_c=o[ix.p_c], q_c=o[ix.q_c], p_d=o[ix.p_d], force=o[ix.force],
+                           torque=o[ix.torque], mass=o[ix.adm_mass],
+                           damping=o[ix.adm_damping], stiffness=o[ix.adm_stiffness],
+                           tank=float(o[ix.tank]), speed_limited=bool(o[ix.speed_limited]),
+                           x_hat=o[ix.x_hat], tcp_speed=float(o[ix.tcp_speed]),
+                           fault=fault_text(int(o[ix.fault]), o[ix.fault_value],
+                                            int(o[ix.adm_fault]), self))
 
     def last_fault_text(self) -> str:
         """The message of the fault of the last cycle ('' if none)."""
