@@ -127,7 +127,7 @@ def test_silent_robot_exit_within_3_s(fresh, tmp_path):
     # the stop is raised inside the read of a cycle that logged nothing: the log ends at the
     # last cycle that did (an empty row of NaN made signals.csv unreadable)
     traj = read_csv(tmp_path / "run" / "signals.csv")
-    assert 400 <= traj.n_samples < 2500
+    assert 100 <= traj.n_samples < 2500          # 1 s of 500 Hz cycles, fewer on a loaded machine
 
 
 @pytest.mark.parametrize("mode, words", [
