@@ -204,3 +204,13 @@ def test_record_to_an_unwritable_place_fails_before_touching_the_robot(fresh):
     assert rc == 2
     assert "cannot write the recording to /proc/x.partial.csv" in err
     assert fresh.stats()["rtde_connections"] == 0
+
+
+def test_a_start_the_robot_refuses_exits_2_with_one_line_not_sigabrt(fresh):
+    # a protective stop before the start: ur_rtde's control interface cannot start its script;
+    # the receive interface it leaves behind used to abort the interpreter's shutdown (-6)
+    fresh.fault("protective_stop")
+    rc, out, err, _ = finish(run_robot(fresh.host, duration=1.0))
+    assert rc == 2, err
+    assert err.strip().splitlines()[-1].startswith("cocarry run: error: could not start")
+    assert "terminate called" not in err and "Traceback" not in err

@@ -73,6 +73,18 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``cocarry`` command."""
+    return _end(_main(argv))
+
+
+def _end(status: int) -> int:
+    """``status``, or the end of the process with it when a robot connection left ur_rtde objects
+    behind (their C++ threads abort the interpreter's shutdown with SIGABRT: a failed start
+    exited -6 instead of 2; :func:`cocarry.robot.rtde_calls.exit_process`)."""
+    rtde = sys.modules.get("cocarry.robot.rtde_calls")
+    return rtde.exit_process(status, rtde.abandoned_objects()) if rtde is not None else status
+
+
+def _main(argv: list[str] | None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     if not getattr(args, "_run", None):

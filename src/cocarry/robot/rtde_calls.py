@@ -41,8 +41,8 @@ import time
 
 from . import rtde_protocol as rp
 
-__all__ = ["CallRunner", "CallTimeout", "abandon", "exit_process", "guarded_construction",
-           "preflight"]
+__all__ = ["CallRunner", "CallTimeout", "abandon", "abandoned_objects", "exit_process",
+           "guarded_construction", "preflight"]
 
 log = logging.getLogger("cocarry.robot.rtde")
 
@@ -124,6 +124,11 @@ def abandon(obj, what: str) -> threading.Thread:
     t = threading.Thread(target=_run, daemon=True, name=what)
     t.start()
     return t
+
+
+def abandoned_objects() -> list:
+    """Every object :func:`abandon` was given in this process."""
+    return list(_ABANDONED)
 
 
 def exit_process(status: int, abandoned) -> int:
