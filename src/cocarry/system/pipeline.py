@@ -199,9 +199,10 @@ class Pipeline:
         self._st = _R.new()
         self._out = _O.new()
         self.estimate = None
-        # the compiled step bound to these arrays (a dispatcher call would resolve the argument
-        # types every cycle: ~100 µs of the real robot's 2 ms)
-        self._step = core.bind_step(self.controller, self.functions, self._st, self._out)
+        # the compiled step bound to these arrays, made on the first step() (a dispatcher call
+        # would resolve the argument types every cycle: ~100 µs of the real robot's 2 ms; the
+        # simulation's loop never calls step(), and binding compiles 1.4 s more when cold)
+        self._step = None
 
     # ------------------------------------------------------------------ lifecycle
     def reset(self, state) -> None:
@@ -227,6 +228,8 @@ class Pipeline:
     # ------------------------------------------------------------------ one cycle
     def step(self, state) -> CycleOutput:
         """Compute the compliant pose for this cycle from the measured state."""
+        if self._step is None:
+            self._step = core.bind_step(self.controller, self.functions, self._st, self._out)
         self._step(self._state_array(state), self._out)
         o = self._out.copy()          # one copy; the fields are views of it (cheap on a robot)
         ix = _O.ix
