@@ -93,3 +93,17 @@ def test_animation_without_renderer_says_so(push_run, tmp_path, monkeypatch):
     msg = render_animation(push_run, tmp_path / "a.gif")
     assert msg.startswith("animation skipped") and "renderer" in msg
     assert not (tmp_path / "a.gif").exists()
+
+
+def test_the_loop_compiled_from_the_entry_signatures_is_the_one_a_run_uses():
+    # prepare() compiles run_cycles for loop_signature() while another process compiles the
+    # stages' entries; a run must then find that overload instead of compiling a second one
+    from cocarry.core import driver
+    from cocarry.system.runner import build_run
+
+    scen = builtin_scenario("push-and-stop")
+    _, backend, _, _ = build_run(scen)
+    run_scenario(scen)
+    assert driver.loop_signature(backend.mj) in driver.run_cycles.overloads
+    assert len(driver.run_cycles.overloads) == 1
+    assert driver.loop_cached(backend.mj)

@@ -9,18 +9,21 @@ reports a fault or the physics diverges.
 
 from __future__ import annotations
 
+import numba
 import numpy as np
+from numba import types
 
 from .clock import now_ns
+from .entry import ADM_STEP, EST_RESET, EST_STEP, PRED_RESET, PRED_STEP
 from .human import ARM_STATE, COUPLING_STATE, intention_at
 from .jit import jit
 from .log import LOG
-from .pipeline import CYCLE_OUT, controller_step
+from .pipeline import CONTROLLER, CYCLE_OUT, controller_step
 from .plant import PLANT_STATE, plant_command, plant_read, plant_wait
 from .small import put
 from .state import ROBOT_STATE
 
-__all__ = ["PHYSICS_DIVERGED", "run_cycles"]
+__all__ = ["PHYSICS_DIVERGED", "loop_cached", "loop_signature", "run_cycles"]
 
 PHYSICS_DIVERGED = 100
 """The stop code of :func:`run_cycles` when a joint angle became non-finite."""
@@ -86,3 +89,32 @@ def run_cycles(k0, k1, C, F, mj, plant_p, plant_s, cp, cs, ap, as_, ip, L, statu
             status[0] = PHYSICS_DIVERGED
             return k + 1
     return k1
+
+
+def loop_signature(mj) -> tuple:
+    """The argument types of :func:`run_cycles` for the MuJoCo arrays ``mj``
+    (:class:`~cocarry.core.plant.MJ`), built without a predictor, estimator or admittance object:
+    every array is float64 (the log 2-D, the status int64) and the stages are function pointers
+    of the entry signatures (:mod:`.entry`), the same for every kind. ``run_cycles.compile`` of
+    it compiles the loop before any stage's entry exists (a cold start compiles the entries in
+    another process meanwhile: :func:`cocarry.system.runner.prepare`)."""
+    a = types.float64[::1]
+    ctrl = numba.typeof(CONTROLLER(*[np.zeros(1)] * len(CONTROLLER._fields)))
+    fns = types.Tuple([types.FunctionType(sig) for sig in
+                       (PRED_STEP, PRED_RESET, EST_STEP, EST_RESET, ADM_STEP)])
+    return (types.int64, types.int64, ctrl, fns, numba.typeof(mj), a, a, a, a, a, a, a,
+            types.float64[:, ::1], types.int64[::1])
+
+
+def loop_cached(mj) -> bool:
+    """Whether numba's disk cache holds :func:`run_cycles` for these arrays (loaded if so)."""
+    if not isinstance(run_cycles, numba.core.registry.CPUDispatcher) or run_cycles._cache is None:
+        return True
+    sig = loop_signature(mj)
+    if sig in run_cycles.overloads:
+        return True
+    cres = run_cycles._cache.load_overload(sig, run_cycles.targetctx)   # as Dispatcher.compile
+    if cres is None:
+        return False
+    run_cycles.add_overload(cres)
+    return True

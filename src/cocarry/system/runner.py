@@ -26,7 +26,8 @@ from .metrics import compute_metrics
 from .scenario import Scenario
 
 __all__ = ["CONTROLLER_KEYS", "LOG_LAYOUT", "WORLD_KEYS", "CycleRecorder", "RunResult",
-           "SimulatedHuman", "attach_human", "build_run", "run_scenario", "warm_up_kernels",
+           "SimulatedHuman", "attach_human", "build_run", "prepare", "run_scenario",
+           "warm_up_kernels",
            "write_run"]
 
 LOG_LAYOUT: dict[str, tuple[str, ...]] = COLUMNS
@@ -167,9 +168,16 @@ def _human_for(scen: Scenario, hand0: np.ndarray, n: int, dt: float):
 
 def build_run(scen: Scenario):
     """Build the scene, backend, human coupling and pipeline of a scenario (not started)."""
+    from .pipeline import Pipeline
+
+    model, backend, n = _build_world(scen)
+    return model, backend, Pipeline(scen), n
+
+
+def _build_world(scen: Scenario):
+    """The scene, the simulated robot and the number of cycles of a scenario."""
     from ..robot.sim_backend import DEFAULT_KD, DEFAULT_KP, SimBackend
     from ..trajectories import SensorNoise
-    from .pipeline import Pipeline
     from .scene import SceneSpec, build_scene
 
     dt = scen.dt
@@ -197,8 +205,57 @@ def build_run(scen: Scenario):
                          kp=DEFAULT_KP * rb["pd_gain_scale"] ** 2,
                          kd=DEFAULT_KD * rb["pd_gain_scale"],
                          acceleration_feedforward=rb["acceleration_feedforward"])
-    pipeline = Pipeline(scen)
-    return model, backend, pipeline, n
+    return model, backend, n
+
+
+_CHILD = """
+import json, sys
+import numpy as np
+from cocarry.robot.backend import RobotState
+from cocarry.system.pipeline import Pipeline
+from cocarry.system.scenario import scenario_from_dict
+d = json.load(sys.stdin)
+pipe = Pipeline(scenario_from_dict(d["scenario"], source=d["source"]))
+x = np.asarray(d["x0"], float)
+pipe.reset(RobotState(t=0.0, q=np.zeros(6), qd=np.zeros(6), tcp_position=x,
+                      tcp_quat=np.array([0.0, 1.0, 0.0, 0.0]), wrench=np.zeros(6)))
+"""
+
+
+def prepare(scen: Scenario, log: Callable[[str], None] | None = None) -> bool:
+    """Compile (or load from numba's disk cache) what a run of ``scen`` needs, before it starts;
+    ``True`` if the cache was cold.
+
+    On a cold cache (the first run after an install or an upgrade) the compile is split over two
+    processes: a child builds the scenario's controller — compiling the entry points of its
+    admittance, predictor and estimator — while this process compiles the loop itself
+    (:func:`cocarry.core.driver.run_cycles`, typed from the entry signatures alone:
+    :func:`~cocarry.core.driver.loop_signature`, with the IK, plant and human below it). The two
+    halves cost about the same (~30 s of CPU each for the demo on this machine), so on two idle
+    cores the cold start waits about half as long; the child's results reach this process
+    through the disk cache. If the child fails, this process compiles its part itself. ``log``
+    gets one line when the compile starts."""
+    import subprocess
+    import sys
+
+    _, backend, _ = _build_world(scen)
+    if driver.loop_cached(backend.mj):
+        return False
+    if log is not None:
+        log("first run after an install: compiling the 500 Hz cycle (once; about a minute)")
+    child = subprocess.Popen([sys.executable, "-c", _CHILD], stdin=subprocess.PIPE,
+                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        try:
+            child.stdin.write(json.dumps({"scenario": scen.to_dict(), "source": scen.source,
+                                          "x0": list(scen.start_position())}).encode())
+            child.stdin.close()
+        except OSError:         # the child died at once: nothing runs in parallel
+            pass
+        driver.run_cycles.compile(driver.loop_signature(backend.mj))
+    finally:
+        child.wait()
+    return True
 
 
 @contextlib.contextmanager

@@ -33,6 +33,7 @@ def add_arguments(parser):
 def run(args) -> int:
     from ...system import run_scenario, write_run
     from ...system.cli_support import progress_bar, resolve_scenario, summary_lines
+    from ...system.runner import prepare
 
     t0 = time.perf_counter()
     scen = resolve_scenario(args.scenario)
@@ -43,6 +44,7 @@ def run(args) -> int:
           f"estimator {scen['estimator']['name']}, {scen['object']['kind']} "
           f"{scen['object']['length']:g} m / {scen['object']['mass']:g} kg, "
           f"{scen.duration:.1f} s")
+    prepare(scen, log=print)
     cb, close = progress_bar("simulating", not args.quiet)
     try:
         result = run_scenario(scen, progress=cb)

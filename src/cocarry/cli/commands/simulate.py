@@ -31,10 +31,12 @@ def add_arguments(parser):
 def run(args) -> int:
     from ...system import run_scenario, write_run
     from ...system.cli_support import progress_bar, resolve_scenario, summary_lines
+    from ...system.runner import prepare
     from .._common import write_json
 
     scen = resolve_scenario(args.scenario)
     out = args.out or f"runs/{scen.name}"
+    prepare(scen, log=print)
     cb, close = progress_bar(f"simulating {scen.name}", not args.quiet)
     try:
         result = run_scenario(scen, progress=cb)
