@@ -57,3 +57,18 @@ def other_openblas_coretype() -> str:
     except OSError:
         flags = ""
     return "Zen" if " avx2" in flags else "Nehalem"
+
+
+_LOOP_DIRS = ("system", "rtde", "control", "robot")
+
+
+def pytest_collection_finish(session):
+    """When the selected tests run the 500 Hz loop and numba's cache is cold (a fresh clone, CI),
+    compile it now in two processes at once (:func:`cocarry.system.runner.prepare`): about 25 s
+    less than the first such test compiling it alone. Warm, this costs a cache load (~0.3 s)."""
+    if not any(any(f"tests/{d}/" in item.nodeid for d in _LOOP_DIRS) for item in session.items):
+        return
+    from cocarry.system import builtin_scenario
+    from cocarry.system.runner import prepare
+
+    prepare(builtin_scenario("thesis-ch6"))
