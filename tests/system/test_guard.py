@@ -42,9 +42,11 @@ def test_a_slow_drift_that_walks_the_robot_is_stopped_by_the_creep_rule():
     drift = [{"t": T_BIAS + 0.02 * k, "force": [0.3 * 0.02, 0.0, 0.0]} for k in range(400)]
     sc = builtin_scenario("push-and-stop").replace(
         trajectory=STILL, duration=10.0, sensor={"bias": drift},
-        human={"stiffness": [0.0] * 3, "damping": [0.0] * 3})
+        human={"stiffness": [0.0] * 3, "damping": [0.0] * 3}, guard={"creep": True})
     r = run_scenario(sc)
     assert "steady force" in r.metrics["fault"] and "re-zero" in r.metrics["fault"]
+    # off by default (a hand at a steady pace gives the same signal)
+    assert run_scenario(sc.replace(guard={"creep": False})).metrics["fault"] == ""
     free = run_scenario(sc.replace(guard={"enabled": False}))
     assert free.metrics["fault"] == ""
     assert _moved_after(free, T_BIAS) > _moved_after(r, T_BIAS) + 0.05
@@ -64,3 +66,17 @@ def test_a_noisy_sensor_at_rest_does_not_trigger_the_step_test():
                                           "bias": [{"t": 4.0, "force": [15.0, 0.0, 0.0]}]}))
     assert "F/T offset changed" in hit.metrics["fault"]
     assert hit.log["t"][-1] < 4.02
+
+
+def test_the_robot_s_own_acceleration_at_rest_speed_is_not_an_offset_step():
+    # arx-online's first forecasts start the robot hard (4 m/s² commanded at 0.79 s while the TCP
+    # is still below the rest speed): the bar's inertia steps the raw force by 3.7 N within
+    # 20 ms, which the step test took for a sensor offset before it required a calm command
+    from cocarry.system.scenario import scenario_from_dict
+
+    d = builtin_scenario("thesis-ch6").to_dict()
+    d["predictor"] = {"name": "arx-online", "horizon": 50}
+    d["duration"] = 2.0
+    r = run_scenario(scenario_from_dict(d))
+    assert "F/T offset" not in r.metrics["fault"]
+    assert r.log["t"][-1] > 1.99

@@ -84,8 +84,8 @@ PIPE_PARAMS = Layout(
     f_max=1, r_min=1,
     # F/T offset guard
     guard=1, guard_step_force=1, guard_rest_speed=1, guard_rest_time=1,
-    guard_creep_time=1, guard_creep_speed=1, guard_steady_force=1, guard_min_force=1,
-    guard_alpha=1, guard_noise_alpha=1,
+    guard_creep=1, guard_creep_time=1, guard_creep_speed=1, guard_steady_force=1,
+    guard_min_force=1, guard_calm_acceleration=1, guard_alpha=1, guard_noise_alpha=1,
 )
 """Settings (see the module docstring); ``alpha`` the low-pass gain per cycle, ``vgain`` =
 ``gain / H``, ``inv_T`` = ``1 / (H dt)``, ``leak`` per cycle (``leak · dt``, at most 1);
@@ -93,18 +93,22 @@ PIPE_PARAMS = Layout(
 raw compensated force (mean of the newest two samples of the ``step_hist`` window minus that of
 the older rest; at least six standard deviations of it at rest, ``guard_noise_alpha`` the gain
 per cycle of that estimate) while the TCP has been at rest
-(speed < ``guard_rest_speed`` [m/s]) for ``guard_rest_time`` [s]; or, for ``guard_creep_time``
-[s], a force of at least ``guard_min_force`` [N] steady within ``guard_steady_force`` [N] while
-the TCP moves faster than ``guard_creep_speed``; ``guard_alpha`` the gain of the guard's force
-average per cycle."""
+(speed < ``guard_rest_speed`` [m/s]) for ``guard_rest_time`` [s] and the admittance has not
+commanded more than ``guard_calm_acceleration`` [m/s²] over the window (up to the sample before
+the newest two: the robot's own acceleration puts the carried object's inertia into the raw
+force at once, at "rest" speed); or, with ``guard_creep`` (off by default: a hand carrying at
+a steady pace through a damper gives the same signal), for ``guard_creep_time`` [s] a force of
+at least ``guard_min_force`` [N] steady within ``guard_steady_force`` [N] while the TCP moves
+faster than ``guard_creep_speed``; ``guard_alpha`` the gain of the guard's force average per
+cycle."""
 
 PIPE_STATE = Layout(
     "pipeline.state",
     wf=6, wf_on=1, p_c=3, q_d=4, p_d_prev=3, p_start=3,
     x_prev=3, t_prev=1, v_meas=3, a_meas=3, v_prev=3, a_c=3, vhat_prev=3, a_hat=3, x_hat=3,
     sent_mass=3, sent_damping=3, sent_stiffness=3,
-    tcp_speed=1, rest_time=1, creep_time=1, f_avg=3, f_dev=1, step_i=1, noise_var=3,
-    noise_w=1,
+    tcp_speed=1, rest_time=1, calm_time=1, ac_prev=1, creep_time=1, f_avg=3, f_dev=1, step_i=1,
+    noise_var=3, noise_w=1,
     step_hist=dynamic(2),           # (n, 3): the raw compensated force of the last n cycles
     fault=1, fault_value=3,
 )
@@ -236,6 +240,13 @@ def _guard(p, s, f, w):
         s[_S.rest_time] += dt
     else:
         s[_S.rest_time] = 0.0
+    # the commanded acceleration two cycles back (before the newest two samples, to which the
+    # admittance already responds), and how long it has stayed low
+    if s[_S.ac_prev] < p[_P.guard_calm_acceleration]:
+        s[_S.calm_time] += dt
+    else:
+        s[_S.calm_time] = 0.0
+    s[_S.ac_prev] = norm(s[_S.a_c])
     # at rest long enough that the window holds no motion, the step test on the RAW force: the
     # mean of the newest two samples minus that of the older rest of the window. A sensor offset
     # step shows in full in the first samples after it, before the admittance has moved the
@@ -243,7 +254,7 @@ def _guard(p, s, f, w):
     # force within a few cycles); a hand's push rises over ~0.1 s and moves the robot. The
     # threshold is at least 6 standard deviations of this statistic at rest (estimated online,
     # so a noisier sensor or a trembling hand does not stop the run).
-    if s[_S.rest_time] > 0.0:
+    if s[_S.rest_time] > 0.0 and s[_S.calm_time] >= n * dt:
         jump = np.zeros(3)
         for k in range(n):
             if k < 2:
@@ -271,7 +282,7 @@ def _guard(p, s, f, w):
     s[_S.f_dev] += a * (norm(dev) - s[_S.f_dev])
     steady = s[_S.f_dev] < p[_P.guard_steady_force] and \
         norm(avg) > p[_P.guard_min_force]
-    if steady and speed > p[_P.guard_creep_speed]:
+    if p[_P.guard_creep] != 0.0 and steady and speed > p[_P.guard_creep_speed]:
         s[_S.creep_time] += dt
     else:
         s[_S.creep_time] = 0.0
@@ -394,10 +405,10 @@ def controller_step(C, F, st, out):
         fault = 3
     if p[_P.guard] != 0.0 and fault == 0:
         fault = _guard(p, s, f, w[:3])
-    if mode == 1:                           # the commanded acceleration (payload inertia)
-        v_c = C.adm_s[_AS.v_c]
-        put(s[_S.a_c], (v_c - s[_S.v_prev]) / dt)
-        put(s[_S.v_prev], v_c)
+    # the commanded acceleration (the payload's inertia in mode 1; the F/T guard)
+    v_c = C.adm_s[_AS.v_c]
+    put(s[_S.a_c], (v_c - s[_S.v_prev]) / dt)
+    put(s[_S.v_prev], v_c)
     put(s[_S.p_c], p_c)
     put(s[_S.p_d_prev], p_d)
     s[_S.fault] = fault

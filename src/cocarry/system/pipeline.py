@@ -188,8 +188,9 @@ class Pipeline:
             f_max=lim["max_force"], r_min=lim["min_radius"],
             guard=g["enabled"], guard_step_force=g["step_force"],
             guard_rest_speed=g["rest_speed"], guard_rest_time=g["rest_time"],
-            guard_creep_time=g["creep_time"], guard_creep_speed=g["creep_speed"],
-            guard_steady_force=g["steady_force"], guard_min_force=g["min_force"],
+            guard_creep=g["creep"], guard_creep_time=g["creep_time"],
+            guard_creep_speed=g["creep_speed"], guard_steady_force=g["steady_force"],
+            guard_min_force=g["min_force"], guard_calm_acceleration=g["calm_acceleration"],
             guard_alpha=1.0 - np.exp(-dt / 0.2), guard_noise_alpha=1.0 - np.exp(-dt / 1.0))
         self._s = core.PIPE_STATE.new(step_hist=(n_hist, 3))
         pred = self.predictor if self.predictor is not None else _NoPredictor()

@@ -229,7 +229,8 @@ SCHEMA: dict[str, dict[str, Key]] = {
     },
     "guard": {
         "enabled": Key("bool", True, "stop the run when the F/T sensor's offset changed (an "
-                       "offset step at rest, or a steady force creeping the robot)"),
+                       "offset step at rest; with creep, also a steady force creeping the "
+                       "robot)"),
         "step_force": Key("number+", 3.0, "change of the compensated force within step_window "
                           "that counts as an offset step when the TCP is at rest", "N"),
         "step_window": Key("number+", 0.02, "window of the step test (a hand's force rises over "
@@ -239,8 +240,17 @@ SCHEMA: dict[str, dict[str, Key]] = {
                           "hand)", "m/s"),
         "rest_time": Key("number0+", 0.3, "how long the TCP must have been at rest before a "
                          "step counts", "s"),
+        "creep": Key("bool", False, "also stop on a steady force that keeps moving the robot "
+                     "(a slowly drifting offset with a slack hand); off by default: a hand "
+                     "carrying at a steady pace through a damper gives the same signal (it "
+                     "stopped fixed-damping runs of mjt3/mjt4 after 1.5 s)"),
         "creep_time": Key("number+", 1.5, "how long a steady force may move the robot", "s"),
+        "calm_acceleration": Key("number+", 1.0, "acceleration the admittance may command "
+                                 "before the step test's window without voiding it (the robot's "
+                                 "own acceleration puts the object's inertia into the force)",
+                                 "m/s²"),
         "creep_speed": Key("number+", 0.03, "TCP speed above which the robot creeps", "m/s"),
+
         "steady_force": Key("number+", 0.3, "mean deviation of the force from its 0.2 s average "
                             "below which it is steady (a sensor offset; a hand's force varies)",
                             "N"),
