@@ -85,3 +85,35 @@ def test_console_entry_point_runs():
     res = subprocess.run([sys.executable, "-m", "cocarry", "--help"], capture_output=True,
                          text=True, check=False)
     assert res.returncode == 0 and "trajectory" in res.stdout
+
+
+_LEFT_BEHIND = """
+import sys
+from cocarry.robot import rtde_calls
+class Interface:            # stands for an abandoned ur_rtde object (what exit_process checks)
+    pass
+Interface.__module__ = "rtde_control"
+rtde_calls._ABANDONED.append(Interface())
+from cocarry.cli import console_main, main
+sys.argv = ["cocarry", "trajectory", "mjt1", "--out", sys.argv[1]]
+if sys.argv[-1:] and "{which}" == "main":
+    print("returned", main(sys.argv[1:]), flush=True)
+else:
+    console_main()
+print("alive", flush=True)
+"""
+
+
+@pytest.mark.parametrize("which", ["main", "console_main"])
+def test_only_the_executable_ends_the_process_when_ur_rtde_objects_were_left(tmp_path, which):
+    # console_main ends the process with os._exit (ur_rtde's threads would abort its shutdown);
+    # main, which tests and scripts call in-process, must return: an os._exit there ended a
+    # whole pytest session early, with exit status 0
+    code = _LEFT_BEHIND.replace("{which}", which)
+    p = subprocess.run([sys.executable, "-c", code, str(tmp_path / "m.csv")],
+                       capture_output=True, text=True, timeout=120)
+    if which == "main":
+        assert p.returncode == 0 and "returned 0" in p.stdout and "alive" in p.stdout, p.stderr
+    else:
+        assert p.returncode == 0 and "alive" not in p.stdout, p.stderr
+    assert (tmp_path / "m.csv").exists()

@@ -21,7 +21,7 @@ import sys
 
 from .. import __version__
 
-__all__ = ["build_parser", "main"]
+__all__ = ["build_parser", "console_main", "main"]
 
 
 def discover(package) -> list:
@@ -71,20 +71,20 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def main(argv: list[str] | None = None) -> int:
-    """Entry point of the ``cocarry`` command."""
-    return _end(_main(argv))
-
-
-def _end(status: int) -> int:
-    """``status``, or the end of the process with it when a robot connection left ur_rtde objects
-    behind (their C++ threads abort the interpreter's shutdown with SIGABRT: a failed start
-    exited -6 instead of 2; :func:`cocarry.robot.rtde_calls.exit_process`)."""
+def console_main() -> int:
+    """The ``cocarry`` executable (console script, ``python -m cocarry``): :func:`main`, then the
+    end of the process with its status when a robot connection left ur_rtde objects behind
+    (their C++ threads abort the interpreter's shutdown with SIGABRT: a failed start exited -6
+    instead of 2; :func:`cocarry.robot.rtde_calls.exit_process`). Not for in-process callers:
+    it may end the process."""
+    status = main()
     rtde = sys.modules.get("cocarry.robot.rtde_calls")
     return rtde.exit_process(status, rtde.abandoned_objects()) if rtde is not None else status
 
 
-def _main(argv: list[str] | None) -> int:
+def main(argv: list[str] | None = None) -> int:
+    """Run the ``cocarry`` command with ``argv`` (default: the process's arguments) and return
+    its exit status (safe to call in-process, e.g. from tests)."""
     parser = build_parser()
     args = parser.parse_args(argv)
     if not getattr(args, "_run", None):
@@ -102,4 +102,4 @@ def _main(argv: list[str] | None) -> int:
 
 
 if __name__ == "__main__":  # pragma: no cover
-    sys.exit(main())
+    sys.exit(console_main())
