@@ -20,7 +20,7 @@ from __future__ import annotations
 import copy
 import math
 import tomllib
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -122,6 +122,13 @@ def _check(key: Key, v, where):
         if not isinstance(v, list) or len(v) < 2:
             raise CocarryError(f"{where}: expected a list of at least 2 [x, y, z] points")
         return [_vec(p, f"{where}[{i}]", 3) for i, p in enumerate(v)]
+    if k == "interval":
+        if not isinstance(v, list) or len(v) != 2:
+            raise CocarryError(f"{where}: expected [t0, t1], got {v!r}")
+        a, b = _num(v[0], f"{where}[0]"), _num(v[1], f"{where}[1]")
+        if a < 0 or b <= a:
+            raise CocarryError(f"{where}: need 0 <= t0 < t1, got {v!r}")
+        return [a, b]
     if k == "times":
         if not isinstance(v, list) or len(v) < 2:
             raise CocarryError(f"{where}: expected a list of at least 2 times")
@@ -185,6 +192,20 @@ SCHEMA: dict[str, dict[str, Key]] = {
         "waypoints": Key("points", None, "the human's intended hand path: list of [x, y, z] "
                          "(offsets; the first is mapped to the hand's start)", "m"),
         "times": Key("times", None, "arrival time of each waypoint (needs waypoints)", "s"),
+        "recording": Key("str", None, "a recorded hand/TCP path (CSV) as the human's intended "
+                         "motion: its positions' offsets from the first sample, resampled "
+                         "(RecordedPath: Gaussian-smoothed linear interpolant); replaces preset "
+                         "and waypoints; a relative path is relative to the scenario file's "
+                         "folder"),
+        "format": Key("choice", "auto", "the recording's format: project (t column), thesis "
+                      "(physical_traj_*.csv, no timestamps) or auto (by header)",
+                      choices=("auto", "project", "thesis")),
+        "rate": Key("number+", None, "sample rate of a recording without timestamps (thesis "
+                    "format; the thesis files: about 50, docs/data.md)", "Hz"),
+        "trim": Key("interval", None, "[t0, t1]: keep the recording's samples from t0 to t1 "
+                    "(its own clock: k / rate, or the t column)", "s"),
+        "smoothing": Key("number+", 0.04, "σ of the Gaussian that smooths a recording "
+                         "(docs/real_paths.md)", "s"),
         "scale": Key("number+", 1.0, "scale of the path about its first point (mjt3's 2 m "
                      "triangle does not fit the UR10e's reach at scale 1)"),
         "start_delay": Key("number0+", 0.5, "rest before the motion starts", "s"),
@@ -331,6 +352,7 @@ class Scenario:
 
     data: dict
     source: str = "<dict>"
+    _recorded: tuple | None = field(default=None, init=False, repr=False, compare=False)
 
     def __getitem__(self, table: str) -> dict:
         return self.data[table]
@@ -348,11 +370,15 @@ class Scenario:
         return self.data["seed"]
 
     def intended_path(self):
-        """The human's intended hand motion (a minimum-jerk trajectory of offsets: first point at
-        the origin, base frame, times starting at 0)."""
+        """The human's intended hand motion as offsets (first point at the origin, base frame,
+        times starting at 0): a minimum-jerk trajectory for a preset or waypoints, a
+        :class:`~cocarry.trajectories.recorded.RecordedPath` for a ``recording`` (read once per
+        scenario and cached). Both have ``evaluate(t, order)`` and ``times``."""
         from ..trajectories import MinimumJerkTrajectory, preset
 
         tr = self.data["trajectory"]
+        if tr["recording"] is not None:
+            return self._recording()
         if tr["waypoints"] is not None:
             pts = np.asarray(tr["waypoints"], float)
             times = np.asarray(tr["times"], float)
@@ -361,6 +387,18 @@ class Scenario:
             pts, times = np.asarray(mj.waypoints, float), np.asarray(mj.times, float)
         pts = (pts - pts[0]) * tr["scale"]
         return MinimumJerkTrajectory(pts, times - times[0])
+
+    def _recording(self):
+        from ..trajectories.recorded import load_recorded_path
+
+        tr = self.data["trajectory"]
+        key = tuple(repr(tr[k]) for k in ("recording", "format", "rate", "trim", "scale",
+                                          "smoothing"))
+        if self._recorded is None or self._recorded[0] != key:
+            path = load_recorded_path(tr["recording"], tr["format"], tr["rate"], tr["trim"],
+                                      tr["scale"], tr["smoothing"])
+            self._recorded = (key, path)
+        return self._recorded[1]
 
     def start_position(self) -> np.ndarray:
         """The TCP's start position [m]: ``robot.home`` minus the centre of the path's bounding
@@ -436,6 +474,7 @@ def scenario_from_dict(raw: dict, source: str = "<dict>",
         }
     _cross_checks(data, source)
     scen = Scenario(data=data, source=source)
+    _check_path(scen)
     if check_components:
         _check_components(scen)
     return scen
@@ -443,13 +482,22 @@ def scenario_from_dict(raw: dict, source: str = "<dict>",
 
 def _cross_checks(d: dict, source: str) -> None:
     tr = d["trajectory"]
+    if tr["recording"] is not None:
+        if tr["waypoints"] is not None or tr["times"] is not None:
+            raise CocarryError(f"{source}: trajectory.recording and trajectory.waypoints/times "
+                               "exclude each other (give one intended path)")
+        if not tr["recording"].strip():
+            raise CocarryError(f"{source}: trajectory.recording: empty file name")
+    elif tr["rate"] is not None or tr["trim"] is not None:
+        raise CocarryError(f"{source}: trajectory.rate and trajectory.trim apply to a recording, "
+                           "but trajectory.recording is not set")
     if (tr["waypoints"] is None) != (tr["times"] is None):
         raise CocarryError(f"{source}: trajectory.waypoints and trajectory.times go together")
     if tr["waypoints"] is not None:
         if len(tr["waypoints"]) != len(tr["times"]):
             raise CocarryError(f"{source}: trajectory.waypoints has {len(tr['waypoints'])} "
                                f"points but trajectory.times has {len(tr['times'])}")
-    else:
+    elif tr["recording"] is None:
         from ..trajectories import preset_names
 
         if tr["preset"].lower() not in preset_names():
@@ -490,6 +538,39 @@ def _cross_checks(d: dict, source: str) -> None:
                            f"{d['predictor']['gain']}")
 
 
+def _check_path(scen: Scenario) -> None:
+    """Read a recording (its errors named with the key) and check that the TCP's intended path
+    stays within the UR10e's reach (``limits.workspace_radius`` about the shoulder) and outside
+    ``limits.min_radius`` of the base axis."""
+    from ..robot.ur10e_model import DH_D
+
+    src, tr, lim = scen.source, scen["trajectory"], scen["limits"]
+    if tr["recording"] is not None:
+        try:
+            scen.intended_path()
+        except CocarryError as exc:
+            raise CocarryError(f"{src}: trajectory.recording: {exc}") from None
+    path = scen.intended_path()
+    T = float(path.times[-1])
+    t = np.linspace(0.0, T, max(2, int(np.ceil(T / 0.01)) + 1))
+    p = scen.start_position() + path.evaluate(t)
+    r = np.linalg.norm(p - np.array([0.0, 0.0, DH_D[0]]), axis=1)
+    rho = np.hypot(p[:, 0], p[:, 1])
+    what = "the recording" if tr["recording"] is not None else "the intended path"
+    if r.max() > lim["workspace_radius"]:
+        i = int(np.argmax(r))
+        raise CocarryError(f"{src}: {what} leaves the UR10e's reach: the TCP would be "
+                           f"{r[i]:.2f} m from the shoulder at {t[i]:.2f} s of the path "
+                           f"(limits.workspace_radius = {lim['workspace_radius']:g} m); make it "
+                           "smaller with trajectory.scale or move robot.home")
+    if rho.min() < lim["min_radius"]:
+        i = int(np.argmin(rho))
+        raise CocarryError(f"{src}: {what} passes {rho[i]:.2f} m from the robot's base axis at "
+                           f"{t[i]:.2f} s of the path (limits.min_radius = "
+                           f"{lim['min_radius']:g} m); make it smaller with trajectory.scale or "
+                           "move robot.home")
+
+
 def _check_components(scen: Scenario) -> None:
     from .components import make_estimator_or_constant, make_predictor_or_none
 
@@ -519,6 +600,11 @@ def load_scenario(path: str | Path, check_components: bool = True) -> Scenario:
         raise CocarryError(f"{p}: not valid TOML ({exc})") from None
     except UnicodeDecodeError:
         raise CocarryError(f"{p}: not a text file") from None
+    rec = raw.get("trajectory", {}).get("recording") if isinstance(raw.get("trajectory"),
+                                                                    dict) else None
+    if isinstance(rec, str) and rec.strip() and not Path(rec).expanduser().is_absolute():
+        # a relative recording is relative to the scenario file's folder
+        raw["trajectory"]["recording"] = str((p.parent / Path(rec).expanduser()).resolve())
     return scenario_from_dict(raw, source=str(p), check_components=check_components)
 
 
