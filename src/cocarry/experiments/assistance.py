@@ -226,12 +226,20 @@ for _seed in (1, 2):
     }
 
 
-def _scenario(preset: str, label: str, tables: dict):
+BEST_LABEL = "cand: as above with D 10 and rot D 1"
+"""The configuration the assistance table reports as (d) (docs/system.md); the recorded-path
+comparison (``cocarry experiment real-paths``) runs it against fixed damping."""
+
+
+def _scenario(preset: str, label: str, tables: dict, trajectory: dict | None = None):
+    """The scenario of one condition: :data:`BASE` + ``tables`` on the preset (or, with
+    ``trajectory``, on that ``[trajectory]`` table, e.g. a recording)."""
     from ..system import scenario_from_dict
 
     raw = copy.deepcopy(BASE)
     raw["name"] = f"{preset} {label}"
-    raw["trajectory"] = {"preset": preset, "scale": SCALE.get(preset, 1.0)}
+    raw["trajectory"] = (copy.deepcopy(trajectory) if trajectory is not None
+                         else {"preset": preset, "scale": SCALE.get(preset, 1.0)})
     for k, v in tables.items():   # tables merge key by key; top-level values (seed) replace
         raw[k] = {**raw.get(k, {}), **copy.deepcopy(v)} if isinstance(v, dict) else v
     return scenario_from_dict(raw, source=f"assistance:{preset}:{label}")

@@ -16,6 +16,30 @@ def resolve_scenario(text: str):
     return builtin_scenario(text)
 
 
+def with_recording(scen, args):
+    """``scen`` with the ``--recording/--format/--rate/--trim`` options of ``cocarry simulate``
+    as its ``[trajectory]`` (the recording replaces the preset or waypoints; a relative file is
+    relative to the current folder). Unchanged without ``--recording``; the other three
+    without it are an error."""
+    from ..errors import CocarryError
+
+    extra = {k: getattr(args, k, None) for k in ("format", "rate", "trim")}
+    if getattr(args, "recording", None) is None:
+        given = [f"--{k}" for k, v in extra.items() if v is not None]
+        if given:
+            raise CocarryError(f"{', '.join(given)} need --recording FILE")
+        return scen
+    raw = scen.to_dict()
+    tr = {k: raw["trajectory"][k] for k in ("start_delay", "settle", "smoothing")}
+    tr["recording"] = str(Path(args.recording).expanduser().resolve())
+    tr.update({k: (list(v) if k == "trim" else v) for k, v in extra.items() if v is not None})
+    raw["trajectory"] = tr
+    raw["duration"] = 0.0        # the recording's own length + settle
+    from .scenario import scenario_from_dict
+
+    return scenario_from_dict(raw, source=f"{scen.source} with --recording {args.recording}")
+
+
 def progress_bar(desc: str, enabled: bool = True):
     """A ``progress(fraction)`` callback drawing a tqdm bar on stderr, and a closer."""
     if not enabled:

@@ -26,8 +26,8 @@ synthetic jittered recording and on the thesis files) is ``cocarry experiment re
 --interpolants`` (docs/real_paths.md).
 
 :func:`load_recorded_path` reads a file (``project`` or ``thesis`` format), drops the stale rows
-a recorder may write before it starts (joint angles that do not match the recorded TCP
-position), applies ``trim`` and ``scale`` and checks the result; every problem is a one-line
+a recorder may write before it starts (joint angles that jump while the recorded TCP pose
+stays still), applies ``trim`` and ``scale`` and checks the result; every problem is a one-line
 :class:`~cocarry.errors.CocarryError`.
 """
 
@@ -55,9 +55,9 @@ PAD_SIGMAS = 4.0
 """The path starts ``PAD_SIGMAS·σ`` before the first sample and ends as long after the last one,
 so that the smoothed motion is at rest (speed < 4e-5 of the end slopes) at both ends."""
 
-STALE_TOLERANCE = 0.01
-"""A leading row whose joints' forward kinematics lies more than this [m] beyond the recording's
-median flange-vs-TCP distance is stale (written before the joint reading caught up)."""
+STALE_JUMP = 0.05
+"""A joint jump [rad] between two leading rows with a still TCP pose marks stale rows (while
+moving at 0.4 m/s the thesis recordings' joints change by at most ~0.02 rad per row)."""
 
 _INV_SQRT_2PI = 1.0 / np.sqrt(2.0 * np.pi)
 _REACH = 8.0      # Φ(8) = 1 − 6e-16: segments farther than 8σ contribute exactly 0 or Δx_k
@@ -174,26 +174,28 @@ class RecordedPath:
                 f"smoothing={self.smoothing:g} s)")
 
 
-def stale_leading_rows(traj, tolerance: float = STALE_TOLERANCE) -> int:
-    """Number of leading rows of ``traj`` whose joint angles do not match its TCP position.
+def stale_leading_rows(traj, jump: float = STALE_JUMP, window: int = 10) -> int:
+    """Number of leading rows of ``traj`` whose joint angles are stale.
 
-    The distance between the flange position from the joints' forward kinematics and the
-    recorded TCP position is compared with its median over the recording (a tool offset or the
-    sampling skew between the two readings); a leading row more than ``tolerance`` [m] beyond it
-    is stale. Recording 1 of the thesis has two such rows (joints up to 0.27 rad off), recording
-    2 one (0.42 rad). 0 without joint angles.
+    A recorder that reads the joints and the TCP pose separately may write its first rows
+    before the joint reading caught up: the joints then jump by a lot from one row to the next
+    while the recorded TCP pose does not move. Every row up to the last such jump (more than
+    ``jump`` rad on a joint while the position moves less than 1 mm and the orientation, when
+    recorded, less than 0.01 rad) within the first ``window`` rows is stale. Recording 1 of the
+    thesis has two (the joints 0.27 rad off), recording 2 one (0.42 rad). 0 without joints.
     """
-    if traj.joints is None or traj.n_samples < 3:
+    if traj.joints is None or traj.n_samples < 2:
         return 0
-    from ..robot.ur10e import forward_kinematics
-
-    m = min(traj.n_samples, 50)      # stale rows are leading rows; the median needs a few more
-    idx = np.r_[np.arange(m), np.linspace(m, traj.n_samples - 1, 50).astype(int)]
-    dist = np.array([np.linalg.norm(forward_kinematics(traj.joints[i])[:3, 3] - traj.position[i])
-                     for i in idx])
-    ref = float(np.median(dist))
-    bad = dist[:m] > ref + tolerance
-    return int(np.argmin(bad)) if not bad.all() else m
+    m = min(window, traj.n_samples - 1)
+    dq = np.abs(np.diff(traj.joints[:m + 1], axis=0)).max(axis=1)
+    dx = np.linalg.norm(np.diff(traj.position[:m + 1], axis=0), axis=1)
+    still = dx < 1e-3
+    if traj.orientation is not None:
+        q = traj.orientation[:m + 1]
+        dot = np.abs(np.sum(q[1:] * q[:-1], axis=1)).clip(0.0, 1.0)
+        still &= 2.0 * np.arccos(dot) < 0.01
+    jumps = np.flatnonzero((dq > jump) & still)
+    return int(jumps[-1]) + 1 if jumps.size else 0
 
 
 def load_recorded_path(path: str | Path, fmt: str = "auto", rate: float | None = None,

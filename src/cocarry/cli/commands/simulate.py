@@ -26,14 +26,31 @@ def add_arguments(parser):
     parser.add_argument("--no-plots", action="store_true", help="skip the figures")
     parser.add_argument("--no-csv", action="store_true", help="skip signals.csv (npz only)")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
+    rec = parser.add_argument_group(
+        "recorded path", "replace the scenario's intended path by a recording (the keys of "
+        "[trajectory]: recording, format, rate, trim; docs/real_paths.md)")
+    rec.add_argument("--recording", default=None, metavar="FILE",
+                     help="a recorded hand/TCP path (CSV) as the human's intended motion")
+    rec.add_argument("--format", default=None, choices=("auto", "project", "thesis"),
+                     help="the recording's format (default: by header)")
+    rec.add_argument("--rate", type=float, default=None,
+                     help="sample rate [Hz] of a recording without timestamps (thesis: 50)")
+    rec.add_argument("--trim", type=float, nargs=2, default=None, metavar=("T0", "T1"),
+                     help="keep the recording's samples from T0 to T1 s")
 
 
 def run(args) -> int:
     from ...system import run_scenario, write_run
-    from ...system.cli_support import progress_bar, resolve_scenario, summary_lines
+    from ...system.cli_support import (
+        progress_bar,
+        resolve_scenario,
+        summary_lines,
+        with_recording,
+    )
     from .._common import write_json
 
     scen = resolve_scenario(args.scenario)
+    scen = with_recording(scen, args)
     out = args.out or f"runs/{scen.name}"
     cb, close = progress_bar(f"simulating {scen.name}", not args.quiet)
     try:
