@@ -244,7 +244,8 @@ def load_recorded_path(path: str | Path, fmt: str = "auto", rate: float | None =
         raise CocarryError(f"{p}: too short: {n} samples {what} (need at least {MIN_SAMPLES})")
     tk, xk = t[keep], x[keep]
     scale = positive(scale, "scale")
-    xk = xk[0] + (xk - xk[0]) * scale
+    if scale != 1.0:
+        xk = xk[0] + (xk - xk[0]) * scale
     step = np.linalg.norm(np.diff(xk, axis=0), axis=1) / np.diff(tk)
     meta = {"source": str(p), "format": kind, "rate_hz": rate, "stale_rows_dropped": stale,
             "trim": None if trim is None else [float(v) for v in trim], "scale": scale,
