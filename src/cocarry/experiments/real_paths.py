@@ -125,6 +125,9 @@ def run_recording(traj: dict, out: Path | None, figures: bool = True, log=print)
         m["predictor_error"] = predictor_error(r.log, scen["predictor"]["horizon"])
         m["horizon"] = scen["predictor"]["horizon"]
         m["path"] = scen.intended_path().meta
+        q = r.log["tcp_quat"]
+        dot = np.abs(q @ q[0]).clip(0.0, 1.0)
+        m["max_rotation_deg"] = float(np.degrees(2.0 * np.arccos(dot)).max())
         if out is not None:
             folder = out / label.split(" ")[0]
             write_run(r, folder, plots=figures, csv=False)
@@ -176,8 +179,9 @@ def markdown(results: dict, args_line: str) -> str:
              "## Chapter-6 test (demo configuration and best assistance configuration (d))", "",
              "| recording | configuration | stable | rms / peak human force [N] | rms / peak "
              "tracking error [mm] | max TCP speed / limit [m/s] | speed-limited cycles | "
+             "object's max rotation [deg] | "
              "predictor: rms / max error [mm] (no-motion prediction: rms) |",
-             "|---|---|---|---|---|---|---|---|"]
+             "|---|---|---|---|---|---|---|---|---|"]
     for rec, r in results.items():
         for label, m in r["chapter6"].items():
             pe = m["predictor_error"]
@@ -188,7 +192,8 @@ def markdown(results: dict, args_line: str) -> str:
                 f"{m['rms_interaction_force']:.2f} / {m['peak_interaction_force']:.2f} | "
                 f"{_mm(m['rms_tracking_error'])} / {_mm(m['peak_tracking_error'])} | "
                 f"{m['max_tcp_speed']:.3f} / {m['tcp_speed_limit']:g} | "
-                f"{100 * m['speed_limited_fraction']:.1f} % | {pred} |")
+                f"{100 * m['speed_limited_fraction']:.1f} % | {m['max_rotation_deg']:.1f} | "
+                f"{pred} |")
     lines += ["", "Paths (after dropping stale rows; speeds of the raw samples):", ""]
     for rec, r in results.items():
         p = next(iter(r["chapter6"].values()))["path"]
