@@ -324,7 +324,27 @@ def interpolant_table(inputs, fmt="thesis", rate=50.0, seeds=range(5)) -> dict:
                 "speed_over_slope": float(np.max(sp / np.maximum(smax[k], 1e-9))),
             }
         res["recordings"][Path(path).name] = rows
+        res.setdefault("intervals", {})[Path(path).name] = implied_intervals(t, x)
     return res
+
+
+def implied_intervals(t, x, min_speed: float = 0.15) -> dict:
+    """The recorder's jitter, seen in the data: while the hand moves faster than ``min_speed``
+    [m/s], each step ``Δx_k`` projected on the locally smoothed step (a Gaussian of 2 samples)
+    gives the interval it actually took, as a multiple of the nominal one. Returns the
+    intervals' standard deviation [s] and their lag-1 correlation (−0.5 for independent
+    per-sample timing errors that do not accumulate, 0 for independent intervals)."""
+    from scipy.ndimage import gaussian_filter1d
+
+    h = float(np.median(np.diff(t)))
+    dp = np.diff(x, axis=0)
+    sm = gaussian_filter1d(dp, 2.0, axis=0, mode="nearest")
+    n2 = np.sum(sm * sm, axis=1)
+    moving = np.sqrt(n2) > min_speed * h
+    r = np.sum(dp * sm, axis=1)[moving] / n2[moving]
+    e = r - 1.0
+    return {"interval_std": float(h * r.std()), "lag1": float(np.corrcoef(e[:-1], e[1:])[0, 1]),
+            "steps": int(moving.sum())}
 
 
 def interpolant_markdown(res: dict, args_line: str) -> str:
@@ -339,6 +359,16 @@ def interpolant_markdown(res: dict, args_line: str) -> str:
     for name, r in res["synthetic"].items():
         lines.append(f"| {name} | {1000 * r['pos']:.2f} | {100 * r['vel']:.2f} | "
                      f"{r['acc']:.2f} |")
+    lines += ["", "The recorder's jitter (implied sample intervals while the hand moves faster than "
+              "0.15 m/s, `implied_intervals`):", "",
+              "| recording | steps | interval std [ms] | lag-1 correlation |", "|---|---|---|---|"]
+    for rec, iv in res.get("intervals", {}).items():
+        lines.append(f"| {rec} | {iv['steps']} | {1000 * iv['interval_std']:.2f} | "
+                     f"{iv['lag1']:+.2f} |")
+    _, t_s, x_s = synthetic_recording(0)
+    iv = implied_intervals(t_s, x_s)
+    lines.append(f"| synthetic (seed 0) | {iv['steps']} | {1000 * iv['interval_std']:.2f} | "
+                 f"{iv['lag1']:+.2f} |")
     for rec, rows in res["recordings"].items():
         lines += ["", f"{rec}:", "",
                   "| interpolant | velocity content above 6 Hz | peak speed [m/s] | peak "
