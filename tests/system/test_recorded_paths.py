@@ -164,3 +164,20 @@ def test_the_thesis_recordings_run_stable(physical_recordings):
             m = run_scenario(sc).metrics
             assert m["stable"], (path.name, label, m["fault"])
             assert m["max_tcp_speed"] <= sc["limits"]["max_tcp_speed"], (path.name, label)
+
+
+def test_speed_after_stop_against_a_constructed_log():
+    from cocarry.experiments.real_paths import speed_after_stop
+
+    dt = 0.002
+    t = np.arange(2000) * dt                                   # 4 s
+    hand = np.zeros((2000, 3))
+    hand[:, 0] = np.minimum(t, 1.0) * 0.2                      # the hand stops at 1 s
+    tcp = np.zeros((2000, 3))
+    tcp[:, 1] = np.where(t < 2.5, 0.0, (t - 2.5) * 0.05)        # creeps at 5 cm/s from 2.5 s
+    a = speed_after_stop({"t": t, "hand_intended": hand, "tcp": tcp}, dt)
+    assert a["t_stop"] == pytest.approx(1.0, abs=dt)
+    assert a["window"] == pytest.approx(4.0 - dt - 2.0, abs=2 * dt)
+    assert a["max_speed"] == pytest.approx(0.05, rel=1e-9)
+    tcp[:, 1] = np.where(t < 1.5, t * 0.05, 0.075)              # stops before t_stop + 1 s
+    assert speed_after_stop({"t": t, "hand_intended": hand, "tcp": tcp}, dt)["max_speed"] == 0.0

@@ -17,6 +17,10 @@ the human's arm impedance, the 1 m / 3 kg bar and the UR10e stay simulated. Per 
    (d); the assistance experiment's base scenario (1 m/s speed limit, so that it never shapes
    the comparison).
 
+Part 1 also runs the demo with constant damping (D = 30 N·s/m instead of the variable damping)
+and measures the largest TCP speed from 1 s after the human stopped to the end of the run
+(``--settle``, 4 s by default): whether the robot comes to rest when the human does.
+
 ``--interpolants`` instead measures the resampling: a cubic spline, PCHIP, a smoothing spline
 (GCV) and the Gaussian-smoothed linear interpolant at several σ, on a synthetic jittered 50 Hz
 recording of a known minimum-jerk path (errors against the analytic path) and on the given
@@ -44,9 +48,13 @@ FIXED_DAMPING = (2.0, 5.0, 10.0, 20.0, 40.0)
 SPEED_LIMIT = 0.5            # the demo's limit, also used for (d) in part 1
 
 
-def trajectory_table(path, fmt="auto", rate=None, trim=None, scale=1.0) -> dict:
-    """The ``[trajectory]`` table of a recording."""
+def trajectory_table(path, fmt="auto", rate=None, trim=None, scale=1.0,
+                     settle: float | None = None) -> dict:
+    """The ``[trajectory]`` table of a recording (``settle``: rest after it [s], default the
+    configuration's)."""
     tr = {"recording": str(Path(path).resolve()), "format": fmt, "scale": scale}
+    if settle is not None:
+        tr["settle"] = float(settle)
     if rate is not None:
         tr["rate"] = float(rate)
     if trim is not None:
@@ -54,22 +62,42 @@ def trajectory_table(path, fmt="auto", rate=None, trim=None, scale=1.0) -> dict:
     return tr
 
 
-def configurations(traj: dict) -> dict:
-    """The chapter-6 test's two scenarios on a recording: ``demo`` and ``best`` (d)."""
-    from ..system import builtin_scenario
+def configurations(traj: dict, ablation: bool = False) -> dict:
+    """The chapter-6 test's scenarios on a recording: ``demo`` and ``best (d)``; with
+    ``ablation`` also the demo with constant damping (its admittance's D = 30 N·s/m instead of
+    the variable damping)."""
+    from ..system import builtin_scenario, scenario_from_dict
     from . import assistance as A
 
-    demo = builtin_scenario("thesis-ch6")
-    raw = demo.to_dict()
-    raw["trajectory"] = {**{k: raw["trajectory"][k] for k in ("start_delay", "settle")}, **traj}
+    raw = builtin_scenario("thesis-ch6").to_dict()
+    raw["trajectory"] = {"start_delay": raw["trajectory"]["start_delay"],
+                         "settle": raw["trajectory"]["settle"], **traj}
     raw["name"] = "demo (thesis-ch6)"
-    from ..system import scenario_from_dict
-
-    demo = scenario_from_dict(raw, source=f"real-paths:demo:{traj['recording']}")
+    out = {"demo": scenario_from_dict(raw, source=f"real-paths:demo:{traj['recording']}")}
+    if ablation:
+        raw = copy.deepcopy(raw)
+        raw["estimator"] = {"name": "constant"}
+        raw["name"] = "demo with constant damping"
+        out["demo, constant D 30"] = scenario_from_dict(
+            raw, source=f"real-paths:demo-constant:{traj['recording']}")
     best_tables = copy.deepcopy(A.BEST_CANDIDATES[A.BEST_LABEL])
     best_tables["limits"] = {**A.BASE["limits"], "max_tcp_speed": SPEED_LIMIT}
-    best = A._scenario("recording", "best (d)", best_tables, trajectory=traj)
-    return {"demo": demo, "best (d)": best}
+    out["best (d)"] = A._scenario("recording", "best (d)", best_tables, trajectory=traj)
+    return out
+
+
+def speed_after_stop(log: dict, dt: float, after: float = 1.0) -> dict:
+    """When the human's intended hand last moved faster than 1 cm/s (``t_stop``) and the
+    largest measured TCP speed from ``t_stop + after`` s to the end of the run (``None`` when
+    the run ends earlier): does the robot come to rest when the human stops?"""
+    t = log["t"]
+    hs = np.linalg.norm(np.gradient(log["hand_intended"], dt, axis=0), axis=1)
+    moving = np.flatnonzero(hs > 0.01)
+    t_stop = float(t[moving[-1]]) if moving.size else float(t[0])
+    sp = np.linalg.norm(np.gradient(log["tcp"], dt, axis=0), axis=1)
+    k = t >= t_stop + after
+    return {"t_stop": t_stop, "window": float(t[-1] - t_stop - after) if k.any() else 0.0,
+            "max_speed": float(sp[k].max()) if k.any() else None}
 
 
 def assistance_conditions() -> dict[str, dict]:
@@ -106,18 +134,20 @@ def predictor_error(log: dict, horizon: int) -> dict:
             "rms_hold": float(np.sqrt(np.mean(e0 * e0))), "samples": int(k.size)}
 
 
+_FOLDERS = {"demo": "demo", "demo, constant D 30": "demo-constant", "best (d)": "best"}
 _KEYS = ("stable", "fault", "rms_interaction_force", "peak_interaction_force",
          "rms_tracking_error", "peak_tracking_error", "max_tcp_speed", "tcp_speed_limit",
          "speed_limited_fraction", "min_energy_tank", "settled_at_end", "engine")
 
 
-def run_recording(traj: dict, out: Path | None, figures: bool = True, log=print) -> dict:
-    """Part 1 on one recording: both configurations' metrics and predictor errors (and their
-    run folders with figures under ``out``)."""
+def run_recording(traj: dict, out: Path | None, figures: bool = True, log=print,
+                  ablation: bool = True) -> dict:
+    """Part 1 on one recording: each configuration's metrics, predictor error and TCP speed
+    after the human stopped (and their run folders with figures under ``out``)."""
     from ..system import run_scenario, write_run
 
     res = {}
-    for label, scen in configurations(traj).items():
+    for label, scen in configurations(traj, ablation).items():
         t0 = time.perf_counter()
         r = run_scenario(scen)
         m = {k: r.metrics.get(k) for k in _KEYS}
@@ -128,8 +158,9 @@ def run_recording(traj: dict, out: Path | None, figures: bool = True, log=print)
         q = r.log["tcp_quat"]
         dot = np.abs(q @ q[0]).clip(0.0, 1.0)
         m["max_rotation_deg"] = float(np.degrees(2.0 * np.arccos(dot)).max())
+        m["after_stop"] = speed_after_stop(r.log, scen.dt)
         if out is not None:
-            folder = out / label.split(" ")[0]
+            folder = out / _FOLDERS[label]
             write_run(r, folder, plots=figures, csv=False)
             m["run_folder"] = str(folder)
         res[label] = m
@@ -168,6 +199,10 @@ def summarise_assistance(res: dict) -> dict:
     return out
 
 
+def _speed(a):
+    return "—" if a["max_speed"] is None else f"{a['max_speed']:.3f} (over {a['window']:.1f} s)"
+
+
 def _mm(x):
     return "—" if x is None else f"{1000 * x:.1f}"
 
@@ -179,9 +214,9 @@ def markdown(results: dict, args_line: str) -> str:
              "## Chapter-6 test (demo configuration and best assistance configuration (d))", "",
              "| recording | configuration | stable | rms / peak human force [N] | rms / peak "
              "tracking error [mm] | max TCP speed / limit [m/s] | speed-limited cycles | "
-             "object's max rotation [deg] | "
-             "predictor: rms / max error [mm] (no-motion prediction: rms) |",
-             "|---|---|---|---|---|---|---|---|---|"]
+             "object's max rotation [deg] | max TCP speed from 1 s after the human stopped "
+             "[m/s] | predictor: rms / max error [mm] (no-motion prediction: rms) |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
     for rec, r in results.items():
         for label, m in r["chapter6"].items():
             pe = m["predictor_error"]
@@ -193,8 +228,8 @@ def markdown(results: dict, args_line: str) -> str:
                 f"{_mm(m['rms_tracking_error'])} / {_mm(m['peak_tracking_error'])} | "
                 f"{m['max_tcp_speed']:.3f} / {m['tcp_speed_limit']:g} | "
                 f"{100 * m['speed_limited_fraction']:.1f} % | {m['max_rotation_deg']:.1f} | "
-                f"{pred} |")
-    lines += ["", "Paths (after dropping stale rows; speeds of the raw samples):", ""]
+                f"{_speed(m['after_stop'])} | {pred} |")
+    lines += ["", "Paths:", ""]
     for rec, r in results.items():
         p = next(iter(r["chapter6"].values()))["path"]
         lines.append(f"* {rec}: {p['samples']} samples over {p['recording_duration']:.2f} s "
@@ -359,8 +394,8 @@ def interpolant_markdown(res: dict, args_line: str) -> str:
     for name, r in res["synthetic"].items():
         lines.append(f"| {name} | {1000 * r['pos']:.2f} | {100 * r['vel']:.2f} | "
                      f"{r['acc']:.2f} |")
-    lines += ["", "The recorder's jitter (implied sample intervals while the hand moves faster than "
-              "0.15 m/s, `implied_intervals`):", "",
+    lines += ["", "The recorder's jitter (implied sample intervals while the hand moves faster "
+              "than 0.15 m/s, `implied_intervals`):", "",
               "| recording | steps | interval std [ms] | lag-1 correlation |", "|---|---|---|---|"]
     for rec, iv in res.get("intervals", {}).items():
         lines.append(f"| {rec} | {iv['steps']} | {1000 * iv['interval_std']:.2f} | "
@@ -420,6 +455,9 @@ def add_arguments(parser):
     parser.add_argument("--trim", type=float, nargs=2, default=None, metavar=("T0", "T1"),
                         help="keep each recording's samples from T0 to T1 s")
     parser.add_argument("--scale", type=float, default=1.0, help="scale of the paths")
+    parser.add_argument("--settle", type=float, default=4.0,
+                        help="rest simulated after each recording [s] (does the robot come "
+                             "to rest?)")
     parser.add_argument("--out", default="runs/real-paths", help="output folder")
     parser.add_argument("--no-assistance", action="store_true",
                         help="skip the assistance comparison (part 2)")
@@ -459,7 +497,8 @@ def run(args) -> int:
     results = {}
     for path in inputs:
         name = Path(path).stem
-        traj = trajectory_table(path, args.format, args.rate, args.trim, args.scale)
+        traj = trajectory_table(path, args.format, args.rate, args.trim, args.scale,
+                                args.settle)
         print(f"{name}:")
         results[name] = {"chapter6": run_recording(traj, out / name,
                                                    figures=not args.no_figures)}
