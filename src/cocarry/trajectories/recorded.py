@@ -247,7 +247,10 @@ def load_recorded_path(path: str | Path, fmt: str = "auto", rate: float | None =
     if scale != 1.0:
         xk = xk[0] + (xk - xk[0]) * scale
     step = np.linalg.norm(np.diff(xk, axis=0), axis=1) / np.diff(tk)
+    first = int(np.argmax(keep))
+    stale_dx = (float(np.linalg.norm(x[:stale] - x[first], axis=1).max()) if stale else 0.0)
     meta = {"source": str(p), "format": kind, "rate_hz": rate, "stale_rows_dropped": stale,
+            "stale_rows_distance": stale_dx,
             "trim": None if trim is None else [float(v) for v in trim], "scale": scale,
             "samples": n, "recording_duration": float(tk[-1] - tk[0]),
             "start_speed": float(step[:3].mean()), "end_speed": float(step[-3:].mean())}
