@@ -17,13 +17,14 @@ def resolve_scenario(text: str):
 
 
 def with_recording(scen, args):
-    """``scen`` with the ``--recording/--format/--rate/--trim`` options of ``cocarry simulate``
+    """``scen`` with the ``--recording/--format/--rate/--trim/--scale`` options of ``cocarry
+    simulate``
     as its ``[trajectory]`` (the recording replaces the preset or waypoints; a relative file is
-    relative to the current folder). Unchanged without ``--recording``; the other three
+    relative to the current folder). Unchanged without ``--recording``; the other options
     without it are an error."""
     from ..errors import CocarryError
 
-    extra = {k: getattr(args, k, None) for k in ("format", "rate", "trim")}
+    extra = {k: getattr(args, k, None) for k in ("format", "rate", "trim", "scale")}
     if getattr(args, "recording", None) is None:
         given = [f"--{k}" for k, v in extra.items() if v is not None]
         if given:

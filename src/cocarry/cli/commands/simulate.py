@@ -28,7 +28,7 @@ def add_arguments(parser):
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
     rec = parser.add_argument_group(
         "recorded path", "replace the scenario's intended path by a recording (the keys of "
-        "[trajectory]: recording, format, rate, trim; docs/real_paths.md)")
+        "[trajectory]: recording, format, rate, trim, scale; docs/real_paths.md)")
     rec.add_argument("--recording", default=None, metavar="FILE",
                      help="a recorded hand/TCP path (CSV) as the human's intended motion")
     rec.add_argument("--format", default=None, choices=("auto", "project", "thesis"),
@@ -37,6 +37,8 @@ def add_arguments(parser):
                      help="sample rate [Hz] of a recording without timestamps (thesis: 50)")
     rec.add_argument("--trim", type=float, nargs=2, default=None, metavar=("T0", "T1"),
                      help="keep the recording's samples from T0 to T1 s")
+    rec.add_argument("--scale", type=float, default=None,
+                     help="scale of the recorded path about its first sample")
 
 
 def run(args) -> int:
