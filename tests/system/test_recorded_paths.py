@@ -122,6 +122,10 @@ def test_simulate_recording_flags(tmp_path, capsys):
                "--out", str(out)])
     assert rc == 2
     assert "--rate need --recording" in capsys.readouterr().err
+    rc = main(["simulate", "--scenario", "push-and-stop", "--recording", str(rec), "--rate", "50",
+               "--scale", "8", "--quiet", "--out", str(out)])
+    assert rc == 2
+    assert "leaves the UR10e's reach" in capsys.readouterr().err
 
 
 def test_predictor_error_against_closed_forms():
