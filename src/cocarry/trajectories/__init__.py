@@ -49,5 +49,6 @@ def thesis_trajectory(name: str, mass: float = 1.0, rate: float = 500.0) -> Traj
 __all__.append("thesis_trajectory")
 
 from .dataset import Dataset, generate_dataset, load_dataset  # noqa: E402
+from .recorded import RecordedPath, load_recorded_path  # noqa: E402
 
-__all__ += ["Dataset", "generate_dataset", "load_dataset"]
+__all__ += ["Dataset", "RecordedPath", "generate_dataset", "load_dataset", "load_recorded_path"]
