@@ -234,9 +234,11 @@ def markdown(results: dict, args_line: str) -> str:
         p = next(iter(r["chapter6"].values()))["path"]
         lines.append(f"* {rec}: {p['samples']} samples over {p['recording_duration']:.2f} s "
                      f"({p['format']}, rate {p['rate_hz']} Hz), {p['stale_rows_dropped']} stale "
-                     f"leading rows dropped (their TCP positions within "
-                     f"{1000 * p['stale_rows_distance']:.3f} mm of the first kept row's), trim "
-                     f"{p['trim']}, scale {p['scale']:g}")
+                     f"leading rows dropped (their joints {p['stale_joint_jump']:.2f} rad "
+                     f"off the next row's, their TCP positions within "
+                     f"{1000 * p['stale_rows_distance']:.3f} mm of the first kept row's; from "
+                     f"there on the joints change by at most {p['max_joint_step_after']:.3f} "
+                     f"rad per row), trim {p['trim']}, scale {p['scale']:g}")
     if any("assistance" in r for r in results.values()):
         lines += ["", "## Assistance on the recorded paths", "",
                   "| recording | condition | rms force [N] | peak force [N] | rms tracking [mm] "

@@ -249,8 +249,12 @@ def load_recorded_path(path: str | Path, fmt: str = "auto", rate: float | None =
     step = np.linalg.norm(np.diff(xk, axis=0), axis=1) / np.diff(tk)
     first = int(np.argmax(keep))
     stale_dx = (float(np.linalg.norm(x[:stale] - x[first], axis=1).max()) if stale else 0.0)
+    dq = (np.abs(np.diff(traj.joints, axis=0)).max(axis=1) if traj.joints is not None
+          else np.zeros(max(traj.n_samples - 1, 1)))
     meta = {"source": str(p), "format": kind, "rate_hz": rate, "stale_rows_dropped": stale,
             "stale_rows_distance": stale_dx,
+            "stale_joint_jump": float(dq[:stale].max()) if stale else 0.0,
+            "max_joint_step_after": float(dq[stale:].max()) if dq[stale:].size else 0.0,
             "trim": None if trim is None else [float(v) for v in trim], "scale": scale,
             "samples": n, "recording_duration": float(tk[-1] - tk[0]),
             "start_speed": float(step[:3].mean()), "end_speed": float(step[-3:].mean())}
