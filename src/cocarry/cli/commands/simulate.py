@@ -49,11 +49,13 @@ def run(args) -> int:
         summary_lines,
         with_recording,
     )
+    from ...system.runner import prepare
     from .._common import write_json
 
     scen = resolve_scenario(args.scenario)
     scen = with_recording(scen, args)
     out = args.out or f"runs/{scen.name}"
+    prepare(scen, log=print)
     cb, close = progress_bar(f"simulating {scen.name}", not args.quiet)
     try:
         result = run_scenario(scen, progress=cb)
