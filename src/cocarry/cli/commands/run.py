@@ -227,6 +227,15 @@ def _dry_run(args, scen, n, limits) -> int:
     )
     from ...system.cli_support import summary_lines
 
+    # the simulated robot's and human's compiled functions are loaded from numba's cache on
+    # their first call (10-15 ms each: the first timed cycle took 27 ms, over the 20 ms rule):
+    # one cycle of a spare copy of the scene first
+    spare_model, spare, _, _ = build_run(scen)
+    attach_human(scen, spare_model, spare, n)
+    st0 = spare.start()
+    spare.command_pose(st0.tcp_position, st0.tcp_quat)
+    spare.wait_period()
+    spare.read()
     model, backend, pipeline, _ = build_run(scen)
     if args.no_realtime:
         limits = dataclasses.replace(limits, max_cycle_time=1e9, max_consecutive_overruns=10**9)
