@@ -168,3 +168,17 @@ def test_run_refuses_the_ground_truth_oracle_on_the_robot(fake_robot, tmp_path, 
                "--yes", "--quiet"])
     assert rc == 2 and "oracle" in capsys.readouterr().err
     assert fake_robot.calls == []
+
+
+def test_a_real_time_dry_run_in_a_fresh_process_keeps_the_cycle_time_rules(tmp_path):
+    # default rules (20 ms per cycle): the simulated robot's compiled functions used to load
+    # from the cache in the first timed cycle (27 ms), which stopped every real-time dry run
+    import subprocess
+    import sys
+
+    p = subprocess.run([sys.executable, "-m", "cocarry", "run", "--dry-run", "--scenario",
+                        "push-and-stop", "--duration", "1", "--no-plots", "--quiet", "--out",
+                        str(tmp_path / "dry")], capture_output=True, text=True, timeout=300)
+    assert p.returncode == 0, p.stderr
+    got = json.loads((tmp_path / "dry" / "metrics.json").read_text())
+    assert got["dry_run"]["n_cycles"] == 500
