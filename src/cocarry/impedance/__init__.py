@@ -24,6 +24,7 @@ from .base import CausalFilter, ImpedanceEstimate, ImpedanceTrack
 from .bayes import BayesStiffness
 from .iefd import IEFDFit, IEFDWindowed, fits_to_estimate, iefd, mscohere, tfestimate, validate
 from .online import OnlineRLS
+from .plugin import ObjectEstimator, as_online_estimator
 from .probing import KINDS as PROBE_KINDS
 from .probing import Probe, probe
 from .variable_damping import (
@@ -44,16 +45,20 @@ __all__ = [
     "IEFDWindowed",
     "ImpedanceEstimate",
     "ImpedanceTrack",
+    "ObjectEstimator",
     "OnlineRLS",
     "Probe",
     "VariableDamping",
+    "as_online_estimator",
     "critically_damped_stiffness",
     "damping_law",
     "estimate",
+    "estimator_names",
     "iefd",
     "make_estimator",
     "mscohere",
     "probe",
+    "register_estimator",
     "tfestimate",
     "user_intent",
     "validate",
@@ -61,19 +66,50 @@ __all__ = [
 
 METHODS = ("variable-damping", "iefd", "iefd5", "bayes", "online")
 
+_REGISTERED: dict = {}
+
+
+def register_estimator(name: str, factory) -> None:
+    """Make ``name`` an estimator of :func:`make_estimator` (and so of a scenario's
+    ``[estimator] name``): ``factory(dt, **settings)`` returns an object with the online
+    interface (``reset()``, ``step(x, f) -> ImpedanceEstimate | None``;
+    :mod:`cocarry.impedance.plugin`). Registering a name again replaces the factory; a built-in
+    name cannot be taken."""
+    key = str(name)
+    if key in METHODS or key == "constant":
+        raise CocarryError(f"register_estimator: {name!r} is a built-in estimator name")
+    if not key or not callable(factory):
+        raise CocarryError(f"register_estimator: expected a name and a callable factory, got "
+                           f"{name!r}, {factory!r}")
+    _REGISTERED[key] = factory
+
+
+def estimator_names() -> tuple[str, ...]:
+    """Every name :func:`make_estimator` accepts: :data:`METHODS` and the registered ones."""
+    return METHODS + tuple(_REGISTERED)
+
 
 def make_estimator(name: str, dt: float = DEFAULT_DT, **settings):
-    """An online estimator by name (see the module docstring); ``settings`` go to its class.
+    """An online estimator by name (see the module docstring, or one registered with
+    :func:`register_estimator`); ``settings`` go to its class or factory.
 
     Unknown settings raise :class:`CocarryError` naming the key and listing the valid ones.
     """
     import inspect
 
+    if name in _REGISTERED:
+        try:
+            obj = _REGISTERED[name](dt, **settings)
+        except TypeError as exc:
+            raise CocarryError(f"bad settings for {name}: {exc}") from None
+        return as_online_estimator(obj, dt, name=name)
+
     classes = {"variable-damping": (VariableDamping, {}), "iefd": (IEFDWindowed, {"model": "3"}),
                "iefd5": (IEFDWindowed, {"model": "5"}), "bayes": (BayesStiffness, {}),
                "online": (OnlineRLS, {})}
     if name not in classes:
-        raise CocarryError(f"method: expected one of {', '.join(METHODS)}, got {name!r}")
+        raise CocarryError(f"method: expected one of {', '.join(estimator_names())}, got "
+                           f"{name!r}")
     cls, fixed = classes[name]
     valid = [p for p in inspect.signature(cls.__init__).parameters
              if p not in ("self", "dt", *fixed)]

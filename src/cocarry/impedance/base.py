@@ -207,7 +207,7 @@ class OnlineEstimator:
             self._callback_step(xa.copy(), fa.copy(), oa)
 
         def reset(p, n_p, s, n_s):
-            self._reset()
+            self._callback_reset()
 
         return entry.ctypes_entry("est_step", step), entry.ctypes_entry("est_reset", reset)
 
@@ -259,6 +259,10 @@ class OnlineEstimator:
         """One step of a Python-only estimator into the core's output array (what the compiled
         cycle calls back)."""
         write_estimate(self._step(x, f), out)
+
+    def _callback_reset(self) -> None:
+        """The reset of a Python-only estimator that the compiled cycle calls back."""
+        self._reset()
 
     def _reset(self) -> None:  # pragma: no cover - interface
         raise NotImplementedError

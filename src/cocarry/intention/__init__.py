@@ -40,6 +40,7 @@ from .human_inverse import HumanModelInverse
 from .minjerk import MinJerkPredictor, MinJerkRates
 from .narx import NarxBatch, NarxNet, NarxPredictor, load_narx, train_narx
 from .oracles import FreeHandOracle, IntentionOracle
+from .plugin import ObjectPredictor, as_online_predictor
 from .protocols import (
     THESIS_LENGTHS,
     error_stats,
@@ -56,7 +57,11 @@ __all__ = [
     "THESIS_METHODS",
     "ARXSpec",
     "NarxNet",
+    "ObjectPredictor",
     "OnlinePredictor",
+    "as_online_predictor",
+    "predictor_names",
+    "register_predictor",
     "THESIS_LENGTHS",
     "batch_model",
     "error_stats",
@@ -88,14 +93,44 @@ THESIS_METHODS = ("arx-thesis", "arx", "narx")
 """Methods that run under the thesis protocol (:func:`batch_model`)."""
 
 
+_REGISTERED: dict = {}
+
+
+def register_predictor(name: str, factory) -> None:
+    """Make ``name`` a predictor of :func:`make_predictor` (and so of a scenario's
+    ``[predictor] name``, ``cocarry.system.run_scenario``): ``factory(horizon, dt, **settings)``
+    returns an object with the online interface (``horizon``, ``reset(x0)``, ``step(x, f) ->
+    x_hat``; :mod:`cocarry.intention.plugin`). Its own ``horizon`` is the one the pipeline
+    uses. Registering a name again replaces the factory; a built-in name cannot be taken."""
+    key = str(name).lower()
+    if key in NAMES or key == "none":
+        raise CocarryError(f"register_predictor: {name!r} is a built-in predictor name")
+    if not key or not callable(factory):
+        raise CocarryError(f"register_predictor: expected a name and a callable factory, got "
+                           f"{name!r}, {factory!r}")
+    _REGISTERED[key] = factory
+
+
+def predictor_names() -> tuple[str, ...]:
+    """Every name :func:`make_predictor` accepts: :data:`NAMES` and the registered ones."""
+    return NAMES + tuple(_REGISTERED)
+
+
 def make_predictor(name: str, horizon: int, dt: float = DEFAULT_DT, **settings) -> OnlinePredictor:
-    """An online predictor ``name`` (one of :data:`NAMES`) for ``horizon`` samples ahead.
+    """An online predictor ``name`` (one of :func:`predictor_names`) for ``horizon`` samples
+    ahead.
 
     ``settings`` go to the method's class (e.g. ``lam=0.99`` for ``arx-online``, ``window=3``
-    for ``cv``, ``model=path`` for ``narx``, ``position=…`` for the oracles); unknown settings
-    raise :class:`CocarryError`.
+    for ``cv``, ``model=path`` for ``narx``, ``position=…`` for the oracles) or to a registered
+    factory (:func:`register_predictor`); unknown settings raise :class:`CocarryError`.
     """
     key = str(name).lower()
+    if key in _REGISTERED:
+        try:
+            obj = _REGISTERED[key](horizon, dt, **settings)
+        except TypeError as exc:
+            raise CocarryError(f"predictor {name!r}: bad settings ({exc})") from None
+        return as_online_predictor(obj, dt, name=key)
     try:
         if key == "arx-thesis":
             settings.setdefault("spec", THESIS_ARX)
@@ -105,7 +140,8 @@ def make_predictor(name: str, horizon: int, dt: float = DEFAULT_DT, **settings) 
             settings.setdefault("spec", IMPROVED_ARX)
             return WindowedARX(horizon, dt, name="arx", **settings)
         if key not in _ONLINE_CLASSES:
-            raise CocarryError(f"unknown predictor {name!r}; choose from {', '.join(NAMES)}")
+            raise CocarryError(f"unknown predictor {name!r}; choose from "
+                               f"{', '.join(predictor_names())}")
         return _ONLINE_CLASSES[key](horizon, dt, **settings)
     except TypeError as exc:
         raise CocarryError(f"predictor {name!r}: bad settings ({exc})") from None
@@ -173,5 +209,5 @@ def thesis_tables() -> dict:
     return json.loads(text)
 
 
-_ = (ArxOnline, ConstantVelocity, HoldPosition, MinJerkPredictor, NarxPredictor, SBLPredictor,
-     load_narx, NarxNet)
+_ = (ObjectPredictor, ArxOnline, ConstantVelocity, HoldPosition, MinJerkPredictor, NarxPredictor,
+     SBLPredictor, load_narx, NarxNet)

@@ -128,7 +128,7 @@ class OnlinePredictor:
             self._callback_step(xa.copy(), fa.copy(), oa)
 
         def reset(p, n_p, s, n_s, x0):
-            self._reset(entry.arrays((x0, 3))[0].copy())
+            self._callback_reset(entry.arrays((x0, 3))[0].copy())
 
         return entry.ctypes_entry("pred_step", step), entry.ctypes_entry("pred_reset", reset)
 
@@ -224,6 +224,10 @@ class OnlinePredictor:
             out[_VEL], out[_ACC] = self._out[_VEL], self._out[_ACC]
             out[OUT.ix.rates] = 1.0
         out[_X_HAT] = xh
+
+    def _callback_reset(self, x0) -> None:
+        """The reset of a Python-only predictor that the compiled cycle calls back."""
+        self._reset(x0)
 
     # subclass hooks (Python-only predictors) ----------------------------------------
     def _reset(self, x0: np.ndarray) -> None:  # pragma: no cover - interface

@@ -17,12 +17,30 @@ from ..impedance.base import ConstantImpedance
 
 __all__ = [
     "ConstantImpedance",
+    "estimator_names",
     "intended_motion",
     "make_estimator_or_constant",
     "make_predictor_or_none",
+    "predictor_names",
 ]
 
 _ORACLES = ("oracle", "oracle-freehand")
+
+
+def predictor_names() -> tuple[str, ...]:
+    """Every ``[predictor] name`` a scenario accepts: ``none``, the built-in predictors of
+    :mod:`cocarry.intention` and the registered ones (``register_predictor``)."""
+    from .. import intention
+
+    return ("none", *intention.predictor_names())
+
+
+def estimator_names() -> tuple[str, ...]:
+    """Every ``[estimator] name`` a scenario accepts: ``constant``, the built-in estimators of
+    :mod:`cocarry.impedance` and the registered ones (``register_estimator``)."""
+    from .. import impedance
+
+    return ("constant", *impedance.estimator_names())
 
 
 def intended_motion(scenario, dt: float) -> dict:
@@ -66,12 +84,11 @@ def make_predictor_or_none(name: str, horizon: int, dt: float, settings: dict | 
         if settings:
             raise CocarryError(f"predictor 'none' takes no settings, got {sorted(settings)}")
         return None
-    try:
-        from ..intention import make_predictor
-    except ImportError:
-        raise CocarryError(f"unknown predictor {name!r}: this build has no intention "
-                           "predictors (cocarry.intention.make_predictor is missing); use "
-                           "name = \"none\"") from None
+    from ..intention import make_predictor
+
+    known = predictor_names()
+    if str(name).lower() not in known:
+        raise CocarryError(f"unknown predictor {name!r}; choose from {', '.join(known)}")
     kwargs = _kwargs(settings or {}, "predictor")
     if name in _ORACLES:
         if settings:
@@ -88,6 +105,8 @@ def make_predictor_or_none(name: str, horizon: int, dt: float, settings: dict | 
         raise CocarryError(f"predictor {name!r}: horizon must be >= 1 sample, got {horizon}")
     try:
         return make_predictor(name, horizon, dt, **kwargs)
+    except CocarryError:
+        raise
     except TypeError as exc:
         raise CocarryError(f"predictor {name!r}: bad settings ({exc})") from None
     except (KeyError, ValueError) as exc:
@@ -101,14 +120,15 @@ def make_estimator_or_constant(name: str, dt: float, settings: dict | None = Non
         if settings:
             raise CocarryError(f"estimator 'constant' takes no settings, got {sorted(settings)}")
         return ConstantImpedance()
-    try:
-        from ..impedance import make_estimator
-    except ImportError:
-        raise CocarryError(f"unknown estimator {name!r}: this build has no impedance "
-                           "estimators (cocarry.impedance.make_estimator is missing); use "
-                           "name = \"constant\"") from None
+    from ..impedance import make_estimator
+
+    known = estimator_names()
+    if name not in known:
+        raise CocarryError(f"unknown estimator {name!r}; choose from {', '.join(known)}")
     try:
         return make_estimator(name, dt, **_kwargs(settings or {}, "estimator"))
+    except CocarryError:
+        raise
     except TypeError as exc:
         raise CocarryError(f"estimator {name!r}: bad settings ({exc})") from None
     except (KeyError, ValueError) as exc:

@@ -125,13 +125,21 @@ def fault_text(code: int, v: np.ndarray, adm_code: int, pipeline: Pipeline) -> s
 class Pipeline:
     """One scenario's controller. Call :meth:`reset` with the first state, then :meth:`step`.
 
+    ``predictor`` / ``estimator``: objects with the online interface (docs/architecture.md;
+    :mod:`cocarry.intention.plugin`, :mod:`cocarry.impedance.plugin`) used instead of the
+    scenario's ``[predictor] name`` / ``[estimator] name`` (the other keys of those tables
+    still apply; the horizon is the object's).
+
     ``controller``: the :data:`cocarry.core.pipeline.CONTROLLER` arrays (what the compiled
     loop steps; shared with this object, its predictor, estimator and ``ctrl``); ``functions``
     their entry points (:data:`cocarry.core.pipeline.FUNCTIONS`)."""
 
-    def __init__(self, scenario: Scenario):
+    def __init__(self, scenario: Scenario, predictor=None, estimator=None):
         from ..control import AdmittanceController, EnergyTank, SafetyLimits
         from ..errors import CocarryError
+        from ..impedance.base import ConstantImpedance
+        from ..impedance.plugin import as_online_estimator
+        from ..intention.plugin import as_online_predictor
 
         self.scenario = sc = scenario
         self.dt = dt = sc.dt
@@ -142,13 +150,19 @@ class Pipeline:
         cutoff = sc["sensor"]["filter_cutoff"]
         alpha = 1.0 if cutoff <= 0 else 1.0 - np.exp(-2 * np.pi * cutoff * dt)
         p, e = sc["predictor"], sc["estimator"]
-        self.predictor = make_predictor_or_none(p["name"], p["horizon"], dt, p["settings"],
-                                                scenario=sc)
-        self.estimator = make_estimator_or_constant(e["name"], dt, e["settings"])
+        if predictor is not None:
+            self.predictor = as_online_predictor(predictor, dt)
+        else:
+            self.predictor = make_predictor_or_none(p["name"], p["horizon"], dt, p["settings"],
+                                                    scenario=sc)
+        if estimator is not None:
+            self.estimator = as_online_estimator(estimator, dt)
+        else:
+            self.estimator = make_estimator_or_constant(e["name"], dt, e["settings"])
         if p["use"] == "rates" and not getattr(self.predictor, "reports_rates", False):
+            name = p["name"] if predictor is None else self.predictor.name
             raise CocarryError(f"{sc.source}: predictor.use = \"rates\" needs a predictor that "
-                               f"reports its velocity (minjerk-rates, oracle), not "
-                               f"{p['name']!r}")
+                               f"reports its velocity (minjerk-rates, oracle), not {name!r}")
         a = sc["admittance"]
         K0 = np.asarray(a["stiffness"], float)
         use_k = e["use_stiffness"]
@@ -171,7 +185,9 @@ class Pipeline:
             stiffness=K0, rot_mass=a["rot_mass"], rot_damping=a["rot_damping"],
             rot_stiffness=a["rot_stiffness"], dt=dt, tank=tank, limits=limits,
             max_force=lim["max_force"], max_torque=1e3)
-        H = max(p["horizon"], 1)
+        # the horizon of the velocity conversion is the predictor's own (an object passed in
+        # or registered may differ from the scenario's predictor.horizon)
+        H = max(p["horizon"] if self.predictor is None else self.predictor.horizon, 1)
         g = sc["guard"]
         n_hist = max(4, int(round(g["step_window"] / dt)))
         self.guard_window = n_hist * dt
@@ -183,7 +199,8 @@ class Pipeline:
             has_predictor=self.predictor is not None, use=core.USE_MODES[p["use"]],
             gain=p["gain"], max_lead=p["max_lead"], vgain=p["gain"] / H, inv_T=1.0 / (H * dt),
             leak=min(1.0, p["leak"] * dt),
-            has_estimator=e["name"] != "constant", use_stiffness=use_k, use_mass=e["use_mass"],
+            has_estimator=not isinstance(self.estimator, ConstantImpedance),
+            use_stiffness=use_k, use_mass=e["use_mass"],
             mass0=a["mass"], damping0=a["damping"], stiffness0=K0,
             f_max=lim["max_force"], r_min=lim["min_radius"],
             guard=g["enabled"], guard_step_force=g["step_force"],

@@ -166,12 +166,13 @@ def _human_for(scen: Scenario, hand0: np.ndarray, n: int, dt: float):
     return human, pos
 
 
-def build_run(scen: Scenario):
-    """Build the scene, backend, human coupling and pipeline of a scenario (not started)."""
+def build_run(scen: Scenario, predictor=None, estimator=None):
+    """Build the scene, backend, human coupling and pipeline of a scenario (not started);
+    ``predictor`` / ``estimator`` objects replace the scenario's (:class:`Pipeline`)."""
     from .pipeline import Pipeline
 
     model, backend, n = _build_world(scen)
-    return model, backend, Pipeline(scen), n
+    return model, backend, Pipeline(scen, predictor=predictor, estimator=estimator), n
 
 
 def _build_world(scen: Scenario):
@@ -292,14 +293,23 @@ def warm_up_kernels() -> None:
     pipe.step(st)
 
 
-def run_scenario(scen: Scenario, progress: Callable[[float], None] | None = None) -> RunResult:
+def run_scenario(scen: Scenario, progress: Callable[[float], None] | None = None, *,
+                 predictor=None, estimator=None) -> RunResult:
     """Simulate a scenario at 500 Hz and return its log and metrics.
 
     ``progress(fraction)`` is called about 50 times during the run. The cycle is the compiled
     one (:func:`cocarry.core.driver.run_cycles`): the controller, the simulated UR10e and the
     human; a predictor or estimator that exists only in Python is called back from it.
+
+    ``predictor`` / ``estimator``: your own objects with the online interface (``horizon``,
+    ``reset(x0)``, ``step(x, f) -> x_hat``; ``reset()``, ``step(x, f) -> ImpedanceEstimate``;
+    docs/api.md) instead of the scenario's named ones; the prediction's horizon is the
+    object's. An exception raised in their ``reset``/``step`` stops the run and is raised as a
+    :class:`CocarryError`. ``result.info["predictor"]`` / ``["estimator"]`` name what ran.
     """
-    model, backend, pipeline, n = build_run(scen)
+    model, backend, pipeline, n = build_run(scen, predictor=predictor, estimator=estimator)
+    plugins = [o for o in (pipeline.predictor, pipeline.estimator)
+               if hasattr(o, "raise_error")]
     human = attach_human(scen, model, backend, n)
     state = backend.start()
     pipeline.reset(state)
@@ -315,12 +325,14 @@ def run_scenario(scen: Scenario, progress: Callable[[float], None] | None = None
         wall0 = perf()
         while k < n:
             k = driver.run_cycles(k, min(n, k + every), *args, L, status)
-            if status[0] != 0:
+            if status[0] != 0 or any(o.error is not None for o in plugins):
                 break
             if progress is not None:
                 progress(k / n)
         wall = perf() - wall0
     backend.stop()
+    for o in plugins:
+        o.raise_error()
     if progress is not None:
         progress(1.0)
     code = int(status[0])
@@ -331,7 +343,11 @@ def run_scenario(scen: Scenario, progress: Callable[[float], None] | None = None
     log = {"t": L[:k, LOG.offsets["t"]].copy()}
     for name in COLUMNS:
         log[name] = L[:k, LOG.ix._asdict()[name]].reshape(k, -1).copy()
-    return finish_run(scen, log, backend, model, n, wall=wall, fault=fault)
+    result = finish_run(scen, log, backend, model, n, wall=wall, fault=fault)
+    pred = pipeline.predictor
+    result.info["predictor"] = "none" if pred is None else pred.name
+    result.info["estimator"] = pipeline.estimator.name
+    return result
 
 
 def finish_run(scen: Scenario, log: dict, backend, model, n: int, *, wall: float,

@@ -1,0 +1,152 @@
+"""Your own predictor / estimator object in the 500 Hz loop (run_scenario(predictor=...),
+register_predictor / register_estimator): called back every cycle, with its own horizon."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from cocarry.errors import CocarryError
+from cocarry.impedance import ImpedanceEstimate, register_estimator
+from cocarry.intention import register_predictor
+from cocarry.system import run_scenario, scenario_from_dict
+
+DT = 0.002
+
+
+class KalmanCA:
+    """Constant-acceleration Kalman filter per axis on the measured TCP position; predicts
+    ``p + v T + a T² / 2`` with ``T = horizon · dt``. Written here, not in the package: it
+    uses only the documented interface (horizon, reset(x0), step(x, f))."""
+
+    def __init__(self, horizon: int, dt: float = DT, q: float = 50.0, r: float = 1e-8):
+        self.horizon, self.dt = int(horizon), dt
+        F = np.eye(3)
+        F[0, 1], F[1, 2], F[0, 2] = dt, dt, dt * dt / 2
+        G = np.array([[dt ** 3 / 6], [dt * dt / 2], [dt]])
+        self.F, self.Q, self.r = F, q * (G @ G.T), r
+        self.calls = 0
+
+    def reset(self, x0):
+        self.s = np.zeros((3, 3))            # rows p, v, a; columns the axes
+        self.s[0] = x0
+        self.P = np.diag([1e-8, 1e-4, 1e-2])  # shared by the axes (same model, same noise)
+
+    def step(self, x, f):
+        self.calls += 1
+        s = self.F @ self.s
+        P = self.F @ self.P @ self.F.T + self.Q
+        k = P[:, 0] / (P[0, 0] + self.r)
+        self.s = s + np.outer(k, np.asarray(x) - s[0])
+        self.P = P - np.outer(k, P[0])
+        T = self.horizon * self.dt
+        return self.s[0] + self.s[1] * T + self.s[2] * (T * T / 2)
+
+
+def _scenario(**predictor):
+    # a straight, nearly constant-velocity hand path: 0.3 m along x in 2 s through evenly
+    # spaced via points (minimum jerk: at rest only at the ends), no sensor noise
+    pts = [[0.05 * i, 0.0, 0.0] for i in range(7)]
+    raw = {"name": "plugin-test", "seed": 0,
+           "trajectory": {"waypoints": pts, "times": [i / 3 for i in range(7)],
+                          "start_delay": 0.2, "settle": 0.3},
+           "sensor": {"noise": False},
+           "predictor": {"name": "none", "horizon": 50, "gain": 1.0, "leak": 0.0,
+                         "max_lead": 0.05, **predictor},
+           "estimator": {"name": "constant"}}
+    return scenario_from_dict(raw, source="<plugin-test>")
+
+
+def _cruise(r):
+    t = r.log["t"]
+    return (t > 0.8) & (t < 1.8)         # the cruise phase, well inside the motion
+
+
+def test_a_kalman_object_predicts_in_the_loop_with_its_own_horizon():
+    H = 10                               # the scenario says 50: the object's must be used
+    kf = KalmanCA(H)
+    r = run_scenario(_scenario(), predictor=kf)
+    assert r.metrics["stable"] and r.metrics["fault"] == ""
+    n = len(r.log["t"])
+    assert kf.calls == n                 # called back once per cycle by the compiled loop
+    assert r.info["predictor"] == "KalmanCA"
+    x, xh = r.log["tcp"], r.log["x_hat"]
+    c = np.flatnonzero(_cruise(r))
+    v = np.gradient(x, DT, axis=0)
+    assert np.mean(v[c, 0]) > 0.1        # it did move at cruise speed
+    # closed-loop prediction error against where the TCP really was H samples later: a fifth
+    # of holding the position (the distance covered in H samples, ~2.5 mm)
+    err = np.linalg.norm(xh[c] - x[c + H], axis=1)
+    hold = np.linalg.norm(x[c] - x[c + H], axis=1)
+    assert np.sqrt(np.mean(err ** 2)) < 0.2 * np.sqrt(np.mean(hold ** 2))
+    # the velocity conversion uses the object's horizon: with gain 1 and no leak p_d moves
+    # with (x̂ − x)/(H dt) ≈ the TCP's velocity (with the scenario's 50 it would be a fifth)
+    vd = np.gradient(r.log["p_d"][:, 0], DT)
+    assert np.mean(vd[c]) == pytest.approx(np.mean(v[c, 0]), rel=0.15)
+
+
+class FixedDamping:
+    """An estimator object: always the same impedance."""
+
+    def __init__(self, damping: float):
+        self.damping, self.calls = damping, 0
+
+    def reset(self):
+        self.calls = 0
+
+    def step(self, x, f):
+        self.calls += 1
+        d = np.full(3, self.damping)
+        return ImpedanceEstimate(mass=np.full(3, 3.0), damping=d, stiffness=np.zeros(3))
+
+
+def test_an_estimator_object_sets_the_admittance_every_cycle():
+    est = FixedDamping(27.5)
+    r = run_scenario(_scenario(), estimator=est)
+    assert est.calls == len(r.log["t"])
+    assert r.info["estimator"] == "FixedDamping"
+    np.testing.assert_allclose(r.log["adm_damping"][5:], 27.5)
+
+
+class Failing(KalmanCA):
+    def step(self, x, f):
+        if self.calls >= 100:
+            raise RuntimeError("boom at 100")
+        return super().step(x, f)
+
+
+def test_an_exception_in_the_callback_stops_the_run_with_its_message():
+    with pytest.raises(CocarryError, match="Failing.*boom at 100"):
+        run_scenario(_scenario(), predictor=Failing(10))
+
+
+def test_registered_names_work_in_a_scenario_and_are_listed():
+    register_predictor("kf-ca-test", lambda horizon, dt, q=50.0: KalmanCA(horizon, dt, q=q))
+    register_estimator("fixed-test", lambda dt, damping=20.0: FixedDamping(damping))
+    scen = _scenario(name="kf-ca-test", horizon=10, settings={"q": 40.0}).replace(
+        estimator={"name": "fixed-test", "settings": {"damping": 22.0}})
+    from cocarry.system.pipeline import Pipeline
+
+    pipe = Pipeline(scen)
+    assert pipe.predictor.obj.horizon == 10 and pipe.predictor.name == "kf-ca-test"
+    assert pipe.estimator.obj.damping == 22.0
+    with pytest.raises(CocarryError) as exc:
+        _scenario(name="kf-cb")
+    msg = str(exc.value)
+    for name in ("none", "oracle", "oracle-freehand", "minjerk-rates", "human-inverse",
+                 "kf-ca-test"):
+        assert name in msg
+    with pytest.raises(CocarryError) as exc:
+        _scenario().replace(estimator={"name": "nope", "settings": {}})
+    assert "constant" in str(exc.value) and "fixed-test" in str(exc.value)
+    with pytest.raises(CocarryError, match="built-in"):
+        register_predictor("cv", KalmanCA)
+    with pytest.raises(CocarryError, match="bad settings"):
+        _scenario(name="kf-ca-test", settings={"nope": 1})
+
+
+def test_an_object_without_the_interface_is_rejected():
+    with pytest.raises(CocarryError, match="reset"):
+        run_scenario(_scenario(), predictor=object())
+    with pytest.raises(CocarryError, match="dt"):
+        run_scenario(_scenario(), predictor=KalmanCA(10, dt=0.004))
