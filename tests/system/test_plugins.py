@@ -150,3 +150,22 @@ def test_an_object_without_the_interface_is_rejected():
         run_scenario(_scenario(), predictor=object())
     with pytest.raises(CocarryError, match="dt"):
         run_scenario(_scenario(), predictor=KalmanCA(10, dt=0.004))
+
+
+def test_the_docs_kalman_example_is_this_predictor():
+    """docs/api.md's KalmanCA block runs and predicts what the class above predicts."""
+    import re
+    from pathlib import Path
+
+    doc = (Path(__file__).resolve().parents[2] / "docs" / "api.md").read_text()
+    block = next(b for b in re.findall(r"```python\n(.*?)```", doc, re.S) if "class KalmanCA" in b)
+    ns: dict = {}
+    exec(block, ns)                                  # noqa: S102 - the docs' own example
+    t = np.arange(400) * DT
+    x = np.column_stack([0.1 * t + 0.2 * t ** 2, np.sin(t), 0.3 + 0 * t])
+    a, b = KalmanCA(20), ns["KalmanCA"](20)
+    a.reset(x[0])
+    b.reset(x[0])
+    for xk in x:
+        np.testing.assert_allclose(b.step(xk, np.zeros(3)), a.step(xk, np.zeros(3)))
+    assert abs(a.step(x[-1], np.zeros(3))[0] - x[-1, 0]) > 1e-3   # it does extrapolate

@@ -244,3 +244,16 @@ def test_docs_list_every_scenario_key_as_the_schema_does():
 
     doc = (Path(__file__).resolve().parents[2] / "docs" / "system.md").read_text()
     assert schema_markdown().strip() in doc
+
+
+def test_replacing_a_component_name_resets_its_settings():
+    sc = builtin_scenario("thesis-ch6")
+    assert sc["estimator"]["settings"] and sc["predictor"]["settings"]
+    # the variable-damping settings would be refused by 'constant' / by 'cv'
+    c = sc.replace(estimator={"name": "constant"})
+    assert c["estimator"]["name"] == "constant" and c["estimator"]["settings"] == {}
+    assert c["estimator"]["use_stiffness"] is False          # the table's other keys stay
+    cv = sc.replace(predictor={"name": "cv", "settings": {"window": 3}})
+    assert cv["predictor"]["settings"] == {"window": 3} and cv["predictor"]["horizon"] == 50
+    same = sc.replace(estimator={"name": "variable-damping", "use_mass": True})
+    assert same["estimator"]["settings"] == sc["estimator"]["settings"]

@@ -2,7 +2,9 @@
 
 ``load_scenario(path)``           read + validate a TOML scenario (:mod:`.scenario`)
 ``run_scenario(scenario)``        simulate it (human + object + UR10e in MuJoCo) -> ``RunResult``
-``write_run(result, folder)``     metrics.json, signals.csv/.npz, figures (and an animation)
+``write_run(result, folder)``     metrics.json, signals.csv/.npz/.schema.json, figures (and an
+                                  animation); ``load_run(folder)`` reads it back
+``result.to_dataframe()``         the log as a pandas table (signals.csv's columns; docs/api.md)
 ``Pipeline``                      the controller alone, against any ``RobotBackend``
 ``builtin_scenario(name)``        the scenarios shipped in ``scenarios/`` (e.g. ``thesis-ch6``)
 ``build_run`` / ``attach_human`` / ``CycleRecorder``  the pieces of ``run_scenario``, for other
@@ -23,6 +25,7 @@ from .runner import (
     SimulatedHuman,
     attach_human,
     build_run,
+    load_run,
     run_scenario,
     write_run,
 )
@@ -45,6 +48,7 @@ __all__ = [
     "builtin_names",
     "builtin_scenario",
     "compute_metrics",
+    "load_run",
     "load_scenario",
     "run_scenario",
     "scenario_from_dict",

@@ -1,8 +1,9 @@
 """Run a scenario: scene + simulated human + sim backend + pipeline, 500 Hz, with a full log.
 
 :func:`run_scenario` returns a :class:`RunResult` (per-cycle log, metrics); :func:`write_run`
-writes a run folder (``metrics.json``, ``signals.csv``, ``signals.npz``, ``scenario.json`` and the
-figures of :mod:`cocarry.system.plots`). The loop is the compiled one,
+writes a run folder (``metrics.json``, ``signals.csv``, ``signals.npz``, the data dictionary
+``signals.schema.json``, ``scenario.json`` and the figures of :mod:`cocarry.system.plots`);
+:func:`load_run` reads one back. The loop is the compiled one,
 :func:`cocarry.core.driver.run_cycles`, over the arrays of the Python objects built here.
 """
 
@@ -24,11 +25,11 @@ from ..core.log import COLUMNS, LOG
 from ..errors import CocarryError
 from .metrics import compute_metrics
 from .scenario import Scenario
+from .signals import signal_schema
 
 __all__ = ["CONTROLLER_KEYS", "LOG_LAYOUT", "WORLD_KEYS", "CycleRecorder", "RunResult",
-           "SimulatedHuman", "attach_human", "build_run", "prepare", "run_scenario",
-           "warm_up_kernels",
-           "write_run"]
+           "SimulatedHuman", "attach_human", "build_run", "load_run", "prepare", "run_scenario",
+           "warm_up_kernels", "write_run", "write_signals_csv"]
 
 LOG_LAYOUT: dict[str, tuple[str, ...]] = COLUMNS
 """name -> column names in signals.csv (declared once, :data:`cocarry.core.log.COLUMNS`)."""
@@ -133,12 +134,33 @@ class CycleRecorder:
 @dataclass
 class RunResult:
     """A finished run: ``log[name]`` arrays of shape ``(n_cycles, k)`` (see :data:`LOG_LAYOUT`,
-    plus ``t``), ``metrics`` (see :mod:`cocarry.system.metrics`) and the scenario."""
+    plus ``t``), ``metrics`` (see :mod:`cocarry.system.metrics`) and the scenario.
+
+    :meth:`columns` / :meth:`to_dataframe` give the log as ``signals.csv``'s columns (units,
+    frames and meaning: :func:`cocarry.system.signals.signal_schema`, docs/api.md);
+    :func:`load_run` reads a run folder back into a ``RunResult``."""
 
     scenario: Scenario
     log: dict[str, np.ndarray]
     metrics: dict
     info: dict = field(default_factory=dict)
+
+    def columns(self) -> dict[str, np.ndarray]:
+        """``{column: (n,) float64}`` with the column names of ``signals.csv`` (``t``, ``x``,
+        ``fx``, …, ``fh_x``, ``D_x``, …), in its order."""
+        from .signals import signal_columns
+
+        return signal_columns(self.log)
+
+    def to_dataframe(self):
+        """The log as a ``pandas.DataFrame``, one row per cycle, ``signals.csv``'s columns
+        (all float64). pandas is optional: ``pip install pandas``."""
+        try:
+            import pandas as pd
+        except ImportError:
+            raise ImportError("RunResult.to_dataframe needs pandas, which is not installed: "
+                              "pip install pandas") from None
+        return pd.DataFrame(self.columns())
 
 
 def _human_for(scen: Scenario, hand0: np.ndarray, n: int, dt: float):
@@ -376,13 +398,10 @@ def write_run(result: RunResult, out: str | Path, *, plots: bool = True, csv: bo
     write_json(out / "metrics.json", result.metrics)
     write_json(out / "scenario.json", result.scenario.to_dict())
     np.savez_compressed(out / "signals.npz", **result.log)
+    write_json(out / "signals.schema.json", signal_schema())
     if csv:
-        header, data = ["t"], [result.log["t"][:, None]]
-        for name, colnames in LOG_LAYOUT.items():
-            header += list(colnames)
-            data.append(result.log[name])
-        np.savetxt(out / "signals.csv", np.hstack(data), delimiter=",", fmt="%.9g",
-                   header=",".join(header), comments="")
+        cols = result.columns()
+        write_signals_csv(out / "signals.csv", list(cols), np.column_stack(list(cols.values())))
     if plots:
         from .plots import plot_run
 
@@ -396,6 +415,41 @@ def write_run(result: RunResult, out: str | Path, *, plots: bool = True, csv: bo
         if log:
             log(f"  {msg}")
     return out
+
+
+def write_signals_csv(path: str | Path, header, data) -> None:
+    """Write ``data`` (n, len(header)) as a project CSV. Every value keeps a decimal point
+    (``%#.9g``: 0 is ``0.00000000``), so a constant column reads back as float, not int64."""
+    np.savetxt(path, data, delimiter=",", fmt="%#.9g", header=",".join(header), comments="")
+
+
+_RUN_FILES = ("signals.npz", "scenario.json", "metrics.json")
+
+
+def load_run(path: str | Path) -> RunResult:
+    """Read a run folder written by :func:`write_run` (``cocarry demo`` / ``simulate``) back
+    into a :class:`RunResult`: the log from ``signals.npz`` (the same keys as
+    :attr:`RunResult.log`), the scenario from ``scenario.json``, the metrics from
+    ``metrics.json``; ``info["folder"]`` is the folder. ``load_run(dir).to_dataframe()`` has
+    the columns of the folder's ``signals.csv``."""
+    from .scenario import scenario_from_dict
+
+    p = Path(path)
+    if not p.is_dir():
+        raise CocarryError(f"load_run: no run folder at {p}")
+    missing = [f for f in _RUN_FILES if not (p / f).exists()]
+    if missing:
+        raise CocarryError(f"load_run: {p} is not a run folder: no {', '.join(missing)}")
+    with np.load(p / "signals.npz") as z:
+        log = {k: z[k] for k in z.files}
+    lacking = [k for k in ("t", *LOG_LAYOUT) if k not in log]
+    if lacking:
+        raise CocarryError(f"load_run: {p / 'signals.npz'} is not a simulated run's log: no "
+                           f"{', '.join(lacking)}")
+    scen = scenario_from_dict(json.loads((p / "scenario.json").read_text()),
+                              source=str(p / "scenario.json"), check_components=False)
+    metrics = json.loads((p / "metrics.json").read_text())
+    return RunResult(scenario=scen, log=log, metrics=metrics, info={"folder": str(p)})
 
 
 def load_metrics(path: str | Path) -> dict:

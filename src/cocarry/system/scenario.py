@@ -436,13 +436,19 @@ class Scenario:
 
     def replace(self, **tables) -> Scenario:
         """A copy with some tables' keys changed, e.g. ``replace(predictor={"name": "none"})``,
-        validated again."""
+        validated again. A new component ``name`` (``[predictor]``, ``[estimator]``) resets
+        that table's ``settings`` (the old component's settings rarely fit the new one) unless
+        ``settings`` are given too; top-level keys are values (``replace(name="mine")``)."""
         raw = self.to_dict()          # validated values, unset optional keys (None) dropped
         for table, changes in tables.items():
             if table in TOP:
                 raw[table] = changes
-            else:
-                raw.setdefault(table, {}).update(copy.deepcopy(changes))
+                continue
+            old = raw.setdefault(table, {})
+            if table in _COMPONENTS and isinstance(changes, dict) and "name" in changes \
+                    and changes["name"] != old.get("name") and "settings" not in changes:
+                old["settings"] = {}
+            old.update(copy.deepcopy(changes))
         return scenario_from_dict(raw, source=self.source)
 
     def to_dict(self) -> dict:
@@ -451,6 +457,10 @@ class Scenario:
             return {k: clean(v) if isinstance(v, dict) else v for k, v in d.items()
                     if v is not None}
         return clean(copy.deepcopy(self.data))
+
+
+_COMPONENTS = ("predictor", "estimator")
+"""Tables whose ``settings`` belong to their ``name`` (:meth:`Scenario.replace`)."""
 
 
 def scenario_from_dict(raw: dict, source: str = "<dict>",

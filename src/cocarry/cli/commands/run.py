@@ -131,6 +131,7 @@ def _robot_run(args, scen, n, limits, servo) -> int:
     from ...robot import rtde_cli
     from ...robot.rtde_loop import run_pipeline
     from ...system import Pipeline
+    from ...system.runner import write_signals_csv
     from .._common import write_json
 
     if scen["predictor"]["name"] == "oracle":
@@ -179,8 +180,7 @@ def _robot_run(args, scen, n, limits, servo) -> int:
         out = Path(args.out)
         out.mkdir(parents=True, exist_ok=True)
         header, data = res.columns()
-        np.savetxt(out / "signals.csv", data, delimiter=",", fmt="%.9g", header=",".join(header),
-                   comments="")
+        write_signals_csv(out / "signals.csv", header, data)
         np.savez_compressed(out / "signals.npz", **res.log)
         write_json(out / "metrics.json", metrics)
         write_json(out / "scenario.json", scen.to_dict())
