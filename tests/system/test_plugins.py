@@ -169,3 +169,69 @@ def test_the_docs_kalman_example_is_this_predictor():
     for xk in x:
         np.testing.assert_allclose(b.step(xk, np.zeros(3)), a.step(xk, np.zeros(3)))
     assert abs(a.step(x[-1], np.zeros(3))[0] - x[-1, 0]) > 1e-3   # it does extrapolate
+
+
+_USER_MODULE = '''
+import numpy as np
+from cocarry.impedance import ImpedanceEstimate
+
+
+class Lead:
+    """Predicts x + v·H·dt from the last two samples (a user's file outside the package)."""
+
+    def __init__(self, horizon, dt, k=1.0):
+        self.horizon, self.dt, self.k = horizon, dt, k
+
+    def reset(self, x0):
+        self.prev = np.asarray(x0, float)
+
+    def step(self, x, f):
+        v = (x - self.prev) / self.dt
+        self.prev = np.asarray(x, float)
+        return x + self.k * v * self.horizon * self.dt
+
+
+class Fixed:
+    def __init__(self, dt, damping=20.0):
+        self.damping = damping
+
+    def reset(self):
+        pass
+
+    def step(self, x, f):
+        return ImpedanceEstimate(mass=np.full(3, 3.0), damping=np.full(3, self.damping),
+                                 stiffness=np.zeros(3))
+'''
+
+
+def test_module_attribute_and_entry_point_names_work_in_a_scenario(tmp_path, monkeypatch):
+    from cocarry.intention import predictor_names
+    from cocarry.system.pipeline import Pipeline
+
+    (tmp_path / "user_plugins_mod.py").write_text(_USER_MODULE)
+    dist = tmp_path / "user_plugins-0.1.dist-info"
+    dist.mkdir()
+    (dist / "METADATA").write_text("Metadata-Version: 2.1\nName: user-plugins\nVersion: 0.1\n")
+    (dist / "entry_points.txt").write_text(
+        "[cocarry.predictors]\nlead-ep = user_plugins_mod:Lead\n"
+        "[cocarry.estimators]\nfixed-ep = user_plugins_mod:Fixed\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    by_module = _scenario(name="user_plugins_mod:Lead", horizon=7, settings={"k": 0.5}).replace(
+        estimator={"name": "user_plugins_mod:Fixed", "settings": {"damping": 31.0}})
+    pipe = Pipeline(by_module)
+    assert pipe.predictor.obj.k == 0.5 and pipe.predictor.horizon == 7
+    assert pipe.estimator.obj.damping == 31.0
+    assert "lead-ep" in predictor_names()
+    by_entry_point = _scenario(name="lead-ep", horizon=5).replace(
+        estimator={"name": "fixed-ep"})
+    pipe = Pipeline(by_entry_point)
+    assert type(pipe.predictor.obj).__name__ == "Lead" and pipe.predictor.horizon == 5
+    assert type(pipe.estimator.obj).__name__ == "Fixed"
+    # the pipeline's predictor is the object: one step through its Python interface
+    pipe.predictor.reset(np.zeros(3))
+    np.testing.assert_allclose(pipe.predictor.step([0.001, 0, 0], np.zeros(3)),
+                               [0.001 + 0.001 / DT * 5 * DT, 0, 0])
+    with pytest.raises(CocarryError, match="cannot import module 'no_such_mod'"):
+        _scenario(name="no_such_mod:X")
+    with pytest.raises(CocarryError, match="has no 'Nope'"):
+        _scenario(name="user_plugins_mod:Nope")

@@ -36,6 +36,7 @@ from .variable_damping import (
 )
 
 __all__ = [
+    "ENTRY_POINTS",
     "METHODS",
     "PROBE_KINDS",
     "TABLE_3_8",
@@ -67,6 +68,8 @@ __all__ = [
 METHODS = ("variable-damping", "iefd", "iefd5", "bayes", "online")
 
 _REGISTERED: dict = {}
+ENTRY_POINTS = "cocarry.estimators"
+"""The entry-point group under which an installed package declares estimator factories."""
 
 
 def register_estimator(name: str, factory) -> None:
@@ -85,21 +88,31 @@ def register_estimator(name: str, factory) -> None:
 
 
 def estimator_names() -> tuple[str, ...]:
-    """Every name :func:`make_estimator` accepts: :data:`METHODS` and the registered ones."""
-    return METHODS + tuple(_REGISTERED)
+    """Every name :func:`make_estimator` accepts: :data:`METHODS`, the registered ones and
+    those of installed packages (entry-point group ``cocarry.estimators``); also any
+    ``module:attribute`` naming a factory."""
+    from .._plugins import entry_point_names
+
+    return METHODS + tuple(_REGISTERED) + entry_point_names(ENTRY_POINTS)
 
 
 def make_estimator(name: str, dt: float = DEFAULT_DT, **settings):
-    """An online estimator by name (see the module docstring, or one registered with
-    :func:`register_estimator`); ``settings`` go to its class or factory.
+    """An online estimator by name (see the module docstring) or a user's factory
+    ``factory(dt, **settings)``: registered (:func:`register_estimator`), named
+    ``module:attribute`` or declared under the entry-point group ``cocarry.estimators``;
+    ``settings`` go to its class or factory.
 
     Unknown settings raise :class:`CocarryError` naming the key and listing the valid ones.
     """
     import inspect
 
-    if name in _REGISTERED:
+    from .._plugins import find_factory
+
+    factory = None if name in METHODS else find_factory(str(name), _REGISTERED, ENTRY_POINTS,
+                                                        "estimator")
+    if factory is not None:
         try:
-            obj = _REGISTERED[name](dt, **settings)
+            obj = factory(dt, **settings)
         except TypeError as exc:
             raise CocarryError(f"bad settings for {name}: {exc}") from None
         return as_online_estimator(obj, dt, name=name)

@@ -57,6 +57,7 @@ __all__ = [
     "THESIS_METHODS",
     "ARXSpec",
     "NarxNet",
+    "ENTRY_POINTS",
     "ObjectPredictor",
     "OnlinePredictor",
     "as_online_predictor",
@@ -94,6 +95,8 @@ THESIS_METHODS = ("arx-thesis", "arx", "narx")
 
 
 _REGISTERED: dict = {}
+ENTRY_POINTS = "cocarry.predictors"
+"""The entry-point group under which an installed package declares predictor factories."""
 
 
 def register_predictor(name: str, factory) -> None:
@@ -112,8 +115,12 @@ def register_predictor(name: str, factory) -> None:
 
 
 def predictor_names() -> tuple[str, ...]:
-    """Every name :func:`make_predictor` accepts: :data:`NAMES` and the registered ones."""
-    return NAMES + tuple(_REGISTERED)
+    """Every name :func:`make_predictor` accepts: :data:`NAMES`, the registered ones and those
+    of installed packages (entry-point group ``cocarry.predictors``); also any
+    ``module:attribute`` naming a factory."""
+    from .._plugins import entry_point_names
+
+    return NAMES + tuple(_REGISTERED) + entry_point_names(ENTRY_POINTS)
 
 
 def make_predictor(name: str, horizon: int, dt: float = DEFAULT_DT, **settings) -> OnlinePredictor:
@@ -121,13 +128,19 @@ def make_predictor(name: str, horizon: int, dt: float = DEFAULT_DT, **settings) 
     ahead.
 
     ``settings`` go to the method's class (e.g. ``lam=0.99`` for ``arx-online``, ``window=3``
-    for ``cv``, ``model=path`` for ``narx``, ``position=…`` for the oracles) or to a registered
-    factory (:func:`register_predictor`); unknown settings raise :class:`CocarryError`.
+    for ``cv``, ``model=path`` for ``narx``, ``position=…`` for the oracles) or to a user's
+    factory ``factory(horizon, dt, **settings)``: registered (:func:`register_predictor`),
+    named ``module:attribute`` (e.g. ``"mylab.predictors:KalmanCA"``) or declared by an
+    installed package under the entry-point group ``cocarry.predictors``. Unknown settings
+    raise :class:`CocarryError`.
     """
-    key = str(name).lower()
-    if key in _REGISTERED:
+    from .._plugins import find_factory
+
+    key = str(name) if ":" in str(name) else str(name).lower()
+    factory = None if key in NAMES else find_factory(key, _REGISTERED, ENTRY_POINTS, "predictor")
+    if factory is not None:
         try:
-            obj = _REGISTERED[key](horizon, dt, **settings)
+            obj = factory(horizon, dt, **settings)
         except TypeError as exc:
             raise CocarryError(f"predictor {name!r}: bad settings ({exc})") from None
         return as_online_predictor(obj, dt, name=key)

@@ -87,8 +87,9 @@ def make_predictor_or_none(name: str, horizon: int, dt: float, settings: dict | 
     from ..intention import make_predictor
 
     known = predictor_names()
-    if str(name).lower() not in known:
-        raise CocarryError(f"unknown predictor {name!r}; choose from {', '.join(known)}")
+    if ":" not in str(name) and str(name).lower() not in known:
+        raise CocarryError(f"unknown predictor {name!r}; choose from {', '.join(known)} "
+                           "(or module:attribute)")
     kwargs = _kwargs(settings or {}, "predictor")
     if name in _ORACLES:
         if settings:
@@ -123,8 +124,9 @@ def make_estimator_or_constant(name: str, dt: float, settings: dict | None = Non
     from ..impedance import make_estimator
 
     known = estimator_names()
-    if name not in known:
-        raise CocarryError(f"unknown estimator {name!r}; choose from {', '.join(known)}")
+    if ":" not in str(name) and name not in known:
+        raise CocarryError(f"unknown estimator {name!r}; choose from {', '.join(known)} "
+                           "(or module:attribute)")
     try:
         return make_estimator(name, dt, **_kwargs(settings or {}, "estimator"))
     except CocarryError:

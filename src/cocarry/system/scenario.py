@@ -282,7 +282,8 @@ SCHEMA: dict[str, dict[str, Key]] = {
         "name": Key("str", "none", "intention predictor from cocarry.intention (e.g. "
                     "arx-thesis, arx, arx-online, minjerk, hold, cv), one of the system's "
                     "minjerk-rates / human-inverse / oracle / oracle-freehand (ground truth) "
-                    "(cocarry.system.components), or none"),
+                    "(cocarry.system.components), none, or your own: a registered name, an "
+                    "entry point of cocarry.predictors or module:attribute (docs/api.md)"),
         "horizon": Key("int0+", 50, "prediction length in samples (thesis: 50)", "samples"),
         "settings": Key("table", {}, "keyword settings passed to make_predictor"),
         "max_lead": Key("number+", 0.05, "safety clamp on the predicted displacement |x̂ − x| "
@@ -301,7 +302,9 @@ SCHEMA: dict[str, dict[str, Key]] = {
     },
     "estimator": {
         "name": Key("str", "constant", "impedance estimator from cocarry.impedance (e.g. "
-                    "variable-damping) or constant (the admittance values below)"),
+                    "variable-damping), constant (the admittance values below), or your own: a "
+                    "registered name, an entry point of cocarry.estimators or module:attribute "
+                    "(docs/api.md)"),
         "settings": Key("table", {}, "keyword settings passed to make_estimator"),
         "use_mass": Key("bool", False, "take the estimate's mass as the admittance mass "
                         "(default: keep admittance.mass, as the thesis did)"),

@@ -1,0 +1,48 @@
+"""Finding a user's predictor / estimator factory by name: registered in this process, written
+as ``module:attribute`` (a scenario can name a class in any importable module), or declared by
+an installed package under an entry-point group (``cocarry.predictors``, ``cocarry.estimators``).
+"""
+
+from __future__ import annotations
+
+import importlib
+from importlib import metadata
+
+from .errors import CocarryError
+
+__all__ = ["entry_point_names", "find_factory"]
+
+
+def entry_point_names(group: str) -> tuple[str, ...]:
+    """The names installed packages declare under the entry-point ``group``."""
+    return tuple(ep.name for ep in metadata.entry_points(group=group))
+
+
+def find_factory(name: str, registered: dict, group: str, what: str):
+    """The factory of ``name``: ``registered[name]``, the attribute of ``module:attribute``
+    (imported), or the entry point ``name`` of ``group``; ``None`` if ``name`` is none of
+    these. Import failures are :class:`CocarryError` naming ``what`` and the name."""
+    if name in registered:
+        return registered[name]
+    if ":" in name:
+        mod, _, attr = name.partition(":")
+        try:
+            obj = importlib.import_module(mod)
+        except ImportError as exc:
+            raise CocarryError(f"{what} {name!r}: cannot import module {mod!r} ({exc}); is it "
+                               "on the Python path?") from None
+        for part in attr.split("."):
+            try:
+                obj = getattr(obj, part)
+            except AttributeError:
+                raise CocarryError(f"{what} {name!r}: module {mod!r} has no {attr!r}") from None
+        return obj
+    for ep in metadata.entry_points(group=group):
+        if ep.name == name:
+            try:
+                return ep.load()
+            except Exception as exc:    # noqa: BLE001 - any import error of the plug-in
+                raise CocarryError(f"{what} {name!r}: the entry point {ep.value!r} of group "
+                                   f"{group!r} failed to load ({type(exc).__name__}: "
+                                   f"{exc})") from None
+    return None
