@@ -12,3 +12,15 @@ class CocarryError(ValueError):
 
 class DataFormatError(CocarryError):
     """A file could not be read because its content does not match the expected format."""
+
+
+class OutputError(CocarryError):
+    """An output file or folder could not be written (the message names it and the reason,
+    e.g. "No space left on device"); see :mod:`cocarry.outputs`. The CLI exits with status 4."""
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM, raised like Ctrl-C's KeyboardInterrupt so that the same clean-up runs (the
+    robot is stopped, a run folder is marked ``interrupted``); ``signal_name`` says which."""
+
+    signal_name = "SIGTERM"

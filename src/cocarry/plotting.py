@@ -17,11 +17,16 @@ __all__ = ["AXIS_COLORS", "AXIS_NAMES", "plot_trajectory", "save"]
 
 
 def save(fig, path: str | Path, dpi: int = 110) -> Path:
-    """Save ``fig`` to ``path`` (creating folders) and close it."""
+    """Save ``fig`` to ``path`` (creating folders, atomically: :mod:`cocarry.outputs`) and close
+    it; the format follows the suffix."""
+    from .outputs import atomic_path
+
     p = Path(path)
-    p.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(p, dpi=dpi, bbox_inches="tight")
-    plt.close(fig)
+    try:
+        with atomic_path(p) as tmp:
+            fig.savefig(tmp, dpi=dpi, bbox_inches="tight", format=p.suffix.lstrip(".") or None)
+    finally:
+        plt.close(fig)
     return p
 
 

@@ -196,6 +196,6 @@ def test_record_killed_leaves_the_samples_on_disk(fresh, tmp_path):
 def test_record_to_an_unwritable_place_fails_before_touching_the_robot(fresh):
     rc, out, err, _ = finish(cocarry("record", "--robot", fresh.host, "--out", "/proc/x.csv",
                                      "--duration", "5"))
-    assert rc == 2
+    assert rc == 4
     assert "cannot write the recording to /proc/x.partial.csv" in err
     assert fresh.stats()["rtde_connections"] == 0

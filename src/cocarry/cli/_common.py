@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import numpy as np
@@ -39,16 +38,8 @@ def parse_matrix(text: str, name: str) -> np.ndarray:
 
 
 def write_json(path: str | Path, payload: dict) -> Path:
-    """Write ``payload`` as indented JSON, creating parent folders."""
-    p = Path(path)
-    p.parent.mkdir(parents=True, exist_ok=True)
-    p.write_text(json.dumps(payload, indent=2, default=_json_default) + "\n")
-    return p
+    """Write ``payload`` as indented, strict JSON, atomically (:func:`cocarry.outputs.write_json`:
+    non-finite numbers become ``null``, listed under ``"non_finite"``)."""
+    from ..outputs import write_json as _write
 
-
-def _json_default(obj):
-    if isinstance(obj, np.generic):
-        return obj.item()
-    if isinstance(obj, np.ndarray):
-        return obj.tolist()
-    raise TypeError(f"not JSON serialisable: {type(obj).__name__}")
+    return _write(path, payload)

@@ -155,11 +155,11 @@ class NarxNet:
         p = Path(path)
         if p.suffix != ".npz":
             raise CocarryError(f"model file must end in .npz, got {p.name!r}")
-        p.parent.mkdir(parents=True, exist_ok=True)
-        np.savez_compressed(p, W1=self.W1, b1=self.b1, W2=self.W2,
-                            scales=np.array([self.u_scale, self.d_scale, self.a_scale, self.dt]),
-                            meta=np.array(json.dumps(self.meta)), kind=np.array("cocarry-narx-1"))
-        return p
+        from ..outputs import save_npz
+
+        return save_npz(p, W1=self.W1, b1=self.b1, W2=self.W2,
+                        scales=np.array([self.u_scale, self.d_scale, self.a_scale, self.dt]),
+                        meta=np.array(json.dumps(self.meta)), kind=np.array("cocarry-narx-1"))
 
 
 def load_narx(path: str | Path | None = None) -> NarxNet:

@@ -108,8 +108,10 @@ def make_rtde_backend(host: str, limits: MonitorLimits, servo: ServoSettings | N
 @contextmanager
 def sigterm_as_interrupt():
     """Turn SIGTERM into ``KeyboardInterrupt`` so ``kill`` stops the robot like Ctrl-C does."""
+    from ..errors import Terminated
+
     def _handler(signum, frame):
-        raise KeyboardInterrupt
+        raise Terminated
 
     try:
         old = signal.signal(signal.SIGTERM, _handler)

@@ -37,7 +37,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import CocarryError
+from ..errors import CocarryError, OutputError
 from ..trajectories import Trajectory
 from .backend import RobotState
 
@@ -67,7 +67,7 @@ class Recording:
                 self._fd = os.open(self.stream, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o644)
                 os.write(self._fd, (",".join(STREAM_COLUMNS) + "\n").encode())
             except OSError as exc:
-                raise CocarryError(f"cannot write the recording to {self.stream}: "
+                raise OutputError(f"cannot write the recording to {self.stream}: "
                                    f"{exc.strerror or exc}") from None
 
     def __len__(self) -> int:

@@ -71,6 +71,8 @@ def render_animation(result, path: str | Path, *, fps: int = 20, width: int = 48
         renderer.close()
     import imageio.v2 as imageio
 
-    path.parent.mkdir(parents=True, exist_ok=True)
-    imageio.mimsave(path, frames, duration=1.0 / fps, loop=0)
+    from ..outputs import atomic_path
+
+    with atomic_path(path) as tmp:
+        imageio.mimsave(tmp, frames, duration=1.0 / fps, loop=0)
     return f"animation {path} ({len(frames)} frames, {len(frames) / fps:.1f} s)"

@@ -26,8 +26,8 @@ from .metrics import compute_metrics
 from .scenario import Scenario
 
 __all__ = ["CONTROLLER_KEYS", "LOG_LAYOUT", "WORLD_KEYS", "CycleRecorder", "RunResult",
-           "SimulatedHuman", "attach_human", "build_run", "run_scenario", "warm_up_kernels",
-           "write_run"]
+           "RUN_ARTEFACTS", "SimulatedHuman", "attach_human", "build_run", "run_folder",
+           "run_scenario", "warm_up_kernels", "write_run"]
 
 LOG_LAYOUT: dict[str, tuple[str, ...]] = COLUMNS
 """name -> column names in signals.csv (declared once, :data:`cocarry.core.log.COLUMNS`)."""
@@ -293,36 +293,59 @@ def finish_run(scen: Scenario, log: dict, backend, model, n: int, *, wall: float
                      info={"n_planned": n, "model_timestep": model.opt.timestep})
 
 
-def write_run(result: RunResult, out: str | Path, *, plots: bool = True, csv: bool = True,
-              animation: bool = False, log: Callable[[str], None] | None = None) -> Path:
-    """Write a run folder; returns its path. ``animation`` renders ``animation.gif`` too."""
-    from ..cli._common import write_json
+RUN_ARTEFACTS = ("metrics.json", "scenario.json", "signals.npz", "signals.csv",
+                 "animation.gif")
+"""The files of a run folder besides the figures (:data:`cocarry.system.plots.FIGURES`) and
+``run.json``: what :class:`cocarry.outputs.RunFolder` removes from a reused folder."""
 
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
-    write_json(out / "metrics.json", result.metrics)
-    write_json(out / "scenario.json", result.scenario.to_dict())
-    np.savez_compressed(out / "signals.npz", **result.log)
+
+def run_folder(out: str | Path):
+    """A :class:`cocarry.outputs.RunFolder` for :func:`write_run` (enter it before the run:
+    that checks the folder is writable and removes a previous run's files)."""
+    from ..outputs import RunFolder
+    from .plots import FIGURES
+
+    return RunFolder(out, artefacts=(*RUN_ARTEFACTS, *FIGURES))
+
+
+def write_run(result: RunResult, out, *, plots: bool = True, csv: bool = True,
+              animation: bool = False, log: Callable[[str], None] | None = None) -> Path:
+    """Write a run folder; returns its path. ``animation`` renders ``animation.gif`` too.
+
+    ``out``: a folder name, or an entered :func:`run_folder` (the CLI's way: its ``run.json``
+    then says ``complete`` only when the command ends well). Every file is written atomically;
+    ``metrics.json`` is written after the signals and figures, and ``run.json`` last."""
+    from ..outputs import RunFolder, save_csv, save_npz, write_json
+
+    if not isinstance(out, RunFolder):
+        with run_folder(out) as folder:
+            return write_run(result, folder, plots=plots, csv=csv, animation=animation,
+                             log=log)
+    folder = out
+    save_npz(folder.file("signals.npz"), **result.log)
     if csv:
         header, data = ["t"], [result.log["t"][:, None]]
         for name, colnames in LOG_LAYOUT.items():
             header += list(colnames)
             data.append(result.log[name])
-        np.savetxt(out / "signals.csv", np.hstack(data), delimiter=",", fmt="%.9g",
-                   header=",".join(header), comments="")
+        save_csv(folder.file("signals.csv"), np.hstack(data), header)
+    write_json(folder.file("scenario.json"), result.scenario.to_dict())
     if plots:
-        from .plots import plot_run
+        from .plots import FIGURES, plot_run
 
-        for p in plot_run(result, out):
+        for name in FIGURES:   # recorded first: an interrupted run's figures are listed too
+            folder.file(name)
+        for p in plot_run(result, folder.path):
             if log:
                 log(f"  figure {p}")
     if animation:
         from .render import render_animation
 
-        msg = render_animation(result, out / "animation.gif")
+        msg = render_animation(result, folder.file("animation.gif"))
         if log:
             log(f"  {msg}")
-    return out
+    write_json(folder.file("metrics.json"), result.metrics)
+    return folder.path
 
 
 def load_metrics(path: str | Path) -> dict:

@@ -122,7 +122,6 @@ class Dataset:
         p = Path(path)
         if p.suffix != ".npz":
             raise CocarryError(f"dataset file must end in .npz, got {p.name!r}")
-        p.parent.mkdir(parents=True, exist_ok=True)
         payload = dict(
             params=np.array(json.dumps(self.params)),
             format_version=np.array(FORMAT_VERSION),
@@ -133,8 +132,9 @@ class Dataset:
         )
         if with_samples:
             payload.update(self.arrays())
-        np.savez(p, **payload)
-        return p
+        from ..outputs import save_npz
+
+        return save_npz(p, compressed=False, **payload)
 
 
 def generate_dataset(

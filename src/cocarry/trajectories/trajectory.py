@@ -202,12 +202,9 @@ class Trajectory:
 
     def to_csv(self, path: str | Path) -> Path:
         """Write the project CSV (header row; columns as in :meth:`columns`)."""
-        p = Path(path)
-        if p.parent and not p.parent.exists():
-            p.parent.mkdir(parents=True, exist_ok=True)
-        np.savetxt(p, self.to_array(), delimiter=",", header=",".join(self.columns()),
-                   comments="", fmt="%.17g")
-        return p
+        from ..outputs import save_csv
+
+        return save_csv(path, self.to_array(), self.columns(), fmt="%.17g")
 
 
 def _read_table(path: str | Path) -> tuple[list[str], np.ndarray]:
@@ -334,11 +331,9 @@ def write_thesis_recording(traj: Trajectory, path: str | Path) -> Path:
     rot = Rotation.from_quat(np.column_stack([q[:, 1:], q[:, 0]]))
     f_tcp = rot.inv().apply(traj.force)
     data = np.hstack([traj.position, rot.as_rotvec(), f_tcp, traj.joints])
-    p = Path(path)
-    p.parent.mkdir(parents=True, exist_ok=True)
-    np.savetxt(p, data, delimiter=", ", header=", ".join(THESIS_COLUMNS), comments="",
-               fmt="%.17g")
-    return p
+    from ..outputs import save_csv
+
+    return save_csv(path, data, THESIS_COLUMNS, fmt="%.17g", delimiter=", ")
 
 
 def detect_format(path: str | Path) -> str:

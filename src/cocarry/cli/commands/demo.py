@@ -23,7 +23,9 @@ DESCRIPTION = __doc__
 
 
 def add_arguments(parser):
-    parser.add_argument("--out", default="runs/demo", help="run folder (default: runs/demo)")
+    parser.add_argument("--out", default="runs/demo",
+                        help="run folder (default: runs/demo); a reused folder's previous run "
+                        "files are removed first, run.json says whether the run completed")
     parser.add_argument("--scenario", default="thesis-ch6",
                         help="shipped scenario name or TOML file (default: thesis-ch6)")
     parser.add_argument("--no-animation", action="store_true", help="skip the GIF")
@@ -33,6 +35,7 @@ def add_arguments(parser):
 def run(args) -> int:
     from ...system import run_scenario, write_run
     from ...system.cli_support import progress_bar, resolve_scenario, summary_lines
+    from ...system.runner import run_folder
 
     t0 = time.perf_counter()
     scen = resolve_scenario(args.scenario)
@@ -43,13 +46,14 @@ def run(args) -> int:
           f"estimator {scen['estimator']['name']}, {scen['object']['kind']} "
           f"{scen['object']['length']:g} m / {scen['object']['mass']:g} kg, "
           f"{scen.duration:.1f} s")
-    cb, close = progress_bar("simulating", not args.quiet)
-    try:
-        result = run_scenario(scen, progress=cb)
-    finally:
-        close()
-    print("writing figures, log and animation ...")
-    out = write_run(result, args.out, animation=not args.no_animation, log=print)
+    with run_folder(args.out) as folder:   # checks the folder now, run.json written last
+        cb, close = progress_bar("simulating", not args.quiet)
+        try:
+            result = run_scenario(scen, progress=cb)
+        finally:
+            close()
+        print("writing figures, log and animation ...")
+        out = write_run(result, folder, animation=not args.no_animation, log=print)
     for line in summary_lines(result, out):
         print(line)
     print(f"demo: done in {time.perf_counter() - t0:.1f} s")

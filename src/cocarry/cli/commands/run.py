@@ -2,10 +2,10 @@
 
 from __future__ import annotations
 
+import contextlib
 import os
 import sys
 import time
-from pathlib import Path
 
 from ...robot.rtde_cli import SAFETY_HELP
 
@@ -33,8 +33,12 @@ Before moving the real robot the command asks for confirmation (type 'yes'), unl
 --out DIR writes signals.csv/.npz (incl. the clamped pose actually sent), metrics.json and
 scenario.json (dry runs: the same run folder and figures as `cocarry simulate`).
 
+--out DIR is checked writable before anything starts; a reused folder's previous run files are
+removed first, and its run.json (written last) says complete, interrupted (Ctrl-C, SIGTERM) or
+failed (a safety stop, with the reason).
+
 Exit status: 0 done, 2 bad arguments or robot not reachable, 3 robot stopped by a safety rule,
-130 interrupted.
+4 the run folder could not be written, 130 interrupted (docs/cli.md).
 
 {SAFETY_HELP}"""
 
@@ -92,8 +96,6 @@ def run(args) -> int:
     from ...robot import rtde_cli
     from ...system.cli_support import resolve_scenario
 
-    if args.out is not None and Path(args.out).exists() and not Path(args.out).is_dir():
-        raise CocarryError(f"--out: {args.out} exists and is not a folder")
     if args.robot is not None and args.no_realtime:
         raise CocarryError("--no-realtime: only for --dry-run (the robot sets the pace)")
     if args.dry_run and (args.keep_payload_compensation or args.yes):
@@ -102,9 +104,25 @@ def run(args) -> int:
     n = _n_cycles(args, scen)
     limits = rtde_cli.limits_from_args(args)
     servo = rtde_cli.servo_from_args(args)
-    if args.dry_run:
-        return _dry_run(args, scen, n, limits)
-    return _robot_run(args, scen, n, limits, servo)
+    from ...robot.rtde_calls import exit_process
+    from ...system.runner import run_folder
+
+    # the run folder is made (and so checked writable) before the robot is touched
+    with (run_folder(args.out) if args.out else contextlib.nullcontext()) as folder:
+        if args.dry_run:
+            return _dry_run(args, scen, n, limits, folder)
+        status, abandoned = _robot_run(args, scen, n, limits, servo, folder)
+    return exit_process(status, abandoned)
+
+
+def _outcome(folder, res) -> None:
+    """The run folder's final status from the loop's result."""
+    if folder is None:
+        return
+    if res.interrupted:
+        folder.outcome = ("interrupted", "interrupted, robot stopped")
+    elif res.stop_reason:
+        folder.outcome = ("failed", f"robot stopped: {res.stop_reason}")
 
 
 def _progress(args, desc):
@@ -124,10 +142,10 @@ def object_wrist_torque(scen) -> float:
     return float(obj["mass"]) * GRAVITY * float(obj["length"]) / 2.0
 
 
-def _robot_run(args, scen, n, limits, servo) -> int:
-    import numpy as np
-
+def _robot_run(args, scen, n, limits, servo, folder) -> tuple[int, tuple]:
+    """Exit status and the connection's abandoned objects (for ``exit_process``)."""
     from ...errors import CocarryError
+    from ...outputs import save_csv, save_npz
     from ...robot import rtde_cli
     from ...robot.rtde_loop import run_pipeline
     from ...system import Pipeline
@@ -155,7 +173,9 @@ def _robot_run(args, scen, n, limits, servo) -> int:
               f"{limits.max_step:g} m). Keep the emergency stop at hand.")
         if input("run: type 'yes' to start: ").strip().lower() != "yes":
             print("run: not started")
-            return 0
+            if folder is not None:
+                folder.outcome = ("failed", "not started (not confirmed)")
+            return 0, ()
     # compile (or load) the loop's kernels before connecting: a cold numba cache takes seconds,
     # and nothing may hold up the cycles between setWatchdog and the loop
     from ...system.runner import warm_up_kernels
@@ -175,19 +195,16 @@ def _robot_run(args, scen, n, limits, servo) -> int:
     metrics = _loop_metrics(res, limits, "robot")
     metrics.update(robot=args.robot, scenario=scen.name,
                    servo={"lookahead_time": servo.lookahead_time, "gain": servo.gain})
-    if args.out:
-        out = Path(args.out)
-        out.mkdir(parents=True, exist_ok=True)
+    abandoned = getattr(getattr(robot, "connection", None), "abandoned", ())
+    if folder is not None:
         header, data = res.columns()
-        np.savetxt(out / "signals.csv", data, delimiter=",", fmt="%.9g", header=",".join(header),
-                   comments="")
-        np.savez_compressed(out / "signals.npz", **res.log)
-        write_json(out / "metrics.json", metrics)
-        write_json(out / "scenario.json", scen.to_dict())
-        print(f"run: wrote {out}")
-    from ...robot.rtde_calls import exit_process
-
-    return exit_process(_report(res), getattr(getattr(robot, "connection", None), "abandoned", ()))
+        save_csv(folder.file("signals.csv"), data, header)
+        save_npz(folder.file("signals.npz"), **res.log)
+        write_json(folder.file("scenario.json"), scen.to_dict())
+        write_json(folder.file("metrics.json"), metrics)
+        _outcome(folder, res)
+        print(f"run: wrote {folder}")
+    return _report(res), abandoned
 
 
 def _report(res) -> int:
@@ -205,7 +222,7 @@ def _report(res) -> int:
     return 0
 
 
-def _dry_run(args, scen, n, limits) -> int:
+def _dry_run(args, scen, n, limits, folder) -> int:
     """The real-robot loop (:func:`cocarry.robot.rtde_loop.run_pipeline`) with the simulation
     backend and the simulated human of ``cocarry simulate``, logged like it."""
     import dataclasses
@@ -265,6 +282,7 @@ def _dry_run(args, scen, n, limits) -> int:
     wall = time.perf_counter() - wall0
     m = ctx.get("n", 0)  # complete cycles (a stop mid-cycle leaves a partial last row)
     if m < 2:
+        _outcome(folder, res)
         return _report(res)
     log = {**{k: v[:m] for k, v in res.log.items()}, **rec.rows(m, WORLD_KEYS)}
     metrics = compute_metrics(log, wall_time=wall, fault=res.stop_reason,
@@ -275,9 +293,9 @@ def _dry_run(args, scen, n, limits) -> int:
         "" if pacer else " (not real time)"))
     result = RunResult(scenario=scen, log=log, metrics=metrics,
                        info={"n_planned": n, "model_timestep": model.opt.timestep})
-    folder = None
-    if args.out:
-        folder = write_run(result, args.out, plots=not args.no_plots, log=print)
-    for line in summary_lines(result, folder):
+    if folder is not None:
+        write_run(result, folder, plots=not args.no_plots, log=print)
+        _outcome(folder, res)
+    for line in summary_lines(result, None if folder is None else folder.path):
         print(line)
     return _report(res)

@@ -20,7 +20,10 @@ DESCRIPTION = __doc__
 def add_arguments(parser):
     parser.add_argument("--scenario", required=True,
                         help="scenario TOML file (or the name of a shipped scenario)")
-    parser.add_argument("--out", default=None, help="run folder (default: runs/<scenario name>)")
+    parser.add_argument("--out", default=None,
+                        help="run folder (default: runs/<scenario name>); a reused folder's "
+                        "previous run files are removed first, run.json says whether the run "
+                        "completed")
     parser.add_argument("--json", default=None, help="also write the metrics to this JSON file")
     parser.add_argument("--animation", action="store_true", help="render an animation GIF")
     parser.add_argument("--no-plots", action="store_true", help="skip the figures")
@@ -29,21 +32,26 @@ def add_arguments(parser):
 
 
 def run(args) -> int:
+    from ...outputs import check_writable
     from ...system import run_scenario, write_run
     from ...system.cli_support import progress_bar, resolve_scenario, summary_lines
+    from ...system.runner import run_folder
     from .._common import write_json
 
     scen = resolve_scenario(args.scenario)
     out = args.out or f"runs/{scen.name}"
-    cb, close = progress_bar(f"simulating {scen.name}", not args.quiet)
-    try:
-        result = run_scenario(scen, progress=cb)
-    finally:
-        close()
-    folder = write_run(result, out, plots=not args.no_plots, csv=not args.no_csv,
-                       animation=args.animation, log=print)
     if args.json:
-        write_json(args.json, result.metrics)
-    for line in summary_lines(result, folder):
+        check_writable(args.json)
+    with run_folder(out) as folder:     # checks the folder now, run.json written last
+        cb, close = progress_bar(f"simulating {scen.name}", not args.quiet)
+        try:
+            result = run_scenario(scen, progress=cb)
+        finally:
+            close()
+        write_run(result, folder, plots=not args.no_plots, csv=not args.no_csv,
+                  animation=args.animation, log=print)
+        if args.json:
+            write_json(args.json, result.metrics)
+    for line in summary_lines(result, folder.path):
         print(line)
     return 0 if result.metrics["stable"] else 1
