@@ -10,6 +10,7 @@ Use these instead of ``open(..., "w")``, ``Path.write_text``, ``np.savez``, ``np
 ``with atomic_path(path) as tmp: writer(tmp)``   any other writer that takes a file name
                                   (``fig.savefig(tmp)``, ``imageio.mimsave(tmp, ...)``)
 ``check_writable(path)``           call before long work: fails now, not after an hour
+``make_folder(path)``              the same for an output folder (created)
 ``RunFolder(path)``                a folder of results with a ``run.json`` status (below)
 
 **Atomic.** A file is written to a hidden temporary name in its destination folder
@@ -71,8 +72,9 @@ from pathlib import Path
 
 from .errors import CocarryError, OutputError
 
-__all__ = ["RUN_JSON", "RunFolder", "atomic_path", "check_writable", "json_text", "save_csv",
-           "save_npz", "set_command", "strict_json", "write_bytes", "write_json", "write_text"]
+__all__ = ["RUN_JSON", "RunFolder", "atomic_path", "check_writable", "json_text", "make_folder",
+           "save_csv", "save_npz", "set_command", "strict_json", "write_bytes", "write_json",
+           "write_text"]
 
 RUN_JSON = "run.json"
 """Name of a run folder's status file."""
@@ -245,6 +247,8 @@ def strict_json(obj, where: str = "", found: list[str] | None = None):
         return strict_json(obj.tolist(), where, found)
     if isinstance(obj, np.generic):
         return strict_json(obj.item(), where, found)
+    if hasattr(obj, "__float__"):
+        return strict_json(float(obj), where, found)
     raise TypeError(f"not JSON serialisable at {where or '$'}: {type(obj).__name__}")
 
 
@@ -302,6 +306,25 @@ def check_writable(path: str | Path) -> Path:
     except OSError as exc:
         raise _error("write", path, exc) from None
     return Path(path)
+
+
+def make_folder(path: str | Path) -> Path:
+    """Create the folder ``path`` (and its parents) and check that files can be created in it,
+    or raise :class:`OutputError`. Call before long work that writes into it."""
+    p = Path(path)
+    if p.exists() and not p.is_dir():
+        raise OutputError(f"cannot write into {p}: it exists and is not a folder")
+    try:
+        p.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(dir=p, prefix=".cocarry-check.", suffix=_PARTIAL)
+        os.close(fd)
+        os.unlink(tmp)
+    except (FileExistsError, NotADirectoryError):
+        raise OutputError(f"cannot write into {p}: a part of it is a file, not a folder") \
+            from None
+    except OSError as exc:
+        raise _error("write into", p, exc) from None
+    return p
 
 
 def _now() -> str:

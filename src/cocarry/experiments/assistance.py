@@ -31,11 +31,12 @@ Writes ``assistance.md`` (the table), ``assistance.json`` and ``assistance.png``
 from __future__ import annotations
 
 import copy
-import json
 import time
 from pathlib import Path
 
 import numpy as np
+
+from ..outputs import make_folder, write_json, write_text
 
 NAME = "assistance"
 HELP = "compare fixed damping, variable damping, + intention predictor, best combination"
@@ -374,7 +375,7 @@ def run(args) -> int:
     if bad or not trajs:
         raise CocarryError(f"--trajectories: unknown {bad}; choose from {preset_names()}")
     out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
+    make_folder(out)
     t0 = time.perf_counter()
     if getattr(args, "ablations", False):
         from ..system import run_scenario
@@ -389,16 +390,15 @@ def run(args) -> int:
                              + ("" if m["stable"] else " (unstable)"))
             lines.append(f"| {label} | " + " | ".join(cells) + " |")
             print(lines[-1], flush=True)
-        (out / "ablations.md").write_text("\n".join(lines) + "\n")
+        write_text(out / "ablations.md", "\n".join(lines) + "\n")
         print(f"assistance: wrote {out}/ablations.md in {time.perf_counter() - t0:.0f} s")
         return 0
     print(f"assistance: {len(trajs)} trajectories x {len(conditions(trajs[0]))} conditions")
     res = run_all(trajs)
     summ = summarise(res)
     md = table_markdown(res, summ)
-    (out / "assistance.md").write_text(md)
-    (out / "assistance.json").write_text(json.dumps({"results": res, "summary": summ},
-                                                    indent=2, default=float) + "\n")
+    write_text(out / "assistance.md", md)
+    write_json(out / "assistance.json", {"results": res, "summary": summ})
     plot(res, summ, out / "assistance.png")
     print(md)
     print(f"assistance: wrote {out}/assistance.md, .json, .png in "

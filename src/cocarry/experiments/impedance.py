@@ -15,11 +15,12 @@ Writes ``report.md``, ``results.json`` and figures to ``--out``.
 
 from __future__ import annotations
 
-import json
 import time
 from pathlib import Path
 
 import numpy as np
+
+from ..outputs import make_folder, write_json, write_text
 
 NAME = "impedance"
 HELP = "IEFD on thesis data (Tables 3.6-3.7) and every estimator vs ground truth on a grid"
@@ -343,7 +344,7 @@ def write_report(out: Path, results: dict, command: str) -> Path:
                          f"{s['kind']} | " + " | ".join(cells) + " |")
         lines.append("")
     p = out / "report.md"
-    p.write_text("\n".join(lines) + "\n")
+    write_text(p, "\n".join(lines) + "\n")
     return p
 
 
@@ -378,7 +379,7 @@ def plot_step(out: Path) -> Path:
 
 def run(args) -> int:
     out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
+    make_folder(out)
     if args.humans < 1:
         raise ValueError("--humans: must be >= 1")
     t0 = time.perf_counter()
@@ -397,7 +398,7 @@ def run(args) -> int:
     cmd = "cocarry experiment impedance" + (f" --humans {args.humans}"
                                             if args.humans != 24 else "") + \
         (" --quick" if args.quick else "")
-    (out / "results.json").write_text(json.dumps(results, indent=1, default=float))
+    write_json(out / "results.json", results, indent=1)
     rep = write_report(out, results, cmd)
     print(f"impedance: wrote {rep}, results.json, online_step.png in {results['elapsed_s']:.0f} s")
     return 0

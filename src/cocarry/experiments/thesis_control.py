@@ -16,6 +16,8 @@ from pathlib import Path
 
 import numpy as np
 
+from ..outputs import make_folder, write_text
+
 NAME = "thesis-control"
 HELP = "reproduce thesis Figs. 4.3-4.5 and 4.7-4.9 (admittance, IK, PD + gravity) as PNGs"
 DESCRIPTION = __doc__
@@ -264,7 +266,7 @@ def run(args) -> int:
     from ..robot.ur10e_model import MAX_TORQUE
 
     out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
+    make_folder(out)
     t0 = time.perf_counter()
     t, wrench, pos, quat, joints = run_admittance_test(args.force, args.torque, args.duration)
     rpy = np.unwrap(quat_to_euler_xyz(quat), axis=0)
@@ -336,13 +338,13 @@ def run(args) -> int:
         "",
         "Figures: " + ", ".join(p.name for p in files),
     ]
-    (out / "thesis_control.md").write_text("\n".join(lines) + "\n")
+    write_text(out / "thesis_control.md", "\n".join(lines) + "\n")
     for line in lines[4:13]:
         print(line)
     if args.checks:
         rows = ["# Issue-5 acceptance checks", "", "| check | value |", "|---|---|",
                 *acceptance_checks()]
-        (out / "checks.md").write_text("\n".join(rows) + "\n")
+        write_text(out / "checks.md", "\n".join(rows) + "\n")
         print("\n".join(rows[2:]))
     print(f"thesis-control: wrote {len(files)} figures and thesis_control.md to {out} in "
           f"{time.perf_counter() - t0:.1f} s")

@@ -44,11 +44,14 @@ def error_stats(error: np.ndarray) -> dict:
     for i, ax in enumerate("xyz"[: err.shape[1]]):
         e = err[:, i]
         k = int(np.argmax(np.abs(e)))
+        # scaled by the largest error so that huge (diverging) errors do not overflow e**2
+        s = abs(float(e[k]))
+        rmse = s * float(np.sqrt(np.mean((e / s) ** 2))) if 0 < s < np.inf else s
         out[ax] = {
             "max_abs_error": float(e[k]),
             "end_error": float(e[-1]),
             "mean_error": float(np.mean(e)),
-            "rmse": float(np.sqrt(np.mean(e**2))),
+            "rmse": rmse,
         }
     return out
 

@@ -47,6 +47,9 @@ class Key:
     doc: str
     unit: str = ""
     choices: tuple[str, ...] = ()
+    max: float | None = None
+    """upper bound of a number (inclusive): beyond it a run is absurd (``why`` says how)"""
+    why: str = ""
 
 
 def _num(v, where):
@@ -74,6 +77,14 @@ def _vec(v, where, n, *, positive=False, allow_zero=True):
 
 
 def _check(key: Key, v, where):
+    x = _check_kind(key, v, where)
+    if key.max is not None and isinstance(x, int | float) and not isinstance(x, bool) \
+            and x > key.max:
+        raise CocarryError(f"{where}: must be <= {_g(key.max)} ({key.why}), got {v!r}")
+    return x
+
+
+def _check_kind(key: Key, v, where):
     k = key.kind
     if k == "number":
         return _num(v, where)
@@ -169,11 +180,20 @@ def _check(key: Key, v, where):
 
 
 # --------------------------------------------------------------------------- the schema
+MAX_DURATION = 600.0
+"""Longest run [s] (the per-cycle log, 75 signals, is kept in memory: 180 MB at 500 Hz)."""
+MAX_CYCLES = 300_000
+"""Most control cycles of one run (600 s at 500 Hz)."""
+MIN_CYCLES = 10
+"""Fewest control cycles of one run (fewer measure nothing: the filters have not started)."""
+MAX_PATH_EXTENT = 10.0
+"""Largest distance [m] of a waypoint (times ``scale``) from the path's first point."""
+
 TOP: dict[str, Key] = {
     "name": Key("str", "scenario", "short name used in run folders and tables"),
     "description": Key("str", "", "one line shown in the run summary"),
     "duration": Key("number0+", 0.0, "simulated time; 0 = trajectory end + trajectory.settle",
-                    "s"),
+                    "s", max=600.0, why="the per-cycle log of a run is kept in memory"),
     "seed": Key("int0+", 0, "seed of the sensor noise (runs are deterministic for a seed)"),
     "dt": Key("number+", 0.002, "control period (500 Hz); the physics runs at dt/substeps", "s"),
 }
@@ -186,10 +206,12 @@ SCHEMA: dict[str, dict[str, Key]] = {
                          "(offsets; the first is mapped to the hand's start)", "m"),
         "times": Key("times", None, "arrival time of each waypoint (needs waypoints)", "s"),
         "scale": Key("number+", 1.0, "scale of the path about its first point (mjt3's 2 m "
-                     "triangle does not fit the UR10e's reach at scale 1)"),
-        "start_delay": Key("number0+", 0.5, "rest before the motion starts", "s"),
+                     "triangle does not fit the UR10e's reach at scale 1)", max=10.0,
+                     why="ten times a thesis path is far beyond the UR10e's 1.3 m reach"),
+        "start_delay": Key("number0+", 0.5, "rest before the motion starts", "s", max=600.0,
+                           why="the longest run"),
         "settle": Key("number0+", 1.5, "rest after the motion (default duration = end + settle)",
-                      "s"),
+                      "s", max=600.0, why="the longest run"),
     },
     "human": {
         "mass": Key("vec3+", [2.0, 2.0, 2.0], "hand/arm mass per base axis", "kg"),
@@ -233,8 +255,12 @@ SCHEMA: dict[str, dict[str, Key]] = {
         "step_force": Key("number+", 3.0, "change of the compensated force within step_window "
                           "that counts as an offset step when the TCP is at rest", "N"),
         "step_window": Key("number+", 0.02, "window of the step test (a hand's force rises over "
-                           "~0.1 s; a sensor step within one sample)", "s"),
-        "rest_speed": Key("number+", 0.03, "TCP speed below which the robot is at rest (a hand holding still lets the robot creep a little: a bar pivots about the hand)", "m/s"),
+                           "~0.1 s; a sensor step within one sample)", "s", max=1.0,
+                           why="a hand's push is a step in a longer window; the window is a "
+                           "history buffer of step_window/dt samples"),
+        "rest_speed": Key("number+", 0.03, "TCP speed below which the robot is at rest (a hand "
+                          "holding still lets the robot creep a little: a bar pivots about the "
+                          "hand)", "m/s"),
         "rest_time": Key("number0+", 0.3, "how long the TCP must have been at rest before a "
                          "step counts", "s"),
         "creep_time": Key("number+", 1.5, "how long a steady force may move the robot", "s"),
@@ -250,7 +276,9 @@ SCHEMA: dict[str, dict[str, Key]] = {
                     "arx-thesis, arx, arx-online, minjerk, hold, cv), one of the system's "
                     "minjerk-rates / human-inverse / oracle / oracle-freehand (ground truth) "
                     "(cocarry.system.components), or none"),
-        "horizon": Key("int0+", 50, "prediction length in samples (thesis: 50)", "samples"),
+        "horizon": Key("int0+", 50, "prediction length in samples (thesis: 50)", "samples",
+                       max=5000, why="10 s at 500 Hz: longer than any reach of the thesis's "
+                       "data set (1-7 s per segment); predictors keep buffers of this length"),
         "settings": Key("table", {}, "keyword settings passed to make_predictor"),
         "max_lead": Key("number+", 0.05, "safety clamp on the predicted displacement |x̂ − x| "
                         "(a refit on noise must not yank the robot)", "m"),
@@ -314,7 +342,9 @@ SCHEMA: dict[str, dict[str, Key]] = {
                     "human's path, shifted by the bar, has its bounding-box centre here", "m"),
         "home_quat": Key("quat", [0.5, 0.5, 0.5, 0.5], "TCP start orientation [w,x,y,z]; the "
                          "default points the tool z axis (the object) along base +x"),
-        "substeps": Key("int+", 4, "physics steps per control period"),
+        "substeps": Key("int+", 4, "physics steps per control period", max=100,
+                        why="a 20 µs physics step at 500 Hz; the run's time grows with it and "
+                        "the default 4 is already stable"),
         "acceleration_feedforward": Key("bool", False, "feed the IK target's joint acceleration "
                                         "through the bare arm's inertia M(q) into the joint "
                                         "servo (tighter tracking of a light admittance)"),
@@ -476,9 +506,41 @@ def _cross_checks(d: dict, source: str) -> None:
         if d["limits"][key] > cap:      # beyond any robot; squares of larger values overflow
             raise CocarryError(f"{source}: limits.{key}: must be <= {cap:g}, got "
                                f"{d['limits'][key]}")
-    if d["duration"] > 600:
-        raise CocarryError(f"{source}: duration: {d['duration']} s is longer than the 600 s "
-                           "allowed for one run")
+    if d["dt"] < 0.0005:
+        raise CocarryError(f"{source}: dt: {d['dt']} s is finer than the 0.0005 s allowed (the "
+                           "UR10e's RTDE runs at 500 Hz; a finer period only multiplies the "
+                           "cycles)")
+    if tr["waypoints"] is not None:
+        extent = max(abs(x - p0) for pt in tr["waypoints"] for x, p0 in
+                     zip(pt, tr["waypoints"][0], strict=True)) * tr["scale"]
+        if extent > MAX_PATH_EXTENT:
+            raise CocarryError(f"{source}: trajectory.waypoints: the path reaches {extent:.3g} m "
+                               f"from its first point (x scale); at most {MAX_PATH_EXTENT:g} m "
+                               "(the UR10e reaches 1.3 m)")
+        motion = tr["times"][-1] - tr["times"][0]
+    else:
+        from ..trajectories import preset
+
+        mj = preset(tr["preset"])
+        motion = float(mj.times[-1] - mj.times[0])
+    duration = d["duration"] or tr["start_delay"] + motion + tr["settle"]
+    if duration > MAX_DURATION:
+        raise CocarryError(f"{source}: the run would last {duration:.6g} s "
+                           + ("(duration)" if d["duration"] else
+                              "(trajectory.start_delay + the motion + trajectory.settle)")
+                           + f"; at most {MAX_DURATION:g} s (the per-cycle log is kept in "
+                           "memory)")
+    cycles = duration / d["dt"]
+    if cycles > MAX_CYCLES:
+        raise CocarryError(f"{source}: {duration:.6g} s at dt = {d['dt']:g} s is "
+                           f"{cycles:.3g} cycles; at most {MAX_CYCLES} (600 s at 500 Hz: the "
+                           "per-cycle log is kept in memory)")
+    if cycles < MIN_CYCLES:
+        raise CocarryError(f"{source}: duration: {duration:.6g} s is fewer than {MIN_CYCLES} "
+                           f"control periods of {d['dt']:g} s: nothing to measure")
+    if d["predictor"]["horizon"] * d["dt"] > 10.0:
+        raise CocarryError(f"{source}: predictor.horizon: {d['predictor']['horizon']} samples "
+                           f"at dt = {d['dt']:g} s is more than 10 s ahead")
     if d["object"]["compensate_inertia"] == "predicted" and d["predictor"]["name"] == "none":
         raise CocarryError(f"{source}: object.compensate_inertia = \"predicted\" needs a "
                            "predictor (predictor.name is \"none\")")
@@ -514,11 +576,17 @@ def load_scenario(path: str | Path, check_components: bool = True) -> Scenario:
     if p.is_dir():
         raise IsADirectoryError(f"expected a scenario .toml file, got a directory: {p}")
     try:
-        raw = tomllib.loads(p.read_text())
+        # utf-8-sig: a byte-order mark (Windows editors write one) is not part of the TOML
+        raw = tomllib.loads(p.read_text(encoding="utf-8-sig"))
     except tomllib.TOMLDecodeError as exc:
         raise CocarryError(f"{p}: not valid TOML ({exc})") from None
     except UnicodeDecodeError:
-        raise CocarryError(f"{p}: not a text file") from None
+        raise CocarryError(f"{p}: not a UTF-8 text file") from None
+    except RecursionError:
+        raise CocarryError(f"{p}: not valid TOML (arrays or tables nested too deeply)") from None
+    if not raw:
+        raise CocarryError(f"{p}: the scenario file sets nothing (empty); write at least its "
+                           "name, or use a shipped scenario (docs/system.md)")
     return scenario_from_dict(raw, source=str(p), check_components=check_components)
 
 
@@ -541,12 +609,16 @@ def schema_markdown() -> str:
 
     lines = ["| key | default | unit | meaning |", "|---|---|---|---|"]
     for key, spec in TOP.items():
-        lines.append(f"| `{key}` | {fmt(spec.default)} | {spec.unit} | {spec.doc} |")
+        doc = spec.doc + (f"; at most {_g(spec.max)} ({spec.why})" if spec.max is not None
+                          else "")
+        lines.append(f"| `{key}` | {fmt(spec.default)} | {spec.unit} | {doc} |")
     out = ["Top level:", "", *lines, ""]
     for table, keys in SCHEMA.items():
         out += [f"`[{table}]`:", "", "| key | default | unit | meaning |", "|---|---|---|---|"]
         for key, spec in keys.items():
             doc = spec.doc + (f" ({', '.join(spec.choices)})" if spec.choices else "")
+            if spec.max is not None:
+                doc += f"; at most {_g(spec.max)} ({spec.why})"
             out.append(f"| `{key}` | {fmt(spec.default)} | {spec.unit} | {doc} |")
         out.append("")
     return "\n".join(out)

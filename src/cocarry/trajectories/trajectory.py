@@ -213,24 +213,33 @@ def _read_table(path: str | Path) -> tuple[list[str], np.ndarray]:
         raise FileNotFoundError(f"no such file: {p}")
     if p.is_dir():
         raise IsADirectoryError(f"expected a CSV file, got a directory: {p}")
-    with p.open(newline="") as fh:
-        reader = csv.reader(fh)
-        try:
-            header = [h.strip() for h in next(reader)]
-        except StopIteration:
-            raise DataFormatError(f"{p}: empty file") from None
-        rows = []
-        for lineno, row in enumerate(reader, start=2):
-            if not row or all(not c.strip() for c in row):
-                continue
-            if len(row) != len(header):
-                raise DataFormatError(
-                    f"{p}: line {lineno} has {len(row)} fields, header has {len(header)}"
-                )
+    lineno = 1
+    # utf-8-sig: a byte-order mark (Excel, Windows editors) is not part of the first column's name
+    try:
+        with p.open(newline="", encoding="utf-8-sig") as fh:
+            reader = csv.reader(fh)
             try:
-                rows.append([float(c) for c in row])
-            except ValueError:
-                raise DataFormatError(f"{p}: line {lineno} contains a non-numeric value") from None
+                header = [h.strip() for h in next(reader)]
+            except StopIteration:
+                raise DataFormatError(f"{p}: empty file") from None
+            rows = []
+            for lineno, row in enumerate(reader, start=2):
+                if not row or all(not c.strip() for c in row):
+                    continue
+                if len(row) != len(header):
+                    raise DataFormatError(
+                        f"{p}: line {lineno} has {len(row)} fields, header has {len(header)}"
+                    )
+                try:
+                    rows.append([float(c) for c in row])
+                except ValueError:
+                    raise DataFormatError(f"{p}: line {lineno} contains a non-numeric "
+                                          "value") from None
+    except UnicodeDecodeError as exc:
+        raise DataFormatError(f"{p}: not a UTF-8 text file (byte {exc.start} of a line near "
+                              f"line {lineno})") from None
+    except csv.Error as exc:
+        raise DataFormatError(f"{p}: line {lineno + 1}: not a CSV line ({exc})") from None
     if not rows:
         raise DataFormatError(f"{p}: no data rows")
     if len(set(header)) != len(header):
@@ -259,10 +268,11 @@ def read_csv(path: str | Path) -> Trajectory:
         used.update(names)
     if "position" not in kw:
         raise DataFormatError(f"{path}: missing position columns x,y,z")
-    finite = np.isfinite(data[:, [idx[c] for c in used]])
+    cols = [c for c in header if c in used]
+    finite = np.isfinite(data[:, [idx[c] for c in cols]])
     if not finite.all():
         r, c = np.argwhere(~finite)[0]
-        raise DataFormatError(f"{path}: non-finite value in data row {r + 1}")
+        raise DataFormatError(f"{path}: non-finite value in column {cols[c]!r}, data row {r + 1}")
     extras = {h: data[:, i] for h, i in idx.items() if h not in used}
     try:
         return Trajectory(t=data[:, idx["t"]], extras=extras, meta={"source": str(path)}, **kw)
@@ -294,11 +304,20 @@ def read_thesis_recording(path: str | Path, rate: float) -> Trajectory:
             + (f"; missing {missing}" if missing else "; columns in a different order") + ")"
         )
     if not np.all(np.isfinite(data)):
-        r = int(np.argwhere(~np.isfinite(data))[0][0])
-        raise DataFormatError(f"{path}: non-finite value in data row {r + 1}")
+        r, c = np.argwhere(~np.isfinite(data))[0]
+        raise DataFormatError(f"{path}: non-finite value in column {header[c]!r}, data row "
+                              f"{r + 1}")
     from scipy.spatial.transform import Rotation
 
     rotvec = data[:, 3:6]
+    # a UR rotation vector's angle is in [0, pi]; a few turns are tolerated, beyond that the
+    # value is not an orientation (and |r| overflows, which would surface as a bad force)
+    angle = np.hypot(np.hypot(rotvec[:, 0], rotvec[:, 1]), rotvec[:, 2])
+    if np.any(angle > 100.0):
+        r = int(np.argmax(angle > 100.0))
+        raise DataFormatError(f"{path}: rotation vector (columns {', '.join(header[3:6])}) in "
+                              f"data row {r + 1} has an angle of {angle[r]:.3g} rad: not an "
+                              "orientation (a UR rotation vector's angle is at most pi)")
     rot = Rotation.from_rotvec(rotvec)
     quat_xyzw = rot.as_quat()
     quat = np.column_stack([quat_xyzw[:, 3], quat_xyzw[:, :3]])
@@ -343,8 +362,11 @@ def detect_format(path: str | Path) -> str:
         raise FileNotFoundError(f"no such file: {p}")
     if p.is_dir():
         raise IsADirectoryError(f"expected a CSV file, got a directory: {p}")
-    with p.open() as fh:
-        first = fh.readline()
+    try:
+        with p.open(encoding="utf-8-sig", errors="replace") as fh:
+            first = fh.readline(4096)
+    except OSError as exc:
+        raise DataFormatError(f"{p}: cannot be read ({exc.strerror})") from None
     return "thesis" if first.replace(" ", "").startswith("pos_x,") else "project"
 
 

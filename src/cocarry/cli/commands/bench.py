@@ -55,8 +55,12 @@ def run(args) -> int:
     from ...system.cli_support import resolve_scenario
     from .._common import write_json
 
+    from ...outputs import check_writable
+
     if args.repeat < 1:
         raise ValueError(f"--repeat: must be >= 1, got {args.repeat}")
+    if args.json:
+        check_writable(args.json)
     if args.all:
         return _bench_all(args)
     res = bench(resolve_scenario(args.scenario), repeat=args.repeat)

@@ -28,8 +28,13 @@ def add_arguments(parser):
 def run(args) -> int:
     import time
 
+    from ...errors import CocarryError
+    from ...outputs import check_writable
     from ...trajectories import generate_dataset
 
+    if not args.out.endswith(".npz"):
+        raise CocarryError(f"--out: dataset file must end in .npz, got {args.out!r}")
+    check_writable(args.out)
     t0 = time.perf_counter()
     ds = generate_dataset(args.n, args.seed, rate=args.rate, mass=args.mass, progress=True)
     path = ds.save(args.out, with_samples=args.with_samples)

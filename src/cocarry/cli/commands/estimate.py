@@ -34,6 +34,11 @@ def run(args) -> int:
     from ...trajectories import read_trajectory
     from .._common import write_json
 
+    from ...outputs import check_writable
+
+    for out in (args.json, args.plot):
+        if out:
+            check_writable(out)
     traj = read_trajectory(args.input, fmt=args.format, rate=args.rate)
     track = estimate(traj, args.method)
     final = track.final

@@ -46,7 +46,9 @@ def run(args) -> int:
             raise ValueError(f"{name}: expected 1 or 3 values")
         return v if v.size == 3 else float(v[0])
 
-    out = Path(args.out)
+    from ...outputs import make_folder
+
+    out = make_folder(Path(args.out))
     intent = task_intention([0, 0, 0], parse_vector(args.goal, "--goal", 3), args.onset,
                             args.move_time, args.duration)
     changes = []

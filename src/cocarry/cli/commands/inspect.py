@@ -88,8 +88,12 @@ def run(args) -> int:
     from ...trajectories.trajectory import detect_format
     from .._common import write_json
 
+    from ...outputs import check_writable
+
     if args.rate is not None:
         positive(args.rate, "--rate")
+    if args.json:
+        check_writable(args.json)
     reports, pool = {}, []
     for path in args.file:
         fmt = detect_format(path) if args.format == "auto" else args.format

@@ -107,6 +107,11 @@ def run(args) -> int:
     from ...trajectories import read_trajectory
     from .._common import write_json
 
+    from ...outputs import check_writable
+
+    for out in (args.json, args.plot):
+        if out:
+            check_writable(out)
     traj = read_trajectory(args.input, args.format, args.rate)
     if traj.force is None:
         raise CocarryError(f"{args.input}: has no force columns (fx, fy, fz)")
@@ -136,6 +141,10 @@ def run(args) -> int:
         payload["min_p"] = int(res["min_p"])
         payload["diverged"] = bool(res["diverged"])
         payload["diverged_axes"] = list(res["diverged_axes"])
+    else:  # a prediction that overflowed: its errors are written as null (strict JSON)
+        bad = [ax for ax in "xyz" if not np.all(np.isfinite(list(axes[ax].values())))]
+        payload["diverged"] = bool(bad)
+        payload["diverged_axes"] = bad
     if args.json:
         write_json(args.json, payload)
     if args.plot:

@@ -44,6 +44,11 @@ def run(args) -> int:
             raise CocarryError(f"--{name}: must be a positive integer")
     if not 0 <= args.rest_fraction <= 5:
         raise CocarryError("--rest-fraction: must be in [0, 5]")
+    from ...outputs import check_writable
+
+    if not str(args.out).endswith(".npz"):
+        raise CocarryError(f"--out: model file must end in .npz, got {args.out!r}")
+    check_writable(args.out)
     t0 = time.perf_counter()
     blocks = training_blocks(n_traj=args.trajectories, seed=args.seed, window=args.window,
                              rest_fraction=args.rest_fraction, noise=not args.no_noise)
