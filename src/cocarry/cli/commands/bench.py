@@ -51,11 +51,10 @@ def _bench_all(args) -> int:
 
 
 def run(args) -> int:
+    from ...outputs import check_writable
     from ...system.bench import bench
     from ...system.cli_support import resolve_scenario
     from .._common import write_json
-
-    from ...outputs import check_writable
 
     if args.repeat < 1:
         raise ValueError(f"--repeat: must be >= 1, got {args.repeat}")

@@ -31,10 +31,9 @@ def add_arguments(parser):
 
 def run(args) -> int:
     from ...impedance import estimate
+    from ...outputs import check_writable
     from ...trajectories import read_trajectory
     from .._common import write_json
-
-    from ...outputs import check_writable
 
     for out in (args.json, args.plot):
         if out:

@@ -84,11 +84,10 @@ def run(args) -> int:
     import numpy as np
 
     from ..._validation import positive
+    from ...outputs import check_writable
     from ...trajectories import measure_sensor_noise_pooled, read_trajectory
     from ...trajectories.trajectory import detect_format
     from .._common import write_json
-
-    from ...outputs import check_writable
 
     if args.rate is not None:
         positive(args.rate, "--rate")

@@ -104,10 +104,9 @@ def run(args) -> int:
         thesis_protocol,
         thesis_protocol_literal,
     )
+    from ...outputs import check_writable
     from ...trajectories import read_trajectory
     from .._common import write_json
-
-    from ...outputs import check_writable
 
     for out in (args.json, args.plot):
         if out:
