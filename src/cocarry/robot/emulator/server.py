@@ -15,7 +15,6 @@ from __future__ import annotations
 import collections
 import json
 import logging
-import os
 import re
 import socket
 import struct
@@ -519,11 +518,10 @@ class EmulatorServer:
         return f"error: unknown command {word!r} (fault, reset, stats, quit, help)"
 
     def write_stats(self, path) -> None:
-        """Write the stats JSON (atomically: a temporary file renamed)."""
-        tmp = f"{path}.tmp"
-        with open(tmp, "w") as f:
-            json.dump(self.controller.stats_dict(), f, indent=1)
-        os.replace(tmp, path)
+        """Write the stats JSON (atomically, strict JSON: :mod:`cocarry.outputs`)."""
+        from ...outputs import write_json
+
+        write_json(path, self.controller.stats_dict(), indent=1)
 
     def say(self, text: str) -> None:
         """A message line on the output stream."""
