@@ -312,6 +312,8 @@ def test_a_bug_is_status_70_and_debug_shows_the_traceback(monkeypatch, capsys, t
     assert "TypeError: unsupported operand" in err and "--debug" in err
     assert main(["--debug", *argv]) == 70
     assert "Traceback" in capsys.readouterr().err
+    assert main([*argv, "--debug"]) == 70
+    assert "Traceback" in capsys.readouterr().err
     monkeypatch.setenv("COCARRY_DEBUG", "1")
     assert main(argv) == 70
     assert "Traceback" in capsys.readouterr().err

@@ -125,7 +125,9 @@ def test_predict_cli_json_keys(tmp_path):
     assert main(["predict", "--input", str(csv), "--method", "arx-online", "--horizon", "10",
                  "--json", str(out), "--plot", str(png)]) == 0
     data = json.loads(out.read_text())
-    assert set(data) == {"method", "protocol", "horizon", "n_samples", "axes", "us_per_sample"}
+    assert set(data) == {"method", "protocol", "horizon", "n_samples", "axes", "us_per_sample",
+                         "diverged", "diverged_axes"}
+    assert data["diverged"] is False and data["diverged_axes"] == []
     assert data["n_samples"] == tr.n_samples and data["protocol"] == "online"
     for ax in "xyz":
         assert set(data["axes"][ax]) == {"max_abs_error", "end_error", "mean_error", "rmse"}

@@ -32,7 +32,8 @@ __all__ = ["EXIT_STATUS", "build_parser", "main"]
 EXIT_STATUS = {
     0: "done",
     1: "done, but the result is bad: `simulate`'s run was not stable",
-    2: "bad input: arguments, input files, scenario (the message names the problem)",
+    2: "bad input: arguments, input files, scenario (the message names the problem); `run` / "
+       "`record`: the robot could not be reached or refused to start",
     3: "`run --robot` / `record`: the robot was stopped by a safety rule or a robot fault",
     4: "an output could not be written (folder, permission, full disk, device): nothing that "
        "looks complete is left",
@@ -77,7 +78,8 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument("--version", action="version", version=f"cocarry {__version__}")
     parser.add_argument("--debug", action="store_true",
-                        help="show the traceback of an error (also: COCARRY_DEBUG=1)")
+                        help="show the traceback of an error (anywhere on the command line; "
+                        "also: COCARRY_DEBUG=1)")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     for mod in _command_modules():
         p = sub.add_parser(
@@ -87,8 +89,6 @@ def build_parser() -> argparse.ArgumentParser:
             formatter_class=argparse.RawDescriptionHelpFormatter,
         )
         mod.add_arguments(p)
-        p.add_argument("--debug", action="store_true", default=argparse.SUPPRESS,
-                       help="show the traceback of an error (also: COCARRY_DEBUG=1)")
         p.set_defaults(_run=mod.run)
     return parser
 
@@ -128,7 +128,9 @@ def _failure(exc: BaseException) -> tuple[int, str]:
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``cocarry`` command (see the module docstring for the error path)."""
     argv = sys.argv[1:] if argv is None else [str(a) for a in argv]
+    # --debug is taken anywhere on the line (also after a command or an experiment's name)
     debug = "--debug" in argv or os.environ.get("COCARRY_DEBUG", "") not in ("", "0")
+    argv = [a for a in argv if a != "--debug"]
     prog = "cocarry"
     try:
         old = signal.signal(signal.SIGTERM, _sigterm)
