@@ -234,8 +234,6 @@ def test_ctrl_c_while_figures_are_written_marks_the_folder_interrupted(tmp_path,
                                                                       monkeypatch):
     import cocarry.system.plots as plots
 
-    real = plots.plot_run
-
     def plot_then_ctrl_c(result, out):
         from cocarry.plotting import plt, save
 
@@ -249,7 +247,6 @@ def test_ctrl_c_while_figures_are_written_marks_the_folder_interrupted(tmp_path,
     run = strict_load(out / "run.json")
     assert run["status"] == "interrupted" and "SIGINT" in run["reason"]
     assert "fig6_1_compliant_pose.png" in run["files"] and not (out / "metrics.json").exists()
-    assert real is not plots.plot_run
 
 
 def test_ctrl_c_during_start_up_is_one_line_130(monkeypatch, capsys):
@@ -270,9 +267,10 @@ def _cocarry(*argv, **kw):
 
 
 def test_sigint_during_the_imports_exits_130_without_a_traceback(tiny):
-    # SIGINT 0.15 s after the start lands in the imports (numpy, scipy, mujoco: ~1 s)
+    # SIGINT 0.8 s after the start lands in the imports of the commands (numpy, scipy, mujoco,
+    # numba, matplotlib: 1.5-4 s on the 2-core CI machine); later would still be 130
     p = _cocarry("simulate", "--scenario", str(tiny), "--quiet", "--out", str(tiny.parent / "r"))
-    time.sleep(0.15)
+    time.sleep(0.8)
     p.send_signal(signal.SIGINT)
     out, err = p.communicate(timeout=60)
     assert p.returncode == 130, err

@@ -2,6 +2,10 @@
 
 import sys
 
-from .cli import main
+try:
+    from .cli import main
+except KeyboardInterrupt:  # Ctrl-C before main() is running: quietly, like inside it
+    print("cocarry: interrupted by SIGINT (Ctrl-C)", file=sys.stderr)
+    sys.exit(130)
 
 sys.exit(main())
