@@ -127,6 +127,18 @@ def _failure(exc: BaseException) -> tuple[int, str]:
 
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``cocarry`` command (see the module docstring for the error path)."""
+    return _end(_main(argv))
+
+
+def _end(status: int) -> int:
+    """``status``, or the end of the process with it when a robot connection left ur_rtde objects
+    behind (their C++ threads abort the interpreter's shutdown with SIGABRT: a failed start
+    exited -6 instead of 2; :func:`cocarry.robot.rtde_calls.exit_process`)."""
+    rtde = sys.modules.get("cocarry.robot.rtde_calls")
+    return rtde.exit_process(status, rtde.abandoned_objects()) if rtde is not None else status
+
+
+def _main(argv: list[str] | None) -> int:
     argv = sys.argv[1:] if argv is None else [str(a) for a in argv]
     # --debug is taken anywhere on the line (also after a command or an experiment's name)
     debug = "--debug" in argv or os.environ.get("COCARRY_DEBUG", "") not in ("", "0")
