@@ -439,3 +439,14 @@ def test_every_json_the_cli_writes_parses_strictly(tmp_path, tiny, monkeypatch):
             "dry/run.json", "exp/results.json", "h/truth.json"} <= names
     for p in files:
         strict_load(p)
+
+
+def test_in_process_main_returns_after_an_abandoned_robot_connection(monkeypatch, tmp_path):
+    """``main([...])`` called in-process must return its status even when an earlier robot test
+    left ur_rtde objects behind (the console command then ends with ``os._exit``, which would
+    end the whole test run here, with status 0 and no summary)."""
+    from cocarry.robot import rtde_calls
+
+    fake = type("RTDEControlInterface", (), {"__module__": "rtde_control"})()
+    monkeypatch.setattr(rtde_calls, "_ABANDONED", [fake])
+    assert main(["trajectory", "mjt1", "--out", str(tmp_path / "x.csv")]) == 0

@@ -126,8 +126,13 @@ def _failure(exc: BaseException) -> tuple[int, str]:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Entry point of the ``cocarry`` command (see the module docstring for the error path)."""
-    return _end(_main(argv))
+    """Entry point of the ``cocarry`` command (see the module docstring for the error path).
+
+    Called as the process's command (``argv`` None) it may end the process itself (:func:`_end`);
+    called in-process with an ``argv`` list (tests, scripts) it always returns the status: an
+    ``os._exit`` there would end the caller (a test run) with the command's status."""
+    status = _main(argv)
+    return _end(status) if argv is None else status
 
 
 def _end(status: int) -> int:
