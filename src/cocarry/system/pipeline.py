@@ -188,8 +188,9 @@ class Pipeline:
             f_max=lim["max_force"], r_min=lim["min_radius"],
             guard=g["enabled"], guard_step_force=g["step_force"],
             guard_rest_speed=g["rest_speed"], guard_rest_time=g["rest_time"],
-            guard_creep_time=g["creep_time"], guard_creep_speed=g["creep_speed"],
-            guard_steady_force=g["steady_force"], guard_min_force=g["min_force"],
+            guard_creep=g["creep"], guard_creep_time=g["creep_time"],
+            guard_creep_speed=g["creep_speed"], guard_steady_force=g["steady_force"],
+            guard_min_force=g["min_force"], guard_calm_acceleration=g["calm_acceleration"],
             guard_alpha=1.0 - np.exp(-dt / 0.2), guard_noise_alpha=1.0 - np.exp(-dt / 1.0))
         self._s = core.PIPE_STATE.new(step_hist=(n_hist, 3))
         pred = self.predictor if self.predictor is not None else _NoPredictor()
@@ -199,9 +200,10 @@ class Pipeline:
         self._st = _R.new()
         self._out = _O.new()
         self.estimate = None
-        # the compiled step bound to these arrays (a dispatcher call would resolve the argument
-        # types every cycle: ~100 µs of the real robot's 2 ms)
-        self._step = core.bind_step(self.controller, self.functions, self._st, self._out)
+        # the compiled step bound to these arrays, made on the first step() (a dispatcher call
+        # would resolve the argument types every cycle: ~100 µs of the real robot's 2 ms; the
+        # simulation's loop never calls step(), and binding compiles 1.4 s more when cold)
+        self._step = None
 
     # ------------------------------------------------------------------ lifecycle
     def reset(self, state) -> None:
@@ -227,6 +229,8 @@ class Pipeline:
     # ------------------------------------------------------------------ one cycle
     def step(self, state) -> CycleOutput:
         """Compute the compliant pose for this cycle from the measured state."""
+        if self._step is None:
+            self._step = core.bind_step(self.controller, self.functions, self._st, self._out)
         self._step(self._state_array(state), self._out)
         o = self._out.copy()          # one copy; the fields are views of it (cheap on a robot)
         ix = _O.ix

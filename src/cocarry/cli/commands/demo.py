@@ -35,7 +35,7 @@ def add_arguments(parser):
 def run(args) -> int:
     from ...system import run_scenario, write_run
     from ...system.cli_support import progress_bar, resolve_scenario, summary_lines
-    from ...system.runner import run_folder
+    from ...system.runner import prepare, run_folder
 
     t0 = time.perf_counter()
     scen = resolve_scenario(args.scenario)
@@ -47,6 +47,7 @@ def run(args) -> int:
           f"{scen['object']['length']:g} m / {scen['object']['mass']:g} kg, "
           f"{scen.duration:.1f} s")
     with run_folder(args.out) as folder:   # checks the folder now, run.json written last
+        prepare(scen, log=print)
         cb, close = progress_bar("simulating", not args.quiet)
         try:
             result = run_scenario(scen, progress=cb)

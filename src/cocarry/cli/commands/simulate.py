@@ -35,7 +35,7 @@ def run(args) -> int:
     from ...outputs import check_writable
     from ...system import run_scenario, write_run
     from ...system.cli_support import progress_bar, resolve_scenario, summary_lines
-    from ...system.runner import run_folder
+    from ...system.runner import prepare, run_folder
     from .._common import write_json
 
     scen = resolve_scenario(args.scenario)
@@ -43,6 +43,7 @@ def run(args) -> int:
     if args.json:
         check_writable(args.json)
     with run_folder(out) as folder:     # checks the folder now, run.json written last
+        prepare(scen, log=print)
         cb, close = progress_bar(f"simulating {scen.name}", not args.quiet)
         try:
             result = run_scenario(scen, progress=cb)
