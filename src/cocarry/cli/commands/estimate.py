@@ -31,9 +31,13 @@ def add_arguments(parser):
 
 def run(args) -> int:
     from ...impedance import estimate
+    from ...outputs import check_writable
     from ...trajectories import read_trajectory
     from .._common import write_json
 
+    for out in (args.json, args.plot):
+        if out:
+            check_writable(out)
     traj = read_trajectory(args.input, fmt=args.format, rate=args.rate)
     track = estimate(traj, args.method)
     final = track.final
