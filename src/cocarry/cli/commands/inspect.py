@@ -84,12 +84,15 @@ def run(args) -> int:
     import numpy as np
 
     from ..._validation import positive
+    from ...outputs import check_writable
     from ...trajectories import measure_sensor_noise_pooled, read_trajectory
     from ...trajectories.trajectory import detect_format
     from .._common import write_json
 
     if args.rate is not None:
         positive(args.rate, "--rate")
+    if args.json:
+        check_writable(args.json)
     reports, pool = {}, []
     for path in args.file:
         fmt = detect_format(path) if args.format == "auto" else args.format
