@@ -235,3 +235,33 @@ def test_module_attribute_and_entry_point_names_work_in_a_scenario(tmp_path, mon
         _scenario(name="no_such_mod:X")
     with pytest.raises(CocarryError, match="has no 'Nope'"):
         _scenario(name="user_plugins_mod:Nope")
+
+
+def test_cocarry_predict_runs_a_predictor_from_a_user_file(tmp_path, monkeypatch):
+    """`cocarry predict --method module:attribute` with typed --set, next to a built-in."""
+    import json
+
+    from cocarry.cli import main
+    from cocarry.trajectories import Trajectory, thesis_trajectory
+
+    (tmp_path / "user_pred_cli.py").write_text(_USER_MODULE)
+    monkeypatch.syspath_prepend(str(tmp_path))
+    tr = thesis_trajectory("mjt2", mass=5.0)
+    csv = Trajectory(t=tr.t, position=tr.position, force=tr.force).to_csv(tmp_path / "m.csv")
+    res = {}
+    for method, extra in (("user_pred_cli:Lead", ["--set", "k=1.0"]), ("cv", [])):
+        out = tmp_path / f"{method.replace(':', '_')}.json"
+        assert main(["predict", "--input", str(csv), "--method", method, "--horizon", "10",
+                     *extra, "--json", str(out)]) == 0
+        res[method] = json.loads(out.read_text())
+    own, cv = res["user_pred_cli:Lead"], res["cv"]
+    assert own["method"] == "user_pred_cli:Lead" and own["n_samples"] == tr.n_samples
+    # a two-sample velocity extrapolation: worse than holding still would be ~H·v, close to cv
+    rmse = own["axes"]["x"]["rmse"]
+    assert 0 < rmse < 3 * cv["axes"]["x"]["rmse"] + 1e-6
+    # --set is typed from the factory's signature; a wrong key or the thesis protocol is refused
+    assert main(["predict", "--input", str(csv), "--method", "user_pred_cli:Lead",
+                 "--horizon", "10", "--set", "nope=1"]) == 2
+    assert main(["predict", "--input", str(csv), "--method", "user_pred_cli:Lead",
+                 "--horizon", "10", "--protocol", "thesis"]) == 2
+    assert main(["predict", "--input", str(csv), "--method", "oracle", "--horizon", "10"]) == 2

@@ -187,27 +187,42 @@ def setting_types(name: str, protocol: str = "online") -> dict:
     """The settings method ``name`` accepts under ``protocol`` (``'online'``:
     :func:`make_predictor`, ``'thesis'``: :func:`batch_model`) as ``{key: (type, default)}``;
     ``type`` is the annotated type (``bool``, ``int``, ``float``, ``str``, …; ``float | None``
-    gives ``(float, type(None))``), or ``None`` for an unannotated setting (e.g. a file path)."""
+    gives ``(float, type(None))``), or ``None`` for an unannotated setting (e.g. a file path).
+    A user's predictor (:func:`register_predictor`, ``module:attribute``, an entry point) has
+    the keyword parameters of its factory (a class: of its ``__init__``) after ``horizon``,
+    ``dt`` (an unannotated one with a number default takes the default's type)."""
     import inspect
     import types
     import typing
 
-    key = str(name).lower()
+    from .._plugins import find_factory
+
+    key = str(name) if ":" in str(name) else str(name).lower()
     table = _ONLINE_CLASSES if protocol == "online" else _BATCH_CLASSES
-    if key not in table:
-        choices = NAMES if protocol == "online" else THESIS_METHODS
-        raise CocarryError(f"method {name!r} is not available under the {protocol} protocol; "
-                           f"choose from {', '.join(choices)}")
-    cls = table[key]
-    hints = typing.get_type_hints(cls.__init__)
+    if key in table:
+        target = table[key].__init__
+    else:
+        factory = (find_factory(key, _REGISTERED, ENTRY_POINTS, "predictor")
+                   if protocol == "online" and key not in NAMES else None)
+        if factory is None:
+            choices = predictor_names() if protocol == "online" else THESIS_METHODS
+            raise CocarryError(f"method {name!r} is not available under the {protocol} "
+                               f"protocol; choose from {', '.join(choices)}")
+        target = factory.__init__ if isinstance(factory, type) else factory
+    try:
+        hints = typing.get_type_hints(target)
+    except Exception:                   # noqa: BLE001 - a user's unresolvable annotation
+        hints = {}
     out = {}
-    for pname, par in inspect.signature(cls.__init__).parameters.items():
+    for pname, par in inspect.signature(target).parameters.items():
         if pname in _NOT_SETTINGS or par.kind in (par.VAR_POSITIONAL, par.VAR_KEYWORD):
             continue
         hint = hints.get(pname)
         if isinstance(hint, types.UnionType) or typing.get_origin(hint) is typing.Union:
             hint = typing.get_args(hint)
         default = None if par.default is par.empty else par.default
+        if hint is None and key not in table and isinstance(default, bool | int | float):
+            hint = type(default)        # a user's unannotated setting: typed by its default
         out[pname] = (hint, default)
     return out
 

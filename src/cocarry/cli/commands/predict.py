@@ -24,7 +24,10 @@ def add_arguments(parser):
                         help="file format (default: by header)")
     parser.add_argument("--rate", type=float, default=None,
                         help="sample rate [Hz] (required for thesis recordings)")
-    parser.add_argument("--method", required=True, choices=list(METHODS))
+    parser.add_argument("--method", required=True,
+                        help=f"{', '.join(METHODS)}, or your own predictor: module:attribute "
+                             "or an installed entry point of cocarry.predictors (docs/api.md; "
+                             "online protocol)")
     parser.add_argument("--horizon", type=int, required=True,
                         help="samples ahead (online) or prediction length L (thesis)")
     parser.add_argument("--protocol", default="online",
@@ -98,9 +101,12 @@ def run(args) -> int:
 
     from ...errors import CocarryError
     from ...intention import (
+        METHODS,
+        NAMES,
         batch_model,
         make_predictor,
         online_protocol,
+        predictor_names,
         thesis_protocol,
         thesis_protocol_literal,
     )
@@ -114,6 +120,10 @@ def run(args) -> int:
     traj = read_trajectory(args.input, args.format, args.rate)
     if traj.force is None:
         raise CocarryError(f"{args.input}: has no force columns (fx, fy, fz)")
+    own = [n for n in predictor_names() if n not in NAMES]   # registered / entry points
+    if args.method not in METHODS and args.method not in own and ":" not in args.method:
+        raise CocarryError(f"--method: expected one of {', '.join(METHODS + tuple(own))} or "
+                           f"module:attribute (your own predictor), got {args.method!r}")
     settings = _settings(args.set, args.method, args.protocol)
     dt = traj.dt if traj.n_samples > 1 else 0.002
     if args.protocol == "online":
