@@ -69,7 +69,8 @@ def test_a_kalman_object_predicts_in_the_loop_with_its_own_horizon():
     assert r.metrics["stable"] and r.metrics["fault"] == ""
     n = len(r.log["t"])
     assert kf.calls == n                 # called back once per cycle by the compiled loop
-    assert r.info["predictor"] == "KalmanCA"
+    assert r.info["predictor"] == "KalmanCA" == r.metrics["predictor"]
+    assert "estimator" not in r.metrics            # the scenario's own: scenario.json says it
     x, xh = r.log["tcp"], r.log["x_hat"]
     c = np.flatnonzero(_cruise(r))
     v = np.gradient(x, DT, axis=0)

@@ -330,7 +330,8 @@ def run_scenario(scen: Scenario, progress: Callable[[float], None] | None = None
     ``reset(x0)``, ``step(x, f) -> x_hat``; ``reset()``, ``step(x, f) -> ImpedanceEstimate``;
     docs/api.md) instead of the scenario's named ones; the prediction's horizon is the
     object's. An exception raised in their ``reset``/``step`` stops the run and is raised as a
-    :class:`CocarryError`. ``result.info["predictor"]`` / ``["estimator"]`` name what ran.
+    :class:`CocarryError`. ``result.info["predictor"]`` / ``["estimator"]`` name what ran (and
+    so do ``metrics["predictor"]`` / ``["estimator"]`` when an object was passed).
     """
     model, backend, pipeline, n = build_run(scen, predictor=predictor, estimator=estimator)
     plugins = [o for o in (pipeline.predictor, pipeline.estimator)
@@ -372,6 +373,11 @@ def run_scenario(scen: Scenario, progress: Callable[[float], None] | None = None
     pred = pipeline.predictor
     result.info["predictor"] = "none" if pred is None else pred.name
     result.info["estimator"] = pipeline.estimator.name
+    # an object replaced the scenario's named component: scenario.json does not say what ran,
+    # so the metrics (metrics.json) do
+    for key, obj in (("predictor", predictor), ("estimator", estimator)):
+        if obj is not None:
+            result.metrics[key] = result.info[key]
     return result
 
 
