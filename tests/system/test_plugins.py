@@ -266,3 +266,37 @@ def test_cocarry_predict_runs_a_predictor_from_a_user_file(tmp_path, monkeypatch
     assert main(["predict", "--input", str(csv), "--method", "user_pred_cli:Lead",
                  "--horizon", "10", "--protocol", "thesis"]) == 2
     assert main(["predict", "--input", str(csv), "--method", "oracle", "--horizon", "10"]) == 2
+
+
+def test_cocarry_estimate_runs_an_estimator_from_a_user_file(tmp_path, monkeypatch):
+    """`cocarry estimate --method module:attribute`: the user's online steps over the file."""
+    import json
+
+    from cocarry.cli import main
+    from cocarry.trajectories import Trajectory, thesis_trajectory
+
+    (tmp_path / "user_est_cli.py").write_text(_USER_MODULE + '''
+
+class Late(Fixed):
+    """No estimate for the first 100 samples, then a damping growing with the sample count."""
+
+    def reset(self):
+        self.n = 0
+
+    def step(self, x, f):
+        self.n += 1
+        return None if self.n <= 100 else ImpedanceEstimate(
+            mass=np.full(3, 3.0), damping=np.full(3, float(self.n)), stiffness=np.zeros(3))
+''')
+    monkeypatch.syspath_prepend(str(tmp_path))
+    tr = thesis_trajectory("mjt2", mass=5.0)
+    csv = Trajectory(t=tr.t, position=tr.position, force=tr.force).to_csv(tmp_path / "m.csv")
+    out = tmp_path / "e.json"
+    assert main(["estimate", "--input", str(csv), "--method", "user_est_cli:Late",
+                 "--json", str(out), "--plot", str(tmp_path / "e.png")]) == 0
+    d = json.loads(out.read_text())
+    assert d["method"] == "user_est_cli:Late" and d["warnings"] == []
+    assert d["axes"]["y"]["damping"] == float(tr.n_samples)       # the last step's estimate
+    assert d["axes"]["x"]["stiffness"] == 0.0
+    assert main(["estimate", "--input", str(csv), "--method", "nope",
+                 "--json", str(out)]) == 2

@@ -139,6 +139,8 @@ def make_estimator(name: str, dt: float = DEFAULT_DT, **settings):
 def estimate(traj, method: str, **settings) -> ImpedanceTrack:
     """Run ``method`` over a trajectory (position + force, uniformly sampled).
 
+    ``method``: one of :data:`METHODS` or a user's estimator (registered, ``module:attribute``,
+    an entry point of ``cocarry.estimators``; its online steps over the record).
     ``variable-damping`` calibrates ``(ẋẍ)max/min`` on the data unless ``p_max``/``p_min`` are
     given. For ``iefd``/``iefd5`` the track is the windowed estimate (``window``, ``hop``;
     ``track=False`` skips it) and the final estimate the whole-record fit (other ``settings`` go
@@ -147,7 +149,10 @@ def estimate(traj, method: str, **settings) -> ImpedanceTrack:
     from .base import check_xf
 
     if method not in METHODS:
-        raise CocarryError(f"method: expected one of {', '.join(METHODS)}, got {method!r}")
+        if method not in estimator_names() and ":" not in str(method):
+            raise CocarryError(f"method: expected one of {', '.join(estimator_names())} or "
+                               f"module:attribute, got {method!r}")
+        return _estimate_own(traj, method, **settings)
     t, x, f, dt = check_xf(traj, need_force=method != "variable-damping")
     if method == "variable-damping":
         calibrate = "p_max" not in settings and "p_min" not in settings
@@ -197,6 +202,31 @@ def estimate(traj, method: str, **settings) -> ImpedanceTrack:
         raw, raw_std = est.raw()
         track.info["warnings"] = _online_warnings(raw, raw_std, est.excited())
         _judge(track, x, dt, 0.10)
+    return track
+
+
+def _estimate_own(traj, method: str, **settings) -> ImpedanceTrack:
+    """:func:`estimate` for a user's estimator (registered, ``module:attribute`` or an entry
+    point): its online steps over the record; a step without an estimate (``None``, or a
+    missing mass/damping/stiffness) is NaN in the track; the final estimate is the last step's
+    (no standard deviations)."""
+    import numpy as np
+
+    from .base import check_xf
+
+    t, x, f, dt = check_xf(traj)
+    est = make_estimator(method, dt=dt, **settings)
+    est.reset()
+    nan = np.full(3, np.nan)
+    steps = []
+    for xk, fk in zip(x, f, strict=True):
+        e = est.step(xk, fk)
+        steps.append(ImpedanceEstimate(*(
+            nan if e is None or getattr(e, k, None) is None
+            else np.asarray(getattr(e, k), float) for k in ("mass", "damping", "stiffness"))))
+    track = ImpedanceTrack.from_steps(method, t, steps)
+    track.info["warnings"] = [] if any(np.isfinite(s.damping).any() for s in steps) else [
+        "the estimator gave no estimate"]
     return track
 
 

@@ -21,7 +21,9 @@ def add_arguments(parser):
     from ...impedance import METHODS
 
     parser.add_argument("--input", required=True, help="CSV file (t,x,y,z,fx,fy,fz ...)")
-    parser.add_argument("--method", required=True, choices=METHODS)
+    parser.add_argument("--method", required=True,
+                        help=f"{', '.join(METHODS)}, or your own estimator: module:attribute "
+                             "or an installed entry point of cocarry.estimators (docs/api.md)")
     parser.add_argument("--rate", type=float, default=None,
                         help="sample rate [Hz] (required for thesis recordings)")
     parser.add_argument("--format", default="auto", choices=("auto", "project", "thesis"))
