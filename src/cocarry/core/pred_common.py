@@ -13,7 +13,7 @@ from .layout import Layout
 __all__ = ["HEADER", "KIND", "OUT"]
 
 KIND = {"hold": 1, "cv": 2, "arx-window": 3, "arx-rls": 4, "minjerk": 5, "narx": 6,
-        "human-inverse": 7, "oracle": 8, "python": 9}
+        "human-inverse": 7, "oracle": 8, "python": 9, "direct": 10, "mix": 11}
 """Dispatcher codes (``p[HEADER.ix.kind]``, the table in :mod:`.predictor`); ``python`` calls a
 Python object back."""
 

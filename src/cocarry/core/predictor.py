@@ -17,6 +17,8 @@ kind               module                                predictors (``cocarry.i
 ``narx``           :mod:`.pred_narx`                     narx
 ``human-inverse``  :mod:`.pred_human`                    human-inverse
 ``oracle``         :mod:`.pred_oracle`                   oracle, oracle-freehand
+``direct``         :mod:`.pred_direct`                   direct
+``mix``            :mod:`.pred_direct`                   mix
 ``python``         a ``ctypes`` callback                 sbl (a Python object called back)
 =================  ====================================  ==========================================
 """
@@ -35,7 +37,8 @@ __all__ = ["entries", "predictor_run"]
 _MODULES = {"hold": ("pred_basic", "hold_entries"), "cv": ("pred_basic", "cv_entries"),
             "arx-window": ("pred_arx", "entries"), "arx-rls": ("pred_rls", "entries"),
             "minjerk": ("pred_minjerk", "entries"), "narx": ("pred_narx", "entries"),
-            "human-inverse": ("pred_human", "entries"), "oracle": ("pred_oracle", "entries")}
+            "human-inverse": ("pred_human", "entries"), "oracle": ("pred_oracle", "entries"),
+            "direct": ("pred_direct", "direct_entries"), "mix": ("pred_direct", "mix_entries")}
 _OUT_SIZE = OUT.size
 
 

@@ -15,6 +15,9 @@ Methods (docs/intention.md has the equations, assumptions and measured numbers):
 ``sbl``         sparse Bayesian learning (Tipping RVM) NARX of K. Li et al., O(1)/sample
 ``minjerk``     online minimum-jerk movement fit and extrapolation (``minjerk-rates``: also
                 its velocity and acceleration now)
+``direct``      direct H-step ridge regression of the displacement on block-averaged velocity
+                and force, one model per horizon shared by x, y, z (trained; shipped default)
+``mix``         online mixture of hold, cv, damped cv and direct, delayed-feedback weights
 ``hold``, ``cv`` baselines: hold position, constant velocity
 ``human-inverse`` the human's intended position from an arm model (its stiffness, damping)
 ``oracle``, ``oracle-freehand`` the simulation's ground truth (the intended motion sampled by
@@ -36,6 +39,7 @@ from ..errors import CocarryError
 from ._base import OnlinePredictor
 from .arx import IMPROVED_ARX, THESIS_ARX, ArxOnline, ARXSpec, BatchARX, WindowedARX, fit_arx
 from .baselines import ConstantVelocity, HoldPosition
+from .direct import DirectModel, DirectPredictor, MixPredictor, fit_direct, load_direct
 from .human_inverse import HumanModelInverse
 from .minjerk import MinJerkPredictor, MinJerkRates
 from .narx import NarxBatch, NarxNet, NarxPredictor, load_narx, train_narx
@@ -55,6 +59,7 @@ __all__ = [
     "PYTHON_ONLY",
     "THESIS_METHODS",
     "ARXSpec",
+    "DirectModel",
     "NarxNet",
     "OnlinePredictor",
     "THESIS_LENGTHS",
@@ -62,6 +67,8 @@ __all__ = [
     "error_stats",
     "setting_types",
     "fit_arx",
+    "fit_direct",
+    "load_direct",
     "load_narx",
     "make_predictor",
     "online_protocol",
@@ -72,7 +79,8 @@ __all__ = [
     "train_narx",
 ]
 
-METHODS = ("arx-thesis", "arx", "arx-online", "narx", "sbl", "minjerk", "hold", "cv")
+METHODS = ("arx-thesis", "arx", "arx-online", "narx", "sbl", "minjerk", "direct", "mix", "hold",
+           "cv")
 """The methods compared on recordings (position and force only; ``cocarry predict``, the
 thesis-prediction experiment)."""
 
@@ -128,7 +136,8 @@ _ONLINE_CLASSES = {"arx-thesis": WindowedARX, "arx": WindowedARX, "arx-online": 
                    "narx": NarxPredictor, "sbl": SBLPredictor, "minjerk": MinJerkPredictor,
                    "hold": HoldPosition, "cv": ConstantVelocity, "minjerk-rates": MinJerkRates,
                    "human-inverse": HumanModelInverse, "oracle": IntentionOracle,
-                   "oracle-freehand": FreeHandOracle}
+                   "oracle-freehand": FreeHandOracle, "direct": DirectPredictor,
+                   "mix": MixPredictor}
 _BATCH_CLASSES = {"arx-thesis": BatchARX, "arx": BatchARX, "narx": NarxBatch}
 # arguments fixed by make_predictor / batch_model, not user settings
 _NOT_SETTINGS = {"self", "horizon", "dt", "name"}
@@ -173,5 +182,6 @@ def thesis_tables() -> dict:
     return json.loads(text)
 
 
-_ = (ArxOnline, ConstantVelocity, HoldPosition, MinJerkPredictor, NarxPredictor, SBLPredictor,
+_ = (DirectModel, DirectPredictor, MixPredictor, ArxOnline, ConstantVelocity, HoldPosition,
+     MinJerkPredictor, NarxPredictor, SBLPredictor,
      load_narx, NarxNet)
