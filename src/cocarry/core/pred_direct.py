@@ -15,7 +15,10 @@ Before ``e_m`` samples exist the missing positions are the start position and th
 forces zero.
 
 **mix.** Experts ``hold``, ``cv`` (last increment), ``damped`` (the last increment with a
-per-sample decay ``phi``: ``x + Δx Σ_{k=1..H} phi^k``) and, with a model, ``direct``. Every
+per-sample decay ``phi``: ``x + Δx Σ_{k=1..H} phi^k``) and, with a model, ``direct`` and
+``cv+direct``, the average of the two (their errors are partly independent: on the real
+recordings the average is never much worse than ``cv`` over a 2 s window where ``direct`` alone
+can be, while the exponential weights alone would concentrate on one expert). Every
 prediction is kept until its target arrives ``H`` samples later (delayed feedback: strictly
 causal); then each expert's squared 3-D error enters its exponentially forgotten sums
 ``S_i ← lam S_i + e_i²``, ``N ← lam N + 1``, which start from a prior of ``n0`` pseudo-samples
@@ -42,7 +45,7 @@ __all__ = ["DIRECT_PARAMS", "DIRECT_STATE", "EXPERTS", "MIX_PARAMS", "MIX_STATE"
            "mix_reset", "mix_run", "mix_step"]
 _OUT_N = OUT.size
 
-EXPERTS = ("hold", "cv", "damped", "direct")
+EXPERTS = ("hold", "cv", "damped", "direct", "cv+direct")
 """The mixture's experts, in the order of its weights."""
 N_EXP = len(EXPERTS)
 
@@ -162,7 +165,7 @@ def mix_reset(p, s, x0):
 @jit
 def _weights(p, s):
     w = s[_MS.weights]
-    active = N_EXP if p[_MP.has_direct] != 0.0 else N_EXP - 1
+    active = N_EXP if p[_MP.has_direct] != 0.0 else 3
     N = s[_MS.N]
     if N <= 0.0:
         for e in range(N_EXP):
@@ -222,6 +225,8 @@ def mix_step(p, s, x, f, out):
     else:
         for c in range(3):
             slot[3, c] = x[c]
+    for c in range(3):
+        slot[4, c] = 0.5 * (slot[1, c] + slot[3, c])
     s[_MS.pnewest] = j
     s[_MS.count] = s[_MS.count] + 1.0
     w = s[_MS.weights]

@@ -56,7 +56,7 @@ class DirectModel:
     Attributes: ``dt`` [s]; ``edges`` ``(m + 1,)`` window edges [samples]; ``horizons``
     ``(k,)`` [samples]; ``coef`` ``(k, 2 m)`` (velocity blocks [s], then force blocks [m/N]);
     ``zero_force`` (the first sample's force is an offset); ``ridge`` ``(k,)`` the chosen
-    strengths; ``prior`` ``(k, 4)`` each mixture expert's (hold, cv, damped, direct) mean
+    strengths; ``prior`` ``(k, 4)`` each mixture expert's (:data:`EXPERTS`) mean
     squared 3-D error on the training data [m²]; ``damping_time`` [s] of the damped-cv expert;
     ``meta`` (how it was made)."""
 
@@ -249,7 +249,8 @@ class DirectPredictor(OnlinePredictor):
 
 
 class MixPredictor(OnlinePredictor):
-    """``mix``: the online mixture of ``hold``, ``cv``, damped ``cv`` and ``direct``
+    """``mix``: the online mixture of ``hold``, ``cv``, damped ``cv``, ``direct`` and the
+    average of ``cv`` and ``direct``
     (:mod:`cocarry.core.pred_direct`; weights updated only when the truth arrives ``H``
     samples later). ``model`` as for :class:`DirectPredictor` (``"none"``: no ``direct``
     expert and a uniform start); ``eta`` the sharpness of the weights; ``memory`` [s] the
@@ -258,7 +259,7 @@ class MixPredictor(OnlinePredictor):
 
     name = "mix"
 
-    def __init__(self, horizon: int, dt: float = DEFAULT_DT, model=None, eta: float = 4.0,
+    def __init__(self, horizon: int, dt: float = DEFAULT_DT, model=None, eta: float = 2.0,
                  memory: float = 2.0, prior_time: float = 2.0,
                  damping_time: float | None = None):
         super().__init__(horizon, dt)
@@ -305,7 +306,7 @@ class MixPredictor(OnlinePredictor):
 
     def run(self, position, force) -> tuple[np.ndarray, np.ndarray]:
         """Over a whole recording (from a reset at its first sample): the predictions
-        ``(n, 3)`` (row t: x̂(t + H | t)) and the weights after each sample ``(n, 4)``."""
+        ``(n, 3)`` (row t: x̂(t + H | t)) and the weights after each sample ``(n, len(EXPERTS))``."""
         pos, frc = check_pair(position, force)
         out = np.empty((len(pos), 3))
         w = np.empty((len(pos), core.N_EXP))
