@@ -13,7 +13,12 @@ arx-thesis, arx and narx.
 --protocol thesis-literal: Algorithm 1's loop exactly as printed in the thesis (the start
 forces are reused for the first forecast and one force per block is dropped); with arx-thesis
 this reproduces the thesis' Tables 3.2-3.4.
-Errors are truth - prediction, in metres. Horizons are in samples."""
+Errors are truth - prediction, in metres. Horizons are in samples.
+direct / mix are trained models: --train FILE... fits one on those recordings (same --format
+and --rate as --input), --model FILE loads one (cocarry train-predictor); without either the
+shipped default (500 Hz, simulated humans) is used.
+--predictions FILE (online protocol): a CSV "sample,target,x,y,z", one row per prediction:
+the prediction made with rows 0..sample of the input for row target = sample + H."""
 
 
 def add_arguments(parser):
@@ -33,6 +38,14 @@ def add_arguments(parser):
                         help="thesis protocol: start samples (default: = horizon)")
     parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                         help="predictor setting, e.g. --set lam=0.99 (repeatable)")
+    parser.add_argument("--train", nargs="+", default=None, metavar="FILE",
+                        help="direct/mix: train the model on these recordings (same --format "
+                             "and --rate as --input)")
+    parser.add_argument("--model", default=None,
+                        help="direct/mix: a model file from cocarry train-predictor")
+    parser.add_argument("--predictions", default=None,
+                        help="online protocol: write every prediction as CSV "
+                             "(sample,target,x,y,z) here")
     parser.add_argument("--json", default=None, help="write the result as JSON here")
     parser.add_argument("--plot", default=None, help="write a PNG like thesis Fig. 3.6 here")
 
@@ -112,12 +125,20 @@ def run(args) -> int:
         raise CocarryError(f"{args.input}: has no force columns (fx, fy, fz)")
     settings = _settings(args.set, args.method, args.protocol)
     dt = traj.dt if traj.n_samples > 1 else 0.002
+    if args.predictions and args.protocol != "online":
+        raise CocarryError("--predictions: only under --protocol online")
+    settings.update(_trained_model(args, dt))
+    weights = None
     if args.protocol == "online":
         pred = make_predictor(args.method, args.horizon, dt=dt, **settings)
         res = online_protocol(pred, traj.position, traj.force)
         t_pred = traj.t[args.horizon:]
         shown = res["prediction"][:-args.horizon]
         truth = res["target"]
+        if args.predictions:
+            write_predictions(args.predictions, res["prediction"], args.horizon)
+        if args.method == "mix":
+            _, weights = pred.run(traj.position, traj.force)
     else:
         model = batch_model(args.method, **settings)
         proto = thesis_protocol if args.protocol == "thesis" else thesis_protocol_literal
@@ -139,19 +160,90 @@ def run(args) -> int:
     if args.json:
         write_json(args.json, payload)
     if args.plot:
-        _plot(t_pred, truth, shown, args, traj)
+        _plot(t_pred, truth, shown, args, traj, weights)
     rm = "  ".join(f"{ax}: rmse {1e3 * axes[ax]['rmse']:.3f} mm" for ax in "xyz")
     print(f"{args.method} ({args.protocol}, H/L = {args.horizon}): {rm}; "
           f"{payload['us_per_sample']:.1f} us/sample")
     return 0
 
 
-def _plot(t, truth, pred, args, traj):
+def _trained_model(args, dt) -> dict:
+    """``{"model": …}`` from ``--train`` / ``--model`` (direct, mix), else ``{}``."""
+    from ...errors import CocarryError
+
+    if args.train is None and args.model is None:
+        return {}
+    if args.method not in ("direct", "mix"):
+        raise CocarryError(f"--train/--model: only for direct and mix, not {args.method}")
+    if args.train is not None and args.model is not None:
+        raise CocarryError("--train and --model: give one of them")
+    if args.model is not None:
+        from ...intention import load_direct
+
+        return {"model": load_direct(args.model)}
+    return {"model": train_from_files(args.train, args.format, args.rate, dt, [args.horizon])}
+
+
+def train_from_files(files, fmt, rate, dt, horizons, **fit):
+    """A :class:`~cocarry.intention.DirectModel` fitted on trajectory ``files`` (read with
+    ``fmt`` / ``rate``); every file must have force columns and the sample time ``dt``."""
+    import math
+
+    from ...errors import CocarryError
+    from ...intention import fit_direct
+    from ...trajectories import read_trajectory
+
+    recs = []
+    for f in files:
+        tr = read_trajectory(f, fmt, rate)
+        if tr.force is None:
+            raise CocarryError(f"--train {f}: has no force columns (fx, fy, fz)")
+        if tr.n_samples < 2 or not math.isclose(tr.dt, dt, rel_tol=1e-6):
+            raise CocarryError(f"--train {f}: sample time {tr.dt if tr.n_samples > 1 else 0:g}"
+                               f" s differs from the input's {dt:g} s")
+        recs.append((tr.position, tr.force))
+    meta = {"command": "cocarry predict --train", "files": [str(f) for f in files]}
+    return fit_direct(recs, dt, horizons=horizons, meta=meta, **fit)
+
+
+def write_predictions(path, prediction, horizon: int):
+    """CSV ``sample,target,x,y,z``: row ``k`` of ``prediction`` (made with samples ``0..k``)
+    for ``target = k + horizon`` (targets past the end are included: every prediction made)."""
+    from pathlib import Path
+
+    import numpy as np
+
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    k = np.arange(len(prediction))
+    table = np.column_stack([k, k + horizon, prediction])
+    np.savetxt(path, table, delimiter=",", header="sample,target,x,y,z", comments="",
+               fmt=["%d", "%d", "%.9g", "%.9g", "%.9g"])
+    return path
+
+
+def _plot(t, truth, pred, args, traj, weights=None):
     import matplotlib.pyplot as plt
 
     from ...plotting import AXIS_COLORS, save
 
-    fig, axs = plt.subplots(3, 2, figsize=(11, 7), sharex=True)
+    if weights is not None:
+        from ...intention.direct import EXPERTS
+
+        fig, axs = plt.subplots(4, 2, figsize=(11, 9), sharex=True)
+        gs = axs[3, 0].get_gridspec()
+        for a in axs[3]:
+            a.remove()
+        wax = fig.add_subplot(gs[3, :])
+        for e, name in enumerate(EXPERTS):
+            wax.plot(traj.t, weights[:, e], lw=1.0, label=name)
+        wax.set_ylabel("mix weight")
+        wax.set_xlabel("time [s]")
+        wax.set_ylim(-0.02, 1.02)
+        wax.legend(fontsize=8, ncol=len(EXPERTS))
+        wax.grid(alpha=0.3)
+    else:
+        fig, axs = plt.subplots(3, 2, figsize=(11, 7), sharex=True)
     for i, ax in enumerate("xyz"):
         axs[i, 0].plot(t, truth[:, i], color="k", lw=1.2, label="ground truth")
         axs[i, 0].plot(t, pred[:, i], color=AXIS_COLORS[i], lw=1.0, ls="--", label="prediction")
@@ -161,8 +253,8 @@ def _plot(t, truth, pred, args, traj):
         for a in axs[i]:
             a.grid(alpha=0.3)
     axs[0, 0].legend(fontsize=8)
-    axs[-1, 0].set_xlabel("time [s]")
-    axs[-1, 1].set_xlabel("time [s]")
+    axs[2, 0].set_xlabel("time [s]")
+    axs[2, 1].set_xlabel("time [s]")
     fig.suptitle(f"{args.method}, {args.protocol} protocol, H/L = {args.horizon} samples "
                  f"({traj.meta.get('source', args.input)})")
     fig.tight_layout()
