@@ -45,8 +45,8 @@ from numba.extending import get_cython_function_address
 
 from .entry import PRED_RESET, PRED_STEP, centry, vec
 from .jit import jit
-from .layout import Layout, dyn2, dynamic
-from .pred_common import HEADER, OUT
+from .layout import Layout, dyn1, dyn2, dynamic
+from .pred_common import GUARD_FIELDS, HEADER, OUT, guard_apply, guard_reset
 from .small import put
 
 __all__ = ["ARX_PARAMS", "ARX_STATE", "EVENT", "FIT", "SOLVER", "arx_fit", "arx_gain_row",
@@ -87,14 +87,14 @@ _OK, _FEW, _LAPACK = FIT["ok"], FIT["too-few-rows"], FIT["lapack"]
 _EV_NONE, _EV_OK, _EV_FAILED, _EV_UNSTABLE = (EVENT[k] for k in ("none", "accepted", "failed",
                                                                   "unstable"))
 
-ARX_PARAMS = Layout("arx.params", base=HEADER, window=1, refit=1, na=1, nb=1, nk=1,
+ARX_PARAMS = Layout("arx.params", base=HEADER, **GUARD_FIELDS, window=1, refit=1, na=1, nb=1, nk=1,
                     integrators=1, solver=1, rcond=1, stable_only=1, radius=1, stagger=1,
                     p=1, q=1, thresh=1)
 """``p = max(na + integrators, 1)`` y slots and ``q = max(nk + nb − 1, 1)`` u slots of the
 forecast map; ``thresh`` samples before the first fit; ``radius`` the stability guard's root
 modulus (``2^(1/H)``: a mode may at most double over the horizon)."""
 
-ARX_STATE = Layout("arx.state", newest=1, n=1, have=1, event=1, ybuf=dynamic(2),
+ARX_STATE = Layout("arx.state", gring=dynamic(1), newest=1, n=1, have=1, event=1, ybuf=dynamic(2),
                    ubuf=dynamic(2), a=dynamic(2), b=dynamic(2), gain=dynamic(2),
                    new_a=dynamic(2), new_b=dynamic(2))
 """``ybuf``/``ubuf`` ``(2 window, 3)`` the rings (``newest`` the row of the last sample, ``n``
@@ -366,7 +366,7 @@ def arx_gain_row(a, b, nk, p, q, horizon, out):
 
 # ------------------------------------------------------------------------------ the predictor
 @jit
-def arx_reset(p, s, x0):
+def _arx_model_reset(p, s, x0):
     yb = dyn2(s, _S.ybuf)
     ub = dyn2(s, _S.ubuf)
     for r in range(yb.shape[0]):
@@ -414,7 +414,7 @@ def _refit(p, s, a0, a1):
 
 
 @jit
-def arx_step(p, s, x, f, out):
+def _arx_model_step(p, s, x, f, out):
     w = int(p[_P.window])
     i = (int(s[_S.newest]) + 1) % w
     s[_S.newest] = i
@@ -460,6 +460,20 @@ def arx_step(p, s, x, f, out):
             ok = False
     if not ok:
         put(xh, x)
+
+
+@jit
+def arx_reset(p, s, x0):
+    _arx_model_reset(p, s, x0)
+    guard_reset(dyn1(s, _S.gring), x0)
+
+
+@jit
+def arx_step(p, s, x, f, out):
+    """One sample: the model's prediction, then the cv fallback
+    (:func:`~cocarry.core.pred_common.guard_apply`, when ``guard`` is on)."""
+    _arx_model_step(p, s, x, f, out)
+    guard_apply(p[_P.guard], p[_P.guard_lam], dyn1(s, _S.gring), x, out[_O.x_hat])
 
 
 _ENTRIES = []

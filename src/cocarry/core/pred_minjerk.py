@@ -27,14 +27,14 @@ import numpy as np
 from .entry import PRED_RESET, PRED_STEP, centry, vec
 from .jit import jit
 from .layout import Layout, dyn1, dyn2, dyn3, dynamic
-from .pred_common import HEADER, OUT
+from .pred_common import GUARD_FIELDS, HEADER, OUT, guard_apply, guard_reset
 from .small import put
 
 __all__ = ["MJ_PARAMS", "MJ_STATE", "STAGES", "coarse_tables", "minjerk_reset", "minjerk_step", "profile",
            "profile_many", "refit_grid"]
 _OUT_N = OUT.size
 
-MJ_PARAMS = Layout("minjerk.params", base=HEADER, n_win=1, points=1, refit=1, min_motion=1,
+MJ_PARAMS = Layout("minjerk.params", base=HEADER, **GUARD_FIELDS, n_win=1, points=1, refit=1, min_motion=1,
                    rates=1, per_cycle=1, idx=dynamic(1), lag=dynamic(1), durations=dynamic(1),
                    phases=dynamic(1), W=dynamic(3), sxx=dynamic(2))
 """``per_cycle`` the fit's stages run per cycle (:data:`STAGES` = all at the refit instant; fewer
@@ -43,7 +43,7 @@ spread the fit over the following cycles); ``idx`` the subsampled history rows (
 ``durations`` [s] and ``phases`` the coarse grid; ``W`` ``(nd, p, nph)`` and ``sxx``
 ``(nd, nph)`` its cells (:func:`coarse_tables`)."""
 
-MJ_STATE = Layout("minjerk.state", newest=1, k=1, have=1, fit=5, fit_k=1, stage=1, work_k=1,
+MJ_STATE = Layout("minjerk.state", gring=dynamic(1), newest=1, k=1, have=1, fit=5, fit_k=1, stage=1, work_k=1,
                   total=1, zT=7, ztau=7, cand=5, hist=dynamic(2), X=dynamic(2))
 """``hist`` ``(n_win, 3)`` a ring of positions (``newest`` its last row), ``k`` samples seen;
 ``fit`` ``[Δ (3), T, τ]`` of the movement in use (``have`` = 1 once there is one), fitted to
@@ -242,7 +242,7 @@ def refit_grid(X, lag, durations, phases, W, sxx, best_delta):
 
 
 @jit
-def minjerk_reset(p, s, x0):
+def _minjerk_model_reset(p, s, x0):
     hist = dyn2(s, _S.hist)
     for r in range(hist.shape[0]):
         put(hist[r], x0)
@@ -256,7 +256,7 @@ def minjerk_reset(p, s, x0):
 
 
 @jit
-def minjerk_step(p, s, x, f, out):
+def _minjerk_model_step(p, s, x, f, out):
     hist = dyn2(s, _S.hist)
     nw = hist.shape[0]
     i = (int(s[_S.newest]) + 1) % nw
@@ -315,6 +315,20 @@ def minjerk_step(p, s, x, f, out):
         for c in range(3):
             vel[c] = fit[c] * v
             acc[c] = fit[c] * a
+
+
+@jit
+def minjerk_reset(p, s, x0):
+    _minjerk_model_reset(p, s, x0)
+    guard_reset(dyn1(s, _S.gring), x0)
+
+
+@jit
+def minjerk_step(p, s, x, f, out):
+    """One sample: the model's prediction, then the cv fallback
+    (:func:`~cocarry.core.pred_common.guard_apply`, when ``guard`` is on)."""
+    _minjerk_model_step(p, s, x, f, out)
+    guard_apply(p[_P.guard], p[_P.guard_lam], dyn1(s, _S.gring), x, out[_O.x_hat])
 
 
 _ENTRIES = []

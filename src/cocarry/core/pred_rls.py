@@ -23,17 +23,17 @@ import numpy as np
 from .entry import PRED_RESET, PRED_STEP, centry, vec
 from .jit import jit
 from .layout import Layout, dyn1, dyn2, dyn3, dynamic
-from .pred_common import HEADER, OUT
+from .pred_common import GUARD_FIELDS, HEADER, OUT, guard_apply, guard_reset
 from .small import put
 
 __all__ = ["RLS_PARAMS", "RLS_STATE", "rls_reset", "rls_step"]
 _OUT_N = OUT.size
 
-RLS_PARAMS = Layout("arx-online.params", base=HEADER, na=1, nb=1, nk=1, bias=1, coupled=1,
+RLS_PARAMS = Layout("arx-online.params", base=HEADER, **GUARD_FIELDS, na=1, nb=1, nk=1, bias=1, coupled=1,
                     n_par=1, lam=1, p0=1, p_max=1, d_scale=1, f_scale=1, dead_zone=1,
                     max_speed=1)
 
-RLS_STATE = Layout("arx-online.state", x_prev=3, d_newest=1, f_newest=1, active=3,
+RLS_STATE = Layout("arx-online.state", gring=dynamic(1), x_prev=3, d_newest=1, f_newest=1, active=3,
                    theta=dynamic(2), P=dynamic(3), d_ring=dynamic(2), f_ring=dynamic(2),
                    phi=dynamic(2), Pphi=dynamic(1), hist=dynamic(1))
 """``theta`` ``(3, n_par)``, ``P`` ``(3, n_par, n_par)``; ``d_ring`` ``(max(na, 1) + 1, 3)``
@@ -47,7 +47,7 @@ _O = OUT.ix
 
 
 @jit
-def rls_reset(p, s, x0):
+def _rls_model_reset(p, s, x0):
     n = int(p[_P.n_par])
     th = dyn2(s, _S.theta)
     P = dyn3(s, _S.P)
@@ -118,7 +118,7 @@ def _update(p, s, phi, y):
 
 
 @jit
-def rls_step(p, s, x, f, out):
+def _rls_model_step(p, s, x, f, out):
     na, nb, nk = int(p[_P.na]), int(p[_P.nb]), int(p[_P.nk])
     coupled = p[_P.coupled] != 0.0
     n = int(p[_P.n_par])
@@ -191,6 +191,20 @@ def rls_step(p, s, x, f, out):
             total += d
         total = min(max(total, -dmax), dmax)
         xh[a] = x[a] + total * ds
+
+
+@jit
+def rls_reset(p, s, x0):
+    _rls_model_reset(p, s, x0)
+    guard_reset(dyn1(s, _S.gring), x0)
+
+
+@jit
+def rls_step(p, s, x, f, out):
+    """One sample: the model's prediction, then the cv fallback
+    (:func:`~cocarry.core.pred_common.guard_apply`, when ``guard`` is on)."""
+    _rls_model_step(p, s, x, f, out)
+    guard_apply(p[_P.guard], p[_P.guard_lam], dyn1(s, _S.gring), x, out[_O.x_hat])
 
 
 _ENTRIES = []

@@ -108,6 +108,7 @@ def make_predictor(name: str, horizon: int, dt: float = DEFAULT_DT, **settings) 
         if key == "arx-thesis":
             settings.setdefault("spec", THESIS_ARX)
             settings.setdefault("stable_only", False)  # faithful: no guard
+            settings.setdefault("guard", False)        # nor the cv fallback
             return WindowedARX(horizon, dt, name="arx-thesis", **settings)
         if key == "arx":
             settings.setdefault("spec", IMPROVED_ARX)

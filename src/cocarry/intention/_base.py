@@ -26,7 +26,7 @@ from ..core.pred_common import HEADER, KIND, OUT
 from ..core.predictor import entries, predictor_run
 from ..errors import CocarryError
 
-__all__ = ["OnlinePredictor", "Ring", "check_horizon", "check_pair", "warm_up"]
+__all__ = ["OnlinePredictor", "Ring", "check_horizon", "check_pair", "guard_fields", "warm_up"]
 
 _X_HAT, _VEL, _ACC = OUT.ix.x_hat, OUT.ix.velocity, OUT.ix.acceleration
 
@@ -42,6 +42,18 @@ def check_horizon(horizon, name: str = "horizon", low: int = 1) -> int:
     if isinstance(horizon, bool) or h != horizon or h < low:
         raise CocarryError(f"{name}: must be an integer >= {low} (samples), got {horizon!r}")
     return h
+
+
+def guard_fields(guard, guard_memory, horizon: int, dt: float) -> dict:
+    """The core fields of the cv fallback (:func:`cocarry.core.pred_common.guard_apply`):
+    ``guard`` on/off, ``guard_memory`` [s] the time constant of the forgotten errors."""
+    from ..core.pred_common import guard_size
+
+    if not isinstance(guard, (bool, np.bool_)):
+        raise CocarryError(f"guard: must be true or false, got {guard!r}")
+    mem = positive(guard_memory, "guard_memory")
+    return {"guard": float(guard), "guard_lam": math.exp(-dt / mem),
+            "gring": (guard_size(horizon),)}
 
 
 def check_pair(position, force, n_axes: int | None = 3) -> tuple[np.ndarray, np.ndarray]:

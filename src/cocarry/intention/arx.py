@@ -40,7 +40,7 @@ from .._validation import positive
 from ..core import pred_arx as core
 from ..core import pred_rls as rls
 from ..errors import CocarryError
-from ._base import OnlinePredictor, warm_up
+from ._base import OnlinePredictor, guard_fields, warm_up
 
 __all__ = [
     "ARXModel",
@@ -213,7 +213,7 @@ class WindowedARX(OnlinePredictor):
 
     def __init__(self, horizon, dt=DEFAULT_DT, spec: ARXSpec = THESIS_ARX, window: int = 500,
                  refit: int = 20, name: str = "arx", stable_only: bool = True,
-                 stagger: bool = False):
+                 stagger: bool = False, guard: bool = True, guard_memory: float = 2.0):
         super().__init__(horizon, dt)
         if not isinstance(spec, ARXSpec):
             raise CocarryError(f"spec: expected an ARXSpec, got {type(spec).__name__}")
@@ -237,7 +237,8 @@ class WindowedARX(OnlinePredictor):
                     stable_only=float(self.stable_only), radius=2.0 ** (1.0 / self.horizon),
                     stagger=float(self.stagger), p=p, q=q, thresh=2 * (na + nb + spec.lag),
                     ybuf=(2 * w, 3), ubuf=(2 * w, 3), a=(3, na + r), b=(3, nb),
-                    gain=(3, p + q + 1), new_a=(3, na + r), new_b=(3, nb))
+                    gain=(3, p + q + 1), new_a=(3, na + r), new_b=(3, nb),
+                    **guard_fields(guard, guard_memory, self.horizon, self.dt))
 
     @property
     def models(self) -> list[ARXModel] | None:
@@ -292,7 +293,8 @@ class ArxOnline(OnlinePredictor):
     def __init__(self, horizon, dt=DEFAULT_DT, na: int = 2, nb: int = 2, nk: int = 1,
                  bias: bool = True, lam: float = 0.995, p0: float = 100.0, p_max: float = 1e4,
                  d_scale: float | None = None, f_scale: float = 10.0, dead_zone: float = 1e-3,
-                 max_speed: float = 3.0, coupled: bool = False):
+                 max_speed: float = 3.0, coupled: bool = False, guard: bool = True,
+                 guard_memory: float = 2.0):
         super().__init__(horizon, dt)
         self.coupled = bool(coupled)
         self._nf = 3 if self.coupled else 1   # force components per tap and axis
@@ -318,7 +320,8 @@ class ArxOnline(OnlinePredictor):
                     f_scale=self.f_scale, dead_zone=self.dead_zone, max_speed=self.max_speed,
                     theta=(3, n), P=(3, n, n), d_ring=(max(self.na, 1) + 1, 3),
                     f_ring=(self.nk + self.nb + 1, 3), phi=(3, n), Pphi=(n,),
-                    hist=(max(self.na, 1),))
+                    hist=(max(self.na, 1),),
+                    **guard_fields(guard, guard_memory, self.horizon, self.dt))
 
     @property
     def theta(self) -> np.ndarray:

@@ -32,7 +32,7 @@ from .. import DEFAULT_DT
 from .._validation import positive
 from ..core import pred_minjerk as core
 from ..errors import CocarryError
-from ._base import OnlinePredictor
+from ._base import OnlinePredictor, guard_fields
 
 __all__ = ["MinJerkPredictor", "MinJerkRates", "minjerk_profile"]
 
@@ -57,7 +57,8 @@ class MinJerkPredictor(OnlinePredictor):
 
     def __init__(self, horizon, dt=DEFAULT_DT, window: float = 1.0, points: int = 40,
                  refit: int = 10, t_min: float = 0.4, t_max: float = 6.0, n_durations: int = 24,
-                 n_phases: int = 20, min_motion: float = 0.005, spread: bool = True):
+                 n_phases: int = 20, min_motion: float = 0.005, spread: bool = True,
+                 guard: bool = True, guard_memory: float = 2.0):
         super().__init__(horizon, dt)
         self.window = positive(window, "window")
         self.n_win = max(int(round(self.window / self.dt)), 4)
@@ -87,7 +88,8 @@ class MinJerkPredictor(OnlinePredictor):
                     durations=self.durations.shape, phases=self.phases.shape,
                     W=(self.durations.shape[0], idx.shape[0], self.phases.shape[0]),
                     sxx=(self.durations.shape[0], self.phases.shape[0]),
-                    hist=(self.n_win, 3), X=(idx.shape[0], 3))
+                    hist=(self.n_win, 3), X=(idx.shape[0], 3),
+                    **guard_fields(guard, guard_memory, self.horizon, self.dt))
         P = core.MJ_PARAMS
         P.set(self._p, "idx", idx)
         P.set(self._p, "lag", lag)
