@@ -1,0 +1,100 @@
+"""Leave-one-out on the two real recordings: every online method vs ``cv`` (issue 15).
+
+Run: ``PYTHONPATH=src python benchmarks/eval_real_prediction.py [--rate 50] [--data DIR]``
+(~1 min; the recordings ``physical_traj_{1,2}.csv`` are looked for in ``../shared/data/thesis``
+beside the repo and are never committed).
+
+Protocol: online H-step prediction (horizons in samples, the recordings read with ``--format
+thesis --rate 50``: base-frame force). ``direct`` and ``mix`` are trained on the *other*
+recording only (``fit_direct``: ridge by blocked CV within it; the mix prior = the experts'
+errors on it); every other method runs with its shipped defaults (nothing tuned, the guards
+on; ``narx`` the shipped model). Printed per test recording and H ∈ {10, 20, 50}: the 3-D
+RMSE ratio to ``cv`` (shipped default, window 1) and the worst 2 s window of that ratio
+(``sqrt(Σ_w e² / Σ_w e_cv²)`` over every window of ``2 s · rate`` consecutive targets).
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from pathlib import Path
+
+import numpy as np
+
+from cocarry.intention import METHODS, fit_direct, make_predictor, online_protocol
+from cocarry.trajectories import read_trajectory
+
+HORIZONS = (10, 20, 50)
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def windowed_worst(e2: np.ndarray, c2: np.ndarray, w: int) -> float:
+    """Largest ``sqrt(Σ e2 / Σ c2)`` over windows of ``w`` consecutive samples."""
+    a = np.concatenate([[0.0], np.cumsum(e2)])
+    b = np.concatenate([[0.0], np.cumsum(c2)])
+    w = min(w, len(e2))
+    return float(np.max(np.sqrt((a[w:] - a[:-w]) / (b[w:] - b[:-w]))))
+
+
+def evaluate(recs: dict, rate: float, methods=METHODS, horizons=HORIZONS) -> dict:
+    """``{(method, H, test): (ratio, worst_window_ratio, rmse_m)}`` (see module docstring)."""
+    dt = 1.0 / rate
+    names = list(recs)
+    out = {}
+    for test in names:
+        train = [n for n in names if n != test]
+        model = fit_direct([(recs[n].position, recs[n].force) for n in train], dt,
+                           horizons=horizons)
+        te = recs[test]
+        for H in horizons:
+            e_cv = online_protocol(make_predictor("cv", H, dt=dt), te.position,
+                                   te.force)["error"]
+            c2 = np.sum(e_cv**2, axis=1)
+            for m in methods:
+                kw = {"model": model} if m in ("direct", "mix") else {}
+                with np.errstate(all="ignore"):
+                    e = online_protocol(make_predictor(m, H, dt=dt, **kw), te.position,
+                                        te.force)["error"]
+                e2 = np.sum(e**2, axis=1)
+                out[(m, H, test)] = (float(np.sqrt(e2.mean() / c2.mean())),
+                                     windowed_worst(e2, c2, int(round(2.0 * rate))),
+                                     float(np.sqrt(e2.mean())))
+    return out
+
+
+def table(res: dict, tests, methods=METHODS, horizons=HORIZONS) -> str:
+    """Markdown: ratio to cv (worst 2 s window) per test recording and H."""
+    head = " | ".join(f"H={H} test {t}" for H in horizons for t in tests)
+    lines = [f"| method | {head} |", "|---|" + "---|" * (len(horizons) * len(tests))]
+    for m in methods:
+        cells = []
+        for H in horizons:
+            for t in tests:
+                r, w, _ = res[(m, H, t)]
+                cells.append(f"{r:.2f} ({w:.2f})")
+        lines.append(f"| `{m}` | " + " | ".join(cells) + " |")
+    cv = " | ".join(f"{1e3 * res[('cv', H, t)][2]:.1f} mm" for H in horizons for t in tests)
+    lines.append(f"| `cv` RMSE | {cv} |")
+    return "\n".join(lines)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--rate", type=float, default=50.0)
+    ap.add_argument("--data", default=str(ROOT.parent / "shared" / "data" / "thesis"))
+    args = ap.parse_args()
+    files = {f"rec{k}": Path(args.data) / f"physical_traj_{k}.csv" for k in (1, 2)}
+    missing = [str(f) for f in files.values() if not f.exists()]
+    if missing:
+        raise SystemExit(f"recordings not found: {', '.join(missing)}")
+    recs = {k: read_trajectory(f, "thesis", args.rate) for k, f in files.items()}
+    t0 = time.perf_counter()
+    res = evaluate(recs, args.rate)
+    print(f"Leave-one-out, {args.rate:g} Hz, 3-D RMSE / cv's (worst 2 s window of the ratio); "
+          "direct/mix trained on the other recording, every other method as shipped:\n")
+    print(table(res, list(recs)))
+    print(f"\n({time.perf_counter() - t0:.0f} s)")
+
+
+if __name__ == "__main__":
+    main()
