@@ -159,7 +159,7 @@ def test_rls_forecast_is_the_model_iterated_with_the_force_held(na, nb, nk, coup
     n, H = 400, 25
     f = np.cumsum(rng.normal(size=(n, 3)), axis=0)
     x = np.cumsum(np.cumsum(f, axis=0), axis=0) * 1e-7
-    p = ArxOnline(H, 0.002, na=na, nb=nb, nk=nk, coupled=coupled, max_speed=1e3)
+    p = ArxOnline(H, 0.002, na=na, nb=nb, nk=nk, coupled=coupled, max_speed=1e3, guard=False)
     out = p.predict_batch(x, f)
     th = p.theta
     inc = np.diff(x, axis=0) / p.d_scale
@@ -262,7 +262,7 @@ def _windowed_run(spec=None, n=700, H=50, **kw):
     x = np.stack([0.2 * np.sin(1.3 * t), 0.1 * np.cos(0.7 * t), 0.05 * t], axis=1)
     f = 30 * np.gradient(x, axis=0) / 0.002 + rng.normal(0, 0.3, x.shape)
     x = x + rng.normal(0, 1e-5, x.shape)
-    p = WindowedARX(H, 0.002, **({"spec": spec} if spec is not None else {}), **kw)
+    p = WindowedARX(H, 0.002, **({"spec": spec} if spec is not None else {}), guard=False, **kw)
     out = p.predict_batch(x, f)
     return p, out, x, f
 

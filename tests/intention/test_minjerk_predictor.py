@@ -43,7 +43,7 @@ def test_rates_and_prediction_follow_the_closed_form_movement(T, delta):
     t = np.arange(int((T + 0.6) / dt)) * dt
     pos, vel, acc = _closed_form(t, T, delta)
     pos = pos + np.array([0.4, -0.2, 0.9])
-    pred = make_predictor("minjerk-rates", H, dt, refit=refit)
+    pred = make_predictor("minjerk-rates", H, dt, refit=refit, guard=False)
     pred.reset(pos[0])
     got, fits = [], []
     for k in range(len(t)):
@@ -81,7 +81,7 @@ def test_rates_and_prediction_follow_the_closed_form_movement(T, delta):
     np.testing.assert_allclose(got[over:, :3], pos[over:], atol=1e-12)
     np.testing.assert_allclose(got[over:, 3:], 0.0, atol=1e-9)
     # minjerk predicts the same positions and reports no rates
-    plain = make_predictor("minjerk", H, dt, refit=refit)
+    plain = make_predictor("minjerk", H, dt, refit=refit, guard=False)
     np.testing.assert_array_equal(plain.predict_batch(pos, np.zeros_like(pos)), got[:, :3])
     assert not plain.reports_rates and np.all(plain.velocity == 0.0)
 
@@ -216,8 +216,8 @@ def test_a_spread_fit_is_the_same_fit_taking_over_later(refit):
     agree bit for bit."""
     traj = MinimumJerkTrajectory([[0.0, 0.0, 0.0], [0.3, -0.2, 0.1]], [0.0, 1.5])
     pos = traj.sample(500).position
-    a = make_predictor("minjerk", 50, refit=refit, spread=False)
-    b = make_predictor("minjerk", 50, refit=refit)
+    a = make_predictor("minjerk", 50, refit=refit, spread=False, guard=False)
+    b = make_predictor("minjerk", 50, refit=refit, guard=False)
     a.reset(pos[0])
     b.reset(pos[0])
     per_cycle = -(-6 // refit)

@@ -41,17 +41,19 @@ HERE = Path(__file__).resolve().parent
 REF = HERE.parents[0] / "data" / "reference" / "replays.npz"
 SRC = HERE.parents[1] / "src"
 
-# the cases of record.py: name, horizon, settings, tolerance [m]
+# the cases of record.py: name, horizon, settings, tolerance [m]. The replays were recorded
+# before the cv fallback (``guard``, issue 15) existed: they are the models' own predictions,
+# so the guarded predictors run with it off here (tests/intention/test_direct_mix.py tests it)
 CASES = {
     "arx-thesis": ("arx-thesis", 50, {"stagger": True}, 1e-7),
     "arx-thesis-nostagger": ("arx-thesis", 50, {}, 1e-7),
-    "arx": ("arx", 50, {}, 1e-7),
-    "arx-online": ("arx-online", 25, {}, 1e-10),
+    "arx": ("arx", 50, {"guard": False}, 1e-7),
+    "arx-online": ("arx-online", 25, {"guard": False}, 1e-10),
     "narx": ("narx", 10, {}, 1e-12),
-    "minjerk": ("minjerk", 50, {"spread": False}, 1e-12),
+    "minjerk": ("minjerk", 50, {"spread": False, "guard": False}, 1e-12),
     "cv": ("cv", 20, {"window": 5}, 1e-12),
     "hold": ("hold", 10, {}, 1e-12),
-    "minjerk-rates": ("minjerk-rates", 50, {"spread": False}, 1e-12),
+    "minjerk-rates": ("minjerk-rates", 50, {"spread": False, "guard": False}, 1e-12),
     "human-inverse": ("human-inverse", 50, {"stiffness": 400.0, "damping": 40.0}, 1e-12),
 }
 
@@ -119,6 +121,7 @@ def plain_cases() -> dict:
         "sbl": ("sbl", {}), "minjerk": ("minjerk", small_mj),
         "minjerk-rates": ("minjerk-rates", small_mj),
         "human-inverse": ("human-inverse", {"acc_mass": 2.0}),
+        "direct": ("direct", {}), "mix": ("mix", {}),
         "oracle": ("oracle", {**motion, "acceleration": np.where(
             inside, path.evaluate(tau, order=2), 0.0)}),
         "oracle-freehand": ("oracle-freehand", {**motion, "mass": 2.0, "damping": 40.0,

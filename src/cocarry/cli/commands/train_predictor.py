@@ -31,8 +31,8 @@ def add_arguments(parser):
     parser.add_argument("--format", default="auto", choices=["auto", "project", "thesis"])
     parser.add_argument("--rate", type=float, default=None,
                         help="sample rate [Hz] (required for thesis recordings)")
-    parser.add_argument("--horizons", type=int, nargs="+", default=[10, 20, 25, 50, 100],
-                        help="horizons [samples] (default 10 20 25 50 100)")
+    parser.add_argument("--horizons", type=int, nargs="+", default=[5, 10, 20, 25, 50, 100],
+                        help="horizons [samples] (default 5 10 20 25 50 100)")
     parser.add_argument("--runs", type=int, default=12,
                         help="--simulated: number of simulated runs (default 12)")
     parser.add_argument("--seed", type=int, default=0, help="--simulated: seed")
