@@ -42,7 +42,7 @@ HELP = "compare fixed damping, variable damping, + intention predictor, best com
 DESCRIPTION = __doc__
 
 TRAJECTORIES = ("mjt1", "mjt2", "mjt3", "mjt4")
-PREDICTORS = ("arx-thesis", "arx-online", "minjerk")
+PREDICTORS = ("arx-thesis", "arx-online", "minjerk", "direct", "mix")
 FIXED_DAMPING = (2.0, 5.0, 10.0, 20.0, 40.0)
 SCALE = {"mjt3": 0.25}
 KEYS = ("rms_interaction_force", "peak_interaction_force", "rms_tracking_error",

@@ -50,6 +50,17 @@ def _kwargs(settings: dict, what: str) -> dict:
     return out
 
 
+def _model_path(model: str, scenario) -> str:
+    """``predictor.model`` resolved against the scenario file's folder (when it is a file)."""
+    from pathlib import Path
+
+    path = Path(model).expanduser()
+    src = Path(str(getattr(scenario, "source", "")))
+    if not path.is_absolute() and src.suffix == ".toml" and src.is_file():
+        path = src.parent / path
+    return str(path)
+
+
 def make_predictor_or_none(name: str, horizon: int, dt: float, settings: dict | None = None,
                            scenario=None):
     """``None`` for ``"none"``, else ``cocarry.intention.make_predictor(name, horizon, dt,
@@ -60,7 +71,8 @@ def make_predictor_or_none(name: str, horizon: int, dt: float, settings: dict | 
 
     Every predictor runs in the compiled core except ``sbl``, which is Python-only: the
     compiled cycle calls its online step back (0.4–2.5 ms per sample on average, several ms
-    on some; docs/intention.md). Errors (unknown name, bad settings) are
+    on some; docs/intention.md). ``direct`` / ``mix`` take the scenario's ``predictor.model``
+    (a file; empty: the shipped default). Errors (unknown name, bad settings) are
     :class:`CocarryError` naming them."""
     if name == "none":
         if settings:
@@ -73,6 +85,14 @@ def make_predictor_or_none(name: str, horizon: int, dt: float, settings: dict | 
                            "predictors (cocarry.intention.make_predictor is missing); use "
                            "name = \"none\"") from None
     kwargs = _kwargs(settings or {}, "predictor")
+    model = scenario["predictor"].get("model", "") if scenario is not None else ""
+    if model:
+        if name not in ("direct", "mix"):
+            raise CocarryError(f"predictor.model: only for direct and mix, not {name!r}")
+        if "model" in kwargs:
+            raise CocarryError("predictor: give the model as predictor.model or in settings, "
+                               "not both")
+        kwargs["model"] = _model_path(model, scenario)
     if name in _ORACLES:
         if settings:
             raise CocarryError(f"predictor {name!r} takes no settings, got {sorted(settings)}")

@@ -247,11 +247,14 @@ SCHEMA: dict[str, dict[str, Key]] = {
     },
     "predictor": {
         "name": Key("str", "none", "intention predictor from cocarry.intention (e.g. "
-                    "arx-thesis, arx, arx-online, minjerk, hold, cv), one of the system's "
+                    "arx-thesis, arx, arx-online, minjerk, direct, mix, hold, cv), one of the system's "
                     "minjerk-rates / human-inverse / oracle / oracle-freehand (ground truth) "
                     "(cocarry.system.components), or none"),
         "horizon": Key("int0+", 50, "prediction length in samples (thesis: 50)", "samples"),
         "settings": Key("table", {}, "keyword settings passed to make_predictor"),
+        "model": Key("str", "", "direct / mix: the model file (cocarry train-predictor; relative "
+                     "to the scenario file's folder); empty = the shipped default (500 Hz, "
+                     "trained on simulated humans)"),
         "max_lead": Key("number+", 0.05, "safety clamp on the predicted displacement |x̂ − x| "
                         "(a refit on noise must not yank the robot)", "m"),
         "use": Key("choice", "velocity", "how the prediction sets p_d: velocity (p_d moves with "
