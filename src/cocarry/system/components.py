@@ -50,6 +50,10 @@ def _kwargs(settings: dict, what: str) -> dict:
     return out
 
 
+_GUARDED = ("arx", "arx-online", "minjerk", "minjerk-rates")
+"""Predictors with the cv fallback (``guard`` setting; the scenario's ``predictor.guard``)."""
+
+
 def _model_path(model: str, scenario) -> str:
     """``predictor.model`` resolved against the scenario file's folder (when it is a file)."""
     from pathlib import Path
@@ -72,7 +76,9 @@ def make_predictor_or_none(name: str, horizon: int, dt: float, settings: dict | 
     Every predictor runs in the compiled core except ``sbl``, which is Python-only: the
     compiled cycle calls its online step back (0.4–2.5 ms per sample on average, several ms
     on some; docs/intention.md). ``direct`` / ``mix`` take the scenario's ``predictor.model``
-    (a file; empty: the shipped default). Errors (unknown name, bad settings) are
+    (a file; empty: the shipped default); the guarded predictors (:data:`_GUARDED`) the
+    scenario's ``predictor.guard`` (default off in closed loop) unless their settings give
+    ``guard``. Errors (unknown name, bad settings) are
     :class:`CocarryError` naming them."""
     if name == "none":
         if settings:
@@ -85,6 +91,8 @@ def make_predictor_or_none(name: str, horizon: int, dt: float, settings: dict | 
                            "predictors (cocarry.intention.make_predictor is missing); use "
                            "name = \"none\"") from None
     kwargs = _kwargs(settings or {}, "predictor")
+    if scenario is not None and name in _GUARDED and "guard" not in kwargs:
+        kwargs["guard"] = bool(scenario["predictor"].get("guard", False))
     model = scenario["predictor"].get("model", "") if scenario is not None else ""
     if model:
         if name not in ("direct", "mix"):

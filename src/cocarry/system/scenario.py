@@ -252,6 +252,10 @@ SCHEMA: dict[str, dict[str, Key]] = {
                     "(cocarry.system.components), or none"),
         "horizon": Key("int0+", 50, "prediction length in samples (thesis: 50)", "samples"),
         "settings": Key("table", {}, "keyword settings passed to make_predictor"),
+        "guard": Key("bool", False, "the cv fallback of arx / arx-online / minjerk(-rates) "
+                     "(on by default offline; off here: in closed loop cv extrapolates the "
+                     "robot's own motion, and on human-stiffens the fallback raised the rms "
+                     "force 0.92 -> 2.56 N, docs/intention.md)"),
         "model": Key("str", "", "direct / mix: the model file (cocarry train-predictor; relative "
                      "to the scenario file's folder); empty = the shipped default (500 Hz, "
                      "trained on simulated humans)"),
