@@ -180,7 +180,8 @@ def _weights(p, s):
     tot = 0.0
     for e in range(N_EXP):
         if e < active:
-            w[e] = math.exp(-eta * (S[e] / N / best - 1.0))
+            z = -eta * (S[e] / N / best - 1.0)
+            w[e] = math.exp(z) if z > -60.0 else 0.0    # no denormals (slow arithmetic)
             tot += w[e]
         else:
             w[e] = 0.0

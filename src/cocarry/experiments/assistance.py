@@ -10,7 +10,9 @@ K 400 N/m) and the UR10e with a 1 m / 3 kg bar, under
     kept at 15 N/m), no predictor: with Table 3.8's centre ``b_c = 0`` and with ``b_c = 30``;
     the latter is the "variable damping" of (c);
 (c) variable damping + each online intention predictor in :data:`PREDICTORS`; the best one
-    (lowest mean RMS force over the stable runs) is reported as (c);
+    (fewest unstable runs, then the lowest mean RMS force) is reported as (c); ``cv`` is the
+    naive reference and each run's in-loop prediction error (x̂(t+H|t) against the TCP H
+    samples later) is reported beside its force: does better prediction lower the force?
 (d) the best combination we built: each configuration in :data:`BEST_CANDIDATES` runs on every
     trajectory (one configuration for all four) and the one with the lowest mean ratio of its
     RMS force to the trajectory's best fixed damping (stable runs only) is reported as (d).
@@ -42,7 +44,7 @@ HELP = "compare fixed damping, variable damping, + intention predictor, best com
 DESCRIPTION = __doc__
 
 TRAJECTORIES = ("mjt1", "mjt2", "mjt3", "mjt4")
-PREDICTORS = ("arx-thesis", "arx-online", "minjerk", "direct", "mix")
+PREDICTORS = ("arx-thesis", "arx-online", "minjerk", "cv", "direct", "mix")
 FIXED_DAMPING = (2.0, 5.0, 10.0, 20.0, 40.0)
 SCALE = {"mjt3": 0.25}
 KEYS = ("rms_interaction_force", "peak_interaction_force", "rms_tracking_error",
@@ -237,6 +239,18 @@ def _scenario(preset: str, label: str, tables: dict):
     return scenario_from_dict(raw, source=f"assistance:{preset}:{label}")
 
 
+def _in_loop_rmse(run) -> float | None:
+    """3-D RMSE [m] of the predictor's raw prediction ``x̂(t + H | t)`` against the TCP
+    position ``H`` samples later in the closed loop (``None`` without a predictor)."""
+    xh = np.asarray(run.log["x_hat"])
+    H = int(run.scenario["predictor"]["horizon"])
+    ok = np.all(np.isfinite(xh[:-H]), axis=1) if H > 0 and len(xh) > H else np.zeros(0, bool)
+    if not ok.any():
+        return None
+    e = np.asarray(run.log["tcp"])[H:][ok] - xh[:-H][ok]
+    return float(np.sqrt(np.mean(np.sum(e**2, axis=1))))
+
+
 def run_all(trajectories=TRAJECTORIES, log=print) -> dict:
     """Run every condition on every trajectory; returns ``{traj: {condition: metrics}}``."""
     from ..system import run_scenario
@@ -246,8 +260,10 @@ def run_all(trajectories=TRAJECTORIES, log=print) -> dict:
         res[tr] = {}
         for label, tables in conditions(tr).items():
             t0 = time.perf_counter()
-            m = run_scenario(_scenario(tr, label, tables)).metrics
-            res[tr][label] = {k: m[k] for k in KEYS} | {"fault": m["fault"]}
+            run = run_scenario(_scenario(tr, label, tables))
+            m = run.metrics
+            res[tr][label] = {k: m[k] for k in KEYS} | {"fault": m["fault"],
+                                                        "prediction_rmse": _in_loop_rmse(run)}
             log(f"  {tr} {label:32s} rms force {m['rms_interaction_force']:6.2f} N  "
                 f"stable {m['stable']}  ({time.perf_counter() - t0:.1f} s)")
     return res
@@ -256,12 +272,15 @@ def run_all(trajectories=TRAJECTORIES, log=print) -> dict:
 def summarise(res: dict) -> dict:
     """Pick (a) best fixed, (c) best predictor, and the reduction of (d) against (a)."""
     trajs = list(res)
-    preds, unstable = {}, {}
+    preds, unstable, pred_err = {}, {}, {}
     for p in PREDICTORS:
         label = f"variable damping + {p}"
         vals = [res[t][label] for t in trajs]
         preds[p] = float(np.mean([v["rms_interaction_force"] for v in vals]))
         unstable[p] = sum(not v["stable"] for v in vals)
+        pe = [v.get("prediction_rmse") for v in vals if v["stable"]]
+        pe = [v for v in pe if v is not None]
+        pred_err[p] = float(np.mean(pe)) if pe else None
     # fewest unstable runs first, then the lowest mean RMS force
     best_pred = min(PREDICTORS, key=lambda p: (unstable[p], preds[p]))
     best_fixed = {}
@@ -282,7 +301,8 @@ def summarise(res: dict) -> dict:
     cands = [k for k in res[trajs[0]] if k.startswith("cand")]
     best_label = min(cands, key=score)
     out = {"best_predictor": best_pred, "predictor_mean_rms": preds,
-           "predictor_unstable_runs": unstable, "best_combination": best_label,
+           "predictor_unstable_runs": unstable, "predictor_in_loop_rmse": pred_err,
+           "best_combination": best_label,
            "candidate_mean_ratio": {c: score(c)[1] for c in cands}, "per_trajectory": {}}
     for t in trajs:
         bf = best_fixed[t]
@@ -326,6 +346,11 @@ def table_markdown(res: dict, summ: dict) -> str:
               f"RMS force under variable damping: **{bp}** (" + ", ".join(
                   f"{p}: mean {v:.2f} N, {uns[p]} unstable"
                   for p, v in summ["predictor_mean_rms"].items()) + ").",
+              "", "In-loop prediction error (RMSE of x̂(t+H|t) against the TCP H samples later, "
+              "mean over the stable runs) against the mean RMS force, variable damping: " +
+              ", ".join(f"{p}: {'—' if e is None else f'{1e3 * e:.1f} mm'} / "
+                        f"{summ['predictor_mean_rms'][p]:.2f} N"
+                        for p, e in summ.get("predictor_in_loop_rmse", {}).items()) + ".",
               "", "(d) is the candidate with the lowest mean ratio of RMS force to the best fixed "
               "damping over the four trajectories (inf = unstable on one): " + ", ".join(
                   f"{c[6:]}: {v:.2f}" for c, v in summ["candidate_mean_ratio"].items()) + "."]
