@@ -1,6 +1,8 @@
 """Leave-one-out on the two real recordings: every online method vs ``cv`` (issue 15).
 
-Run: ``PYTHONPATH=src python benchmarks/eval_real_prediction.py [--rate 50] [--data DIR]``
+Run: ``PYTHONPATH=src python benchmarks/eval_real_prediction.py [--rate 50] [--data DIR]
+[--simulated]`` (``--simulated``: also the shipped default model on simulated-human runs it
+was not trained on)
 (~1 min; the recordings ``physical_traj_{1,2}.csv`` are looked for in ``../shared/data/thesis``
 beside the repo and are never committed).
 
@@ -78,10 +80,37 @@ def table(res: dict, tests, methods=METHODS, horizons=HORIZONS) -> str:
     return "\n".join(lines)
 
 
+def simulated_check(n_runs: int = 6, seed: int = 1, horizons=(10, 50)) -> str:
+    """The shipped default model on simulated-human runs it was not trained on (seed 1; it was
+    trained on seed 0): ratio to cv (worst 2 s window) for direct and mix, per run pooled."""
+    from cocarry.system.predictor_data import simulated_recordings
+
+    recs, dt, _ = simulated_recordings(n_runs, seed)
+    lines = ["| method | " + " | ".join(f"H={H}" for H in horizons) + " |",
+             "|---|" + "---|" * len(horizons)]
+    for m in ("arx-online", "minjerk", "direct", "mix"):
+        cells = []
+        for H in horizons:
+            e2s, c2s, worst = [], [], 0.0
+            for pos, frc in recs:
+                c = online_protocol(make_predictor("cv", H, dt=dt), pos, frc)["error"]
+                e = online_protocol(make_predictor(m, H, dt=dt), pos, frc)["error"]
+                e2, c2 = np.sum(e**2, axis=1), np.sum(c**2, axis=1)
+                e2s.append(e2)
+                c2s.append(c2)
+                worst = max(worst, windowed_worst(e2, c2, int(round(2.0 / dt))))
+            r = np.sqrt(np.concatenate(e2s).mean() / np.concatenate(c2s).mean())
+            cells.append(f"{r:.2f} ({worst:.2f})")
+        lines.append(f"| `{m}` | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--rate", type=float, default=50.0)
     ap.add_argument("--data", default=str(ROOT.parent / "shared" / "data" / "thesis"))
+    ap.add_argument("--simulated", action="store_true",
+                    help="also: the shipped default model on unseen simulated-human runs")
     args = ap.parse_args()
     files = {f"rec{k}": Path(args.data) / f"physical_traj_{k}.csv" for k in (1, 2)}
     missing = [str(f) for f in files.values() if not f.exists()]
@@ -93,6 +122,10 @@ def main() -> None:
     print(f"Leave-one-out, {args.rate:g} Hz, 3-D RMSE / cv's (worst 2 s window of the ratio); "
           "direct/mix trained on the other recording, every other method as shipped:\n")
     print(table(res, list(recs)))
+    if args.simulated:
+        print("\nShipped default model (trained on simulated runs, seed 0) on 6 unseen simulated "
+              "runs (seed 1), 500 Hz, ratio to cv (worst 2 s window), shipped defaults:\n")
+        print(simulated_check())
     print(f"\n({time.perf_counter() - t0:.0f} s)")
 
 
