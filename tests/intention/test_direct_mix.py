@@ -292,3 +292,34 @@ def test_on_the_real_recordings_direct_and_mix_beat_cv_and_nothing_shipped_is_mu
             assert worst <= 1.05, (H, test, worst)
         if m not in ("arx-thesis", "hold"):
             assert ratio <= 1.5, (m, H, test, ratio)
+
+
+def test_scenarios_select_direct_and_mix_with_a_model_and_the_guard(tmp_path):
+    from cocarry.system import builtin_scenario
+    from cocarry.system.components import make_predictor_or_none
+
+    scen = builtin_scenario("noisy-lift")        # arx-online
+    P = scen["predictor"]
+
+    def guard_of(sc):
+        pred = make_predictor_or_none(sc["predictor"]["name"], 50, DT, {}, scenario=sc)
+        from cocarry.core.pred_rls import RLS_PARAMS
+
+        return RLS_PARAMS.get(pred.core_arrays[0], "guard")
+
+    assert P["guard"] is False and guard_of(scen) == 0.0        # off in closed loop
+    assert guard_of(scen.replace(predictor={"guard": True})) == 1.0
+    model = fit_direct([_lagged_force_law(seed=7)], DT, horizons=[50],
+                       edges=[0, 5, 10, 20, 40])
+    model.save(tmp_path / "models" / "m.npz")
+    toml = tmp_path / "s.toml"
+    toml.write_text('name = "d"\n[predictor]\nname = "mix"\nhorizon = 50\n'
+                    'model = "models/m.npz"\n')
+    from cocarry.system import load_scenario
+
+    sc = load_scenario(toml)                   # the model path relative to the scenario
+    pred = make_predictor_or_none("mix", 50, DT, {}, scenario=sc)
+    np.testing.assert_array_equal(pred.model.coef, model.coef)
+    with pytest.raises(CocarryError, match="only for direct and mix"):
+        toml.write_text('name = "d"\n[predictor]\nname = "cv"\nmodel = "models/m.npz"\n')
+        load_scenario(toml)

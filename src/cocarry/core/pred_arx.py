@@ -30,6 +30,9 @@ sample after the refit instant, so no sample pays for three fits). A refit that 
 :func:`roots_within`), is discarded and the previous model kept (``event`` says which). The
 prediction is ``x`` itself before the first model and when the forecast is not finite or more
 than 10 m away (an unstable refit must not send the robot away).
+
+After the model's step the cv fallback (``guard``, ``gring``;
+:func:`~cocarry.core.pred_common.guard_apply`) may replace its prediction by cv's.
 """
 
 from __future__ import annotations

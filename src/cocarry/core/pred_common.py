@@ -63,7 +63,8 @@ def guard_apply(on, lam, g, x, xh):
     output is cv's prediction; so it is before the first target has arrived (no evidence for
     the model yet) and when the model departs from cv's prediction by more than 3 × cv's recent
     RMS error ``sqrt(Ec / N)``, ``N ← lam N + 1`` (a model that diverges within one horizon,
-    before its errors can arrive, is not followed). Strictly causal; the model itself is not touched."""
+    before its errors can arrive, is not followed). Strictly causal; the model itself is not
+    touched."""
     if on == 0.0:
         return
     H = (g.shape[0] - 8) // 6

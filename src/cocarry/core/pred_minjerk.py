@@ -19,6 +19,9 @@ while no movement is fitted, the fit explains less than ``min_motion`` of motion
 is over (``τ >= 1``). ``rates`` = 1
 (``minjerk-rates``) also reports the fitted movement's velocity ``Δ s'(τ) / T`` and
 acceleration ``Δ s''(τ) / T²`` now (zero without a movement).
+
+After the model's step the cv fallback (``guard``, ``gring``;
+:func:`~cocarry.core.pred_common.guard_apply`) may replace its prediction by cv's.
 """
 
 from __future__ import annotations
@@ -35,7 +38,8 @@ __all__ = ["MJ_PARAMS", "MJ_STATE", "STAGES", "coarse_tables", "minjerk_reset", 
            "profile", "profile_many", "refit_grid"]
 _OUT_N = OUT.size
 
-MJ_PARAMS = Layout("minjerk.params", base=HEADER, **GUARD_FIELDS, n_win=1, points=1, refit=1, min_motion=1,
+MJ_PARAMS = Layout("minjerk.params", base=HEADER, **GUARD_FIELDS, n_win=1, points=1, refit=1,
+                   min_motion=1,
                    rates=1, per_cycle=1, idx=dynamic(1), lag=dynamic(1), durations=dynamic(1),
                    phases=dynamic(1), W=dynamic(3), sxx=dynamic(2))
 """``per_cycle`` the fit's stages run per cycle (:data:`STAGES` = all at the refit instant; fewer
@@ -44,7 +48,8 @@ spread the fit over the following cycles); ``idx`` the subsampled history rows (
 ``durations`` [s] and ``phases`` the coarse grid; ``W`` ``(nd, p, nph)`` and ``sxx``
 ``(nd, nph)`` its cells (:func:`coarse_tables`)."""
 
-MJ_STATE = Layout("minjerk.state", gring=dynamic(1), newest=1, k=1, have=1, fit=5, fit_k=1, stage=1, work_k=1,
+MJ_STATE = Layout("minjerk.state", gring=dynamic(1), newest=1, k=1, have=1, fit=5, fit_k=1,
+                  stage=1, work_k=1,
                   total=1, zT=7, ztau=7, cand=5, hist=dynamic(2), X=dynamic(2))
 """``hist`` ``(n_win, 3)`` a ring of positions (``newest`` its last row), ``k`` samples seen;
 ``fit`` ``[Δ (3), T, τ]`` of the movement in use (``have`` = 1 once there is one), fitted to

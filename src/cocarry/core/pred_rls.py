@@ -14,6 +14,9 @@ model ``H`` samples with the force held at ``f(t)`` — the recursion ``d(k) = �
 g(k)`` started from the newest measured increments, ``g(k)`` the bias and the force taps (past
 forces while the tap still reaches back before ``t``) — and sums the increments, clipped to
 ``max_speed · H · dt``; an axis that did not update (at rest, no force) predicts no motion.
+
+After the model's step the cv fallback (``guard``, ``gring``;
+:func:`~cocarry.core.pred_common.guard_apply`) may replace its prediction by cv's.
 """
 
 from __future__ import annotations
@@ -29,7 +32,8 @@ from .small import put
 __all__ = ["RLS_PARAMS", "RLS_STATE", "rls_reset", "rls_step"]
 _OUT_N = OUT.size
 
-RLS_PARAMS = Layout("arx-online.params", base=HEADER, **GUARD_FIELDS, na=1, nb=1, nk=1, bias=1, coupled=1,
+RLS_PARAMS = Layout("arx-online.params", base=HEADER, **GUARD_FIELDS, na=1, nb=1, nk=1, bias=1,
+                    coupled=1,
                     n_par=1, lam=1, p0=1, p_max=1, d_scale=1, f_scale=1, dead_zone=1,
                     max_speed=1)
 

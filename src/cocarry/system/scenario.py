@@ -249,7 +249,8 @@ SCHEMA: dict[str, dict[str, Key]] = {
     },
     "predictor": {
         "name": Key("str", "none", "intention predictor from cocarry.intention (e.g. "
-                    "arx-thesis, arx, arx-online, minjerk, direct, mix, hold, cv), one of the system's "
+                    "arx-thesis, arx, arx-online, minjerk, direct, mix, hold, cv), one of the "
+                    "system's "
                     "minjerk-rates / human-inverse / oracle / oracle-freehand (ground truth) "
                     "(cocarry.system.components), or none"),
         "horizon": Key("int0+", 50, "prediction length in samples (thesis: 50)", "samples"),

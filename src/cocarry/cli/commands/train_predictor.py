@@ -54,8 +54,8 @@ def run(args) -> int:
                            f"--seed {args.seed}")
         model = fit_direct(recs, dt, horizons=args.horizons, meta=meta)
     else:
-        from .predict import train_from_files
         from ...trajectories import read_trajectory
+        from .predict import train_from_files
 
         first = read_trajectory(args.input[0], args.format, args.rate)
         if first.n_samples < 2:
