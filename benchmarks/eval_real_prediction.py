@@ -38,7 +38,11 @@ def windowed_worst(e2: np.ndarray, c2: np.ndarray, w: int) -> float:
     return float(np.max(np.sqrt((a[w:] - a[:-w]) / (b[w:] - b[:-w]))))
 
 
-def evaluate(recs: dict, rate: float, methods=METHODS, horizons=HORIZONS) -> dict:
+GUARDED = ("arx", "arx-online", "minjerk")
+
+
+def evaluate(recs: dict, rate: float, methods=METHODS, horizons=HORIZONS,
+             guard: bool = True) -> dict:
     """``{(method, H, test): (ratio, worst_window_ratio, rmse_m)}`` (see module docstring)."""
     dt = 1.0 / rate
     names = list(recs)
@@ -54,6 +58,8 @@ def evaluate(recs: dict, rate: float, methods=METHODS, horizons=HORIZONS) -> dic
             c2 = np.sum(e_cv**2, axis=1)
             for m in methods:
                 kw = {"model": model} if m in ("direct", "mix") else {}
+                if m in GUARDED and not guard:
+                    kw["guard"] = False
                 with np.errstate(all="ignore"):
                     e = online_protocol(make_predictor(m, H, dt=dt, **kw), te.position,
                                         te.force)["error"]
@@ -109,6 +115,8 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--rate", type=float, default=50.0)
     ap.add_argument("--data", default=str(ROOT.parent / "shared" / "data" / "thesis"))
+    ap.add_argument("--guard-off", action="store_true",
+                    help="run arx, arx-online and minjerk without their cv fallback")
     ap.add_argument("--simulated", action="store_true",
                     help="also: the shipped default model on unseen simulated-human runs")
     args = ap.parse_args()
@@ -118,9 +126,11 @@ def main() -> None:
         raise SystemExit(f"recordings not found: {', '.join(missing)}")
     recs = {k: read_trajectory(f, "thesis", args.rate) for k, f in files.items()}
     t0 = time.perf_counter()
-    res = evaluate(recs, args.rate)
+    res = evaluate(recs, args.rate, guard=not args.guard_off)
     print(f"Leave-one-out, {args.rate:g} Hz, 3-D RMSE / cv's (worst 2 s window of the ratio); "
-          "direct/mix trained on the other recording, every other method as shipped:\n")
+          "direct/mix trained on the other recording, every other method as shipped"
+          + (" (arx, arx-online, minjerk without the cv fallback)" if args.guard_off else "")
+          + ":\n")
     print(table(res, list(recs)))
     if args.simulated:
         print("\nShipped default model (trained on simulated runs, seed 0) on 6 unseen simulated "
