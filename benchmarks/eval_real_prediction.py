@@ -115,6 +115,8 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--rate", type=float, default=50.0)
     ap.add_argument("--data", default=str(ROOT.parent / "shared" / "data" / "thesis"))
+    ap.add_argument("--horizons", type=int, nargs="+", default=list(HORIZONS),
+                    help="horizons [samples] (default 10 20 50)")
     ap.add_argument("--guard-off", action="store_true",
                     help="run arx, arx-online and minjerk without their cv fallback")
     ap.add_argument("--simulated", action="store_true",
@@ -126,12 +128,13 @@ def main() -> None:
         raise SystemExit(f"recordings not found: {', '.join(missing)}")
     recs = {k: read_trajectory(f, "thesis", args.rate) for k, f in files.items()}
     t0 = time.perf_counter()
-    res = evaluate(recs, args.rate, guard=not args.guard_off)
+    hs = tuple(args.horizons)
+    res = evaluate(recs, args.rate, horizons=hs, guard=not args.guard_off)
     print(f"Leave-one-out, {args.rate:g} Hz, 3-D RMSE / cv's (worst 2 s window of the ratio); "
           "direct/mix trained on the other recording, every other method as shipped"
           + (" (arx, arx-online, minjerk without the cv fallback)" if args.guard_off else "")
           + ":\n")
-    print(table(res, list(recs)))
+    print(table(res, list(recs), horizons=hs))
     if args.simulated:
         print("\nShipped default model (trained on simulated runs, seed 0) on 6 unseen simulated "
               "runs (seed 1), 500 Hz, ratio to cv (worst 2 s window), shipped defaults:\n")
