@@ -46,6 +46,8 @@ GRIDS = {
     + [{"lam": 0.999, "n": 1, "q": 1}, {"lam": 0.999, "refit": 1, "iters": 3}],
     "minjerk": [{"window": w, "points": 20} for w in (0.6, 1.0, 1.6)],
     "narx": [{}],
+    "direct": [{}],     # trained on the training recording (fit_direct: ridge by CV inside it)
+    "mix": [{}],
 }
 
 
@@ -449,6 +451,10 @@ def run(args) -> int:
                         tr.force[: len(tr.position) // 2, i]) for i in range(3)]
             nets[name] = train_narx(blocks, epochs=60, seed=0, progress=False, dt=dt,
                                     val_fraction=0.3)
+        from ..intention import fit_direct
+
+        direct_models = {name: fit_direct([(tr.position, tr.force)], dt, horizons=HORIZONS)
+                         for name, tr in rec}
         loo = {}
         chosen = {}
         for (train_name, train_tr), (test_name, test_tr) in ((rec[0], rec[1]), (rec[1], rec[0])):
@@ -459,6 +465,8 @@ def run(args) -> int:
                         s = dict(s)
                         if m == "narx":
                             s["model"] = nets[train_name]
+                        if m in ("direct", "mix"):
+                            s["model"] = direct_models[train_name]
                         r, _ = _online_rows([(train_name, train_tr)], [m], [H], dt,
                                             lambda *_a, s=s: s)
                         if r[(m, H, train_name)] < best:
@@ -514,6 +522,8 @@ def run(args) -> int:
             s = dict(chosen[(m, 50, "rec1")])
             if m == "narx":
                 s["model"] = nets["rec2"]
+            if m in ("direct", "mix"):
+                s["model"] = direct_models["rec2"]
             r = online_protocol(make_predictor(m, 50, dt=dt, **s), tr.position, tr.force)
             for i in range(3):
                 axs[i].plot(tr.t[50:], r["prediction"][:-50, i], ls=ls, label=m,
