@@ -304,13 +304,21 @@ SCHEMA: dict[str, dict[str, Key]] = {
     },
     "predictor": {
         "name": Key("str", "none", "intention predictor from cocarry.intention (e.g. "
-                    "arx-thesis, arx, arx-online, minjerk, hold, cv), one of the system's "
+                    "arx-thesis, arx, arx-online, minjerk, direct, mix, hold, cv), one of the "
+                    "system's "
                     "minjerk-rates / human-inverse / oracle / oracle-freehand (ground truth) "
                     "(cocarry.system.components), or none"),
         "horizon": Key("int0+", 50, "prediction length in samples (thesis: 50)", "samples",
                        max=5000, why="10 s at 500 Hz: longer than any reach of the thesis's "
                        "data set (1-7 s per segment); predictors keep buffers of this length"),
         "settings": Key("table", {}, "keyword settings passed to make_predictor"),
+        "guard": Key("bool", False, "the cv fallback of arx / arx-online / minjerk(-rates) "
+                     "(on by default offline; off here: in closed loop cv extrapolates the "
+                     "robot's own motion, and on human-stiffens the fallback raised the rms "
+                     "force 0.92 -> 2.56 N, docs/intention.md)"),
+        "model": Key("str", "", "direct / mix: the model file (cocarry train-predictor; relative "
+                     "to the scenario file's folder); empty = the shipped default (500 Hz, "
+                     "trained on simulated humans)"),
         "max_lead": Key("number+", 0.05, "safety clamp on the predicted displacement |x̂ − x| "
                         "(a refit on noise must not yank the robot)", "m"),
         "use": Key("choice", "velocity", "how the prediction sets p_d: velocity (p_d moves with "
