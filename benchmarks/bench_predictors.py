@@ -40,7 +40,6 @@ import numpy as np  # noqa: E402
 from numba import njit, types  # noqa: E402
 
 from cocarry.core.pred_common import OUT  # noqa: E402
-from cocarry.core.predictor import predictor_reset, predictor_step  # noqa: E402
 from cocarry.intention import NAMES, make_predictor  # noqa: E402
 from cocarry.trajectories import SensorNoise, thesis_trajectory  # noqa: E402
 
@@ -53,15 +52,20 @@ _OUT_SIZE = OUT.size
 
 
 @njit(cache=False)
-def _timed_run(p, s, X, F, ns):
-    """The dispatcher over the recording, ``ns[k]`` the nanoseconds of sample ``k``."""
+def _timed_run(step, reset, p, s, X, F, ns):
+    """The predictor's C entry points over the recording (what the cycle calls), ``ns[k]`` the
+    nanoseconds of sample ``k``."""
     ts = np.zeros(2, np.int64)
     out = np.zeros(_OUT_SIZE)
-    predictor_reset(p, s, X[0].copy())
+    x0 = X[0].copy()
+    reset(p.ctypes, p.shape[0], s.ctypes, s.shape[0], x0.ctypes)
     for k in range(X.shape[0]):
+        x, f = X[k].copy(), F[k].copy()
+        for c in range(_OUT_SIZE):
+            out[c] = 0.0
         _clock_gettime(_CLOCK_MONOTONIC, ts.ctypes)
         t0 = ts[0] * 1_000_000_000 + ts[1]
-        predictor_step(p, s, X[k], F[k], out)
+        step(p.ctypes, p.shape[0], s.ctypes, s.shape[0], x.ctypes, f.ctypes, out.ctypes)
         _clock_gettime(_CLOCK_MONOTONIC, ts.ctypes)
         ns[k] = ts[0] * 1_000_000_000 + ts[1] - t0
 
@@ -84,8 +88,9 @@ def compiled_us(make, pos, frc, runs: int = 5) -> np.ndarray:
     for _ in range(runs):
         pred = make()               # alive while its arrays run (sbl is called back)
         p, s = pred.core_arrays
+        step, reset = pred.core_entries
         ns = np.zeros(len(pos), np.int64)
-        _timed_run(p, s, pos, frc, ns)
+        _timed_run(step, reset, p, s, pos, frc, ns)
         best = ns if best is None else np.minimum(best, ns)
     return best / 1e3
 
@@ -128,8 +133,8 @@ def main() -> None:
     frc = np.ascontiguousarray(SensorNoise(seed=0).apply(tr.force))
     dt = tr.dt
     make_predictor("hold", 1).predict_batch(pos[:2], frc[:2])      # compile / load first
-    _timed_run(*make_predictor("hold", 1).core_arrays, pos[:2], frc[:2],
-               np.zeros(2, np.int64))
+    hold = make_predictor("hold", 1)
+    _timed_run(*hold.core_entries, *hold.core_arrays, pos[:2], frc[:2], np.zeros(2, np.int64))
     print(f"per-sample cost on mjt4 ({len(pos)} samples, 500 Hz) [µs/sample], called from "
           "compiled code (per-sample minimum of 5 runs): mean / median / worst sample, "
           "samples > 50 µs; step(): the Python method's mean")
@@ -152,7 +157,7 @@ def main() -> None:
         SensorNoise(seed=1).apply(np.vstack([tr.force] * reps)[:102_000]))
     p = make_predictor("arx-online", 50)
     ns = np.zeros(len(long_pos), np.int64)
-    _timed_run(*p.core_arrays, long_pos, long_frc, ns)
+    _timed_run(*p.core_entries, *p.core_arrays, long_pos, long_frc, ns)
     early = float(np.median(ns[1_000:2_000])) / 1e3
     late = float(np.median(ns[100_000:101_000])) / 1e3
     print(f"\narx-online H=50 (compiled): median {early:.2f} µs/sample after 1e3 samples, "
