@@ -251,7 +251,9 @@ def run_scenario(scen: Scenario, progress: Callable[[float], None] | None = None
     args = (pipeline.controller, pipeline.functions, backend.mj, backend.p, backend.s,
             *human.coupling.core_arrays)
     driver.run_cycles(0, 0, *args, L, status)   # compile (first run after an install) or load
-    every = max(1, n // 50)
+    # chunks only to report progress (a chunk boundary changes nothing; each call costs the
+    # dispatcher's typing of its arguments, ~1 ms)
+    every = max(1, n // 50) if progress is not None else max(1, n)
     k = 0
     perf = time.perf_counter
     with no_cyclic_gc():

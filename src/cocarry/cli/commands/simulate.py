@@ -2,7 +2,9 @@
 
 Writes the same run folder as ``cocarry demo`` (figures, ``metrics.json``, ``signals.csv`` /
 ``signals.npz``; the animation only with ``--animation``) and optionally a copy of the metrics to
-``--json``. The scenario keys are documented in ``docs/system.md``.
+``--json``. The scenario keys are documented in ``docs/system.md``; ``--set table.key=value``
+(repeatable) changes one of them for this run, e.g. ``--set human.stiffness=1200
+--set predictor.name=none``.
 """
 
 from __future__ import annotations
@@ -20,6 +22,9 @@ DESCRIPTION = __doc__
 def add_arguments(parser):
     parser.add_argument("--scenario", required=True,
                         help="scenario TOML file (or the name of a shipped scenario)")
+    parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                        help="change a scenario key for this run (dotted, e.g. human.mass=1.2 "
+                        "or admittance.damping=[10,10,20]); repeatable")
     parser.add_argument("--out", default=None, help="run folder (default: runs/<scenario name>)")
     parser.add_argument("--json", default=None, help="also write the metrics to this JSON file")
     parser.add_argument("--animation", action="store_true", help="render an animation GIF")
@@ -34,6 +39,11 @@ def run(args) -> int:
     from .._common import write_json
 
     scen = resolve_scenario(args.scenario)
+    if args.set:
+        from ...system.overrides import apply_overrides, parse_assignment
+
+        scen = apply_overrides(scen, dict(parse_assignment(a) for a in args.set),
+                               source=f"{scen.source} with --set")
     out = args.out or f"runs/{scen.name}"
     cb, close = progress_bar(f"simulating {scen.name}", not args.quiet)
     try:

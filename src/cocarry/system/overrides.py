@@ -1,0 +1,99 @@
+"""Dotted scenario keys: change a scenario with ``{"human.mass": 1.2, "seed": 3}``.
+
+The one way a study, a tuner or ``cocarry simulate --set`` changes a scenario. A key is a
+top-level key (``seed``, ``duration``, ``name``, ``description``, ``dt``), ``table.key`` of
+:data:`~cocarry.system.scenario.SCHEMA` (``human.stiffness``; a per-axis vector key takes one
+number for all three axes or a list of three), or ``table.key.sub`` below a settings table
+(``predictor.settings.window``). The changed scenario is validated again by
+:func:`~cocarry.system.scenario.scenario_from_dict`, so a bad value fails with the same message
+as in a TOML file; an unknown key fails naming it.
+"""
+
+from __future__ import annotations
+
+import copy
+import tomllib
+from collections.abc import Mapping
+from typing import Any
+
+from ..errors import CocarryError
+from .scenario import SCHEMA, TOP, Scenario, scenario_from_dict
+
+__all__ = ["apply_overrides", "check_key", "parse_assignment"]
+
+
+def check_key(key: str, where: str = "") -> tuple[str, ...]:
+    """The parts of a dotted scenario key, or a :class:`CocarryError` naming it (``where``
+    says where it was written, e.g. ``"study.toml: [vary]"``)."""
+    pre = f"{where}: " if where else ""
+    if not isinstance(key, str) or not key:
+        raise CocarryError(f"{pre}expected a dotted scenario key such as 'human.mass', "
+                           f"got {key!r}")
+    parts = tuple(key.split("."))
+    if len(parts) == 1:
+        if parts[0] in TOP:
+            return parts
+        if parts[0] in SCHEMA:
+            raise CocarryError(f"{pre}{key!r} is a table; name one of its keys, e.g. "
+                               f"'{key}.{next(iter(SCHEMA[key]))}'")
+        raise CocarryError(f"{pre}unknown scenario key {key!r} (top-level keys: "
+                           f"{', '.join(TOP)}; tables: {', '.join(SCHEMA)})")
+    table, name = parts[0], parts[1]
+    if table not in SCHEMA:
+        raise CocarryError(f"{pre}unknown scenario key {key!r}: no table [{table}] "
+                           f"(tables: {', '.join(SCHEMA)})")
+    if name not in SCHEMA[table]:
+        raise CocarryError(f"{pre}unknown scenario key {key!r}: [{table}] has no key {name!r} "
+                           f"(allowed: {', '.join(SCHEMA[table])})")
+    if len(parts) > 2 and SCHEMA[table][name].kind != "table":
+        raise CocarryError(f"{pre}unknown scenario key {key!r}: {table}.{name} is not a table "
+                           "of settings")
+    if any(p == "" for p in parts):
+        raise CocarryError(f"{pre}malformed scenario key {key!r}")
+    return parts
+
+
+def apply_overrides(scen: Scenario, overrides: Mapping[str, Any], *, source: str | None = None,
+                    check_components: bool = True) -> Scenario:
+    """A copy of ``scen`` with the dotted keys of ``overrides`` set, validated again.
+
+    Keys are applied in order (a later key wins); ``source`` names the result in error
+    messages (default: the scenario's own source)."""
+    raw = scen.to_dict()
+    for key, value in overrides.items():
+        parts = check_key(key, source or scen.source)
+        if len(parts) == 1:
+            raw[parts[0]] = copy.deepcopy(value)
+            continue
+        node = raw.setdefault(parts[0], {})
+        for p in parts[1:-1]:
+            nxt = node.get(p)
+            if not isinstance(nxt, dict):
+                nxt = {}
+                node[p] = nxt
+            node = nxt
+        node[parts[-1]] = copy.deepcopy(value)
+    return scenario_from_dict(raw, source=source or scen.source,
+                              check_components=check_components)
+
+
+def parse_assignment(text: str) -> tuple[str, Any]:
+    """``"table.key=value"`` -> ``(key, value)``; the value is read as a TOML value
+    (``1.2``, ``[1, 2, 3]``, ``true``, ``"arx"``), a bare word as a string
+    (``predictor.name=minjerk``)."""
+    if "=" not in text:
+        raise CocarryError(f"--set {text!r}: expected KEY=VALUE, e.g. human.mass=1.2")
+    key, _, value = text.partition("=")
+    key, value = key.strip(), value.strip()
+    check_key(key, f"--set {text!r}")
+    if value == "":
+        raise CocarryError(f"--set {text!r}: empty value")
+    try:
+        parsed = tomllib.loads(f"v = {value}")["v"]
+    except tomllib.TOMLDecodeError:
+        if any(c in value for c in "[]{}\"'=,"):
+            raise CocarryError(f"--set {text!r}: {value!r} is not a valid TOML value") from None
+        parsed = value
+    if isinstance(parsed, float) and parsed != parsed:
+        raise CocarryError(f"--set {text!r}: NaN is not a valid value")
+    return key, parsed

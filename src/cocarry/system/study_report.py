@@ -1,0 +1,259 @@
+"""A study's ``summary.json`` and figures, from its table (:mod:`cocarry.system.study`).
+
+``summary.json`` has, for the whole study (``"all"``) and for every level of every factor
+(``"controller=demo"``): the number of runs, the failure rate and its reasons (numbers in a
+reason are replaced by ``#`` so that "IK missed the compliant pose in 12 cycles" and "... 40
+cycles" count together), and for each metric over the runs that did not fail its median, 5 and
+95 % quantiles (numpy's linear interpolation) with percentile-bootstrap 95 % confidence
+intervals (:func:`scipy.stats.bootstrap`, 1000 resamples, seeded with the study's seed), and
+its mean; booleans give the fraction that is true. With factors, ``"paired"`` compares every
+level with its factor's first level on the same samples: the relative change ``b / a − 1`` of
+the force and tracking metrics (median, 5–95 %, bootstrap CI of the median), over the samples
+where neither run failed.
+
+Figures: ``distributions.png`` (histograms of the main metrics per level),
+``metric_vs_parameters.png`` (the human's RMS force against each varied number),
+``failure_map.png`` (failed runs over the first two varied numbers, by reason).
+"""
+
+from __future__ import annotations
+
+import re
+import warnings
+from collections import Counter
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+
+__all__ = ["FIGURES", "NUMERIC_METRICS", "PAIRED_METRICS", "bootstrap_ci", "summarise",
+           "write_report"]
+
+NUMERIC_METRICS = ("rms_interaction_force", "peak_interaction_force", "rms_tracking_error",
+                   "peak_tracking_error", "max_tcp_speed", "min_energy_tank",
+                   "rms_compliant_vs_tcp", "speed_limited_fraction", "ik_failures",
+                   "torque_saturated_steps")
+BOOL_METRICS = ("stable", "settled_at_end", "tcp_speed_within_limit")
+PAIRED_METRICS = ("rms_interaction_force", "peak_interaction_force", "rms_tracking_error")
+RESAMPLES = 1000
+CONFIDENCE = 0.95
+FIGURES = {
+    "distributions.png": "distributions of the main metrics, per factor level",
+    "metric_vs_parameters.png": "human's RMS force on the object against each varied number",
+    "failure_map.png": "where runs failed, over the first two varied numbers, by reason",
+}
+
+
+def bootstrap_ci(x: np.ndarray, q: float, seed: int) -> list[float] | None:
+    """Percentile-bootstrap :data:`CONFIDENCE` interval of the ``q`` quantile of ``x``
+    (``q = 0.5``: the median), :data:`RESAMPLES` resamples; ``None`` for fewer than 2 values."""
+    from scipy.stats import bootstrap
+
+    x = np.asarray(x, float)
+    if x.size < 2:
+        return None
+    if np.ptp(x) == 0:
+        return [float(x[0]), float(x[0])]
+
+    def stat(a, axis=-1):
+        return np.quantile(a, q, axis=axis)
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")     # a degenerate resample distribution warns
+        r = bootstrap((x,), stat, n_resamples=RESAMPLES, confidence_level=CONFIDENCE,
+                      method="percentile", vectorized=True, rng=np.random.default_rng(seed))
+    return [float(r.confidence_interval.low), float(r.confidence_interval.high)]
+
+
+def _stats(x: np.ndarray, seed: int) -> dict:
+    x = np.asarray(x, float)
+    if x.size == 0:
+        return {"n": 0}
+    out = {"n": int(x.size), "median": float(np.median(x)), "p5": float(np.quantile(x, 0.05)),
+           "p95": float(np.quantile(x, 0.95)), "mean": float(np.mean(x))}
+    for name, q in (("median", 0.5), ("p5", 0.05), ("p95", 0.95)):
+        out[f"{name}_ci"] = bootstrap_ci(x, q, seed)
+    return out
+
+
+def _reason_key(reason: str) -> str:
+    return re.sub(r"\d+(\.\d+)?(e[-+]?\d+)?", "#", reason or "")
+
+
+def _group(rows: list[dict], seed: int) -> dict:
+    ok = [r for r in rows if not r["failed"]]
+    failed = [r for r in rows if r["failed"]]
+    out = {"runs": len(rows), "failed": len(failed),
+           "failure_rate": len(failed) / len(rows) if rows else 0.0,
+           "failure_reasons": dict(Counter(_reason_key(r["reason"]) for r in failed)
+                                   .most_common()),
+           "metrics": {}}
+    for k in NUMERIC_METRICS:
+        vals = np.array([r[k] for r in ok if r.get(k) is not None], float)
+        out["metrics"][k] = _stats(vals, seed)
+    for k in BOOL_METRICS:
+        vals = [bool(r[k]) for r in rows if r.get(k) is not None]
+        out["metrics"][k] = {"n": len(vals),
+                             "fraction_true": float(np.mean(vals)) if vals else None}
+    return out
+
+
+def summarise(spec, rows: list[dict]) -> dict:
+    """The ``summary.json`` of a finished study (see the module docstring)."""
+    groups = {"all": _group(rows, spec.seed)}
+    for f in spec.factors:
+        for label, _ in f.levels:
+            groups[f"{f.name}={label}"] = _group([r for r in rows if str(r[f.name]) == label],
+                                                 spec.seed)
+    out = {"study": spec.name, "description": spec.description, "source": spec.source,
+           "n": spec.n, "runs": len(rows), "seed": spec.seed, "digest": spec.digest(),
+           "confidence": CONFIDENCE, "bootstrap_resamples": RESAMPLES,
+           "statistics_over": "runs that did not fail", "groups": groups}
+    paired = {}
+    names = [f.name for f in spec.factors]
+    for f in spec.factors:
+        ref = f.levels[0][0]
+        others = [n for n in names if n != f.name]
+
+        def key(r, others=others):
+            return (r["sample"], *(str(r[o]) for o in others))
+
+        by_ref = {key(r): r for r in rows if str(r[f.name]) == ref}
+        for label, _ in f.levels[1:]:
+            pairs = [(by_ref.get(key(r)), r) for r in rows if str(r[f.name]) == label]
+            pairs = [(a, b) for a, b in pairs if a is not None]
+            both = [(a, b) for a, b in pairs if not a["failed"] and not b["failed"]]
+            entry = {"pairs": len(pairs), "both_ok": len(both),
+                     "failed_only_reference": sum(a["failed"] and not b["failed"]
+                                                  for a, b in pairs),
+                     "failed_only_this": sum(b["failed"] and not a["failed"] for a, b in pairs),
+                     "relative_change": {}}
+            for m in PAIRED_METRICS:
+                ch = np.array([b[m] / a[m] - 1.0 for a, b in both if a[m]], float)
+                entry["relative_change"][m] = _stats(ch, spec.seed)
+            paired[f"{f.name}: {label} vs {ref}"] = entry
+    if paired:
+        out["paired"] = paired
+    return out
+
+
+# --------------------------------------------------------------------------- figures
+def _numeric_params(spec, rows) -> list[str]:
+    from .study import RandomPath
+
+    keys = [k for k in spec.vary if all(isinstance(r.get(k), int | float)
+                                        and not isinstance(r.get(k), bool) for r in rows)]
+    if spec.random_path is not None:
+        keys += ["path.length", "path.speed"]
+    return keys
+
+
+def _levels(spec, rows):
+    """``(label, rows)`` per level of the first factor (the whole study without factors)."""
+    if not spec.factors:
+        return [("all runs", rows)]
+    f = spec.factors[0]
+    return [(f"{f.name}={label}", [r for r in rows if str(r[f.name]) == label])
+            for label, _ in f.levels]
+
+
+def plot_study(spec, rows: list[dict], out: Path) -> list[Path]:
+    """The figures of :data:`FIGURES`; returns their paths."""
+    from ..plotting import plt, save
+
+    out = Path(out)
+    paths = []
+    levels = _levels(spec, rows)
+    colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    # distributions
+    panels = [("rms_interaction_force", "human's RMS force on the object [N]"),
+              ("peak_interaction_force", "peak force [N]"),
+              ("rms_tracking_error", "RMS tracking error [m]"),
+              ("max_tcp_speed", "max TCP speed [m/s]")]
+    fig, axes = plt.subplots(2, 2, figsize=(10, 7))
+    for ax, (k, label) in zip(axes.ravel(), panels, strict=True):
+        allv = np.array([r[k] for r in rows if not r["failed"] and r[k] is not None], float)
+        if allv.size == 0:
+            ax.set_title(f"{label}: no successful run")
+            continue
+        bins = np.linspace(allv.min(), allv.max(), 31) if np.ptp(allv) > 0 else 10
+        for i, (name, rs) in enumerate(levels):
+            v = np.array([r[k] for r in rs if not r["failed"] and r[k] is not None], float)
+            if v.size:
+                ax.hist(v, bins=bins, alpha=0.5, color=colors[i % len(colors)],
+                        label=f"{name} (median {np.median(v):.3g})")
+        ax.set_xlabel(label)
+        ax.set_ylabel("runs")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7)
+    fig.suptitle(f"{spec.name}: metric distributions over the runs that did not fail")
+    fig.tight_layout()
+    paths.append(save(fig, out / "distributions.png"))
+    # metric vs parameters
+    params = _numeric_params(spec, rows)[:6]
+    if params:
+        ncol = min(3, len(params))
+        nrow = int(np.ceil(len(params) / ncol))
+        fig, axes = plt.subplots(nrow, ncol, figsize=(4.2 * ncol, 3.6 * nrow), squeeze=False)
+        for ax, p in zip(axes.ravel(), params, strict=False):
+            for i, (name, rs) in enumerate(levels):
+                ok = [r for r in rs if not r["failed"]]
+                ax.scatter([r[p] for r in ok], [r["rms_interaction_force"] for r in ok], s=6,
+                           alpha=0.5, color=colors[i % len(colors)], label=name)
+            d = spec.vary.get(p)
+            if d is not None and d.kind == "loguniform":
+                ax.set_xscale("log")
+            ax.set_xlabel(p)
+            ax.set_ylabel("RMS force [N]")
+            ax.grid(alpha=0.3)
+        for ax in axes.ravel()[len(params):]:
+            ax.set_visible(False)
+        axes.ravel()[0].legend(fontsize=7)
+        fig.suptitle(f"{spec.name}: the human's RMS force against the varied parameters")
+        fig.tight_layout()
+        paths.append(save(fig, out / "metric_vs_parameters.png"))
+    # failure map
+    all_params = _numeric_params(spec, rows)
+    px = all_params[0] if all_params else "run"
+    py = all_params[1] if len(all_params) > 1 else "rms_interaction_force"
+    fig, axes = plt.subplots(1, len(levels), figsize=(5 * len(levels), 4.2), squeeze=False)
+    reasons = sorted({_reason_key(r["reason"]) for r in rows if r["failed"]})
+    for ax, (name, rs) in zip(axes.ravel(), levels, strict=True):
+        ok = [r for r in rs if not r["failed"]]
+        ax.scatter([r[px] for r in ok], [r[py] if r[py] is not None else np.nan for r in ok],
+                   s=5, color="0.7", label=f"ok ({len(ok)})")
+        for i, reason in enumerate(reasons):
+            fr = [r for r in rs if r["failed"] and _reason_key(r["reason"]) == reason]
+            if fr:
+                y = [r[py] if r.get(py) is not None else np.nan for r in fr]
+                ax.scatter([r[px] for r in fr], y, s=18, marker="x",
+                           color=colors[i % len(colors)], label=f"{reason[:50]} ({len(fr)})")
+        d = spec.vary.get(px)
+        if d is not None and d.kind == "loguniform":
+            ax.set_xscale("log")
+        d = spec.vary.get(py)
+        if d is not None and d.kind == "loguniform":
+            ax.set_yscale("log")
+        ax.set_xlabel(px)
+        ax.set_ylabel(py)
+        ax.set_title(f"{name}: {len(rs) - len(ok)} of {len(rs)} failed", fontsize=9)
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=6)
+    fig.suptitle(f"{spec.name}: failure map")
+    fig.tight_layout()
+    paths.append(save(fig, out / "failure_map.png"))
+    return paths
+
+
+def write_report(spec, rows: list[dict], out: Path, *, figures: bool = True,
+                 log: Callable[[str], None] | None = None) -> dict:
+    """Write ``summary.json`` (and the figures) of a finished study; returns the summary."""
+    from ..cli._common import write_json
+
+    summary = summarise(spec, rows)
+    write_json(Path(out) / "summary.json", summary)
+    if figures:
+        for p in plot_study(spec, rows, out):
+            if log:
+                log(f"  figure {p}")
+    return summary
