@@ -12,6 +12,8 @@ as in a TOML file; an unknown key fails naming it.
 from __future__ import annotations
 
 import copy
+import json
+import math
 import tomllib
 from collections.abc import Mapping
 from typing import Any
@@ -19,7 +21,7 @@ from typing import Any
 from ..errors import CocarryError
 from .scenario import SCHEMA, TOP, Scenario, scenario_from_dict
 
-__all__ = ["apply_overrides", "check_key", "parse_assignment"]
+__all__ = ["apply_overrides", "check_key", "parse_assignment", "scenario_toml"]
 
 
 def check_key(key: str, where: str = "") -> tuple[str, ...]:
@@ -97,3 +99,50 @@ def parse_assignment(text: str) -> tuple[str, Any]:
     if isinstance(parsed, float) and parsed != parsed:
         raise CocarryError(f"--set {text!r}: NaN is not a valid value")
     return key, parsed
+
+
+def _toml_value(v, where: str) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, int):
+        return str(v)
+    if isinstance(v, float):
+        if not math.isfinite(v):
+            raise CocarryError(f"{where}: cannot write the non-finite value {v!r}")
+        return repr(v)
+    if isinstance(v, str):
+        return json.dumps(v)            # a JSON string is a valid TOML basic string
+    if isinstance(v, list | tuple):
+        return "[" + ", ".join(_toml_value(x, where) for x in v) + "]"
+    if isinstance(v, dict):
+        return "{ " + ", ".join(f"{json.dumps(k)} = {_toml_value(x, where)}"
+                                for k, x in v.items()) + " }"
+    raise CocarryError(f"{where}: cannot write {type(v).__name__} to TOML")
+
+
+def scenario_toml(scen: Scenario, header: str = "") -> str:
+    """The scenario as a TOML file that :func:`~cocarry.system.scenario.load_scenario` reads
+    back to the same scenario (``header`` lines become comments)."""
+    d = scen.to_dict()
+    lines = [f"# {h}" if h else "#" for h in header.splitlines()]
+    for k in TOP:
+        if k in d:
+            lines.append(f"{k} = {_toml_value(d[k], k)}")
+    for table in SCHEMA:
+        vals = d.get(table, {})
+        plain = {k: v for k, v in vals.items()
+                 if not isinstance(v, dict) and not (isinstance(v, list) and v
+                                                     and isinstance(v[0], dict))}
+        lines += ["", f"[{table}]"]
+        lines += [f"{k} = {_toml_value(v, f'{table}.{k}')}" for k, v in plain.items()]
+        for k, v in vals.items():
+            if isinstance(v, dict):
+                lines += ["", f"[{table}.{k}]"]
+                lines += [f"{json.dumps(sk)} = {_toml_value(sv, f'{table}.{k}.{sk}')}"
+                          for sk, sv in v.items()]
+            elif isinstance(v, list) and v and isinstance(v[0], dict):
+                for item in v:
+                    lines += ["", f"[[{table}.{k}]]"]
+                    lines += [f"{ik} = {_toml_value(iv, f'{table}.{k}')}"
+                              for ik, iv in item.items()]
+    return "\n".join(lines) + "\n"

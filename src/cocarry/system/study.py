@@ -790,6 +790,7 @@ def run_study(spec: StudySpec, out: str | Path, *, workers: int | None = None,
             result.summary = write_report(spec, rows, out, log=log)
     if log:
         rate = ran / wall if wall > 0 else float("inf")
-        log(f"{spec.name}: {ran} runs in {wall:.1f} s ({rate:.2f} runs/s, {workers if not ray else 'ray'} "
-            f"workers), {len(done)} already done; {len(rows)}/{spec.n_runs} in {res_path}")
+        where = "Ray" if ray else f"{workers} worker{'s' if workers > 1 else ''}"
+        log(f"{spec.name}: {ran} runs in {wall:.1f} s ({rate:.2f} runs/s, {where}), "
+            f"{len(done)} already done; {len(rows)}/{spec.n_runs} in {res_path}")
     return result

@@ -139,8 +139,6 @@ def summarise(spec, rows: list[dict]) -> dict:
 
 # --------------------------------------------------------------------------- figures
 def _numeric_params(spec, rows) -> list[str]:
-    from .study import RandomPath
-
     keys = [k for k in spec.vary if all(isinstance(r.get(k), int | float)
                                         and not isinstance(r.get(k), bool) for r in rows)]
     if spec.random_path is not None:
