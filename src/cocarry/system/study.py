@@ -530,6 +530,10 @@ def run_task(base: dict, task: RunTask) -> dict:
         _WORKER["base"] = scenario_from_dict(base, source="study base", check_components=False)
     row: dict[str, Any] = {"run": task.run, **task.columns, "sample": task.sample,
                            "seed": task.seed}
+    # what exists before the run (the compiled code, its caches, a caller's objects) is out of
+    # the cyclic collector's reach during the run: run_scenario's gc.collect() before its loop
+    # then walks only this run's objects (70-160 ms per run otherwise)
+    gc.freeze()
     try:
         scen = apply_overrides(_WORKER["base"], task.overrides, source=f"run {task.run}")
         m = run_scenario(scen).metrics
@@ -545,12 +549,8 @@ def run_task(base: dict, task: RunTask) -> dict:
         row["reason"] = f"{type(exc).__name__}: {msg}"
         if os.environ.get("COCARRY_STUDY_TRACEBACK"):
             traceback.print_exc()
-    if not _WORKER.get("frozen"):
-        # the heap of the compiled code and its caches is permanent: later runs' gc.collect()
-        # (runner.no_cyclic_gc) need not walk it again (0.16 s per run otherwise)
-        gc.collect()
-        gc.freeze()
-        _WORKER["frozen"] = True
+    finally:
+        gc.unfreeze()
     return row
 
 

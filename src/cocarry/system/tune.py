@@ -17,7 +17,8 @@ The study file's ``[tune]`` table says what to tune and against what::
 Every trial runs the same samples (the study's seed: common random numbers) with the trial's
 values set (a per-axis key gets one value for all axes), through :func:`run_study`. The
 objective is ``statistic(metric)``; the constraints go to Optuna's constrained TPE
-(``Trial.set_constraint``: a trial is feasible when every ``value − bound ≤ 0``; a failure rate of
+(``Trial.set_constraint`` with the largest ``value − bound``: a trial is feasible when every
+``value − bound ≤ 0``; a failure rate of
 0 also means the speed limit was respected, since a run above it is not stable). The defaults
 (the base scenario with ``[set]``) are evaluated on the same samples, so "better than the
 defaults" is measured on the same population. Outputs in ``DIR``: ``optuna.db`` (SQLite; a
@@ -195,12 +196,11 @@ def tune(spec: StudySpec, out: str | Path, *, params: list[str] | None = None,
                 values[key] = trial.suggest_categorical(key, list(d.params))
         ev = _evaluate(spec, ts, values, out / "trials" / f"trial_{trial.number:04d}", workers,
                        ray, ray_address)
-        excess = {k: c["excess"] for k, c in ev["constraints"].items()}
-        excess["objective_finite"] = 0.0 if math.isfinite(ev["objective"]) else 1.0
-        for k, v in excess.items():
-            trial.set_constraint(k, float(v))
-        trial.set_user_attr("constraints", list(excess.values()))
-        trial.set_user_attr("failure_rate", ev["failure_rate"])
+        excess = [c["excess"] for c in ev["constraints"].values()]
+        excess.append(0.0 if math.isfinite(ev["objective"]) else 1.0)
+        # one constraint value (the largest excess) and one attribute: every storage write is
+        # an SQLite commit (~10 ms on a busy disk)
+        trial.set_constraint("violation", float(max(excess)))
         trial.set_user_attr("evaluation", json.loads(json.dumps(ev, default=float)))
         return ev["objective"] if math.isfinite(ev["objective"]) else 1e9
 
@@ -208,7 +208,7 @@ def tune(spec: StudySpec, out: str | Path, *, params: list[str] | None = None,
     todo = max(0, ts.trials - len(done))
     study.optimize(objective, n_trials=todo, show_progress_bar=progress and todo > 0)
     completed = [t for t in study.trials if t.state == optuna.trial.TrialState.COMPLETE]
-    feasible = [t for t in completed if all(c <= 0 for c in t.user_attrs["constraints"])]
+    feasible = [t for t in completed if t.user_attrs["evaluation"]["feasible"]]
     best_t = min(feasible or completed, key=lambda t: (t.value, t.number))
     best = best_t.user_attrs["evaluation"]
     report = {
