@@ -6,7 +6,8 @@ Runs every sample of the study file (``docs/study.md``) through the same simulat
 failure rates and reasons), ``DIR/study.json`` and the figures. Local worker processes by
 default (``--workers``, all cores); ``--ray`` runs the same runs as Ray tasks on a local Ray
 instance, ``--ray ADDRESS`` on an existing cluster (``pip install -e '.[cluster]'``).
-``--resume`` continues an interrupted study in DIR. The table is the same for any number of
+``--resume`` continues an interrupted study in DIR; ``--n`` and ``--set KEY=VALUE`` change the
+spec for this call (a smaller pilot, another fixed key). The table is the same for any number of
 workers (only the timing columns differ).
 """
 
@@ -34,6 +35,9 @@ def add_arguments(parser):
                         help="continue the study in --out (runs already in results.csv are "
                         "skipped)")
     parser.add_argument("--n", type=int, default=None, help="override the spec's n")
+    parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                        help="add a fixed scenario key to the spec's [set] (dotted, e.g. "
+                        "limits.max_tcp_speed=1.0); repeatable")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
 
 
@@ -41,8 +45,10 @@ def run(args) -> int:
     from ...system.study import load_study, run_study
 
     spec = load_study(args.spec)
-    if args.n is not None:
-        spec = spec.with_changes(n=args.n)
+    if args.n is not None or args.set:
+        from ...system.overrides import parse_assignment
+
+        spec = spec.with_changes(n=args.n, fixed=dict(parse_assignment(a) for a in args.set))
     res = run_study(spec, args.out, workers=args.workers, ray=args.ray is not None,
                     ray_address=args.ray or None, resume=args.resume,
                     progress=not args.quiet, log=print)
