@@ -11,6 +11,7 @@ level with its factor's first level on the same samples: the relative change ``b
 the force and tracking metrics (median, 5–95 %, bootstrap CI of the median), over the samples
 where neither run failed.
 
+``summary.md`` shows the main numbers as Markdown tables (:func:`summary_markdown`).
 Figures: ``distributions.png`` (histograms of the main metrics per level),
 ``metric_vs_parameters.png`` (the human's RMS force against each varied number),
 ``failure_map.png`` (failed runs over the first two varied numbers, by reason).
@@ -27,7 +28,7 @@ from pathlib import Path
 import numpy as np
 
 __all__ = ["FIGURES", "NUMERIC_METRICS", "PAIRED_METRICS", "bootstrap_ci", "summarise",
-           "write_report"]
+           "summary_markdown", "write_report"]
 
 NUMERIC_METRICS = ("rms_interaction_force", "peak_interaction_force", "rms_tracking_error",
                    "peak_tracking_error", "max_tcp_speed", "min_energy_tank",
@@ -243,13 +244,57 @@ def plot_study(spec, rows: list[dict], out: Path) -> list[Path]:
     return paths
 
 
+_MD_METRICS = (("rms_interaction_force", "RMS force [N]", 1.0, "{:.2f}"),
+               ("peak_interaction_force", "peak force [N]", 1.0, "{:.1f}"),
+               ("rms_tracking_error", "RMS tracking error [mm]", 1e3, "{:.1f}"),
+               ("max_tcp_speed", "max TCP speed [m/s]", 1.0, "{:.3f}"))
+
+
+def summary_markdown(summary: dict) -> str:
+    """``summary.md``: the summary's groups and paired comparisons as Markdown tables (median
+    [95 % CI] and 5–95 % of the main metrics, failure rate and the commonest reasons)."""
+    def cell(m, scale, fmt):
+        if not m.get("n"):
+            return "—"
+        ci = m.get("median_ci")
+        c = f" [{fmt.format(scale * ci[0])}, {fmt.format(scale * ci[1])}]" if ci else ""
+        return (f"{fmt.format(scale * m['median'])}{c}<br>5–95 %: {fmt.format(scale * m['p5'])}"
+                f"–{fmt.format(scale * m['p95'])}")
+
+    lines = [f"Study `{summary['study']}`: {summary['runs']} runs ({summary['n']} samples), "
+             f"seed {summary['seed']}; median [95 % bootstrap CI] and 5–95 % over the runs that "
+             "did not fail.", "",
+             "| group | runs | failed | " + " | ".join(h for _, h, _, _ in _MD_METRICS)
+             + " | failure reasons |",
+             "|---|---|---|" + "---|" * len(_MD_METRICS) + "---|"]
+    for name, g in summary["groups"].items():
+        reasons = "; ".join(f"{k[:70]} ({v})" for k, v in list(g["failure_reasons"].items())[:3])
+        lines.append(f"| {name} | {g['runs']} | {100 * g['failure_rate']:.1f} % | "
+                     + " | ".join(cell(g["metrics"][k], sc, f) for k, _, sc, f in _MD_METRICS)
+                     + f" | {reasons or '—'} |")
+    if summary.get("paired"):
+        lines += ["", "Paired, on the same samples (relative change b / a − 1 where neither run "
+                  "failed; median [95 % CI], 5–95 %):", "",
+                  "| comparison | pairs (both ok) | failed only a / only b | RMS force | peak "
+                  "force | RMS tracking error |", "|---|---|---|---|---|---|"]
+        for name, p in summary["paired"].items():
+            ch = p["relative_change"]
+            cells = [cell(ch[k], 100.0, "{:+.0f} %") for k in PAIRED_METRICS]
+            lines.append(f"| {name} | {p['pairs']} ({p['both_ok']}) | "
+                         f"{p['failed_only_reference']} / {p['failed_only_this']} | "
+                         + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
 def write_report(spec, rows: list[dict], out: Path, *, figures: bool = True,
                  log: Callable[[str], None] | None = None) -> dict:
-    """Write ``summary.json`` (and the figures) of a finished study; returns the summary."""
+    """Write ``summary.json``, ``summary.md`` (and the figures) of a finished study; returns the
+    summary."""
     from ..cli._common import write_json
 
     summary = summarise(spec, rows)
     write_json(Path(out) / "summary.json", summary)
+    (Path(out) / "summary.md").write_text(summary_markdown(summary))
     if figures:
         for p in plot_study(spec, rows, out):
             if log:
