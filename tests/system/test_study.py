@@ -247,6 +247,9 @@ def test_summary_quantiles_are_numpys_and_the_cis_bracket_them(full):
     ch = [b["rms_interaction_force"] / a["rms_interaction_force"] - 1 for a, b in
           zip(demo, light, strict=True) if not a["failed"] and not b["failed"]]
     assert pair["rms_interaction_force"]["median"] == pytest.approx(np.median(ch))
+    bp = res.summary["by_parameter"]["human.stiffness"]
+    assert bp["edges"][0] == min(r["human.stiffness"] for r in rows)
+    assert sum(c["runs"] for c in bp["levels"]["controller=demo"]) == 3
     md = (full.out / "summary.md").read_text()
     assert "| controller=light | 3 |" in md and "controller: light vs demo" in md
     for f in ("distributions.png", "metric_vs_parameters.png", "failure_map.png"):

@@ -9,7 +9,9 @@ intervals (:func:`scipy.stats.bootstrap`, 1000 resamples, seeded with the study'
 its mean; booleans give the fraction that is true. With factors, ``"paired"`` compares every
 level with its factor's first level on the same samples: the relative change ``b / a − 1`` of
 the force and tracking metrics (median, 5–95 %, bootstrap CI of the median), over the samples
-where neither run failed.
+where neither run failed. ``"by_parameter"``: for each varied number (and the random path's
+length and speed), its terciles over the samples (each value of a ``choice``) and, per level
+of the first factor, the failure rate and the RMS force's median and 95th percentile in each.
 
 ``summary.md`` shows the main numbers as Markdown tables (:func:`summary_markdown`).
 Figures: ``distributions.png`` (histograms of the main metrics per level),
@@ -135,6 +137,40 @@ def summarise(spec, rows: list[dict]) -> dict:
             paired[f"{f.name}: {label} vs {ref}"] = entry
     if paired:
         out["paired"] = paired
+    out["by_parameter"] = _by_parameter(spec, rows)
+    return out
+
+
+def _by_parameter(spec, rows: list[dict], bins: int = 3) -> dict:
+    """Per varied number: its range cut at its terciles (over all samples); per cut and factor
+    level: runs, failure rate, median and 95th percentile of the human's RMS force."""
+    out = {}
+    for key in _numeric_params(spec, rows):
+        x = np.array([r[key] for r in rows], float)
+        d = spec.vary.get(key)
+        if d is not None and d.kind == "choice":        # one cell per value
+            vals = sorted(set(x.tolist()))
+            cuts = [(v, v) for v in vals]
+            edges = np.array(vals)
+        else:
+            edges = np.quantile(x, np.linspace(0.0, 1.0, bins + 1))
+            cuts = list(zip(edges[:-1], edges[1:], strict=True))
+        per = {}
+        for name, rs in _levels(spec, rows):
+            cells = []
+            for i, (lo, hi) in enumerate(cuts):
+                sub = [r for r in rs if lo <= r[key] <= hi
+                       and (i == len(cuts) - 1 or lo == hi or r[key] < hi)]
+                ok = np.array([r["rms_interaction_force"] for r in sub if not r["failed"]],
+                              float)
+                cells.append({"range": [float(lo), float(hi)], "runs": len(sub),
+                              "failure_rate": (sum(bool(r["failed"]) for r in sub) / len(sub)
+                                               if sub else None),
+                              "rms_force_median": float(np.median(ok)) if ok.size else None,
+                              "rms_force_p95": float(np.quantile(ok, 0.95)) if ok.size
+                              else None})
+            per[name] = cells
+        out[key] = {"edges": [float(e) for e in edges], "levels": per}
     return out
 
 
@@ -283,6 +319,25 @@ def summary_markdown(summary: dict) -> str:
             lines.append(f"| {name} | {p['pairs']} ({p['both_ok']}) | "
                          f"{p['failed_only_reference']} / {p['failed_only_this']} | "
                          + " | ".join(cells) + " |")
+    for key, b in summary.get("by_parameter", {}).items():
+        levels = list(b["levels"])
+        cuts = [c["range"] for c in b["levels"][levels[0]]]
+        lines += ["", f"By `{key}` (terciles of the samples, or its values): failure rate; "
+                  "median / 95th "
+                  "percentile of the RMS force [N] over the runs that did not fail:", "",
+                  "| level | " + " | ".join(f"{lo:.4g}" if lo == hi else f"{lo:.4g} – {hi:.4g}"
+                                          for lo, hi in cuts) + " |",
+                  "|---|" + "---|" * len(cuts)]
+        for lv in levels:
+            cells = []
+            for c in b["levels"][lv]:
+                if not c["runs"]:
+                    cells.append("—")
+                    continue
+                med = "—" if c["rms_force_median"] is None else (
+                    f"{c['rms_force_median']:.2f} / {c['rms_force_p95']:.2f}")
+                cells.append(f"{100 * c['failure_rate']:.0f} %; {med}")
+            lines.append(f"| {lv} | " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"
 
 
