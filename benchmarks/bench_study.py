@@ -7,7 +7,9 @@ Run: ``PYTHONPATH=src python benchmarks/bench_study.py [--spec studies/populatio
    each timed as a whole (:func:`cocarry.system.study.run_task`: apply the sample's keys,
    validate, build the scene/backend/human/pipeline, the compiled loop, metrics) and split into
    the compiled loop's wall time (``metrics.json``'s ``wall_time``) and the rest (per-run
-   setup); then cProfile's top entries of the setup over the same runs.
+   setup); a full ``gc.collect()`` of the process's heap vs one with the heap frozen (the
+   per-run collection the study avoids), the loop in one call vs 50 progress chunks; then
+   cProfile's top entries over the same runs.
 2. ``--full``: the whole study with ``--workers`` local processes into a temporary folder:
    wall time, runs/s, the CPU seconds of the workers per run (what a run costs independently of
    the other users of a shared machine) and the projection ``runs x CPU s per run / workers``
@@ -49,6 +51,32 @@ def profile(spec, n: int) -> None:
           f"(median {1e3 * np.median(tot):.0f}), compiled loop {1e3 * loop.mean():.0f} ms "
           f"({sim / loop.mean():.0f}x real time), setup + metrics {1e3 * (tot - loop).mean():.0f} "
           f"ms ({100 * (tot - loop).sum() / tot.sum():.0f} %)")
+    # the two per-run costs the study avoids: a full collection of this process's heap (what
+    # run_scenario's gc.collect() paid before run_task froze the pre-run heap) and a loop run in
+    # 50 progress chunks instead of one call
+    import gc
+
+    from cocarry.system.overrides import apply_overrides
+    from cocarry.system.runner import run_scenario
+    from cocarry.system.scenario import scenario_from_dict
+
+    t0 = time.perf_counter()
+    gc.collect()
+    full_gc = time.perf_counter() - t0
+    gc.freeze()
+    t0 = time.perf_counter()
+    gc.collect()
+    frozen_gc = time.perf_counter() - t0
+    gc.unfreeze()
+    scen = apply_overrides(scenario_from_dict(base), tasks[0].overrides)
+    one, chunked = [], []
+    for _ in range(3):
+        one.append(run_scenario(scen).metrics["wall_time"])
+        chunked.append(run_scenario(scen, progress=lambda f: None).metrics["wall_time"])
+    print(f"gc.collect() of this process's heap: {1e3 * full_gc:.0f} ms; with the heap frozen: "
+          f"{1e3 * frozen_gc:.1f} ms")
+    print(f"loop of run 0 in one call: {1e3 * min(one):.0f} ms, in 50 progress chunks: "
+          f"{1e3 * min(chunked):.0f} ms (best of 3)")
     pr = cProfile.Profile()
     pr.enable()
     for t in tasks[:n]:
