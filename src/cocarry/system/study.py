@@ -554,6 +554,14 @@ def run_task(base: dict, task: RunTask) -> dict:
     return row
 
 
+def _crashed_row(task: RunTask, exc: BaseException) -> dict:
+    row = {"run": task.run, **task.columns, "sample": task.sample, "seed": task.seed,
+           **{k: None for k in METRIC_COLUMNS}, "failed": True}
+    msg = str(exc).strip().splitlines()[0] if str(exc).strip() else ""
+    row["reason"] = f"worker died: {type(exc).__name__}: {msg}"[:300]
+    return row
+
+
 def _pool_init():
     # worker processes ignore Ctrl-C: the main process stops the study and keeps the table
     import signal
@@ -689,12 +697,15 @@ def _execute_ray(base: dict, tasks: list[RunTask], address: str | None,
     try:
         remote = ray.remote(num_cpus=1, max_retries=0)(run_task)
         base_ref = ray.put(base)
-        refs = [remote.remote(base_ref, t) for t in tasks]
-        pending = list(refs)
+        by_ref = {remote.remote(base_ref, t): t for t in tasks}
+        pending = list(by_ref)
         while pending:
             done, pending = ray.wait(pending, num_returns=1)
             for r in done:
-                yield ray.get(r)
+                try:
+                    yield ray.get(r)
+                except ray.exceptions.RayError as exc:     # the worker died: a failed row
+                    yield _crashed_row(by_ref[r], exc)
     finally:
         if started:
             ray.shutdown()
