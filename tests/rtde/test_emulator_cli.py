@@ -116,13 +116,18 @@ def test_an_offset_step_with_the_human_still_stops_the_run(fresh, tmp_path):
     assert moved < 0.05
 
 
-def test_silent_robot_exit_within_3_s(fresh):
+def test_silent_robot_exit_within_3_s(fresh, tmp_path):
     fresh.fault("silence@servo+1")
-    rc, out, err, t_exit = finish(run_robot(fresh.host, duration=5.0))
+    rc, out, err, t_exit = finish(run_robot(fresh.host, "--out", str(tmp_path / "run"),
+                                            duration=5.0))
     assert rc == 3, err
     assert "stale data" in err.strip().splitlines()[-1]
     t_fault = events(fresh.stats(), "fault ")[0]["wall"]
     assert t_exit - t_fault < 3.0
+    # the stop is raised inside the read of a cycle that logged nothing: the log ends at the
+    # last cycle that did (an empty row of NaN made signals.csv unreadable)
+    traj = read_csv(tmp_path / "run" / "signals.csv")
+    assert 100 <= traj.n_samples < 2500          # 1 s of 500 Hz cycles, fewer on a loaded machine
 
 
 @pytest.mark.parametrize("mode, words", [
@@ -199,3 +204,13 @@ def test_record_to_an_unwritable_place_fails_before_touching_the_robot(fresh):
     assert rc == 2
     assert "cannot write the recording to /proc/x.partial.csv" in err
     assert fresh.stats()["rtde_connections"] == 0
+
+
+def test_a_start_the_robot_refuses_exits_2_with_one_line_not_sigabrt(fresh):
+    # a protective stop before the start: ur_rtde's control interface cannot start its script;
+    # the receive interface it leaves behind used to abort the interpreter's shutdown (-6)
+    fresh.fault("protective_stop")
+    rc, out, err, _ = finish(run_robot(fresh.host, duration=1.0))
+    assert rc == 2, err
+    assert err.strip().splitlines()[-1].startswith("cocarry run: error: could not start")
+    assert "terminate called" not in err and "Traceback" not in err

@@ -459,9 +459,12 @@ def study_from_dict(raw: dict, source: str = "<dict>", here: Path | None = None,
         if k in owners:
             raise CocarryError(f"{source}: {k!r} is both in [vary] and in {owners[k]}")
     if rpath is not None:
+        if base["trajectory"].get("recording") is not None:
+            raise CocarryError(f"{source}: [random_path] replaces the path, but the base "
+                               "follows a recording (trajectory.recording)")
         for k in [*vary, *owners]:
             if k.startswith("trajectory.") and k.split(".")[1] in ("waypoints", "times",
-                                                                   "scale"):
+                                                                   "scale", "recording"):
                 raise CocarryError(f"{source}: {k!r} conflicts with [random_path]")
     tune = raw.get("tune", {})
     if not isinstance(tune, dict):
