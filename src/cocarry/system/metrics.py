@@ -21,12 +21,39 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["METRIC_KEYS", "compute_metrics"]
+__all__ = ["METRIC_KEYS", "compute_metrics", "derived_signals"]
 
 METRIC_KEYS = (
     "rms_interaction_force", "peak_interaction_force", "rms_tracking_error", "max_tcp_speed",
     "min_energy_tank", "stable", "realtime_factor", "control_step_us_p50", "control_step_us_p99",
 )
+
+
+def _tracking_error(log) -> np.ndarray:
+    """The human's intended hand position minus the object's human end, ``(n, 3)`` [m]."""
+    return log["hand_intended"] - log["hand"]
+
+
+def _tcp_speed(log, dt: float) -> np.ndarray:
+    """The measured TCP speed, ``(n,)`` [m/s] (central differences)."""
+    p = log["tcp"]
+    v = np.gradient(p, dt, axis=0) if len(p) > 2 else np.zeros_like(p)
+    return np.linalg.norm(v, axis=1)
+
+
+def derived_signals(log: dict[str, np.ndarray], dt: float | None = None) -> dict:
+    """Per-sample signals the metrics are computed from, for the entries the log has:
+    ``tracking_error`` (the distance intended hand - actual hand [m]) and ``tcp_speed``
+    [m/s]; ``dt`` defaults to the median step of ``t``."""
+    t = log["t"]
+    if dt is None:
+        dt = float(np.median(np.diff(t))) if len(t) > 1 else 0.002
+    out = {}
+    if "hand_intended" in log and "hand" in log:
+        out["tracking_error"] = np.linalg.norm(_tracking_error(log), axis=1)
+    if "tcp" in log:
+        out["tcp_speed"] = _tcp_speed(log, dt)
+    return out
 
 
 def compute_metrics(log: dict[str, np.ndarray], *, wall_time: float, fault: str,
@@ -35,10 +62,9 @@ def compute_metrics(log: dict[str, np.ndarray], *, wall_time: float, fault: str,
     t = log["t"]
     n = len(t)
     fh = log["human_force"]
-    err = log["hand_intended"] - log["hand"]
+    err = _tracking_error(log)
     p = log["tcp"]
-    v = np.gradient(p, dt, axis=0) if n > 2 else np.zeros_like(p)
-    speed = np.linalg.norm(v, axis=1)
+    speed = _tcp_speed(log, dt)
     us = log["ctrl_us"]
     finite = all(np.all(np.isfinite(a)) for k, a in log.items() if k not in ("tank", "x_hat"))
     # "at rest at the end": the last 0.2 s of TCP speed below 2 cm/s

@@ -13,7 +13,7 @@ import numpy as np
 
 from ..plotting import AXIS_COLORS, AXIS_NAMES, plt, save
 
-__all__ = ["FIGURES", "plot_run"]
+__all__ = ["FIGURES", "FIGURE_SIGNALS", "plot_run"]
 
 FIGURES = {
     "fig6_1_compliant_pose.png": "compliant pose from the admittance controller (thesis Fig. 6.1)",
@@ -26,6 +26,22 @@ FIGURES = {
     "impedance.png": "admittance parameters in use vs the simulated human's true impedance",
     "energy_tank.png": "energy tank level and TCP speed against its limit",
 }
+
+FIGURE_SIGNALS: dict[str, tuple[str, ...]] = {
+    "fig6_1_compliant_pose": ("p_c", "q_c"),
+    "fig6_2_ik_joints": ("q_ik",),
+    "fig6_3_pd_joints": ("q",),
+    "fig6_4_end_effector": ("tcp", "tcp_quat"),
+    "human_force": ("human_force", "force", "torque", "wrench_raw"),
+    "intention_vs_robot": ("hand_intended", "hand", "x_hat", "p_d"),
+    "impedance": ("adm_mass", "adm_damping", "adm_stiffness", "human_mass", "human_damping",
+                  "human_stiffness"),
+    "energy_tank": ("tank", "speed_limited", "ctrl_us"),
+}
+"""Figure (the stem of its file in :data:`FIGURES`) -> the log entries it shows; the grouping of
+the signals in a Rerun recording (:mod:`cocarry.system.rerun_log`). ``torque``/``wrench_raw``
+(with the forces), ``speed_limited`` and ``ctrl_us`` (with the tank: the safety clamp's activity
+and the controller's time per cycle) are not drawn in the PNG figures."""
 
 
 def _euler_deg(quat: np.ndarray) -> np.ndarray:

@@ -170,15 +170,12 @@ def build_run(scen: Scenario):
     from ..robot.sim_backend import DEFAULT_KD, DEFAULT_KP, SimBackend
     from ..trajectories import SensorNoise
     from .pipeline import Pipeline
-    from .scene import SceneSpec, build_scene
+    from .scene import build_scene, spec_of
 
     dt = scen.dt
     sub = scen["robot"]["substeps"]
-    obj, hum = scen["object"], scen["human"]
-    spec = SceneSpec(object_kind=obj["kind"], length=obj["length"], mass=obj["mass"],
-                     radius=obj["radius"], hand_mass=float(np.mean(hum["mass"])),
-                     timestep=dt / sub)
-    model = build_scene(spec)
+    obj = scen["object"]
+    model = build_scene(spec_of(scen))
     n = int(round(scen.duration / dt))
     noise = None
     s = scen["sensor"]

@@ -36,7 +36,7 @@ from ..errors import CocarryError
 from ..human.coupling import HAND_BODY, HAND_FORCE_SENSOR, HAND_SITE
 
 __all__ = ["HAND_BODY", "HAND_FORCE_SENSOR", "HAND_SITE", "OBJECT_BODY", "SceneSpec",
-           "build_scene"]
+           "build_scene", "scene_spec", "spec_of"]
 
 OBJECT_BODY = "object"
 
@@ -64,8 +64,34 @@ def _object_inertia(kind: str, m: float, length: float, r: float) -> np.ndarray:
     return np.array([ixx, ixx, m * (2 * w * w) / 12.0])
 
 
+def spec_of(scen) -> SceneSpec:
+    """The :class:`SceneSpec` of a :class:`~cocarry.system.scenario.Scenario` (its object, the
+    human's mean arm mass as the hand's point mass, the physics step ``dt / substeps``)."""
+    obj, hum = scen["object"], scen["human"]
+    return SceneSpec(object_kind=obj["kind"], length=obj["length"], mass=obj["mass"],
+                     radius=obj["radius"], hand_mass=float(np.mean(hum["mass"])),
+                     timestep=scen.dt / scen["robot"]["substeps"])
+
+
 def build_scene(spec: SceneSpec) -> mujoco.MjModel:
     """Compile the co-carrying model (see the module docstring)."""
+    ms = scene_spec(spec)
+    try:
+        model = ms.compile()
+    except Exception as exc:  # mujoco raises ValueError with the compiler's message
+        raise CocarryError(f"scene: MuJoCo could not compile the model ({exc})") from None
+    if not (np.any(model.geom_contype) or np.any(model.geom_conaffinity)) and model.npair == 0:
+        # nothing can touch anything (the object is held, the human is a force): skip the
+        # collision detection, ~12 % of mj_step; simulated values are bit-identical
+        # (tests/system/test_physics.py)
+        model.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_CONTACT
+    return model
+
+
+def scene_spec(spec: SceneSpec) -> mujoco.MjSpec:
+    """The co-carrying model as an uncompiled :class:`mujoco.MjSpec` (what :func:`build_scene`
+    compiles; ``.to_xml()`` of its compiled form is the scene's MJCF, which the Rerun recording
+    logs)."""
     from ..robot import ur10e_model as um
 
     if spec.object_kind not in ("bar", "box", "massless"):
@@ -112,13 +138,4 @@ def build_scene(spec: SceneSpec) -> mujoco.MjModel:
     ms.visual.headlight.diffuse = [0.6, 0.6, 0.6]
     ms.visual.global_.offwidth = 640
     ms.visual.global_.offheight = 480
-    try:
-        model = ms.compile()
-    except Exception as exc:  # mujoco raises ValueError with the compiler's message
-        raise CocarryError(f"scene: MuJoCo could not compile the model ({exc})") from None
-    if not (np.any(model.geom_contype) or np.any(model.geom_conaffinity)) and model.npair == 0:
-        # nothing can touch anything (the object is held, the human is a force): skip the
-        # collision detection, ~12 % of mj_step; simulated values are bit-identical
-        # (tests/system/test_physics.py)
-        model.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_CONTACT
-    return model
+    return ms
