@@ -49,7 +49,8 @@ import numpy as np
 from ..errors import CocarryError
 
 __all__ = ["INSTALL_HINT", "RERUN_VERSION", "SCENE_EVERY", "RerunTarget", "add_rerun_arguments",
-           "force_scale", "load_run_dir", "log_from_trajectory", "log_run", "require_rerun",
+           "force_scale", "load_run_dir", "log_from_trajectory", "log_run", "record_run",
+           "require_rerun",
            "target_from_args"]
 
 RERUN_VERSION = ">=0.46,<0.47"
@@ -441,3 +442,19 @@ def _log_scene(rr, rec, xml: str, log: dict, n: int, every: int) -> list[str]:
         f"at the TCP). Orange: TCP -> predicted position. Green: the human's intended hand path. "
         f"3-D scene every {every} samples; /signals at every sample."), static=True)
     return entities
+
+
+def record_run(target: RerunTarget | None, log: dict, scenario=None, *, name: str = "run",
+               echo=print) -> dict | None:
+    """:func:`log_run` to ``target`` (nothing when ``None``) and print one line saying where
+    the recording went; returns :func:`log_run`'s summary."""
+    if target is None:
+        return None
+    info = log_run(log, scenario, path=target.path, spawn=target.spawn, name=name)
+    where = [str(info["path"])] if info["path"] is not None else []
+    if target.spawn:
+        where.append("the Rerun viewer")
+    echo(f"  rerun recording -> {' and '.join(where)} ({info['n_samples']} samples, scene every "
+         f"{info['scene_every']}, {len(info['entities'])} entities, "
+         f"{1000 * info['seconds']:.0f} ms)")
+    return info

@@ -5,7 +5,9 @@ prediction length 50, variable damping; a simulated human and a UR10e carrying a
 MuJoCo at 500 Hz) and writes a run folder: figures like thesis Figs. 6.1-6.4 plus human force,
 intention vs robot, impedance and energy tank; an offscreen-rendered GIF (when a renderer is
 available); ``metrics.json``; the per-cycle log ``signals.csv`` (project CSV, readable with
-``cocarry.trajectories.read_csv``) and ``signals.npz``.
+``cocarry.trajectories.read_csv``) and ``signals.npz``. ``--rerun [FILE.rrd]`` also writes a
+Rerun recording (default ``recording.rrd`` in the run folder; ``--rerun-spawn`` streams it to a
+viewer).
 """
 
 from __future__ import annotations
@@ -28,13 +30,18 @@ def add_arguments(parser):
                         help="shipped scenario name or TOML file (default: thesis-ch6)")
     parser.add_argument("--no-animation", action="store_true", help="skip the GIF")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
+    from ...system.rerun_log import add_rerun_arguments
+
+    add_rerun_arguments(parser)
 
 
 def run(args) -> int:
     from ...system import run_scenario, write_run
     from ...system.cli_support import progress_bar, resolve_scenario, summary_lines
+    from ...system.rerun_log import record_run, target_from_args
 
     t0 = time.perf_counter()
+    rerun = target_from_args(args, default=f"{args.out}/recording.rrd")
     scen = resolve_scenario(args.scenario)
     tr = scen["trajectory"]
     path = tr["preset"] if tr["waypoints"] is None else "waypoints"
@@ -50,6 +57,7 @@ def run(args) -> int:
         close()
     print("writing figures, log and animation ...")
     out = write_run(result, args.out, animation=not args.no_animation, log=print)
+    record_run(rerun, result.log, scen, name=scen.name)
     for line in summary_lines(result, out):
         print(line)
     print(f"demo: done in {time.perf_counter() - t0:.1f} s")

@@ -28,6 +28,9 @@ its samples are appended to <out>.partial.csv (at least every 0.25 s), so a cras
 power cut loses at most the last quarter second; saving writes --out and removes the partial
 file, an unsaved recording stays in it (a project CSV: cocarry plot / read_csv read it). The
 output folder is checked writable before connecting to the robot.
+--rerun [FILE.rrd] also writes each saved recording as a Rerun recording (default: --out with
+the suffix .rrd, numbered like it), --rerun-spawn streams it to a viewer; both when the recording
+is saved, from its samples, so nothing is added to the 500 Hz cycle.
 
 {SAFETY_HELP}
   While recording, no motion is commanded: the human moves the robot in free drive.
@@ -49,10 +52,14 @@ def add_arguments(parser):
                         help="free-drive axes as 6 comma-separated 0/1 (x,y,z,rx,ry,rz, base "
                         "frame; uses freedriveMode, PolyScope >= 5.10); default: all (teachMode)")
     parser.add_argument("--overwrite", action="store_true", help="replace an existing --out")
+    from ...system.rerun_log import add_rerun_arguments
+
+    add_rerun_arguments(parser)
     add_robot_arguments(parser, motion=False)
 
 
-def _save(rec, path: Path, fmt: str, meta: dict) -> Path:
+def _save(rec, path: Path, fmt: str, meta: dict, rerun=None, k: int = 1) -> Path:
+    from ...system.rerun_log import RerunTarget, log_from_trajectory, record_run
     from ...trajectories import write_thesis_recording
     from .._common import write_json
 
@@ -65,6 +72,10 @@ def _save(rec, path: Path, fmt: str, meta: dict) -> Path:
                                                      "duration_s": traj.duration,
                                                      "format": fmt})
     print(f"record: saved {traj.n_samples} samples ({traj.duration:.2f} s) to {path}")
+    if rerun is not None:
+        target = RerunTarget(path=None if rerun.path is None else _numbered(rerun.path, k),
+                             spawn=rerun.spawn)
+        record_run(target, log_from_trajectory(traj), None, name=path.stem)
     return path
 
 
@@ -110,6 +121,9 @@ def run(args) -> int:
                                f"{args.free_axes!r}")
         free_axes = [int(x) for x in v]
     limits = rtde_cli.limits_from_args(args)
+    from ...system.rerun_log import target_from_args
+
+    rerun = target_from_args(args, default=out.with_suffix(".rrd"))
 
     def partial_of(path: Path) -> Path:
         return path.with_name(path.stem + ".partial.csv")
@@ -143,7 +157,7 @@ def run(args) -> int:
                     robot.wait_period()
                 robot.set_free_drive(False)
                 rec.close()
-                _save(rec, out, args.format, {**meta, **robot.stats.summary()})
+                _save(rec, out, args.format, {**meta, **robot.stats.summary()}, rerun)
                 rec.close(remove=True)
                 unsaved = False
             else:
@@ -179,7 +193,7 @@ def run(args) -> int:
                         else:
                             n_saved += 1
                             _save(rec, _numbered(out, n_saved), args.format,
-                                  {**meta, **robot.stats.summary()})
+                                  {**meta, **robot.stats.summary()}, rerun, n_saved)
                             rec.close(remove=True)
                             unsaved = False
                     elif cmd:

@@ -32,6 +32,9 @@ the two timing rules off (for comparing with `cocarry simulate`).
 Before moving the real robot the command asks for confirmation (type 'yes'), unless --yes.
 --out DIR writes signals.csv/.npz (incl. the clamped pose actually sent), metrics.json and
 scenario.json (dry runs: the same run folder and figures as `cocarry simulate`).
+--rerun [FILE.rrd] writes a Rerun recording of the scene and every signal (default
+recording.rrd in --out), --rerun-spawn streams it to a viewer: both from the recorded arrays
+after the loop has ended, so they add nothing to the 500 Hz cycle.
 
 Exit status: 0 done, 2 bad arguments or robot not reachable, 3 robot stopped by a safety rule,
 130 interrupted.
@@ -61,6 +64,9 @@ def add_arguments(parser):
                         help="real robot only: do not ask for confirmation before moving")
     parser.add_argument("--no-plots", action="store_true", help="dry run: skip the figures")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
+    from ...system.rerun_log import add_rerun_arguments
+
+    add_rerun_arguments(parser)
     add_robot_arguments(parser)
 
 
@@ -98,6 +104,11 @@ def run(args) -> int:
         raise CocarryError("--no-realtime: only for --dry-run (the robot sets the pace)")
     if args.dry_run and (args.keep_payload_compensation or args.yes):
         raise CocarryError("--keep-payload-compensation/--yes: only with --robot")
+    from ...system.rerun_log import target_from_args
+
+    # checked before the loop: a missing Rerun SDK or a bad file name must not cost a run
+    args.rerun_target = target_from_args(
+        args, default=None if args.out is None else Path(args.out) / "recording.rrd")
     scen = resolve_scenario(args.scenario)
     n = _n_cycles(args, scen)
     limits = rtde_cli.limits_from_args(args)
@@ -185,6 +196,11 @@ def _robot_run(args, scen, n, limits, servo) -> int:
         write_json(out / "metrics.json", metrics)
         write_json(out / "scenario.json", scen.to_dict())
         print(f"run: wrote {out}")
+    if res.n_cycles >= 1:
+        from ...system.rerun_log import record_run
+
+        # after the loop, from the recorded arrays: nothing is logged inside the 500 Hz cycle
+        record_run(getattr(args, "rerun_target", None), res.log, scen, name=scen.name)
     from ...robot.rtde_calls import exit_process
 
     return exit_process(_report(res), getattr(getattr(robot, "connection", None), "abandoned", ()))
@@ -278,6 +294,10 @@ def _dry_run(args, scen, n, limits) -> int:
     folder = None
     if args.out:
         folder = write_run(result, args.out, plots=not args.no_plots, log=print)
+    from ...system.rerun_log import record_run
+
+    # after the loop, from the recorded arrays: nothing is logged inside the 500 Hz cycle
+    record_run(getattr(args, "rerun_target", None), log, scen, name=scen.name)
     for line in summary_lines(result, folder):
         print(line)
     return _report(res)
