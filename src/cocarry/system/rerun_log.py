@@ -23,7 +23,8 @@ The columnar API (``send_columns``) logs each signal in one call; its cost is me
 * ``/world/**`` (frame ``world`` = the robot's base frame): the human figure
   (:mod:`cocarry.system.figure`) and hand, the intended hand path (static) and the intended hand
   position, arrows for the human's force at the hand and the robot's measured (compensated,
-  filtered) force at the TCP (scale :func:`force_scale`), the actual and compliant TCP poses as
+  filtered) force at the TCP (scale :func:`~cocarry.system.figure.force_scale`), the actual and
+  compliant TCP poses as
   axes (frames ``tcp_actual`` / ``tcp_compliant``), the desired position ``p_d`` and an arrow
   from the TCP to the predicted position ``x̂`` (where the prediction exists); same decimation.
 * ``/signals/<figure>/<entry>`` every logged entry at every sample (scalars, one series per
@@ -47,9 +48,10 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import CocarryError
+from .figure import force_scale
 
 __all__ = ["INSTALL_HINT", "RERUN_VERSION", "SCENE_EVERY", "RerunTarget", "add_rerun_arguments",
-           "force_scale", "load_run_dir", "log_from_trajectory", "log_run", "record_run",
+           "load_run_dir", "log_from_trajectory", "log_run", "record_run",
            "require_rerun",
            "target_from_args"]
 
@@ -58,8 +60,6 @@ INSTALL_HINT = f"pip install 'cocarry[view]' (or: pip install 'rerun-sdk{RERUN_V
 SCENE_EVERY = 10
 """The 3-D scene is logged every this many samples (500 Hz / 10 = 50 Hz); the signals at all."""
 TIMELINE = "time"
-ARROW_LENGTH = 0.3
-"""The largest force of the run is drawn this long [m] (see :func:`force_scale`)."""
 
 
 def require_rerun():
@@ -196,20 +196,6 @@ def log_from_trajectory(traj) -> dict:
 
 
 # --- the recording -----------------------------------------------------------------------------
-
-def force_scale(log: dict) -> float:
-    """Metres of arrow per newton: the largest force of the run (human's or measured) is drawn
-    :data:`ARROW_LENGTH` long, at least 1 N (so that a run without force draws no long
-    arrows)."""
-    peak = 1.0
-    for k in ("human_force", "force"):
-        if k in log:
-            f = np.linalg.norm(np.asarray(log[k], float)[:, :3], axis=1)
-            f = f[np.isfinite(f)]
-            if f.size:
-                peak = max(peak, float(f.max()))
-    return ARROW_LENGTH / peak
-
 
 def _xyzw(q_wxyz: np.ndarray) -> np.ndarray:
     # the project's quaternions are [w, x, y, z]; Rerun's Quaternion takes [x, y, z, w]
