@@ -215,3 +215,18 @@ def test_without_rerun_a_one_line_error_says_how_to_install(tmp_path, monkeypatc
                  "--rerun"]) == 2
     assert "pip install 'cocarry[view]'" in capsys.readouterr().err
     assert not (tmp_path / "r").exists()
+
+
+def test_a_viewer_that_cannot_open_is_a_one_line_error_and_the_file_stays(recorded, tmp_path,
+                                                                          monkeypatch, capsys):
+    d = recorded[0]
+    fake = tmp_path / "bin"
+    fake.mkdir()
+    (fake / "rerun").write_text("#!/bin/sh\necho 'Error: no display here' >&2\nexit 1\n")
+    (fake / "rerun").chmod(0o755)
+    monkeypatch.setenv("PATH", f"{fake}:/usr/bin:/bin")
+    out = tmp_path / "v.rrd"
+    assert main(["view", str(d / "run"), "--spawn", "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "exited at once" in err and "no display here" in err
+    assert out.stat().st_size > 0 and not list(tmp_path.glob(".v.rrd.*.tmp"))

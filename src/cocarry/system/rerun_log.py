@@ -9,7 +9,8 @@ The one module that talks to Rerun (``rerun-sdk``, the optional extra ``cocarry[
 takes the per-cycle log of :class:`~cocarry.system.runner.RunResult` /
 :class:`~cocarry.robot.rtde_loop.LoopResult` or a ``signals.npz``): nothing is added to the
 500 Hz cycle, on the simulation as on the real robot, and the recording cannot change a run.
-``--rerun-spawn`` streams the same recording to a viewer it starts (``rerun`` on ``PATH``).
+``--rerun-spawn`` opens the written file in a viewer it starts (``rerun`` on ``PATH``), or,
+without a file, streams the recording to a viewer it starts.
 The columnar API (``send_columns``) logs each signal in one call; its cost is measured by
 ``python benchmarks/rerun_logging.py`` (docs/system.md).
 
@@ -256,32 +257,55 @@ def log_run(log: dict, scenario=None, *, path: str | Path | None = None, spawn: 
     groups = _signal_groups(log, FIGURE_SIGNALS)
     bp = _blueprint(rr, list(groups))
     path = None if path is None else Path(path)
+    if spawn and shutil.which("rerun") is None:
+        raise CocarryError(f"--rerun-spawn: the 'rerun' viewer is not on PATH ({INSTALL_HINT})")
     tmp = None
-    sinks = []
     if path is not None:
+        # the one file this module writes: to a temporary name, renamed when complete
         path.parent.mkdir(parents=True, exist_ok=True)
         tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-        sinks.append(rr.FileSink(str(tmp)))
-    if spawn:
-        if shutil.which("rerun") is None:
-            raise CocarryError("--rerun-spawn: the 'rerun' viewer is not on PATH "
-                               f"({INSTALL_HINT})")
-        rr.spawn(connect=False)
-        sinks.append(rr.GrpcSink())
-    rec.set_sinks(*sinks, default_blueprint=bp)
+        sink = rr.FileSink(str(tmp))
+    else:
+        rr.spawn(connect=False)        # a viewer to stream to (no file)
+        sink = rr.GrpcSink()
+    rec.set_sinks(sink, default_blueprint=bp)
     rec.send_recording_name(name)
     entities = []
     try:
         entities += _log_scene(rr, rec, xml, log, n, scene_every)
         entities += _log_signals(rr, rec, log, groups, derived_signals(log))
-        rec.flush()
+        rec.flush(timeout_sec=30.0)
+    except RuntimeError as exc:     # the SDK's gRPC / file errors
+        raise CocarryError(f"Rerun: {str(exc).splitlines()[0]}"
+                           + (" (did the viewer start? it needs a display)" if tmp is None
+                              else "")) from None
     finally:
         rec.disconnect()
     if tmp is not None:
         os.replace(tmp, path)
+        if spawn:
+            _open_viewer(path)
     idx = _scene_index(n, scene_every)
     return {"path": path, "n_samples": n, "scene_every": scene_every, "n_scene": len(idx),
             "entities": entities, "seconds": time.perf_counter() - t0}
+
+
+def _open_viewer(path: Path) -> None:
+    """Start the Rerun viewer on a written recording (detached); a one-line error when it
+    exits at once (e.g. no display)."""
+    import subprocess
+
+    p = subprocess.Popen(["rerun", str(path)], stdin=subprocess.DEVNULL,
+                         stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                         start_new_session=True)
+    try:
+        _, err = p.communicate(timeout=2.0)
+    except subprocess.TimeoutExpired:
+        return                        # running: the viewer has the recording
+    last = (err or b"").decode(errors="replace").strip().splitlines()
+    raise CocarryError(f"the Rerun viewer exited at once (status {p.returncode}"
+                       + (f": {last[-1][:160]}" if last else "") + f"); the recording is in "
+                       f"{path}: open it where a display is, with: rerun {path}")
 
 
 def _scene_index(n: int, every: int) -> np.ndarray:
