@@ -218,19 +218,31 @@ def _scene_xml(scenario) -> str:
     return ms.to_xml()
 
 
-def _blueprint(rr, groups: list[str]):
+_MAIN_PLOTS = (   # the plots beside the 3-D view: (name, entities), one unit per plot
+    ("forces [N]: human (truth) and measured", ("human_force/human_force", "human_force/force")),
+    ("hand: intended vs actual [m]", ("intention_vs_robot/hand_intended",
+                                      "intention_vs_robot/hand")),
+    ("damping [N·s/m]: admittance vs human", ("impedance/adm_damping", "impedance/human_damping")),
+    ("energy tank [J]", ("energy_tank/tank",)),
+)
+
+
+def _blueprint(rr, groups: dict[str, list[str]]):
+    """The viewer's layout: the 3-D scene beside the main plots; every figure's group in tabs."""
     import rerun.blueprint as rrb
 
-    main = [g for g in ("human_force", "intention_vs_robot", "impedance", "energy_tank")
-            if g in groups]
-    rest = [g for g in groups if g not in main]
-    plots = [rrb.TimeSeriesView(origin=f"/signals/{g}", name=g) for g in main]
-    if rest:
-        plots.append(rrb.Tabs(*[rrb.TimeSeriesView(origin=f"/signals/{g}", name=g)
-                                for g in rest]))
+    plots = []
+    for title, ents in _MAIN_PLOTS:
+        present = [f"/signals/{e}" for e in ents
+                   if e.split("/")[1] in groups.get(e.split("/")[0], ())]
+        if present:
+            plots.append(rrb.TimeSeriesView(origin="/signals", contents=present, name=title))
+    plots.append(rrb.Tabs(*[rrb.TimeSeriesView(origin=f"/signals/{g}", name=g) for g in groups]))
     scene = rrb.Spatial3DView(
         origin="/", contents=["+ /ur10e/**", "+ /world/**"], name="scene",
-        spatial_information=rrb.SpatialInformation(target_frame="world", show_axes=True))
+        spatial_information=rrb.SpatialInformation(target_frame="world", show_axes=True),
+        eye_controls=rrb.EyeControls3D(position=[1.3, -2.6, 1.3], look_target=[0.9, 0.0, 0.3],
+                                       eye_up=[0.0, 0.0, 1.0]))
     return rrb.Blueprint(rrb.Horizontal(scene, rrb.Vertical(*plots), column_shares=[3, 2]),
                          collapse_panels=True)
 
@@ -255,7 +267,7 @@ def log_run(log: dict, scenario=None, *, path: str | Path | None = None, spawn: 
     xml = _scene_xml(scenario)
     rec = rr.RecordingStream(application_id="cocarry", recording_id=None)
     groups = _signal_groups(log, FIGURE_SIGNALS)
-    bp = _blueprint(rr, list(groups))
+    bp = _blueprint(rr, groups)
     path = None if path is None else Path(path)
     if spawn and shutil.which("rerun") is None:
         raise CocarryError(f"--rerun-spawn: the 'rerun' viewer is not on PATH ({INSTALL_HINT})")
