@@ -39,7 +39,8 @@ def main(argv=None) -> int:
     loop = res.metrics["wall_time"]
     sim = res.metrics["simulated_time"]
     n = len(res.log["t"])
-    print(f"{a.scenario}: {n} samples, {sim:.1f} s simulated; compiled loop wall {loop * 1e3:.0f} ms")
+    print(f"{a.scenario}: {n} samples, {sim:.1f} s simulated; compiled loop wall "
+          f"{loop * 1e3:.0f} ms")
     with tempfile.TemporaryDirectory() as d:
         if not a.no_rerun:
             from cocarry.system.rerun_log import log_run

@@ -230,3 +230,20 @@ def test_a_viewer_that_cannot_open_is_a_one_line_error_and_the_file_stays(record
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and "exited at once" in err and "no display here" in err
     assert out.stat().st_size > 0 and not list(tmp_path.glob(".v.rrd.*.tmp"))
+
+
+def test_view_of_an_older_run_whose_scenario_no_longer_validates(recorded, tmp_path):
+    import shutil
+
+    d = recorded[0]
+    old = tmp_path / "old"
+    shutil.copytree(d / "run", old)
+    scen = json.loads((old / "scenario.json").read_text())
+    scen["retired_table"] = {"gain": 1.0}          # unknown today: the scenario is rejected
+    scen["object"]["length"] = 0.8
+    (old / "scenario.json").write_text(json.dumps(scen))
+    assert main(["view", str(old), "--no-spawn"]) == 0
+    ents = _read(old / "recording.rrd")
+    # the scene still has the run's object, with its length
+    lengths = ents["/ur10e/visual_geometries/object/geom_0"]["static"]["Cylinders3D:lengths"]
+    assert [v for v in lengths if v] == [[pytest.approx(0.8)]]

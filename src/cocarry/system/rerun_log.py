@@ -212,7 +212,13 @@ def _scene_xml(scenario) -> str:
     if isinstance(scenario, dict):
         from .scenario import scenario_from_dict
 
-        scenario = scenario_from_dict(scenario, source="scenario.json", check_components=False)
+        try:
+            scenario = scenario_from_dict(scenario, source="scenario.json",
+                                          check_components=False)
+        except CocarryError:
+            # a run folder of an older version whose scenario no longer validates: its object
+            # and hand are all the scene needs
+            scenario = _scene_of_raw(scenario)
     ms = scene_spec(spec_of(scenario) if not isinstance(scenario, SceneSpec) else scenario)
     ms.compile()   # to_xml needs the compiled spec
     return ms.to_xml()
@@ -225,6 +231,20 @@ _MAIN_PLOTS = (   # the plots beside the 3-D view: (name, entities), one unit pe
     ("damping [N·s/m]: admittance vs human", ("impedance/adm_damping", "impedance/human_damping")),
     ("energy tank [J]", ("energy_tank/tank",)),
 )
+
+
+def _scene_of_raw(raw: dict):
+    from .scene import SceneSpec
+
+    obj, hum, d = raw.get("object") or {}, raw.get("human") or {}, SceneSpec()
+    try:
+        return SceneSpec(object_kind=str(obj.get("kind", d.object_kind)),
+                         length=float(obj.get("length", d.length)),
+                         mass=float(obj.get("mass", d.mass)),
+                         radius=float(obj.get("radius", d.radius)),
+                         hand_mass=float(np.mean(hum.get("mass", d.hand_mass))))
+    except (TypeError, ValueError):
+        raise CocarryError("scenario.json: no usable [object] table for the scene") from None
 
 
 def _blueprint(rr, groups: dict[str, list[str]]):
@@ -288,6 +308,8 @@ def log_run(log: dict, scenario=None, *, path: str | Path | None = None, spawn: 
         entities += _log_signals(rr, rec, log, groups, derived_signals(log))
         rec.flush(timeout_sec=30.0)
     except RuntimeError as exc:     # the SDK's gRPC / file errors
+        if tmp is not None:
+            tmp.unlink(missing_ok=True)
         raise CocarryError(f"Rerun: {str(exc).splitlines()[0]}"
                            + (" (did the viewer start? it needs a display)" if tmp is None
                               else "")) from None
