@@ -37,11 +37,13 @@ def run(args) -> int:
     from ...system import run_scenario, write_run
     from ...system.cli_support import progress_bar, resolve_scenario, summary_lines
     from ...system.rerun_log import record_run, target_from_args
+    from ...system.runner import prepare
     from .._common import write_json
 
     scen = resolve_scenario(args.scenario)
     out = args.out or f"runs/{scen.name}"
     rerun = target_from_args(args, default=f"{out}/recording.rrd")
+    prepare(scen, log=print)
     cb, close = progress_bar(f"simulating {scen.name}", not args.quiet)
     try:
         result = run_scenario(scen, progress=cb)
