@@ -229,7 +229,7 @@ def test_a_viewer_that_cannot_open_is_a_one_line_error_and_the_file_stays(record
     assert main(["view", str(d / "run"), "--spawn", "--out", str(out)]) == 2
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and "exited at once" in err and "no display here" in err
-    assert out.stat().st_size > 0 and not list(tmp_path.glob(".v.rrd.*.tmp"))
+    assert out.stat().st_size > 0 and not list(tmp_path.glob(".v.rrd.*"))
 
 
 def test_view_of_an_older_run_whose_scenario_no_longer_validates(recorded, tmp_path):

@@ -220,11 +220,13 @@ def _write_gif(path: Path, frames: list[np.ndarray], fps: int) -> None:
     identical from frame to frame, which the GIF's LZW compresses well."""
     from PIL import Image
 
-    path.parent.mkdir(parents=True, exist_ok=True)
     pick = [frames[i] for i in np.linspace(0, len(frames) - 1, min(6, len(frames))).astype(int)]
     palette = Image.fromarray(np.concatenate(pick, axis=0)).quantize(
         colors=128, method=Image.Quantize.MEDIANCUT, dither=Image.Dither.NONE)
     imgs = [Image.fromarray(f).quantize(palette=palette, dither=Image.Dither.NONE)
             for f in frames]
-    imgs[0].save(path, save_all=True, append_images=imgs[1:], duration=int(1000 / fps), loop=0,
-                 optimize=False)
+    from ..outputs import atomic_path
+
+    with atomic_path(path) as tmp:
+        imgs[0].save(tmp, format="GIF", save_all=True, append_images=imgs[1:],
+                     duration=int(1000 / fps), loop=0, optimize=False)

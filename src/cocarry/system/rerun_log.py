@@ -39,7 +39,6 @@ The columnar API (``send_columns``) logs each signal in one call; its cost is me
 from __future__ import annotations
 
 import json
-import os
 import shutil
 import tempfile
 import time
@@ -280,7 +279,6 @@ def log_run(log: dict, scenario=None, *, path: str | Path | None = None, spawn: 
     if scene_every < 1:
         raise CocarryError(f"scene_every: must be >= 1, got {scene_every}")
     log, n = _checked(log)
-    from .metrics import derived_signals
     from .plots import FIGURE_SIGNALS
 
     t0 = time.perf_counter()
@@ -291,37 +289,41 @@ def log_run(log: dict, scenario=None, *, path: str | Path | None = None, spawn: 
     path = None if path is None else Path(path)
     if spawn and shutil.which("rerun") is None:
         raise CocarryError(f"--rerun-spawn: the 'rerun' viewer is not on PATH ({INSTALL_HINT})")
-    tmp = None
+    entities: list[str] = []
     if path is not None:
-        # the one file this module writes: to a temporary name, renamed when complete
-        path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-        sink = rr.FileSink(str(tmp))
-    else:
-        rr.spawn(connect=False)        # a viewer to stream to (no file)
-        sink = rr.GrpcSink()
-    rec.set_sinks(sink, default_blueprint=bp)
-    rec.send_recording_name(name)
-    entities = []
-    try:
-        entities += _log_scene(rr, rec, xml, log, n, scene_every)
-        entities += _log_signals(rr, rec, log, groups, derived_signals(log))
-        rec.flush(timeout_sec=30.0)
-    except RuntimeError as exc:     # the SDK's gRPC / file errors
-        if tmp is not None:
-            tmp.unlink(missing_ok=True)
-        raise CocarryError(f"Rerun: {str(exc).splitlines()[0]}"
-                           + (" (did the viewer start? it needs a display)" if tmp is None
-                              else "")) from None
-    finally:
-        rec.disconnect()
-    if tmp is not None:
-        os.replace(tmp, path)
+        from ..outputs import atomic_path
+
+        # the one file this module writes: Rerun's file sink writes a temporary name in the
+        # destination folder, renamed onto the recording's name when complete
+        with atomic_path(path) as tmp:
+            _send(rr, rec, rr.FileSink(str(tmp)), bp, name, xml, log, n, scene_every, groups,
+                  entities, viewer=False)
         if spawn:
             _open_viewer(path)
+    else:
+        rr.spawn(connect=False)        # a viewer to stream to (no file)
+        _send(rr, rec, rr.GrpcSink(), bp, name, xml, log, n, scene_every, groups, entities,
+              viewer=True)
     idx = _scene_index(n, scene_every)
     return {"path": path, "n_samples": n, "scene_every": scene_every, "n_scene": len(idx),
             "entities": entities, "seconds": time.perf_counter() - t0}
+
+
+def _send(rr, rec, sink, bp, name, xml, log, n, every, groups, entities, *, viewer: bool):
+    from .metrics import derived_signals
+
+    rec.set_sinks(sink, default_blueprint=bp)
+    rec.send_recording_name(name)
+    try:
+        entities += _log_scene(rr, rec, xml, log, n, every)
+        entities += _log_signals(rr, rec, log, groups, derived_signals(log))
+        rec.flush(timeout_sec=30.0)
+    except RuntimeError as exc:     # the SDK's gRPC / file errors
+        raise CocarryError(f"Rerun: {str(exc).splitlines()[0]}"
+                           + (" (did the viewer start? it needs a display)" if viewer
+                              else "")) from None
+    finally:
+        rec.disconnect()
 
 
 def _open_viewer(path: Path) -> None:
@@ -489,12 +491,17 @@ def _log_scene(rr, rec, xml: str, log: dict, n: int, every: int) -> list[str]:
 
 
 def record_run(target: RerunTarget | None, log: dict, scenario=None, *, name: str = "run",
-               echo=print) -> dict | None:
+               folder=None, echo=print) -> dict | None:
     """:func:`log_run` to ``target`` (nothing when ``None``) and print one line saying where
-    the recording went; returns :func:`log_run`'s summary."""
+    the recording went; returns :func:`log_run`'s summary. ``folder``: the command's entered
+    :class:`cocarry.outputs.RunFolder`; a recording inside it is listed in its ``run.json``."""
     if target is None:
         return None
-    info = log_run(log, scenario, path=target.path, spawn=target.spawn, name=name)
+    path = target.path
+    if folder is not None and path is not None and \
+            path.resolve().parent == Path(folder.path).resolve():
+        path = folder.file(path.name)
+    info = log_run(log, scenario, path=path, spawn=target.spawn, name=name)
     where = [str(info["path"])] if info["path"] is not None else []
     if target.spawn:
         where.append("the Rerun viewer")

@@ -20,7 +20,7 @@ from __future__ import annotations
 import copy
 import math
 import tomllib
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -47,6 +47,9 @@ class Key:
     doc: str
     unit: str = ""
     choices: tuple[str, ...] = ()
+    max: float | None = None
+    """upper bound of a number (inclusive): beyond it a run is absurd (``why`` says how)"""
+    why: str = ""
 
 
 def _num(v, where):
@@ -74,6 +77,14 @@ def _vec(v, where, n, *, positive=False, allow_zero=True):
 
 
 def _check(key: Key, v, where):
+    x = _check_kind(key, v, where)
+    if key.max is not None and isinstance(x, int | float) and not isinstance(x, bool) \
+            and x > key.max:
+        raise CocarryError(f"{where}: must be <= {_g(key.max)} ({key.why}), got {v!r}")
+    return x
+
+
+def _check_kind(key: Key, v, where):
     k = key.kind
     if k == "number":
         return _num(v, where)
@@ -122,6 +133,13 @@ def _check(key: Key, v, where):
         if not isinstance(v, list) or len(v) < 2:
             raise CocarryError(f"{where}: expected a list of at least 2 [x, y, z] points")
         return [_vec(p, f"{where}[{i}]", 3) for i, p in enumerate(v)]
+    if k == "interval":
+        if not isinstance(v, list) or len(v) != 2:
+            raise CocarryError(f"{where}: expected [t0, t1], got {v!r}")
+        a, b = _num(v[0], f"{where}[0]"), _num(v[1], f"{where}[1]")
+        if a < 0 or b <= a:
+            raise CocarryError(f"{where}: need 0 <= t0 < t1, got {v!r}")
+        return [a, b]
     if k == "times":
         if not isinstance(v, list) or len(v) < 2:
             raise CocarryError(f"{where}: expected a list of at least 2 times")
@@ -169,11 +187,20 @@ def _check(key: Key, v, where):
 
 
 # --------------------------------------------------------------------------- the schema
+MAX_DURATION = 600.0
+"""Longest run [s] (the per-cycle log, 75 signals, is kept in memory: 180 MB at 500 Hz)."""
+MAX_CYCLES = 300_000
+"""Most control cycles of one run (600 s at 500 Hz)."""
+MIN_CYCLES = 10
+"""Fewest control cycles of one run (fewer measure nothing: the filters have not started)."""
+MAX_PATH_EXTENT = 10.0
+"""Largest distance [m] of a waypoint (times ``scale``) from the path's first point."""
+
 TOP: dict[str, Key] = {
     "name": Key("str", "scenario", "short name used in run folders and tables"),
     "description": Key("str", "", "one line shown in the run summary"),
     "duration": Key("number0+", 0.0, "simulated time; 0 = trajectory end + trajectory.settle",
-                    "s"),
+                    "s", max=600.0, why="the per-cycle log of a run is kept in memory"),
     "seed": Key("int0+", 0, "seed of the sensor noise (runs are deterministic for a seed)"),
     "dt": Key("number+", 0.002, "control period (500 Hz); the physics runs at dt/substeps", "s"),
 }
@@ -185,11 +212,27 @@ SCHEMA: dict[str, dict[str, Key]] = {
         "waypoints": Key("points", None, "the human's intended hand path: list of [x, y, z] "
                          "(offsets; the first is mapped to the hand's start)", "m"),
         "times": Key("times", None, "arrival time of each waypoint (needs waypoints)", "s"),
+        "recording": Key("str", None, "a recorded hand/TCP path (CSV) as the human's intended "
+                         "motion: its positions' offsets from the first sample, resampled "
+                         "(RecordedPath: Gaussian-smoothed linear interpolant); replaces preset "
+                         "and waypoints; a relative path is relative to the scenario file's "
+                         "folder"),
+        "format": Key("choice", "auto", "the recording's format: project (t column), thesis "
+                      "(physical_traj_*.csv, no timestamps) or auto (by header)",
+                      choices=("auto", "project", "thesis")),
+        "rate": Key("number+", None, "sample rate of a recording without timestamps (thesis "
+                    "format; the thesis files: about 50, docs/data.md)", "Hz"),
+        "trim": Key("interval", None, "[t0, t1]: keep the recording's samples from t0 to t1 "
+                    "(its own clock: k / rate, or the t column)", "s"),
+        "smoothing": Key("number+", 0.04, "σ of the Gaussian that smooths a recording "
+                         "(docs/real_paths.md)", "s"),
         "scale": Key("number+", 1.0, "scale of the path about its first point (mjt3's 2 m "
-                     "triangle does not fit the UR10e's reach at scale 1)"),
-        "start_delay": Key("number0+", 0.5, "rest before the motion starts", "s"),
+                     "triangle does not fit the UR10e's reach at scale 1)", max=10.0,
+                     why="ten times a thesis path is far beyond the UR10e's 1.3 m reach"),
+        "start_delay": Key("number0+", 0.5, "rest before the motion starts", "s", max=600.0,
+                           why="the longest run"),
         "settle": Key("number0+", 1.5, "rest after the motion (default duration = end + settle)",
-                      "s"),
+                      "s", max=600.0, why="the longest run"),
     },
     "human": {
         "mass": Key("vec3+", [2.0, 2.0, 2.0], "hand/arm mass per base axis", "kg"),
@@ -229,18 +272,30 @@ SCHEMA: dict[str, dict[str, Key]] = {
     },
     "guard": {
         "enabled": Key("bool", True, "stop the run when the F/T sensor's offset changed (an "
-                       "offset step at rest, or a steady force creeping the robot)"),
+                       "offset step at rest; with creep, also a steady force creeping the "
+                       "robot)"),
         "step_force": Key("number+", 3.0, "change of the compensated force within step_window "
                           "that counts as an offset step when the TCP is at rest", "N"),
         "step_window": Key("number+", 0.02, "window of the step test (a hand's force rises over "
-                           "~0.1 s; a sensor step within one sample)", "s"),
+                           "~0.1 s; a sensor step within one sample)", "s", max=1.0,
+                           why="a hand's push is a step in a longer window; the window is a "
+                           "history buffer of step_window/dt samples"),
         "rest_speed": Key("number+", 0.03, "TCP speed below which the robot is at rest (a hand "
                           "holding still lets the robot creep a little: a bar pivots about the "
                           "hand)", "m/s"),
         "rest_time": Key("number0+", 0.3, "how long the TCP must have been at rest before a "
                          "step counts", "s"),
+        "creep": Key("bool", False, "also stop on a steady force that keeps moving the robot "
+                     "(a slowly drifting offset with a slack hand); off by default: a hand "
+                     "carrying at a steady pace through a damper gives the same signal (it "
+                     "stopped fixed-damping runs of mjt3/mjt4 after 1.5 s)"),
         "creep_time": Key("number+", 1.5, "how long a steady force may move the robot", "s"),
+        "calm_acceleration": Key("number+", 1.0, "acceleration the admittance may command "
+                                 "before the step test's window without voiding it (the robot's "
+                                 "own acceleration puts the object's inertia into the force)",
+                                 "m/s²"),
         "creep_speed": Key("number+", 0.03, "TCP speed above which the robot creeps", "m/s"),
+
         "steady_force": Key("number+", 0.3, "mean deviation of the force from its 0.2 s average "
                             "below which it is steady (a sensor offset; a hand's force varies)",
                             "N"),
@@ -252,7 +307,9 @@ SCHEMA: dict[str, dict[str, Key]] = {
                     "arx-thesis, arx, arx-online, minjerk, hold, cv), one of the system's "
                     "minjerk-rates / human-inverse / oracle / oracle-freehand (ground truth) "
                     "(cocarry.system.components), or none"),
-        "horizon": Key("int0+", 50, "prediction length in samples (thesis: 50)", "samples"),
+        "horizon": Key("int0+", 50, "prediction length in samples (thesis: 50)", "samples",
+                       max=5000, why="10 s at 500 Hz: longer than any reach of the thesis's "
+                       "data set (1-7 s per segment); predictors keep buffers of this length"),
         "settings": Key("table", {}, "keyword settings passed to make_predictor"),
         "max_lead": Key("number+", 0.05, "safety clamp on the predicted displacement |x̂ − x| "
                         "(a refit on noise must not yank the robot)", "m"),
@@ -316,7 +373,9 @@ SCHEMA: dict[str, dict[str, Key]] = {
                     "human's path, shifted by the bar, has its bounding-box centre here", "m"),
         "home_quat": Key("quat", [0.5, 0.5, 0.5, 0.5], "TCP start orientation [w,x,y,z]; the "
                          "default points the tool z axis (the object) along base +x"),
-        "substeps": Key("int+", 4, "physics steps per control period"),
+        "substeps": Key("int+", 4, "physics steps per control period", max=100,
+                        why="a 20 µs physics step at 500 Hz; the run's time grows with it and "
+                        "the default 4 is already stable"),
         "acceleration_feedforward": Key("bool", False, "feed the IK target's joint acceleration "
                                         "through the bare arm's inertia M(q) into the joint "
                                         "servo (tighter tracking of a light admittance)"),
@@ -333,6 +392,7 @@ class Scenario:
 
     data: dict
     source: str = "<dict>"
+    _recorded: tuple | None = field(default=None, init=False, repr=False, compare=False)
 
     def __getitem__(self, table: str) -> dict:
         return self.data[table]
@@ -350,11 +410,15 @@ class Scenario:
         return self.data["seed"]
 
     def intended_path(self):
-        """The human's intended hand motion (a minimum-jerk trajectory of offsets: first point at
-        the origin, base frame, times starting at 0)."""
+        """The human's intended hand motion as offsets (first point at the origin, base frame,
+        times starting at 0): a minimum-jerk trajectory for a preset or waypoints, a
+        :class:`~cocarry.trajectories.recorded.RecordedPath` for a ``recording`` (read once per
+        scenario and cached). Both have ``evaluate(t, order)`` and ``times``."""
         from ..trajectories import MinimumJerkTrajectory, preset
 
         tr = self.data["trajectory"]
+        if tr["recording"] is not None:
+            return self._recording()
         if tr["waypoints"] is not None:
             pts = np.asarray(tr["waypoints"], float)
             times = np.asarray(tr["times"], float)
@@ -363,6 +427,18 @@ class Scenario:
             pts, times = np.asarray(mj.waypoints, float), np.asarray(mj.times, float)
         pts = (pts - pts[0]) * tr["scale"]
         return MinimumJerkTrajectory(pts, times - times[0])
+
+    def _recording(self):
+        from ..trajectories.recorded import load_recorded_path
+
+        tr = self.data["trajectory"]
+        key = tuple(repr(tr[k]) for k in ("recording", "format", "rate", "trim", "scale",
+                                          "smoothing"))
+        if self._recorded is None or self._recorded[0] != key:
+            path = load_recorded_path(tr["recording"], tr["format"], tr["rate"], tr["trim"],
+                                      tr["scale"], tr["smoothing"])
+            self._recorded = (key, path)
+        return self._recorded[1]
 
     def start_position(self) -> np.ndarray:
         """The TCP's start position [m]: ``robot.home`` minus the centre of the path's bounding
@@ -438,6 +514,7 @@ def scenario_from_dict(raw: dict, source: str = "<dict>",
         }
     _cross_checks(data, source)
     scen = Scenario(data=data, source=source)
+    _check_path(scen)
     if check_components:
         _check_components(scen)
     return scen
@@ -445,13 +522,22 @@ def scenario_from_dict(raw: dict, source: str = "<dict>",
 
 def _cross_checks(d: dict, source: str) -> None:
     tr = d["trajectory"]
+    if tr["recording"] is not None:
+        if tr["waypoints"] is not None or tr["times"] is not None:
+            raise CocarryError(f"{source}: trajectory.recording and trajectory.waypoints/times "
+                               "exclude each other (give one intended path)")
+        if not tr["recording"].strip():
+            raise CocarryError(f"{source}: trajectory.recording: empty file name")
+    elif tr["rate"] is not None or tr["trim"] is not None:
+        raise CocarryError(f"{source}: trajectory.rate and trajectory.trim apply to a recording, "
+                           "but trajectory.recording is not set")
     if (tr["waypoints"] is None) != (tr["times"] is None):
         raise CocarryError(f"{source}: trajectory.waypoints and trajectory.times go together")
     if tr["waypoints"] is not None:
         if len(tr["waypoints"]) != len(tr["times"]):
             raise CocarryError(f"{source}: trajectory.waypoints has {len(tr['waypoints'])} "
                                f"points but trajectory.times has {len(tr['times'])}")
-    else:
+    elif tr["recording"] is None:
         from ..trajectories import preset_names
 
         if tr["preset"].lower() not in preset_names():
@@ -478,9 +564,41 @@ def _cross_checks(d: dict, source: str) -> None:
         if d["limits"][key] > cap:      # beyond any robot; squares of larger values overflow
             raise CocarryError(f"{source}: limits.{key}: must be <= {cap:g}, got "
                                f"{d['limits'][key]}")
-    if d["duration"] > 600:
-        raise CocarryError(f"{source}: duration: {d['duration']} s is longer than the 600 s "
-                           "allowed for one run")
+    if d["dt"] < 0.0005:
+        raise CocarryError(f"{source}: dt: {d['dt']} s is finer than the 0.0005 s allowed (the "
+                           "UR10e's RTDE runs at 500 Hz; a finer period only multiplies the "
+                           "cycles)")
+    if tr["waypoints"] is not None:
+        extent = max(abs(x - p0) for pt in tr["waypoints"] for x, p0 in
+                     zip(pt, tr["waypoints"][0], strict=True)) * tr["scale"]
+        if extent > MAX_PATH_EXTENT:
+            raise CocarryError(f"{source}: trajectory.waypoints: the path reaches {extent:.3g} m "
+                               f"from its first point (x scale); at most {MAX_PATH_EXTENT:g} m "
+                               "(the UR10e reaches 1.3 m)")
+        motion = tr["times"][-1] - tr["times"][0]
+    else:
+        from ..trajectories import preset
+
+        mj = preset(tr["preset"])
+        motion = float(mj.times[-1] - mj.times[0])
+    duration = d["duration"] or tr["start_delay"] + motion + tr["settle"]
+    if duration > MAX_DURATION:
+        raise CocarryError(f"{source}: the run would last {duration:.6g} s "
+                           + ("(duration)" if d["duration"] else
+                              "(trajectory.start_delay + the motion + trajectory.settle)")
+                           + f"; at most {MAX_DURATION:g} s (the per-cycle log is kept in "
+                           "memory)")
+    cycles = duration / d["dt"]
+    if cycles > MAX_CYCLES:
+        raise CocarryError(f"{source}: {duration:.6g} s at dt = {d['dt']:g} s is "
+                           f"{cycles:.3g} cycles; at most {MAX_CYCLES} (600 s at 500 Hz: the "
+                           "per-cycle log is kept in memory)")
+    if cycles < MIN_CYCLES:
+        raise CocarryError(f"{source}: duration: {duration:.6g} s is fewer than {MIN_CYCLES} "
+                           f"control periods of {d['dt']:g} s: nothing to measure")
+    if d["predictor"]["horizon"] * d["dt"] > 10.0:
+        raise CocarryError(f"{source}: predictor.horizon: {d['predictor']['horizon']} samples "
+                           f"at dt = {d['dt']:g} s is more than 10 s ahead")
     if d["object"]["compensate_inertia"] == "predicted" and d["predictor"]["name"] == "none":
         raise CocarryError(f"{source}: object.compensate_inertia = \"predicted\" needs a "
                            "predictor (predictor.name is \"none\")")
@@ -490,6 +608,39 @@ def _cross_checks(d: dict, source: str) -> None:
     if d["predictor"]["gain"] > 1.0:
         raise CocarryError(f"{source}: predictor.gain: must be in [0, 1], got "
                            f"{d['predictor']['gain']}")
+
+
+def _check_path(scen: Scenario) -> None:
+    """Read a recording (its errors named with the key) and check that the TCP's intended path
+    stays within the UR10e's reach (``limits.workspace_radius`` about the shoulder) and outside
+    ``limits.min_radius`` of the base axis."""
+    from ..robot.ur10e_model import DH_D
+
+    src, tr, lim = scen.source, scen["trajectory"], scen["limits"]
+    if tr["recording"] is not None:
+        try:
+            scen.intended_path()
+        except CocarryError as exc:
+            raise CocarryError(f"{src}: trajectory.recording: {exc}") from None
+    path = scen.intended_path()
+    T = float(path.times[-1])
+    t = np.linspace(0.0, T, max(2, int(np.ceil(T / 0.01)) + 1))
+    p = scen.start_position() + path.evaluate(t)
+    r = np.linalg.norm(p - np.array([0.0, 0.0, DH_D[0]]), axis=1)
+    rho = np.hypot(p[:, 0], p[:, 1])
+    what = "the recording" if tr["recording"] is not None else "the intended path"
+    if r.max() > lim["workspace_radius"]:
+        i = int(np.argmax(r))
+        raise CocarryError(f"{src}: {what} leaves the UR10e's reach: the TCP would be "
+                           f"{r[i]:.2f} m from the shoulder at {t[i]:.2f} s of the path "
+                           f"(limits.workspace_radius = {lim['workspace_radius']:g} m); make it "
+                           "smaller with trajectory.scale or move robot.home")
+    if rho.min() < lim["min_radius"]:
+        i = int(np.argmin(rho))
+        raise CocarryError(f"{src}: {what} passes {rho[i]:.2f} m from the robot's base axis at "
+                           f"{t[i]:.2f} s of the path (limits.min_radius = "
+                           f"{lim['min_radius']:g} m); make it smaller with trajectory.scale or "
+                           "move robot.home")
 
 
 def _check_components(scen: Scenario) -> None:
@@ -516,11 +667,22 @@ def load_scenario(path: str | Path, check_components: bool = True) -> Scenario:
     if p.is_dir():
         raise IsADirectoryError(f"expected a scenario .toml file, got a directory: {p}")
     try:
-        raw = tomllib.loads(p.read_text())
+        # utf-8-sig: a byte-order mark (Windows editors write one) is not part of the TOML
+        raw = tomllib.loads(p.read_text(encoding="utf-8-sig"))
     except tomllib.TOMLDecodeError as exc:
         raise CocarryError(f"{p}: not valid TOML ({exc})") from None
     except UnicodeDecodeError:
-        raise CocarryError(f"{p}: not a text file") from None
+        raise CocarryError(f"{p}: not a UTF-8 text file") from None
+    except RecursionError:
+        raise CocarryError(f"{p}: not valid TOML (arrays or tables nested too deeply)") from None
+    if not raw:
+        raise CocarryError(f"{p}: the scenario file sets nothing (empty); write at least its "
+                           "name, or use a shipped scenario (docs/system.md)")
+    rec = raw.get("trajectory", {}).get("recording") if isinstance(raw.get("trajectory"),
+                                                                    dict) else None
+    if isinstance(rec, str) and rec.strip() and not Path(rec).expanduser().is_absolute():
+        # a relative recording is relative to the scenario file's folder
+        raw["trajectory"]["recording"] = str((p.parent / Path(rec).expanduser()).resolve())
     return scenario_from_dict(raw, source=str(p), check_components=check_components)
 
 
@@ -543,12 +705,16 @@ def schema_markdown() -> str:
 
     lines = ["| key | default | unit | meaning |", "|---|---|---|---|"]
     for key, spec in TOP.items():
-        lines.append(f"| `{key}` | {fmt(spec.default)} | {spec.unit} | {spec.doc} |")
+        doc = spec.doc + (f"; at most {_g(spec.max)} ({spec.why})" if spec.max is not None
+                          else "")
+        lines.append(f"| `{key}` | {fmt(spec.default)} | {spec.unit} | {doc} |")
     out = ["Top level:", "", *lines, ""]
     for table, keys in SCHEMA.items():
         out += [f"`[{table}]`:", "", "| key | default | unit | meaning |", "|---|---|---|---|"]
         for key, spec in keys.items():
             doc = spec.doc + (f" ({', '.join(spec.choices)})" if spec.choices else "")
+            if spec.max is not None:
+                doc += f"; at most {_g(spec.max)} ({spec.why})"
             out.append(f"| `{key}` | {fmt(spec.default)} | {spec.unit} | {doc} |")
         out.append("")
     return "\n".join(out)

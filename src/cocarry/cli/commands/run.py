@@ -2,10 +2,10 @@
 
 from __future__ import annotations
 
+import contextlib
 import os
 import sys
 import time
-from pathlib import Path
 
 from ...robot.rtde_cli import SAFETY_HELP
 
@@ -36,8 +36,12 @@ scenario.json (dry runs: the same run folder and figures as `cocarry simulate`).
 recording.rrd in --out), --rerun-spawn streams it to a viewer: both from the recorded arrays
 after the loop has ended, so they add nothing to the 500 Hz cycle.
 
+--out DIR is checked writable before anything starts; a reused folder's previous run files are
+removed first, and its run.json (written last) says complete, interrupted (Ctrl-C, SIGTERM) or
+failed (a safety stop, with the reason).
+
 Exit status: 0 done, 2 bad arguments or robot not reachable, 3 robot stopped by a safety rule,
-130 interrupted.
+4 the run folder could not be written, 130 interrupted (docs/cli.md).
 
 {SAFETY_HELP}"""
 
@@ -98,8 +102,6 @@ def run(args) -> int:
     from ...robot import rtde_cli
     from ...system.cli_support import resolve_scenario
 
-    if args.out is not None and Path(args.out).exists() and not Path(args.out).is_dir():
-        raise CocarryError(f"--out: {args.out} exists and is not a folder")
     if args.robot is not None and args.no_realtime:
         raise CocarryError("--no-realtime: only for --dry-run (the robot sets the pace)")
     if args.dry_run and (args.keep_payload_compensation or args.yes):
@@ -108,14 +110,30 @@ def run(args) -> int:
 
     # checked before the loop: a missing Rerun SDK or a bad file name must not cost a run
     args.rerun_target = target_from_args(
-        args, default=None if args.out is None else Path(args.out) / "recording.rrd")
+        args, default=None if args.out is None else f"{args.out}/recording.rrd")
     scen = resolve_scenario(args.scenario)
     n = _n_cycles(args, scen)
     limits = rtde_cli.limits_from_args(args)
     servo = rtde_cli.servo_from_args(args)
-    if args.dry_run:
-        return _dry_run(args, scen, n, limits)
-    return _robot_run(args, scen, n, limits, servo)
+    from ...robot.rtde_calls import exit_process
+    from ...system.runner import run_folder
+
+    # the run folder is made (and so checked writable) before the robot is touched
+    with (run_folder(args.out) if args.out else contextlib.nullcontext()) as folder:
+        if args.dry_run:
+            return _dry_run(args, scen, n, limits, folder)
+        status, abandoned = _robot_run(args, scen, n, limits, servo, folder)
+    return exit_process(status, abandoned)
+
+
+def _outcome(folder, res) -> None:
+    """The run folder's final status from the loop's result."""
+    if folder is None:
+        return
+    if res.interrupted:
+        folder.outcome = ("interrupted", "interrupted, robot stopped")
+    elif res.stop_reason:
+        folder.outcome = ("failed", f"robot stopped: {res.stop_reason}")
 
 
 def _progress(args, desc):
@@ -135,10 +153,10 @@ def object_wrist_torque(scen) -> float:
     return float(obj["mass"]) * GRAVITY * float(obj["length"]) / 2.0
 
 
-def _robot_run(args, scen, n, limits, servo) -> int:
-    import numpy as np
-
+def _robot_run(args, scen, n, limits, servo, folder) -> tuple[int, tuple]:
+    """Exit status and the connection's abandoned objects (for ``exit_process``)."""
     from ...errors import CocarryError
+    from ...outputs import save_csv, save_npz
     from ...robot import rtde_cli
     from ...robot.rtde_loop import run_pipeline
     from ...system import Pipeline
@@ -166,7 +184,9 @@ def _robot_run(args, scen, n, limits, servo) -> int:
               f"{limits.max_step:g} m). Keep the emergency stop at hand.")
         if input("run: type 'yes' to start: ").strip().lower() != "yes":
             print("run: not started")
-            return 0
+            if folder is not None:
+                folder.outcome = ("failed", "not started (not confirmed)")
+            return 0, ()
     # compile (or load) the loop's kernels before connecting: a cold numba cache takes seconds,
     # and nothing may hold up the cycles between setWatchdog and the loop
     from ...system.runner import warm_up_kernels
@@ -186,24 +206,22 @@ def _robot_run(args, scen, n, limits, servo) -> int:
     metrics = _loop_metrics(res, limits, "robot")
     metrics.update(robot=args.robot, scenario=scen.name,
                    servo={"lookahead_time": servo.lookahead_time, "gain": servo.gain})
-    if args.out:
-        out = Path(args.out)
-        out.mkdir(parents=True, exist_ok=True)
+    abandoned = getattr(getattr(robot, "connection", None), "abandoned", ())
+    if folder is not None:
         header, data = res.columns()
-        np.savetxt(out / "signals.csv", data, delimiter=",", fmt="%.9g", header=",".join(header),
-                   comments="")
-        np.savez_compressed(out / "signals.npz", **res.log)
-        write_json(out / "metrics.json", metrics)
-        write_json(out / "scenario.json", scen.to_dict())
-        print(f"run: wrote {out}")
+        save_csv(folder.file("signals.csv"), data, header)
+        save_npz(folder.file("signals.npz"), **res.log)
+        write_json(folder.file("scenario.json"), scen.to_dict())
+        write_json(folder.file("metrics.json"), metrics)
+        _outcome(folder, res)
+        print(f"run: wrote {folder}")
     if res.n_cycles >= 1:
         from ...system.rerun_log import record_run
 
         # after the loop, from the recorded arrays: nothing is logged inside the 500 Hz cycle
-        record_run(getattr(args, "rerun_target", None), res.log, scen, name=scen.name)
-    from ...robot.rtde_calls import exit_process
-
-    return exit_process(_report(res), getattr(getattr(robot, "connection", None), "abandoned", ()))
+        record_run(getattr(args, "rerun_target", None), res.log, scen, name=scen.name,
+                   folder=folder)
+    return _report(res), abandoned
 
 
 def _report(res) -> int:
@@ -221,7 +239,7 @@ def _report(res) -> int:
     return 0
 
 
-def _dry_run(args, scen, n, limits) -> int:
+def _dry_run(args, scen, n, limits, folder) -> int:
     """The real-robot loop (:func:`cocarry.robot.rtde_loop.run_pipeline`) with the simulation
     backend and the simulated human of ``cocarry simulate``, logged like it."""
     import dataclasses
@@ -243,6 +261,15 @@ def _dry_run(args, scen, n, limits) -> int:
     )
     from ...system.cli_support import summary_lines
 
+    # the simulated robot's and human's compiled functions are loaded from numba's cache on
+    # their first call (10-15 ms each: the first timed cycle took 27 ms, over the 20 ms rule):
+    # one cycle of a spare copy of the scene first
+    spare_model, spare, _, _ = build_run(scen)
+    attach_human(scen, spare_model, spare, n)
+    st0 = spare.start()
+    spare.command_pose(st0.tcp_position, st0.tcp_quat)
+    spare.wait_period()
+    spare.read()
     model, backend, pipeline, _ = build_run(scen)
     if args.no_realtime:
         limits = dataclasses.replace(limits, max_cycle_time=1e9, max_consecutive_overruns=10**9)
@@ -281,6 +308,7 @@ def _dry_run(args, scen, n, limits) -> int:
     wall = time.perf_counter() - wall0
     m = ctx.get("n", 0)  # complete cycles (a stop mid-cycle leaves a partial last row)
     if m < 2:
+        _outcome(folder, res)
         return _report(res)
     log = {**{k: v[:m] for k, v in res.log.items()}, **rec.rows(m, WORLD_KEYS)}
     metrics = compute_metrics(log, wall_time=wall, fault=res.stop_reason,
@@ -291,13 +319,13 @@ def _dry_run(args, scen, n, limits) -> int:
         "" if pacer else " (not real time)"))
     result = RunResult(scenario=scen, log=log, metrics=metrics,
                        info={"n_planned": n, "model_timestep": model.opt.timestep})
-    folder = None
-    if args.out:
-        folder = write_run(result, args.out, plots=not args.no_plots, log=print)
+    if folder is not None:
+        write_run(result, folder, plots=not args.no_plots, log=print)
+        _outcome(folder, res)
     from ...system.rerun_log import record_run
 
     # after the loop, from the recorded arrays: nothing is logged inside the 500 Hz cycle
-    record_run(getattr(args, "rerun_target", None), log, scen, name=scen.name)
-    for line in summary_lines(result, folder):
+    record_run(getattr(args, "rerun_target", None), log, scen, name=scen.name, folder=folder)
+    for line in summary_lines(result, None if folder is None else folder.path):
         print(line)
     return _report(res)
