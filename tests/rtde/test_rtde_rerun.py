@@ -3,6 +3,8 @@ the recording is written after the loop from its log, read back with Rerun's own
 
 from __future__ import annotations
 
+import json
+
 import numpy as np
 import pytest
 
@@ -39,6 +41,8 @@ def test_run_on_the_robot_writes_a_recording_after_the_loop(fake_robot, tmp_path
     assert sum(1 for e in rows if e.startswith("/signals/") and rows[e] == n) >= len(keys)
     assert rows["/tf/elbow_joint"] == 11 and rows["/tf/tcp_actual"] == 11   # every 10th + last
     assert "/ur10e/visual_geometries/object/geom_0" in rows      # the scenario's object
+    # the run folder's run.json lists the recording (a reused folder loses it first)
+    assert "recording.rrd" in json.loads((out / "run.json").read_text())["files"]
 
 
 def test_record_writes_a_recording_per_save(fake_robot, tmp_path):
