@@ -247,3 +247,19 @@ def test_view_of_an_older_run_whose_scenario_no_longer_validates(recorded, tmp_p
     # the scene still has the run's object, with its length
     lengths = ents["/ur10e/visual_geometries/object/geom_0"]["static"]["Cylinders3D:lengths"]
     assert [v for v in lengths if v] == [[pytest.approx(0.8)]]
+
+
+def test_checking_the_option_does_not_load_rerun_before_the_loop():
+    """--rerun is checked before a run starts without importing Rerun (whose import starts
+    threads of its own); it is imported only to write the recording, after the loop."""
+    import subprocess
+
+    pytest.importorskip("rerun")
+    code = ("import argparse, sys\n"
+            "from cocarry.system.rerun_log import add_rerun_arguments, target_from_args\n"
+            "p = argparse.ArgumentParser(); add_rerun_arguments(p)\n"
+            "t = target_from_args(p.parse_args(['--rerun', 'x.rrd']), None)\n"
+            "print(t.path, 'rerun' in sys.modules)\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True).stdout.split()
+    assert out == ["x.rrd", "False"]

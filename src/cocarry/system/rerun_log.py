@@ -51,6 +51,7 @@ from ..errors import CocarryError
 from .figure import force_scale
 
 __all__ = ["INSTALL_HINT", "RERUN_VERSION", "SCENE_EVERY", "RerunTarget", "add_rerun_arguments",
+           "check_rerun_installed",
            "load_run_dir", "log_from_trajectory", "log_run", "record_run",
            "require_rerun",
            "target_from_args"]
@@ -62,15 +63,31 @@ SCENE_EVERY = 10
 TIMELINE = "time"
 
 
+_MISSING = f"Rerun recordings need the optional Rerun SDK, which is not installed: {INSTALL_HINT}"
+
+
 def require_rerun():
     """Import and return ``rerun``, or raise a one-line :class:`CocarryError` saying how to
     install it."""
     try:
         import rerun
     except ImportError:
-        raise CocarryError(f"Rerun recordings need the optional Rerun SDK, which is not "
-                           f"installed: {INSTALL_HINT}") from None
+        raise CocarryError(_MISSING) from None
     return rerun
+
+
+def check_rerun_installed() -> None:
+    """The same check without importing Rerun (its import starts threads of its own: a command
+    checks before its 500 Hz loop, and imports Rerun only after it)."""
+    import importlib.util
+    import sys
+
+    if "rerun" in sys.modules:
+        if sys.modules["rerun"] is None:
+            raise CocarryError(_MISSING)
+        return
+    if importlib.util.find_spec("rerun") is None:
+        raise CocarryError(_MISSING)
 
 
 # --- command-line options (one definition for every command) -----------------------------------
@@ -100,7 +117,7 @@ def target_from_args(args, default: str | Path | None) -> RerunTarget | None:
     spawn = bool(getattr(args, "rerun_spawn", False))
     if given is None and not spawn:
         return None
-    require_rerun()
+    check_rerun_installed()
     path = None
     if given:
         path = Path(given)
