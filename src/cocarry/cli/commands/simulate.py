@@ -2,9 +2,10 @@
 
 Writes the same run folder as ``cocarry demo`` (figures, ``metrics.json``, ``signals.csv`` /
 ``signals.npz``; the animation only with ``--animation``) and optionally a copy of the metrics to
-``--json``. The scenario keys are documented in ``docs/system.md``; ``--set table.key=value``
-(repeatable) changes one of them for this run, e.g. ``--set human.stiffness=1200
---set predictor.name=none``.
+``--json``; ``--rerun [FILE.rrd]`` also writes a Rerun recording of the scene and every signal
+(default ``recording.rrd`` in the run folder; ``--rerun-spawn`` streams it to a viewer). The
+scenario keys are documented in ``docs/system.md``; ``--set table.key=value`` (repeatable)
+changes one of them for this run, e.g. ``--set human.stiffness=1200 --set predictor.name=none``.
 """
 
 from __future__ import annotations
@@ -47,6 +48,9 @@ def add_arguments(parser):
                      help="keep the recording's samples from T0 to T1 s")
     rec.add_argument("--scale", type=float, default=None,
                      help="scale of the recorded path about its first sample")
+    from ...system.rerun_log import add_rerun_arguments
+
+    add_rerun_arguments(parser)
 
 
 def run(args) -> int:
@@ -58,6 +62,7 @@ def run(args) -> int:
         summary_lines,
         with_recording,
     )
+    from ...system.rerun_log import record_run, target_from_args
     from ...system.runner import prepare, run_folder
     from .._common import write_json
 
@@ -69,6 +74,7 @@ def run(args) -> int:
         scen = apply_overrides(scen, dict(parse_assignment(a) for a in args.set),
                                source=f"{scen.source} with --set")
     out = args.out or f"runs/{scen.name}"
+    rerun = target_from_args(args, default=f"{out}/recording.rrd")
     if args.json:
         check_writable(args.json)
     with run_folder(out) as folder:     # checks the folder now, run.json written last
@@ -80,6 +86,7 @@ def run(args) -> int:
             close()
         write_run(result, folder, plots=not args.no_plots, csv=not args.no_csv,
                   animation=args.animation, log=print)
+        record_run(rerun, result.log, scen, name=scen.name, folder=folder)
         if args.json:
             write_json(args.json, result.metrics)
     for line in summary_lines(result, folder.path):
