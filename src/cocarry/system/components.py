@@ -68,6 +68,21 @@ def _kwargs(settings: dict, what: str) -> dict:
     return out
 
 
+_GUARDED = ("arx", "arx-online", "minjerk", "minjerk-rates")
+"""Predictors with the cv fallback (``guard`` setting; the scenario's ``predictor.guard``)."""
+
+
+def _model_path(model: str, scenario) -> str:
+    """``predictor.model`` resolved against the scenario file's folder (when it is a file)."""
+    from pathlib import Path
+
+    path = Path(model).expanduser()
+    src = Path(str(getattr(scenario, "source", "")))
+    if not path.is_absolute() and src.suffix == ".toml" and src.is_file():
+        path = src.parent / path
+    return str(path)
+
+
 def make_predictor_or_none(name: str, horizon: int, dt: float, settings: dict | None = None,
                            scenario=None):
     """``None`` for ``"none"``, else ``cocarry.intention.make_predictor(name, horizon, dt,
@@ -78,7 +93,10 @@ def make_predictor_or_none(name: str, horizon: int, dt: float, settings: dict | 
 
     Every predictor runs in the compiled core except ``sbl``, which is Python-only: the
     compiled cycle calls its online step back (0.4–2.5 ms per sample on average, several ms
-    on some; docs/intention.md). Errors (unknown name, bad settings) are
+    on some; docs/intention.md). ``direct`` / ``mix`` take the scenario's ``predictor.model``
+    (a file; empty: the shipped default); the guarded predictors (:data:`_GUARDED`) the
+    scenario's ``predictor.guard`` (default off in closed loop) unless their settings give
+    ``guard``. Errors (unknown name, bad settings) are
     :class:`CocarryError` naming them."""
     if name == "none":
         if settings:
@@ -91,6 +109,16 @@ def make_predictor_or_none(name: str, horizon: int, dt: float, settings: dict | 
         raise CocarryError(f"unknown predictor {name!r}; choose from {', '.join(known)} "
                            "(or module:attribute)")
     kwargs = _kwargs(settings or {}, "predictor")
+    if scenario is not None and name in _GUARDED and "guard" not in kwargs:
+        kwargs["guard"] = bool(scenario["predictor"].get("guard", False))
+    model = scenario["predictor"].get("model", "") if scenario is not None else ""
+    if model:
+        if name not in ("direct", "mix"):
+            raise CocarryError(f"predictor.model: only for direct and mix, not {name!r}")
+        if "model" in kwargs:
+            raise CocarryError("predictor: give the model as predictor.model or in settings, "
+                               "not both")
+        kwargs["model"] = _model_path(model, scenario)
     if name in _ORACLES:
         if settings:
             raise CocarryError(f"predictor {name!r} takes no settings, got {sorted(settings)}")

@@ -201,15 +201,12 @@ def _build_world(scen: Scenario):
     """The scene, the simulated robot and the number of cycles of a scenario."""
     from ..robot.sim_backend import DEFAULT_KD, DEFAULT_KP, SimBackend
     from ..trajectories import SensorNoise
-    from .scene import SceneSpec, build_scene
+    from .scene import build_scene, spec_of
 
     dt = scen.dt
     sub = scen["robot"]["substeps"]
-    obj, hum = scen["object"], scen["human"]
-    spec = SceneSpec(object_kind=obj["kind"], length=obj["length"], mass=obj["mass"],
-                     radius=obj["radius"], hand_mass=float(np.mean(hum["mass"])),
-                     timestep=dt / sub)
-    model = build_scene(spec)
+    obj = scen["object"]
+    model = build_scene(spec_of(scen))
     n = int(round(scen.duration / dt))
     noise = None
     s = scen["sensor"]
@@ -344,7 +341,9 @@ def run_scenario(scen: Scenario, progress: Callable[[float], None] | None = None
     args = (pipeline.controller, pipeline.functions, backend.mj, backend.p, backend.s,
             *human.coupling.core_arrays)
     driver.run_cycles(0, 0, *args, L, status)   # compile (first run after an install) or load
-    every = max(1, n // 50)
+    # chunks only to report progress (a chunk boundary changes nothing; each call costs the
+    # dispatcher's typing of its arguments, ~1 ms)
+    every = max(1, n // 50) if progress is not None else max(1, n)
     k = 0
     perf = time.perf_counter
     with no_cyclic_gc():
@@ -398,7 +397,7 @@ def finish_run(scen: Scenario, log: dict, backend, model, n: int, *, wall: float
 
 
 RUN_ARTEFACTS = ("metrics.json", "scenario.json", "signals.npz", "signals.csv",
-                 "signals.schema.json", "animation.gif")
+                 "signals.schema.json", "animation.gif", "recording.rrd")
 """The files of a run folder besides the figures (:data:`cocarry.system.plots.FIGURES`) and
 ``run.json``: what :class:`cocarry.outputs.RunFolder` removes from a reused folder."""
 

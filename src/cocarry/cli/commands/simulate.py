@@ -2,7 +2,10 @@
 
 Writes the same run folder as ``cocarry demo`` (figures, ``metrics.json``, ``signals.csv`` /
 ``signals.npz``; the animation only with ``--animation``) and optionally a copy of the metrics to
-``--json``. The scenario keys are documented in ``docs/system.md``.
+``--json``; ``--rerun [FILE.rrd]`` also writes a Rerun recording of the scene and every signal
+(default ``recording.rrd`` in the run folder; ``--rerun-spawn`` streams it to a viewer). The
+scenario keys are documented in ``docs/system.md``; ``--set table.key=value`` (repeatable)
+changes one of them for this run, e.g. ``--set human.stiffness=1200 --set predictor.name=none``.
 """
 
 from __future__ import annotations
@@ -20,6 +23,9 @@ DESCRIPTION = __doc__
 def add_arguments(parser):
     parser.add_argument("--scenario", required=True,
                         help="scenario TOML file (or the name of a shipped scenario)")
+    parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                        help="change a scenario key for this run (dotted, e.g. human.mass=1.2 "
+                        "or admittance.damping=[10,10,20]); repeatable")
     parser.add_argument("--out", default=None,
                         help="run folder (default: runs/<scenario name>); a reused folder's "
                         "previous run files are removed first, run.json says whether the run "
@@ -42,6 +48,9 @@ def add_arguments(parser):
                      help="keep the recording's samples from T0 to T1 s")
     rec.add_argument("--scale", type=float, default=None,
                      help="scale of the recorded path about its first sample")
+    from ...system.rerun_log import add_rerun_arguments
+
+    add_rerun_arguments(parser)
 
 
 def run(args) -> int:
@@ -53,12 +62,19 @@ def run(args) -> int:
         summary_lines,
         with_recording,
     )
+    from ...system.rerun_log import record_run, target_from_args
     from ...system.runner import prepare, run_folder
     from .._common import write_json
 
     scen = resolve_scenario(args.scenario)
     scen = with_recording(scen, args)
+    if args.set:
+        from ...system.overrides import apply_overrides, parse_assignment
+
+        scen = apply_overrides(scen, dict(parse_assignment(a) for a in args.set),
+                               source=f"{scen.source} with --set")
     out = args.out or f"runs/{scen.name}"
+    rerun = target_from_args(args, default=f"{out}/recording.rrd")
     if args.json:
         check_writable(args.json)
     with run_folder(out) as folder:     # checks the folder now, run.json written last
@@ -70,6 +86,7 @@ def run(args) -> int:
             close()
         write_run(result, folder, plots=not args.no_plots, csv=not args.no_csv,
                   animation=args.animation, log=print)
+        record_run(rerun, result.log, scen, name=scen.name, folder=folder)
         if args.json:
             write_json(args.json, result.metrics)
     for line in summary_lines(result, folder.path):
