@@ -103,7 +103,8 @@ def test_the_loop_compiled_from_the_entry_signatures_is_the_one_a_run_uses():
 
     scen = builtin_scenario("push-and-stop")
     _, backend, _, _ = build_run(scen)
+    driver.loop_cached(backend.mj)          # compiled or loaded for loop_signature()
+    before = set(driver.run_cycles.overloads)
     run_scenario(scen)
     assert driver.loop_signature(backend.mj) in driver.run_cycles.overloads
-    assert len(driver.run_cycles.overloads) == 1
-    assert driver.loop_cached(backend.mj)
+    assert set(driver.run_cycles.overloads) == before      # the run compiled no other version
