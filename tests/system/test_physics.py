@@ -128,3 +128,34 @@ def test_collision_detection_is_off_and_changes_nothing():
     for a, b in zip(runs[0], runs[1], strict=True):
         assert np.array_equal(a, b)
     assert np.linalg.norm(runs[0][2][:3]) > 1.0          # the human did push
+
+
+def test_the_plant_period_is_a_plain_mj_step_loop_under_its_controls():
+    # the compiled plant takes shortcuts (the first physics step of a period as mj_step2 after
+    # the previous period's mj_forward, sensors only in the closing mj_forward, no collision
+    # detection): replaying each period with MuJoCo's own plain loop — the same ctrl and applied
+    # forces, mj_step x substeps, then mj_forward — must give the same state and sensors
+    import mujoco
+
+    arm = HumanArm(mass=2.0, damping=40.0, stiffness=400.0,
+                   intention=np.array([0.05, -0.03, 0.04]))
+    model, be, _c = _rig(human=arm)
+    st = be.start()
+    ref = mujoco.MjData(model)
+    worst = 0.0
+    for k in range(150):
+        target = st.tcp_position + 0.002 * k * np.array([1.0, 0.5, -0.5]) / 150
+        be.command_pose(target, st.tcp_quat)
+        mujoco.mj_copyData(ref, model, be.data)           # the state before the period
+        be.wait_period()
+        ref.ctrl[:] = be.data.ctrl                         # what the plant held over it
+        ref.qfrc_applied[:] = be.data.qfrc_applied
+        ref.xfrc_applied[:] = be.data.xfrc_applied
+        for _ in range(4):
+            mujoco.mj_step(model, ref)
+        mujoco.mj_forward(model, ref)
+        for a, b in ((ref.qpos, be.data.qpos), (ref.qvel, be.data.qvel),
+                     (ref.sensordata, be.data.sensordata)):
+            worst = max(worst, float(np.max(np.abs(a - b))))
+    assert worst < 1e-9, worst                          # measured: 0 (bit for bit)
+    assert np.linalg.norm(be.read().tcp_position - st.tcp_position) > 1e-3   # it did move
