@@ -13,6 +13,14 @@ errors on it); every other method runs with its shipped defaults (nothing tuned,
 on; ``narx`` the shipped model). Printed per test recording and H ∈ {10, 20, 50}: the 3-D
 RMSE ratio to ``cv`` (shipped default, window 1) and the worst 2 s window of that ratio
 (``sqrt(Σ_w e² / Σ_w e_cv²)`` over every window of ``2 s · rate`` consecutive targets).
+
+``mix`` is evaluated with a **nested selection** of its settings (:func:`select_mix`): for
+each test recording, η ∈ :data:`ETA_GRID`, the memory ∈ :data:`MEMORY_GRID` and the expert
+set ∈ ``EXPERT_SETS`` are chosen on the *training* recording alone — split in time into
+halves, ``direct`` fitted on one half and ``mix`` run on the other, both ways — and the chosen
+setting is then run once on the test recording (rows ``mix``; the chosen settings are printed).
+The row ``mix (shipped)`` is the shipped defaults, which were chosen after looking at both
+recordings' test results (not an honest estimate; shown for comparison).
 """
 
 from __future__ import annotations
@@ -24,6 +32,7 @@ from pathlib import Path
 import numpy as np
 
 from cocarry.intention import METHODS, fit_direct, make_predictor, online_protocol
+from cocarry.intention.direct import EXPERT_SETS
 from cocarry.trajectories import read_trajectory
 
 HORIZONS = (10, 20, 50)
@@ -39,11 +48,69 @@ def windowed_worst(e2: np.ndarray, c2: np.ndarray, w: int) -> float:
 
 
 GUARDED = ("arx", "arx-online", "minjerk")
+ETA_GRID = (0.25, 0.5, 1.0, 2.0, 4.0, 8.0)
+"""η tried by the nested selection of ``mix``."""
+MEMORY_GRID = (0.5, 1.0, 2.0, 10.0)
+"""Memories [s] tried by the nested selection of ``mix`` (the grid the shipped 2 s came from)."""
+WORST_OK = 1.05
+"""The issue's criterion: ``mix`` never worse than cv by more than 5 % over a 2 s window."""
+
+
+def mix_grid():
+    """Every ``mix`` setting the nested selection tries: ``{"eta", "memory", "experts"}``."""
+    return [{"eta": eta, "memory": mem, "experts": ex}
+            for ex in EXPERT_SETS for mem in MEMORY_GRID for eta in ETA_GRID]
+
+
+def _ratios(pred_name, H, dt, pos, frc, c2, w, **kw):
+    e = online_protocol(make_predictor(pred_name, H, dt=dt, **kw), pos, frc)["error"]
+    e2 = np.sum(e**2, axis=1)
+    return (float(np.sqrt(e2.mean() / c2.mean())), windowed_worst(e2, c2, w),
+            float(np.sqrt(e2.mean())))
+
+
+def select_mix(train_recs: list, rate: float, horizons=HORIZONS, grid=None) -> tuple:
+    """The nested choice of ``mix``'s settings from the training recordings only.
+
+    Each training recording is split in time into halves; ``direct`` is fitted (with its
+    prior) on one half and every setting of ``grid`` (default :func:`mix_grid`) runs ``mix``
+    on the other half, both ways (inner 2-fold, blocked in time: the validation half is
+    unseen by the model, as the test recording is in the outer loop; the recording is too
+    short for more folds at H = 50). A setting is *safe* if its worst 2 s window is at most
+    :data:`WORST_OK` × cv in every inner fold at every H; the chosen one is the safe setting
+    with the lowest mean RMSE ratio to cv over the folds and horizons (if none is safe: the
+    lowest largest worst window). One setting for all horizons, as shipped.
+
+    Returns ``(setting, scores)``; ``scores`` maps the index into ``grid`` to
+    ``(mean ratio, largest worst window)``."""
+    dt = 1.0 / rate
+    grid = mix_grid() if grid is None else grid
+    w = int(round(2.0 * rate))
+    per = {i: [] for i in range(len(grid))}
+    for pos, frc in train_recs:
+        h = len(pos) // 2
+        halves = [(pos[:h], frc[:h]), (pos[h:], frc[h:])]
+        for k in (0, 1):
+            (pf, ff), (pv, fv) = halves[k], halves[1 - k]
+            model = fit_direct([(pf, ff)], dt, horizons=horizons)
+            for H in horizons:
+                e_cv = online_protocol(make_predictor("cv", H, dt=dt), pv, fv)["error"]
+                c2 = np.sum(e_cv**2, axis=1)
+                for i, g in enumerate(grid):
+                    per[i].append(_ratios("mix", H, dt, pv, fv, c2, w, model=model, **g)[:2])
+    scores = {i: (float(np.mean([r for r, _ in v])), float(max(x for _, x in v)))
+              for i, v in per.items()}
+    safe = [i for i, (_, x) in scores.items() if x <= WORST_OK]
+    best = (min(safe, key=lambda i: scores[i][0]) if safe
+            else min(scores, key=lambda i: scores[i][1]))
+    return grid[best], scores
 
 
 def evaluate(recs: dict, rate: float, methods=METHODS, horizons=HORIZONS,
-             guard: bool = True) -> dict:
-    """``{(method, H, test): (ratio, worst_window_ratio, rmse_m)}`` (see module docstring)."""
+             guard: bool = True, nested: bool = True) -> dict:
+    """``{(method, H, test): (ratio, worst_window_ratio, rmse_m)}`` (see module docstring);
+    with ``nested`` (and ``mix`` in ``methods``) ``mix`` is the nested selection, ``mix
+    (shipped)`` the shipped defaults, and ``("mix-setting", test)`` the chosen setting."""
     dt = 1.0 / rate
     names = list(recs)
     out = {}
@@ -52,21 +119,26 @@ def evaluate(recs: dict, rate: float, methods=METHODS, horizons=HORIZONS,
         model = fit_direct([(recs[n].position, recs[n].force) for n in train], dt,
                            horizons=horizons)
         te = recs[test]
+        if nested and "mix" in methods:
+            setting, _ = select_mix([(recs[n].position, recs[n].force) for n in train], rate,
+                                    horizons)
+            out[("mix-setting", test)] = setting
         for H in horizons:
             e_cv = online_protocol(make_predictor("cv", H, dt=dt), te.position,
                                    te.force)["error"]
             c2 = np.sum(e_cv**2, axis=1)
+            w = int(round(2.0 * rate))
             for m in methods:
                 kw = {"model": model} if m in ("direct", "mix") else {}
                 if m in GUARDED and not guard:
                     kw["guard"] = False
+                key = m
+                if m == "mix" and nested:
+                    out[("mix (shipped)", H, test)] = _ratios(m, H, dt, te.position, te.force,
+                                                              c2, w, **kw)
+                    kw.update(out[("mix-setting", test)])
                 with np.errstate(all="ignore"):
-                    e = online_protocol(make_predictor(m, H, dt=dt, **kw), te.position,
-                                        te.force)["error"]
-                e2 = np.sum(e**2, axis=1)
-                out[(m, H, test)] = (float(np.sqrt(e2.mean() / c2.mean())),
-                                     windowed_worst(e2, c2, int(round(2.0 * rate))),
-                                     float(np.sqrt(e2.mean())))
+                    out[(key, H, test)] = _ratios(m, H, dt, te.position, te.force, c2, w, **kw)
     return out
 
 
@@ -74,7 +146,8 @@ def table(res: dict, tests, methods=METHODS, horizons=HORIZONS) -> str:
     """Markdown: ratio to cv (worst 2 s window) per test recording and H."""
     head = " | ".join(f"H={H} test {t}" for H in horizons for t in tests)
     lines = [f"| method | {head} |", "|---|" + "---|" * (len(horizons) * len(tests))]
-    for m in methods:
+    rows = list(methods) + [m for m in ("mix (shipped)",) if (m, horizons[0], tests[0]) in res]
+    for m in rows:
         cells = []
         for H in horizons:
             for t in tests:
@@ -119,6 +192,8 @@ def main() -> None:
                     help="horizons [samples] (default 10 20 50)")
     ap.add_argument("--guard-off", action="store_true",
                     help="run arx, arx-online and minjerk without their cv fallback")
+    ap.add_argument("--no-nested", action="store_true",
+                    help="mix with its shipped defaults only (no nested selection)")
     ap.add_argument("--simulated", action="store_true",
                     help="also: the shipped default model on unseen simulated-human runs")
     args = ap.parse_args()
@@ -129,12 +204,21 @@ def main() -> None:
     recs = {k: read_trajectory(f, "thesis", args.rate) for k, f in files.items()}
     t0 = time.perf_counter()
     hs = tuple(args.horizons)
-    res = evaluate(recs, args.rate, horizons=hs, guard=not args.guard_off)
+    res = evaluate(recs, args.rate, horizons=hs, guard=not args.guard_off,
+                   nested=not args.no_nested)
     print(f"Leave-one-out, {args.rate:g} Hz, 3-D RMSE / cv's (worst 2 s window of the ratio); "
           "direct/mix trained on the other recording, every other method as shipped"
           + (" (arx, arx-online, minjerk without the cv fallback)" if args.guard_off else "")
           + ":\n")
     print(table(res, list(recs), horizons=hs))
+    for t in recs:
+        if ("mix-setting", t) in res:
+            g = res[("mix-setting", t)]
+            print(f"\nmix (nested), test {t}: chosen on the other recording alone: eta = "
+                  f"{g['eta']:g}, memory = {g['memory']:g} s, experts = {g['experts']}")
+    if ("mix-setting", list(recs)[0]) in res:
+        print("(`mix (shipped)`: the shipped defaults, chosen after looking at both "
+              "recordings' results: not an honest estimate)")
     if args.simulated:
         print("\nShipped default model (trained on simulated runs, seed 0) on 6 unseen simulated "
               "runs (seed 1), 500 Hz, ratio to cv (worst 2 s window), shipped defaults:\n")

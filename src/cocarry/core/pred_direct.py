@@ -16,9 +16,9 @@ forces zero.
 
 **mix.** Experts ``hold``, ``cv`` (last increment), ``damped`` (the last increment with a
 per-sample decay ``phi``: ``x + Δx Σ_{k=1..H} phi^k``) and, with a model, ``direct`` and
-``cv+direct``, the average of the two (their errors are partly independent: on the real
-recordings the average is never much worse than ``cv`` over a 2 s window where ``direct`` alone
-can be, while the exponential weights alone would concentrate on one expert). Every
+``cv+direct``, the average of the two (their errors are partly independent, while the
+exponential weights alone would concentrate on one expert); ``active`` chooses which of them
+take part (:data:`EXPERT_SETS` in ``cocarry.intention.direct``). Every
 prediction is kept until its target arrives ``H`` samples later (delayed feedback: strictly
 causal); then each expert's squared 3-D error enters its exponentially forgotten sums
 ``S_i ← lam S_i + e_i²``, ``N ← lam N + 1``, which start from a prior of ``n0`` pseudo-samples
@@ -60,7 +60,9 @@ DIRECT_STATE = Layout("direct.state", **_DSTATE_FIELDS)
 ``(3, 2 m)`` scratch (the last features)."""
 
 MIX_PARAMS = Layout("mix.params", base=HEADER, has_direct=1, eta=1, lam=1, n0=1, phi=1,
-                    prior=N_EXP, **_DIRECT_FIELDS)
+                    prior=N_EXP, active=N_EXP, **_DIRECT_FIELDS)
+"""``active`` ``(N_EXP,)``: 1 for the experts in the mixture, 0 for those left out (weight 0;
+``direct`` and ``cv+direct`` need ``has_direct``)."""
 MIX_STATE = Layout("mix.state", x_prev=3, pnewest=1, count=1, N=1, S=N_EXP, weights=N_EXP,
                    pring=dynamic(3), **_DSTATE_FIELDS)
 """``pring`` ``(H, N_EXP, 3)``: every expert's predictions awaiting their target."""
@@ -165,21 +167,26 @@ def mix_reset(p, s, x0):
 @jit
 def _weights(p, s):
     w = s[_MS.weights]
-    active = N_EXP if p[_MP.has_direct] != 0.0 else 3
+    act = p[_MP.active]
+    n_act = 0.0
+    for e in range(N_EXP):
+        if act[e] != 0.0:
+            n_act += 1.0
     N = s[_MS.N]
     if N <= 0.0:
         for e in range(N_EXP):
-            w[e] = 1.0 / active if e < active else 0.0
+            w[e] = 1.0 / n_act if act[e] != 0.0 else 0.0
         return
     S = s[_MS.S]
     best = math.inf
-    for e in range(active):
-        best = min(best, S[e] / N)
+    for e in range(N_EXP):
+        if act[e] != 0.0:
+            best = min(best, S[e] / N)
     best = max(best, 1e-30)
     eta = p[_MP.eta]
     tot = 0.0
     for e in range(N_EXP):
-        if e < active:
+        if act[e] != 0.0:
             z = -eta * (S[e] / N / best - 1.0)
             w[e] = math.exp(z) if z > -60.0 else 0.0    # no denormals (slow arithmetic)
             tot += w[e]

@@ -35,7 +35,7 @@ from ..core import pred_direct as core
 from ..errors import CocarryError, DataFormatError
 from ._base import OnlinePredictor, check_horizon, check_pair
 
-__all__ = ["DEFAULT_EDGES_S", "DirectModel", "DirectPredictor", "MixPredictor", "fit_direct",
+__all__ = ["DEFAULT_EDGES_S", "EXPERT_SETS", "DirectModel", "DirectPredictor", "MixPredictor", "fit_direct",
            "load_direct", "default_model_path"]
 
 DEFAULT_EDGES_S = (0.0, 0.04, 0.1, 0.2, 0.4, 0.8)
@@ -43,6 +43,33 @@ DEFAULT_EDGES_S = (0.0, 0.04, 0.1, 0.2, 0.4, 0.8)
 FORMAT_VERSION = 1
 RIDGE_GRID = tuple(10.0 ** k for k in range(-5, 3))
 """Ridge strengths tried (relative to the number of rows; columns have unit RMS)."""
+
+
+EXPERT_SETS = {
+    "basic": ("hold", "cv", "damped"),
+    "direct": ("hold", "cv", "damped", "direct"),
+    "all": ("hold", "cv", "damped", "direct", "cv+direct"),
+}
+"""The candidate expert sets of ``mix`` (``experts=`` a name here or a list of expert names):
+``basic`` needs no model, ``direct`` adds the direct model, ``all`` also the average of ``cv``
+and ``direct``."""
+
+
+def _expert_mask(experts, has_model: bool) -> np.ndarray:
+    if experts is None:
+        experts = "all" if has_model else "basic"
+    if isinstance(experts, str):
+        key = experts.strip().lower()
+        experts = EXPERT_SETS[key] if key in EXPERT_SETS else experts.replace(",", " ").split()
+    names = list(experts)
+    bad = [e for e in names if e not in core.EXPERTS]
+    if bad or not names:
+        raise CocarryError(f"experts: unknown {', '.join(map(repr, bad)) or 'empty set'}; "
+                           f"choose a set ({', '.join(EXPERT_SETS)}) or names from "
+                           f"{', '.join(core.EXPERTS)}")
+    if not has_model and {"direct", "cv+direct"} & set(names):
+        raise CocarryError("experts: direct and cv+direct need a model (model='none' given)")
+    return np.array([1.0 if e in names else 0.0 for e in core.EXPERTS])
 
 
 def default_model_path() -> Path:
@@ -255,13 +282,15 @@ class MixPredictor(OnlinePredictor):
     samples later). ``model`` as for :class:`DirectPredictor` (``"none"``: no ``direct``
     expert and a uniform start); ``eta`` the sharpness of the weights; ``memory`` [s] the
     time constant of the forgotten errors (``inf``: none); ``prior_time`` [s] how much data
-    the training error (the prior) is worth. :attr:`weights` are the current weights."""
+    the training error (the prior) is worth; ``experts`` which experts take part (a name of
+    :data:`EXPERT_SETS` or a list of :data:`EXPERTS`; default ``all``, ``basic`` without a
+    model). :attr:`weights` are the current weights (0 for the experts left out)."""
 
     name = "mix"
 
     def __init__(self, horizon: int, dt: float = DEFAULT_DT, model=None, eta: float = 2.0,
                  memory: float = 2.0, prior_time: float = 2.0,
-                 damping_time: float | None = None):
+                 damping_time: float | None = None, experts=None):
         super().__init__(horizon, dt)
         eta = float(eta)
         if not math.isfinite(eta) or eta < 0:
@@ -277,6 +306,8 @@ class MixPredictor(OnlinePredictor):
         else:
             self.model = _as_model(model)
             r = self.model.row(self.horizon, self.dt)
+        active = _expert_mask(experts, self.model is not None)
+        self.experts = tuple(e for e, a in zip(core.EXPERTS, active, strict=True) if a)
         tau = damping_time if damping_time is not None else (
             self.model.damping_time if self.model is not None else 0.5)
         tau = positive(tau, "damping_time")
@@ -290,7 +321,7 @@ class MixPredictor(OnlinePredictor):
         lam = math.exp(-self.dt / memory) if math.isfinite(memory) else 1.0
         self._build("mix", core.MIX_PARAMS, core.MIX_STATE,
                     has_direct=float(self.model is not None), eta=eta, lam=lam, n0=n0,
-                    phi=math.exp(-self.dt / tau), prior=prior,
+                    phi=math.exp(-self.dt / tau), prior=prior, active=active,
                     zero_force=float(self.model.zero_force if self.model else 1.0),
                     edges=(m + 1,), coef=(2 * m,), xring=(int(e[-1]) + 1, 3),
                     sring=(int(e[-1]) + 1, 3), feat=(3, 2 * m),
