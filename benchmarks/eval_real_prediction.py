@@ -107,10 +107,11 @@ def select_mix(train_recs: list, rate: float, horizons=HORIZONS, grid=None) -> t
 
 
 def evaluate(recs: dict, rate: float, methods=METHODS, horizons=HORIZONS,
-             guard: bool = True, nested: bool = True) -> dict:
+             guard: bool = True, nested: bool = True, chosen: dict | None = None) -> dict:
     """``{(method, H, test): (ratio, worst_window_ratio, rmse_m)}`` (see module docstring);
-    with ``nested`` (and ``mix`` in ``methods``) ``mix`` is the nested selection, ``mix
-    (shipped)`` the shipped defaults, and ``("mix-setting", test)`` the chosen setting."""
+    with ``nested`` (and ``mix`` in ``methods``) ``mix`` is the nested selection and ``mix
+    (shipped)`` the shipped defaults; ``chosen`` (a dict) receives ``{test: setting}``."""
+    chosen = {} if chosen is None else chosen
     dt = 1.0 / rate
     names = list(recs)
     out = {}
@@ -122,7 +123,7 @@ def evaluate(recs: dict, rate: float, methods=METHODS, horizons=HORIZONS,
         if nested and "mix" in methods:
             setting, _ = select_mix([(recs[n].position, recs[n].force) for n in train], rate,
                                     horizons)
-            out[("mix-setting", test)] = setting
+            chosen[test] = setting
         for H in horizons:
             e_cv = online_protocol(make_predictor("cv", H, dt=dt), te.position,
                                    te.force)["error"]
@@ -136,7 +137,7 @@ def evaluate(recs: dict, rate: float, methods=METHODS, horizons=HORIZONS,
                 if m == "mix" and nested:
                     out[("mix (shipped)", H, test)] = _ratios(m, H, dt, te.position, te.force,
                                                               c2, w, **kw)
-                    kw.update(out[("mix-setting", test)])
+                    kw.update(chosen[test])
                 with np.errstate(all="ignore"):
                     out[(key, H, test)] = _ratios(m, H, dt, te.position, te.force, c2, w, **kw)
     return out
@@ -194,6 +195,8 @@ def main() -> None:
                     help="run arx, arx-online and minjerk without their cv fallback")
     ap.add_argument("--no-nested", action="store_true",
                     help="mix with its shipped defaults only (no nested selection)")
+    ap.add_argument("--select-all", action="store_true",
+                    help="also: the nested selection run on both recordings (what to ship)")
     ap.add_argument("--simulated", action="store_true",
                     help="also: the shipped default model on unseen simulated-human runs")
     args = ap.parse_args()
@@ -204,21 +207,26 @@ def main() -> None:
     recs = {k: read_trajectory(f, "thesis", args.rate) for k, f in files.items()}
     t0 = time.perf_counter()
     hs = tuple(args.horizons)
+    chosen = {}
     res = evaluate(recs, args.rate, horizons=hs, guard=not args.guard_off,
-                   nested=not args.no_nested)
+                   nested=not args.no_nested, chosen=chosen)
     print(f"Leave-one-out, {args.rate:g} Hz, 3-D RMSE / cv's (worst 2 s window of the ratio); "
           "direct/mix trained on the other recording, every other method as shipped"
           + (" (arx, arx-online, minjerk without the cv fallback)" if args.guard_off else "")
           + ":\n")
     print(table(res, list(recs), horizons=hs))
-    for t in recs:
-        if ("mix-setting", t) in res:
-            g = res[("mix-setting", t)]
-            print(f"\nmix (nested), test {t}: chosen on the other recording alone: eta = "
-                  f"{g['eta']:g}, memory = {g['memory']:g} s, experts = {g['experts']}")
-    if ("mix-setting", list(recs)[0]) in res:
-        print("(`mix (shipped)`: the shipped defaults, chosen after looking at both "
-              "recordings' results: not an honest estimate)")
+    if chosen:
+        print()
+    for t, g in chosen.items():
+        print(f"mix (nested), test {t}: chosen on the other recording alone: eta = "
+              f"{g['eta']:g}, memory = {g['memory']:g} s, experts = {g['experts']}")
+    if chosen:
+        print("(`mix (shipped)`: the shipped defaults, chosen with both recordings seen: "
+              "not an honest estimate)")
+    if args.select_all:
+        g, _ = select_mix([(r.position, r.force) for r in recs.values()], args.rate, hs)
+        print(f"\nThe same selection on both recordings (for the shipped default): eta = "
+              f"{g['eta']:g}, memory = {g['memory']:g} s, experts = {g['experts']}")
     if args.simulated:
         print("\nShipped default model (trained on simulated runs, seed 0) on 6 unseen simulated "
               "runs (seed 1), 500 Hz, ratio to cv (worst 2 s window), shipped defaults:\n")

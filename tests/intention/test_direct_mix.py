@@ -86,8 +86,9 @@ def test_direct_fit_equals_an_independent_ridge_on_independently_computed_featur
 
 
 def test_mix_converges_to_the_exact_expert():
-    # cv exact: constant-velocity motion (the force is noise the direct model reacts to)
-    n, H = 5000, 20
+    # cv exact: constant-velocity motion (the force is noise the direct model reacts to);
+    # 40 s: with the shipped memory of 10 s the training prior fades over tens of seconds
+    n, H = 20000, 20
     t = np.arange(n) * DT
     x = np.outer(t, [0.1, -0.05, 0.02]) + [0.5, 0.0, 0.3]
     f = np.random.default_rng(2).normal(0.0, 3.0, (n, 3))
@@ -103,6 +104,46 @@ def test_mix_converges_to_the_exact_expert():
     _, w2 = make_predictor("mix", 5, DT, model=model, prior_time=0.0).run(x2, f2)
     assert w2[-1, EXPERTS.index("direct")] > 0.99
     assert np.all(np.abs(w2.sum(axis=1) - 1.0) < 1e-12)
+
+
+def test_mix_expert_sets_leave_experts_out():
+    x, f = _lagged_force_law(n=600)
+    model = fit_direct([_lagged_force_law(seed=6)], DT, horizons=[5], edges=[0, 5, 10, 20, 40],
+                       zero_force=False)
+    runs = {}
+    for ex in ("basic", "direct", "all", "cv,cv+direct"):
+        mp = make_predictor("mix", 5, DT, model=model, experts=ex)
+        runs[ex] = mp.run(x, f)
+        w = runs[ex][1]
+        out = [i for i, e in enumerate(EXPERTS) if e not in mp.experts]
+        assert np.all(w[:, out] == 0.0) and np.all(np.abs(w.sum(axis=1) - 1) < 1e-12), ex
+    assert make_predictor("mix", 5, DT, model=model, experts="direct").experts == (
+        "hold", "cv", "damped", "direct")
+    # the direct expert is exact here: leaving it out costs accuracy
+    err = {k: np.sqrt(np.mean((x[45:] - p[40:-5]) ** 2)) for k, (p, _) in runs.items()}
+    assert err["direct"] < 0.2 * err["basic"]
+    with pytest.raises(CocarryError, match="unknown 'cvv'"):
+        make_predictor("mix", 5, DT, model=model, experts="cvv,hold")
+    with pytest.raises(CocarryError, match="need a model"):
+        make_predictor("mix", 5, DT, model="none", experts="all")
+
+
+def test_nested_selection_of_mix_uses_the_training_recording_and_its_rule():
+    """``select_mix`` (benchmarks/eval_real_prediction.py) on a recording of a force -> motion
+    law, where the direct expert helps, picks a set with it, and its choice is the safe
+    setting with the lowest mean ratio of its own scores."""
+    mod = _eval_module()
+    grid = [{"eta": 2.0, "memory": 2.0, "experts": "basic"},
+            {"eta": 0.5, "memory": 2.0, "experts": "direct"},
+            {"eta": 8.0, "memory": 2.0, "experts": "direct"}]
+    # lag 20 samples: the default model's first force block (0.04 s at 500 Hz) is the law
+    x, f = _lagged_force_law(n=3000, lag=20, seed=3)
+    f[0] = 0.0                  # no offset for zero_force to remove
+    setting, scores = mod.select_mix([(x, f)], 1 / DT, horizons=(20,), grid=grid)
+    assert setting["experts"] == "direct"
+    assert scores[0][0] > 1.2 * min(scores[1][0], scores[2][0])   # without direct: worse
+    safe = [i for i, (_, w) in scores.items() if w <= mod.WORST_OK]
+    assert setting == grid[min(safe, key=lambda i: scores[i][0])]
 
 
 def test_mix_weights_wait_for_the_truth():
@@ -256,6 +297,18 @@ def test_train_with_bad_files_is_a_one_line_error(tmp_path, capsys):
     assert code == 2 and "only for direct and mix" in capsys.readouterr().err
 
 
+def _eval_module():
+    import importlib.util
+    from pathlib import Path
+
+    spec = importlib.util.spec_from_file_location(
+        "eval_real_prediction",
+        Path(__file__).resolve().parents[2] / "benchmarks" / "eval_real_prediction.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
 @pytest.fixture(scope="module")
 def loo(request):
     from pathlib import Path
@@ -269,23 +322,24 @@ def loo(request):
     files = [root / f"physical_traj_{k}.csv" for k in (1, 2)]
     if not all(f.exists() for f in files):
         pytest.skip(f"real recordings not found in {root} (set COCARRY_SHARED)")
-    import importlib.util
-
-    spec = importlib.util.spec_from_file_location(
-        "eval_real_prediction",
-        Path(__file__).resolve().parents[2] / "benchmarks" / "eval_real_prediction.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
+    mod = _eval_module()
     recs = {f"rec{k}": read(f, "thesis", 50.0) for k, f in zip((1, 2), files, strict=True)}
-    return mod.evaluate(recs, 50.0)
+    chosen = {}
+    res = mod.evaluate(recs, 50.0, chosen=chosen)
+    return res, chosen, mod
 
 
 def test_on_the_real_recordings_direct_and_mix_beat_cv_and_nothing_shipped_is_much_worse(loo):
     """Leave-one-out 1 <-> 2 (benchmarks/eval_real_prediction.py): direct and mix beat cv by
     >= 15 % at every H; mix is never worse than cv over any 2 s window by more than 5 %; no
     guarded method exceeds 1.5 × cv (arx-thesis is the thesis' unguarded reproduction and
-    hold a baseline)."""
-    for (m, H, test), (ratio, worst, _) in loo.items():
+    hold a baseline). ``mix`` is the nested selection (its settings chosen on the training
+    recording alone, one of the grid per test recording)."""
+    res, chosen, mod = loo
+    assert set(chosen) == {"rec1", "rec2"}
+    assert all(g in mod.mix_grid() for g in chosen.values())
+    assert ("mix (shipped)", 50, "rec1") in res
+    for (m, H, test), (ratio, worst, _) in res.items():
         if m in ("direct", "mix"):
             assert ratio < 0.85, (m, H, test, ratio)
         if m == "mix":

@@ -35,8 +35,8 @@ from ..core import pred_direct as core
 from ..errors import CocarryError, DataFormatError
 from ._base import OnlinePredictor, check_horizon, check_pair
 
-__all__ = ["DEFAULT_EDGES_S", "EXPERT_SETS", "DirectModel", "DirectPredictor", "MixPredictor", "fit_direct",
-           "load_direct", "default_model_path"]
+__all__ = ["DEFAULT_EDGES_S", "EXPERT_SETS", "DirectModel", "DirectPredictor", "MixPredictor",
+           "fit_direct", "load_direct", "default_model_path"]
 
 DEFAULT_EDGES_S = (0.0, 0.04, 0.1, 0.2, 0.4, 0.8)
 """Default window edges [s] of the block averages (0.8 s back; 40 samples at 50 Hz)."""
@@ -284,12 +284,16 @@ class MixPredictor(OnlinePredictor):
     time constant of the forgotten errors (``inf``: none); ``prior_time`` [s] how much data
     the training error (the prior) is worth; ``experts`` which experts take part (a name of
     :data:`EXPERT_SETS` or a list of :data:`EXPERTS`; default ``all``, ``basic`` without a
-    model). :attr:`weights` are the current weights (0 for the experts left out)."""
+    model). :attr:`weights` are the current weights (0 for the experts left out).
+
+    The defaults ``eta = 0.5``, ``memory = 10 s``, ``experts = "all"`` are what the nested
+    selection of ``benchmarks/eval_real_prediction.py`` (``select_mix``: inner halves in time)
+    picks on both real recordings (``--select-all``)."""
 
     name = "mix"
 
-    def __init__(self, horizon: int, dt: float = DEFAULT_DT, model=None, eta: float = 2.0,
-                 memory: float = 2.0, prior_time: float = 2.0,
+    def __init__(self, horizon: int, dt: float = DEFAULT_DT, model=None, eta: float = 0.5,
+                 memory: float = 10.0, prior_time: float = 2.0,
                  damping_time: float | None = None, experts=None):
         super().__init__(horizon, dt)
         eta = float(eta)
