@@ -1,8 +1,10 @@
 """Leave-one-out on the two real recordings: every online method vs ``cv`` (issue 15).
 
 Run: ``PYTHONPATH=src python benchmarks/eval_real_prediction.py [--rate 50] [--data DIR]
-[--simulated]`` (``--simulated``: also the shipped default model on simulated-human runs it
-was not trained on)
+[--simulated] [--scores] [--select-all] [--no-nested]`` (``--simulated``: also the shipped
+default model on simulated-human runs it was not trained on; ``--scores``: the nested
+selection's inner scores; ``--select-all``: the selection on both recordings, the shipped
+default)
 (~1 min; the recordings ``physical_traj_{1,2}.csv`` are looked for in ``../shared/data/thesis``
 beside the repo and are never committed).
 
@@ -106,6 +108,23 @@ def select_mix(train_recs: list, rate: float, horizons=HORIZONS, grid=None) -> t
     return grid[best], scores
 
 
+def score_lines(train_recs: list, rate: float, horizons=HORIZONS, top: int = 5) -> list:
+    """The ``top`` settings of :func:`select_mix` on ``train_recs`` (safe ones first, then by
+    mean ratio) and the first shipped setting (eta 2, memory 2 s, all), as text lines."""
+    grid = mix_grid()
+    _, sc = select_mix(train_recs, rate, horizons, grid)
+    order = sorted(sc, key=lambda i: (sc[i][1] > WORST_OK, sc[i][0]))
+    old = grid.index({"eta": 2.0, "memory": 2.0, "experts": "all"})
+    out = []
+    for i in order[:top] + ([old] if old not in order[:top] else []):
+        g = grid[i]
+        tag = "  (the first shipped setting)" if i == old else ""
+        out.append(f"  rank {order.index(i) + 1:2d}: eta {g['eta']:g}, memory {g['memory']:g} s, "
+                   f"{g['experts']}: mean ratio {sc[i][0]:.3f}, largest worst window "
+                   f"{sc[i][1]:.3f}{tag}")
+    return out
+
+
 def evaluate(recs: dict, rate: float, methods=METHODS, horizons=HORIZONS,
              guard: bool = True, nested: bool = True, chosen: dict | None = None) -> dict:
     """``{(method, H, test): (ratio, worst_window_ratio, rmse_m)}`` (see module docstring);
@@ -197,6 +216,8 @@ def main() -> None:
                     help="mix with its shipped defaults only (no nested selection)")
     ap.add_argument("--select-all", action="store_true",
                     help="also: the nested selection run on both recordings (what to ship)")
+    ap.add_argument("--scores", action="store_true",
+                    help="also: the nested selection's best inner scores per test recording")
     ap.add_argument("--simulated", action="store_true",
                     help="also: the shipped default model on unseen simulated-human runs")
     args = ap.parse_args()
@@ -223,10 +244,18 @@ def main() -> None:
     if chosen:
         print("(`mix (shipped)`: the shipped defaults, chosen with both recordings seen: "
               "not an honest estimate)")
+    if args.scores:
+        for t in recs:
+            tr = [(r.position, r.force) for k, r in recs.items() if k != t]
+            print(f"\nInner scores for test {t} (selected on the other recording's halves):")
+            print("\n".join(score_lines(tr, args.rate, hs)))
     if args.select_all:
         g, _ = select_mix([(r.position, r.force) for r in recs.values()], args.rate, hs)
         print(f"\nThe same selection on both recordings (for the shipped default): eta = "
               f"{g['eta']:g}, memory = {g['memory']:g} s, experts = {g['experts']}")
+        if args.scores:
+            print("\n".join(score_lines([(r.position, r.force) for r in recs.values()],
+                                         args.rate, hs)))
     if args.simulated:
         print("\nShipped default model (trained on simulated runs, seed 0) on 6 unseen simulated "
               "runs (seed 1), 500 Hz, ratio to cv (worst 2 s window), shipped defaults:\n")
