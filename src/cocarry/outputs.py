@@ -43,7 +43,8 @@ into one folder (``simulate``, ``demo``, ``run --out``):
 * :meth:`RunFolder.file` names a file in the folder and records it in ``run.json``'s ``files``;
 * on exit it rewrites ``run.json`` **last**: ``"complete"``, or ``"interrupted"`` (Ctrl-C,
   SIGTERM) / ``"failed"`` with the ``reason``, plus the command line, the start and end times
-  (UTC) and the cocarry version. The exception is not swallowed.
+  (UTC), the cocarry version and the command's :attr:`RunFolder.info` (``simulate``, ``demo``
+  and ``run``: ``"overrides"``, their ``--set`` options). The exception is not swallowed.
 
 A folder whose ``run.json`` does not say ``complete`` (or that has none) holds no complete run;
 ``run.json`` of a process killed with ``kill -9`` still says ``running``.
@@ -350,6 +351,9 @@ class RunFolder:
         self.reason = ""
         self.removed: list[str] = []
         self.outcome: tuple[str, str] = ("complete", "")
+        self.info: dict = {}
+        """extra keys written into ``run.json`` (e.g. ``"overrides"``: the ``--set`` options of
+        the run); JSON-serialisable values"""
         """status and reason written on a normal exit; a command may set it, e.g.
         ``("failed", "robot stopped: ...")`` when it ends without an exception but not well"""
 
@@ -425,6 +429,7 @@ class RunFolder:
         payload = {"status": self.status, "reason": self.reason, "command": self.command,
                    "started": self.started, "finished": _now() if final else None,
                    "cocarry_version": __version__, "files": present}
+        payload.update({k: v for k, v in self.info.items() if k not in payload})
         write_json(self.path / RUN_JSON, payload)
 
     def __enter__(self) -> RunFolder:

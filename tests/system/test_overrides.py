@@ -80,3 +80,100 @@ def test_simulate_set_changes_the_run(tmp_path):
     assert json.loads((out / "metrics.json").read_text())["simulated_time"] == pytest.approx(0.2)
     assert main(["simulate", "--scenario", "fast-lateral", "--set", "human.stifness=1",
                  "--quiet", "--out", str(out)]) == 2
+
+
+# ------------------------------------------------------------------ --set on every run command
+def _run_json(folder):
+    return json.loads((folder / "run.json").read_text())
+
+
+def test_simulate_set_records_the_overrides_in_the_run_folder(tmp_path):
+    """Issue 18's contract: thesis-ch6 with a new damping and another predictor runs, and the
+    run folder says which keys were changed."""
+    from cocarry.cli import main
+    from cocarry.system import load_run
+
+    out = tmp_path / "run"
+    rc = main(["simulate", "--scenario", "thesis-ch6", "--set", "admittance.damping=10",
+               "--set", "predictor.name=cv", "--set", "duration=0.2",
+               "--no-plots", "--no-csv", "--quiet", "--out", str(out)])
+    assert rc == 0
+    run = _run_json(out)
+    assert run["status"] == "complete"
+    assert run["overrides"] == {"admittance.damping": 10, "predictor.name": "cv",
+                                "duration": 0.2}
+    scen = json.loads((out / "scenario.json").read_text())
+    # the ARX's settings (stagger) were dropped with its name: cv runs with its own defaults
+    assert scen["predictor"]["name"] == "cv" and scen["predictor"]["settings"] == {}
+    assert scen["admittance"]["damping"] == [10.0] * 3
+    assert load_run(out).info["overrides"] == run["overrides"]
+
+
+def test_a_new_component_name_resets_its_settings_unless_given():
+    base = builtin_scenario("thesis-ch6")
+    assert base["predictor"]["settings"]      # stagger
+    assert apply_overrides(base, {"predictor.name": "cv"})["predictor"]["settings"] == {}
+    same = apply_overrides(base, {"predictor.name": base["predictor"]["name"]})
+    assert same["predictor"]["settings"] == base["predictor"]["settings"]
+    given = apply_overrides(base, {"predictor.name": "arx", "predictor.settings.stagger": True})
+    assert given["predictor"]["settings"] == {"stagger": True}
+
+
+def test_demo_accepts_set_and_records_it(tmp_path):
+    from cocarry.cli import main
+
+    out = tmp_path / "demo"
+    assert main(["demo", "--set", "duration=0.2", "--set", "predictor.name=none",
+                 "--no-animation", "--quiet", "--out", str(out)]) == 0
+    assert _run_json(out)["overrides"] == {"duration": 0.2, "predictor.name": "none"}
+    assert json.loads((out / "scenario.json").read_text())["predictor"]["name"] == "none"
+
+
+def test_dry_run_accepts_set_and_records_it(tmp_path):
+    from cocarry.cli import main
+
+    out = tmp_path / "dry"
+    assert main(["run", "--dry-run", "--no-realtime", "--scenario", "fast-lateral",
+                 "--set", "duration=0.2", "--set", "admittance.damping=20", "--no-plots",
+                 "--quiet", "--out", str(out)]) == 0
+    assert _run_json(out)["overrides"] == {"duration": 0.2, "admittance.damping": 20}
+    assert json.loads((out / "scenario.json").read_text())["admittance"]["damping"] == [20.0] * 3
+
+
+def test_run_folder_without_set_records_no_overrides(tmp_path):
+    from cocarry.cli import main
+
+    out = tmp_path / "dry"
+    assert main(["run", "--dry-run", "--no-realtime", "--scenario", "fast-lateral",
+                 "--duration", "0.2", "--no-plots", "--quiet", "--out", str(out)]) == 0
+    assert _run_json(out)["overrides"] == {}
+
+
+def test_bench_accepts_set(tmp_path, capsys):
+    from cocarry.cli import main
+
+    js = tmp_path / "bench.json"
+    assert main(["bench", "--scenario", "fast-lateral", "--set", "duration=0.2",
+                 "--set", "predictor.name=none", "--repeat", "1", "--json", str(js)]) == 0
+    res = json.loads(js.read_text())
+    assert res["overrides"] == {"duration": 0.2, "predictor.name": "none"}
+    assert "with --set duration=0.2 predictor.name='none'" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("argv", [
+    ["simulate", "--scenario", "thesis-ch6"],
+    ["demo", "--no-animation"],
+    ["run", "--dry-run", "--no-realtime", "--scenario", "thesis-ch6"],
+    ["bench", "--scenario", "thesis-ch6"],
+    ["bench", "--all"],
+])
+def test_a_bad_set_key_is_a_one_line_error_naming_it(argv, tmp_path, capsys):
+    from cocarry.cli import main
+
+    rc = main([*argv, "--set", "admitance.damping=10", "--quiet", "--out", str(tmp_path / "x")]
+              if argv[0] in ("simulate", "demo", "run") else
+              [*argv, "--set", "admitance.damping=10"])
+    assert rc == 2
+    err = capsys.readouterr().err.strip()
+    assert "\n" not in err and "'admitance.damping'" in err
+    assert not (tmp_path / "x").exists()        # refused before the run folder was made

@@ -1,4 +1,4 @@
-"""Helpers shared by the ``cocarry demo`` / ``simulate`` / ``bench`` commands."""
+"""Helpers shared by the ``cocarry demo`` / ``simulate`` / ``run`` / ``bench`` commands."""
 
 from __future__ import annotations
 
@@ -14,6 +14,49 @@ def resolve_scenario(text: str):
     if p.suffix == ".toml" or p.exists():
         return load_scenario(p)
     return builtin_scenario(text)
+
+
+SET_HELP = ("change a scenario key for this run (dotted, e.g. human.mass=1.2, "
+            "admittance.damping=[10,10,20] or predictor.name=cv; the value is TOML, a bare word "
+            "a string); repeatable, a later --set of the same key wins")
+
+
+def add_set_argument(parser, help: str = SET_HELP) -> None:
+    """The ``--set KEY=VALUE`` option (repeatable) of ``simulate``/``demo``/``run``/``bench``:
+    dotted scenario keys parsed by :func:`~cocarry.system.overrides.parse_assignment`, applied by
+    :func:`apply_set`."""
+    parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help=help)
+
+
+def set_overrides(args) -> dict:
+    """The ``--set`` options as ``{dotted key: value}`` in the order given (a repeated key keeps
+    its last value); a malformed assignment or an unknown key is a
+    :class:`~cocarry.errors.CocarryError` naming it."""
+    from .overrides import parse_assignment
+
+    return dict(parse_assignment(a) for a in (getattr(args, "set", None) or ()))
+
+
+def apply_set(scen, args):
+    """``scen`` with the ``--set`` options applied and validated again (the scenario is unchanged
+    without them). The copy keeps the scenario's ``name`` (and so the default run folder
+    ``runs/<name>``) unless ``--set name=...`` is given; the run folder records the overrides
+    in its ``run.json`` (:func:`record_overrides`)."""
+    ov = set_overrides(args)
+    if not ov:
+        return scen
+    from .overrides import apply_overrides
+
+    return apply_overrides(scen, ov, source=f"{scen.source} with --set")
+
+
+def record_overrides(folder, args) -> dict:
+    """Record the ``--set`` options in ``folder``'s ``run.json`` as ``"overrides": {dotted key:
+    value}`` (``{}`` without any); ``folder`` may be ``None`` (no run folder). Returns them."""
+    ov = set_overrides(args)
+    if folder is not None:
+        folder.info["overrides"] = ov
+    return ov
 
 
 def with_recording(scen, args):

@@ -6,7 +6,10 @@ top-level key (``seed``, ``duration``, ``name``, ``description``, ``dt``), ``tab
 number for all three axes or a list of three), or ``table.key.sub`` below a settings table
 (``predictor.settings.window``). The changed scenario is validated again by
 :func:`~cocarry.system.scenario.scenario_from_dict`, so a bad value fails with the same message
-as in a TOML file; an unknown key fails naming it.
+as in a TOML file; an unknown key fails naming it. A new component name (``predictor.name``,
+``estimator.name``) resets that table's ``settings``, as :meth:`Scenario.replace` does (the old
+component's settings rarely fit the new one: ``predictor.name=cv`` on the ARX's ``stagger``);
+``predictor.settings.KEY`` overrides given with it are the new settings.
 """
 
 from __future__ import annotations
@@ -19,7 +22,7 @@ from collections.abc import Mapping
 from typing import Any
 
 from ..errors import CocarryError
-from .scenario import SCHEMA, TOP, Scenario, scenario_from_dict
+from .scenario import _COMPONENTS, SCHEMA, TOP, Scenario, scenario_from_dict
 
 __all__ = ["apply_overrides", "check_key", "parse_assignment", "scenario_toml"]
 
@@ -62,6 +65,10 @@ def apply_overrides(scen: Scenario, overrides: Mapping[str, Any], *, source: str
     Keys are applied in order (a later key wins); ``source`` names the result in error
     messages (default: the scenario's own source)."""
     raw = scen.to_dict()
+    for table in _COMPONENTS:
+        new = overrides.get(f"{table}.name")
+        if new is not None and new != raw.get(table, {}).get("name"):
+            raw.setdefault(table, {})["settings"] = {}
     for key, value in overrides.items():
         parts = check_key(key, source or scen.source)
         if len(parts) == 1:

@@ -462,7 +462,8 @@ def load_run(path: str | Path) -> RunResult:
     """Read a run folder written by :func:`write_run` (``cocarry demo`` / ``simulate``) back
     into a :class:`RunResult`: the log from ``signals.npz`` (the same keys as
     :attr:`RunResult.log`), the scenario from ``scenario.json``, the metrics from
-    ``metrics.json``; ``info["folder"]`` is the folder. ``load_run(dir).to_dataframe()`` has
+    ``metrics.json``; ``info["folder"]`` is the folder, ``info["overrides"]`` the ``--set``
+    options its ``run.json`` records (when it does). ``load_run(dir).to_dataframe()`` has
     the columns of the folder's ``signals.csv``."""
     from .scenario import scenario_from_dict
 
@@ -481,7 +482,14 @@ def load_run(path: str | Path) -> RunResult:
     scen = scenario_from_dict(json.loads((p / "scenario.json").read_text()),
                               source=str(p / "scenario.json"), check_components=False)
     metrics = json.loads((p / "metrics.json").read_text())
-    return RunResult(scenario=scen, log=log, metrics=metrics, info={"folder": str(p)})
+    info = {"folder": str(p)}
+    try:                # the --set overrides of the command that wrote it (run.json, if any)
+        run = json.loads((p / "run.json").read_text())
+        if isinstance(run, dict) and isinstance(run.get("overrides"), dict):
+            info["overrides"] = run["overrides"]
+    except (OSError, ValueError):
+        pass
+    return RunResult(scenario=scen, log=log, metrics=metrics, info=info)
 
 
 def load_metrics(path: str | Path) -> dict:

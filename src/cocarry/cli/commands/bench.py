@@ -5,7 +5,9 @@ then the controller called from Python once per cycle (as on the real robot), th
 robot and the bare MuJoCo plant alone as references. ``--all`` instead runs every shipped
 scenario through the loop and prints one line each. ``--json`` writes the numbers
 (``control_step_us_p50``, ``control_step_us_p99``, ``realtime_factor``, ``plant_step_us_p50``,
-and more).
+and more, and ``overrides``). ``--set table.key=value`` (repeatable) changes a scenario key of
+the benched scenario, with ``--all`` of every shipped scenario (a key that does not fit one of
+them is an error naming it).
 """
 
 from __future__ import annotations
@@ -23,6 +25,13 @@ def add_arguments(parser):
                         help="every shipped scenario through the loop (one line each)")
     parser.add_argument("--repeat", type=int, default=3,
                         help="full-loop runs per scenario (median real-time factor; default 3)")
+    from ...system.cli_support import SET_HELP, add_set_argument
+
+    add_set_argument(parser, SET_HELP + "; with --all applied to every shipped scenario")
+
+
+def _set_text(ov: dict) -> str:
+    return "--set " + " ".join(f"{k}={v!r}" for k, v in ov.items())
 
 
 def _bench_all(args) -> int:
@@ -30,16 +39,23 @@ def _bench_all(args) -> int:
 
     from ...system import builtin_names, builtin_scenario
     from ...system.bench import bench_loop
+    from ...system.cli_support import apply_set, set_overrides
     from .._common import write_json
 
+    # every scenario with the overrides first: a key that does not fit one fails before timing
+    scens = {name: apply_set(builtin_scenario(name), args) for name in builtin_names()}
+    ov = set_overrides(args)
+
     print(f"bench: every shipped scenario, {args.repeat} runs each (load average "
-          f"{os.getloadavg()[0]:.2f} on {os.cpu_count()} CPUs)")
+          f"{os.getloadavg()[0]:.2f} on {os.cpu_count()} CPUs)"
+          + (f", with {_set_text(ov)}" if ov else ""))
     print(f"  {'scenario':22s} {'RTF':>6s} {'ctrl p50':>9s} {'ctrl p99':>9s} "
           f"{'max TCP speed':>14s}  stable")
     rows = {}
-    for name in builtin_names():
-        r = bench_loop(builtin_scenario(name), args.repeat)
+    for name, scen in scens.items():
+        r = bench_loop(scen, args.repeat)
         r.pop("log")
+        r["overrides"] = ov
         rows[name] = r
         speed = f"{r['max_tcp_speed']:.3f}/{r['tcp_speed_limit']:g}"
         print(f"  {name:22s} {r['realtime_factor']:6.1f} {r['control_step_us_p50']:7.1f}µs "
@@ -53,7 +69,7 @@ def _bench_all(args) -> int:
 def run(args) -> int:
     from ...outputs import check_writable
     from ...system.bench import bench
-    from ...system.cli_support import resolve_scenario
+    from ...system.cli_support import apply_set, resolve_scenario, set_overrides
     from .._common import write_json
 
     if args.repeat < 1:
@@ -62,9 +78,11 @@ def run(args) -> int:
         check_writable(args.json)
     if args.all:
         return _bench_all(args)
-    res = bench(resolve_scenario(args.scenario), repeat=args.repeat)
+    ov = set_overrides(args)
+    res = bench(apply_set(resolve_scenario(args.scenario), args), repeat=args.repeat)
+    res["overrides"] = ov
     print(f"bench: {res['scenario']} (load average {res['machine']['load_average_1min']:.2f} "
-          f"on {res['machine']['cpus']} CPUs)")
+          f"on {res['machine']['cpus']} CPUs)" + (f", with {_set_text(ov)}" if ov else ""))
     rtfs = ", ".join(f"{v:.0f}" for v in res["realtime_factor_runs"])
     print(f"  loop ({res['cycles_per_run']} cycles per run)")
     print(f"    controller step   p50 {res['control_step_us_p50']:7.1f} µs   p99 "

@@ -7,7 +7,9 @@ intention vs robot, impedance and energy tank; an offscreen-rendered GIF (when a
 available); ``metrics.json``; the per-cycle log ``signals.csv`` (project CSV, readable with
 ``cocarry.trajectories.read_csv``) and ``signals.npz``. ``--rerun [FILE.rrd]`` also writes a
 Rerun recording (default ``recording.rrd`` in the run folder; ``--rerun-spawn`` streams it to a
-viewer).
+viewer). ``--set table.key=value`` (repeatable) changes a scenario key for this run, e.g.
+``--set admittance.damping=10 --set predictor.name=cv``; ``run.json`` records them as
+``"overrides"`` (the folder is ``runs/demo`` with or without them: ``--out`` keeps runs apart).
 """
 
 from __future__ import annotations
@@ -30,6 +32,9 @@ def add_arguments(parser):
                         "files are removed first, run.json says whether the run completed")
     parser.add_argument("--scenario", default="thesis-ch6",
                         help="shipped scenario name or TOML file (default: thesis-ch6)")
+    from ...system.cli_support import add_set_argument
+
+    add_set_argument(parser)
     parser.add_argument("--no-animation", action="store_true", help="skip the GIF")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
     from ...system.rerun_log import add_rerun_arguments
@@ -39,13 +44,19 @@ def add_arguments(parser):
 
 def run(args) -> int:
     from ...system import run_scenario, write_run
-    from ...system.cli_support import progress_bar, resolve_scenario, summary_lines
+    from ...system.cli_support import (
+        apply_set,
+        progress_bar,
+        record_overrides,
+        resolve_scenario,
+        summary_lines,
+    )
     from ...system.rerun_log import record_run, target_from_args
     from ...system.runner import prepare, run_folder
 
     t0 = time.perf_counter()
     rerun = target_from_args(args, default=f"{args.out}/recording.rrd")
-    scen = resolve_scenario(args.scenario)
+    scen = apply_set(resolve_scenario(args.scenario), args)
     tr = scen["trajectory"]
     path = tr["preset"] if tr["waypoints"] is None else "waypoints"
     print(f"demo: {scen.name} — {path}, "
@@ -54,6 +65,7 @@ def run(args) -> int:
           f"{scen['object']['length']:g} m / {scen['object']['mass']:g} kg, "
           f"{scen.duration:.1f} s")
     with run_folder(args.out) as folder:   # checks the folder now, run.json written last
+        record_overrides(folder, args)
         prepare(scen, log=print)
         cb, close = progress_bar("simulating", not args.quiet)
         try:

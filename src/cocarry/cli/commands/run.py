@@ -19,7 +19,9 @@ predictor, impedance estimator, admittance + energy tank + limits) at 500 Hz on 
 with servoL, or with --dry-run on the simulated UR10e through exactly the same loop, timing and
 safety code. On the real robot the scenario's [human] and [trajectory] tables are ignored (the
 human is real) and the robot starts from wherever it is (jog it there with the pendant first);
-the run lasts --duration seconds (default: the scenario's duration).
+the run lasts --duration seconds (default: the scenario's duration). --set table.key=value
+(repeatable) changes a scenario key for this run (e.g. --set admittance.damping=20); the run
+folder's run.json records them as "overrides".
 
 Payload: the F/T sensor is zeroed at start WITH the object attached, so the object's weight is
 already removed; the scenario's payload compensation is therefore switched off on the real robot
@@ -57,6 +59,9 @@ def add_arguments(parser):
                       help="run the same loop against the simulation backend")
     parser.add_argument("--scenario", required=True,
                         help="scenario TOML file (or the name of a shipped scenario)")
+    from ...system.cli_support import add_set_argument
+
+    add_set_argument(parser)
     parser.add_argument("--out", metavar="DIR", help="write the run folder here")
     parser.add_argument("--duration", type=float, metavar="S",
                         help="run S seconds (default: the scenario's duration)")
@@ -100,7 +105,7 @@ def _loop_metrics(res, limits, mode: str) -> dict:
 def run(args) -> int:
     from ...errors import CocarryError
     from ...robot import rtde_cli
-    from ...system.cli_support import resolve_scenario
+    from ...system.cli_support import apply_set, record_overrides, resolve_scenario
 
     if args.robot is not None and args.no_realtime:
         raise CocarryError("--no-realtime: only for --dry-run (the robot sets the pace)")
@@ -111,7 +116,7 @@ def run(args) -> int:
     # checked before the loop: a missing Rerun SDK or a bad file name must not cost a run
     args.rerun_target = target_from_args(
         args, default=None if args.out is None else f"{args.out}/recording.rrd")
-    scen = resolve_scenario(args.scenario)
+    scen = apply_set(resolve_scenario(args.scenario), args)
     n = _n_cycles(args, scen)
     limits = rtde_cli.limits_from_args(args)
     servo = rtde_cli.servo_from_args(args)
@@ -120,6 +125,7 @@ def run(args) -> int:
 
     # the run folder is made (and so checked writable) before the robot is touched
     with (run_folder(args.out) if args.out else contextlib.nullcontext()) as folder:
+        record_overrides(folder, args)
         if args.dry_run:
             return _dry_run(args, scen, n, limits, folder)
         status, abandoned = _robot_run(args, scen, n, limits, servo, folder)

@@ -5,7 +5,9 @@ Writes the same run folder as ``cocarry demo`` (figures, ``metrics.json``, ``sig
 ``--json``; ``--rerun [FILE.rrd]`` also writes a Rerun recording of the scene and every signal
 (default ``recording.rrd`` in the run folder; ``--rerun-spawn`` streams it to a viewer). The
 scenario keys are documented in ``docs/system.md``; ``--set table.key=value`` (repeatable)
-changes one of them for this run, e.g. ``--set human.stiffness=1200 --set predictor.name=none``.
+changes one of them for this run, e.g. ``--set human.stiffness=1200 --set predictor.name=none``
+(``run.json`` records them as ``"overrides"``; the default folder ``runs/<name>`` is the same
+with or without them, so give ``--out`` or ``--set name=NAME`` to keep runs apart).
 """
 
 from __future__ import annotations
@@ -23,13 +25,14 @@ DESCRIPTION = __doc__
 def add_arguments(parser):
     parser.add_argument("--scenario", required=True,
                         help="scenario TOML file (or the name of a shipped scenario)")
-    parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
-                        help="change a scenario key for this run (dotted, e.g. human.mass=1.2 "
-                        "or admittance.damping=[10,10,20]); repeatable")
+    from ...system.cli_support import add_set_argument
+
+    add_set_argument(parser)
     parser.add_argument("--out", default=None,
-                        help="run folder (default: runs/<scenario name>); a reused folder's "
-                        "previous run files are removed first, run.json says whether the run "
-                        "completed")
+                        help="run folder (default: runs/<scenario name>, the same with or "
+                        "without --set: give --out or --set name=NAME to keep runs apart); a "
+                        "reused folder's previous run files are removed first, run.json says "
+                        "whether the run completed and records the --set overrides")
     parser.add_argument("--json", default=None, help="also write the metrics to this JSON file")
     parser.add_argument("--animation", action="store_true", help="render an animation GIF")
     parser.add_argument("--no-plots", action="store_true", help="skip the figures")
@@ -57,7 +60,9 @@ def run(args) -> int:
     from ...outputs import check_writable
     from ...system import run_scenario, write_run
     from ...system.cli_support import (
+        apply_set,
         progress_bar,
+        record_overrides,
         resolve_scenario,
         summary_lines,
         with_recording,
@@ -67,17 +72,13 @@ def run(args) -> int:
     from .._common import write_json
 
     scen = resolve_scenario(args.scenario)
-    scen = with_recording(scen, args)
-    if args.set:
-        from ...system.overrides import apply_overrides, parse_assignment
-
-        scen = apply_overrides(scen, dict(parse_assignment(a) for a in args.set),
-                               source=f"{scen.source} with --set")
+    scen = apply_set(with_recording(scen, args), args)
     out = args.out or f"runs/{scen.name}"
     rerun = target_from_args(args, default=f"{out}/recording.rrd")
     if args.json:
         check_writable(args.json)
     with run_folder(out) as folder:     # checks the folder now, run.json written last
+        record_overrides(folder, args)
         prepare(scen, log=print)
         cb, close = progress_bar(f"simulating {scen.name}", not args.quiet)
         try:
