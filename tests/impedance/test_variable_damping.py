@@ -174,3 +174,21 @@ def test_step_rejects_bad_samples(x):
 def test_bad_ranges_and_shapes_are_rejected(kw):
     with pytest.raises(CocarryError):
         VariableDamping(**kw)
+
+
+def test_calibrate_takes_a_sampled_minimum_jerk_motion_and_a_forceless_estimate_says_why():
+    # a SampledMotion (preset(...).sample) has positions but no force attribute: calibrate needs
+    # positions only and used to raise a bare AttributeError; estimation needs the force
+    from cocarry.errors import CocarryError
+    from cocarry.impedance import make_estimator
+    from cocarry.impedance.base import check_xf
+    from cocarry.trajectories import preset
+
+    motion = preset("mjt1").sample(500)
+    vd = make_estimator("variable-damping", 0.002)
+    before = vd.p_max.copy()
+    p_max, p_min = vd.calibrate(motion)
+    assert np.all(p_max[[0, 2]] > 0) and np.all(p_min < 0)
+    assert not np.allclose(p_max[[0, 2]], before[[0, 2]])   # set from the motion (x and z move)
+    with pytest.raises(CocarryError, match="has no force"):
+        check_xf(motion)

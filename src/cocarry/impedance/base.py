@@ -143,13 +143,15 @@ def check_xf(traj, need_force: bool = True, min_samples: int = 16):
     ``(t, x, f, dt)`` with a uniform sample time."""
     if not hasattr(traj, "position") or not hasattr(traj, "t"):
         raise CocarryError("expected a Trajectory with t, position and force")
-    if need_force and traj.force is None:
+    # a SampledMotion (minimum-jerk samples) has no force attribute at all: positions only
+    force = getattr(traj, "force", None)
+    if need_force and force is None:
         raise CocarryError("the trajectory has no force (columns fx, fy, fz are required)")
     t = np.asarray(traj.t, float)
     if len(t) < min_samples:
         raise CocarryError(f"too few samples for estimation: {len(t)} < {min_samples}")
     x = as_samples(traj.position, "position", n_axes=3)
-    f = as_samples(traj.force, "force", n_axes=3) if traj.force is not None else None
+    f = as_samples(force, "force", n_axes=3) if force is not None else None
     same_length(t=t, position=x)
     dts = np.diff(t)
     dt = float(np.median(dts))
