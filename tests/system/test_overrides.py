@@ -177,3 +177,16 @@ def test_a_bad_set_key_is_a_one_line_error_naming_it(argv, tmp_path, capsys):
     err = capsys.readouterr().err.strip()
     assert "\n" not in err and "'admitance.damping'" in err
     assert not (tmp_path / "x").exists()        # refused before the run folder was made
+
+
+def test_a_set_admittance_damping_that_the_estimator_overrides_is_noted(tmp_path, capsys):
+    # thesis-ch6's variable damping sets D from its first estimate on: --set admittance.damping
+    # is only the start value, and the run says so (with a constant estimator it says nothing)
+    from cocarry.cli import main
+
+    argv = ["simulate", "--scenario", "thesis-ch6", "--no-plots", "--no-csv", "--quiet",
+            "--set", "duration=0.2", "--set", "admittance.damping=10"]
+    assert main([*argv, "--out", str(tmp_path / "a")]) in (0, 1)
+    assert "only the start value" in capsys.readouterr().err
+    assert main([*argv, "--set", "estimator.name=constant", "--out", str(tmp_path / "b")]) in (0, 1)
+    assert "only the start value" not in capsys.readouterr().err

@@ -47,7 +47,23 @@ def apply_set(scen, args):
         return scen
     from .overrides import apply_overrides
 
-    return apply_overrides(scen, ov, source=f"{scen.source} with --set")
+    out = apply_overrides(scen, ov, source=f"{scen.source} with --set")
+    for line in set_notes(out, ov):
+        print(f"note: {line}", file=sys.stderr)
+    return out
+
+
+def set_notes(scen, overrides: dict) -> list[str]:
+    """Lines on ``--set`` keys that the run will (mostly) not use: the admittance's damping (or
+    stiffness, mass) is only the start value when an estimator hands its estimate over."""
+    est = scen["estimator"]
+    if est["name"] == "constant":
+        return []
+    used = {"damping": True, "stiffness": bool(est.get("use_stiffness")),
+            "mass": bool(est.get("use_mass"))}
+    return [f"--set admittance.{k}: only the start value; the estimator '{est['name']}' sets "
+            f"the admittance's {k} from its first estimate on (set estimator.name=constant to "
+            f"keep it)" for k, on in used.items() if on and f"admittance.{k}" in overrides]
 
 
 def record_overrides(folder, args) -> dict:
