@@ -136,7 +136,15 @@ def console_main() -> int:
     """The ``cocarry`` executable (console script, ``python -m cocarry``): :func:`main` on the
     process's arguments, then :func:`_end`, which may end the process. Not for in-process
     callers: an ``os._exit`` there would end the caller (a test run) with the command's status."""
-    return _end(_main(None))
+    status = _main(None)
+    if status == 130:       # interrupted: end now, not through the shutdown of a half-done run
+        for stream in (sys.stdout, sys.stderr):
+            try:
+                stream.flush()
+            except (OSError, ValueError):
+                pass
+        os._exit(130)
+    return _end(status)
 
 
 def _end(status: int) -> int:
