@@ -10,7 +10,7 @@ from importlib import metadata
 
 from .errors import CocarryError
 
-__all__ = ["entry_point_names", "find_factory"]
+__all__ = ["check_object_dt", "entry_point_names", "find_factory", "registration_key"]
 
 
 def entry_point_names(group: str) -> tuple[str, ...]:
@@ -46,3 +46,24 @@ def find_factory(name: str, registered: dict, group: str, what: str):
                                    f"{group!r} failed to load ({type(exc).__name__}: "
                                    f"{exc})") from None
     return None
+
+
+def registration_key(kind: str, name, factory, builtin) -> str:
+    """The key under which ``register_<kind>(name, factory)`` stores ``factory``: ``name`` as
+    given; a built-in name (in ``builtin``), an empty name or a non-callable factory is a
+    :class:`CocarryError`."""
+    key = str(name)
+    if key in builtin:
+        raise CocarryError(f"register_{kind}: {name!r} is a built-in {kind} name")
+    if not key or not callable(factory):
+        raise CocarryError(f"register_{kind}: expected a name and a callable factory, got "
+                           f"{name!r}, {factory!r}")
+    return key
+
+
+def check_object_dt(kind: str, obj, dt: float) -> None:
+    """A user's ``kind`` object (predictor, estimator) that has a ``dt`` must have the loop's."""
+    own = getattr(obj, "dt", None)
+    if isinstance(own, int | float) and abs(float(own) - dt) > 1e-12 * dt:
+        raise CocarryError(f"{kind} object {obj!r}: its dt {own} s differs from the "
+                           f"loop's {dt} s")

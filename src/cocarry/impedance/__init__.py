@@ -78,13 +78,9 @@ def register_estimator(name: str, factory) -> None:
     interface (``reset()``, ``step(x, f) -> ImpedanceEstimate | None``;
     :mod:`cocarry.impedance.plugin`). Registering a name again replaces the factory; a built-in
     name cannot be taken."""
-    key = str(name)
-    if key in METHODS or key == "constant":
-        raise CocarryError(f"register_estimator: {name!r} is a built-in estimator name")
-    if not key or not callable(factory):
-        raise CocarryError(f"register_estimator: expected a name and a callable factory, got "
-                           f"{name!r}, {factory!r}")
-    _REGISTERED[key] = factory
+    from .._plugins import registration_key
+
+    _REGISTERED[registration_key("estimator", name, factory, (*METHODS, "constant"))] = factory
 
 
 def estimator_names() -> tuple[str, ...]:

@@ -18,6 +18,7 @@ compiled cycle calls back, like ``iefd`` and ``bayes``. Use it with
 from __future__ import annotations
 
 from .. import DEFAULT_DT
+from .._plugins import check_object_dt
 from ..errors import CocarryError
 from .base import OnlineEstimator
 
@@ -79,10 +80,7 @@ class ObjectEstimator(OnlineEstimator):
 def as_online_estimator(obj, dt: float = DEFAULT_DT, name: str | None = None) -> OnlineEstimator:
     """``obj`` itself if it is a cocarry :class:`OnlineEstimator`, else an
     :class:`ObjectEstimator` calling it. An object with a ``dt`` must have the loop's ``dt``."""
-    own = getattr(obj, "dt", None)
-    if isinstance(own, int | float) and abs(float(own) - dt) > 1e-12 * dt:
-        raise CocarryError(f"estimator object {obj!r}: its dt {own} s differs from the "
-                           f"loop's {dt} s")
+    check_object_dt("estimator", obj, dt)
     if isinstance(obj, OnlineEstimator):
         return obj
     return ObjectEstimator(obj, dt, name=name)

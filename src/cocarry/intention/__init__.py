@@ -113,13 +113,10 @@ def register_predictor(name: str, factory) -> None:
     returns an object with the online interface (``horizon``, ``reset(x0)``, ``step(x, f) ->
     x_hat``; :mod:`cocarry.intention.plugin`). Its own ``horizon`` is the one the pipeline
     uses. Registering a name again replaces the factory; a built-in name cannot be taken."""
-    key = str(name).lower()
-    if key in NAMES or key == "none":
-        raise CocarryError(f"register_predictor: {name!r} is a built-in predictor name")
-    if not key or not callable(factory):
-        raise CocarryError(f"register_predictor: expected a name and a callable factory, got "
-                           f"{name!r}, {factory!r}")
-    _REGISTERED[key] = factory
+    from .._plugins import registration_key
+
+    _REGISTERED[registration_key("predictor", str(name).lower(), factory,
+                                 (*NAMES, "none"))] = factory
 
 
 def predictor_names() -> tuple[str, ...]:

@@ -23,6 +23,7 @@ from __future__ import annotations
 import numpy as np
 
 from .. import DEFAULT_DT
+from .._plugins import check_object_dt
 from ..core.pred_common import OUT
 from ..errors import CocarryError
 from ._base import OnlinePredictor
@@ -98,10 +99,7 @@ class ObjectPredictor(OnlinePredictor):
 def as_online_predictor(obj, dt: float = DEFAULT_DT, name: str | None = None) -> OnlinePredictor:
     """``obj`` itself if it is a cocarry :class:`OnlinePredictor`, else an
     :class:`ObjectPredictor` calling it. An object with a ``dt`` must have the loop's ``dt``."""
-    own = getattr(obj, "dt", None)
-    if isinstance(own, int | float) and abs(float(own) - dt) > 1e-12 * dt:
-        raise CocarryError(f"predictor object {obj!r}: its dt {own} s differs from the "
-                           f"loop's {dt} s")
+    check_object_dt("predictor", obj, dt)
     if isinstance(obj, OnlinePredictor):
         return obj
     return ObjectPredictor(obj, dt, name=name)
